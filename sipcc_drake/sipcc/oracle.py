@@ -1,0 +1,45 @@
+"""The oracle interface: which index points to instantiate next (paper Sec. III.B)."""
+
+from __future__ import annotations
+
+import abc
+from dataclasses import dataclass
+
+import numpy as np
+
+from sipcc_drake.sipcc.problem import SipccProblem
+
+
+@dataclass(frozen=True)
+class OracleQuery:
+    """What an oracle sees at outer iteration k.
+
+    x: (n,) current iterate. Y: (N, p) index points kept after the exchange.
+    Z: (N, r) their forces. balance_residual: (m,) s(x, Y, Z), the paper's s_0.
+    """
+
+    x: np.ndarray
+    Y: np.ndarray
+    Z: np.ndarray
+    balance_residual: np.ndarray
+
+
+class Oracle(abc.ABC):
+    """Proposes new index points; the solver dedups them against the kept set."""
+
+    #: short name used in logs and results (e.g. "MVO").
+    name: str = "oracle"
+
+    @abc.abstractmethod
+    def propose(self, problem: SipccProblem, query: OracleQuery) -> np.ndarray:
+        """Return (M, p) index points to add (may be empty, shape (0, p))."""
+
+
+class DeepestPointOracle(Oracle):
+    """The maximum-violation oracle in its generic form: each group's minimiser of g."""
+
+    name = "MVO"
+
+    def propose(self, problem: SipccProblem, query: OracleQuery) -> np.ndarray:
+        Y_star, _ = problem.deepest_points(query.x)
+        return Y_star

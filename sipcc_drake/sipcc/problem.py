@@ -1,0 +1,124 @@
+"""The SIPCC problem interface (paper Sec. III.A, problem (2)).
+
+A concrete problem (the stable-grasp formulation, or the small reference
+problems of the tests) subclasses :class:`SipccProblem`. The solver only ever
+talks to this interface, so it knows nothing of robots.
+
+Conventions
+-----------
+* ``x``: (n,) float, the finite decision variables.
+* Index points are rows of a float array ``Y`` of shape (N, p); what a row
+  means is the problem's business (the grasp uses ``[link_index, cloud_index]``).
+* Forces: ``Z`` of shape (N, r), ``Z >= 0`` elementwise; column
+  ``normal_force_index`` is the component that takes part in complementarity.
+* ``g(x, y) >= 0`` is the semi-infinite constraint (a signed distance for
+  contact problems: negative means penetration).
+* Pointwise conic constraint, linear in z and independent of x:
+  ``conic_matrix(Y)[i] @ Z[i] >= 0``.
+* Aggregate (integral) equality ``s(x, Y, Z) = s_x(x) + sum_i s_z(x, y_i, z_i) = 0``
+  of ``num_aggregate`` rows. When ``aggregate_is_linear`` is True the problem
+  also provides :meth:`aggregate_linear` (``s = s0 + B @ Z.ravel()``, constant in
+  x) and the MPCC adds it as a linear constraint.
+* Objective ``f_x(x) + sum_i f_z(x, y_i, z_i)``.
+"""
+
+from __future__ import annotations
+
+import abc
+from typing import Any
+
+import numpy as np
+
+
+class SipccProblem(abc.ABC):
+    """A semi-infinite program with complementarity constraints."""
+
+    #: n, the number of decision variables x.
+    num_variables: int
+    #: r, the number of force variables per index point.
+    force_dim: int
+    #: the column of Z complementary to g (the normal force).
+    normal_force_index: int
+    #: p, the number of columns of an index-point array.
+    index_dim: int
+    #: the number of rows of the aggregate equality s.
+    num_aggregate: int
+    #: True when s = s0 + B(Y) @ vec(Z) with s0, B independent of x.
+    aggregate_is_linear: bool = False
+
+    # ----- decision variables -------------------------------------------------
+    @abc.abstractmethod
+    def variable_bounds(self) -> tuple[np.ndarray, np.ndarray]:
+        """Lower and upper bounds of x, each (n,) (may hold -inf / inf)."""
+
+    # ----- semi-infinite constraint -------------------------------------------
+    @abc.abstractmethod
+    def constraint(self, x: np.ndarray, Y: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """g(x, y_i) for every row of Y, and its Jacobian.
+
+        Returns ``(values (N,), jacobian (N, n))``; values are signed (negative =
+        violated / penetrating).
+        """
+
+    def constraint_sparsity(self, Y: np.ndarray) -> np.ndarray:
+        """(N, n) bool: which entries of x each g(x, y_i) may depend on (for any x)."""
+        return np.ones((len(Y), self.num_variables), dtype=bool)
+
+    @abc.abstractmethod
+    def deepest_points(self, x: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """The global minimisers of g over the whole domain Y, one per group.
+
+        Groups are the problem's own (the grasp: one per robot link; a problem
+        with one domain: a single group). Returns ``(Y_star (M, p), g_star (M,))``.
+        Used for the merit's max-violation term, the g_min rule of Algorithm 1
+        and the penetration test ``sum(max(0, -g_star)) < eps_p``.
+        """
+
+    def index_distance(self, Y_a: np.ndarray, Y_b: np.ndarray) -> np.ndarray:
+        """(Na, Nb) distances between index points; inf where not comparable.
+
+        The exchange keeps new points at least ``min_index_separation`` from
+        kept ones. Default: Euclidean distance between rows.
+        """
+        diff = Y_a[:, None, :] - Y_b[None, :, :]
+        return np.linalg.norm(diff, axis=2)
+
+    # ----- forces ---------------------------------------------------------------
+    @abc.abstractmethod
+    def conic_matrix(self, Y: np.ndarray) -> np.ndarray:
+        """(N, m_h, r): the pointwise conic constraint A_i @ z_i >= 0 (may be m_h = 0)."""
+
+    @abc.abstractmethod
+    def aggregate(
+        self, x: np.ndarray, Y: np.ndarray, Z: np.ndarray
+    ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """s(x, Y, Z) and its Jacobians: ``(s (m,), ds_dx (m, n), ds_dZ (m, N*r))``.
+
+        ``ds_dZ`` columns follow ``Z.ravel()`` (row-major: point i, component j at
+        column ``i * r + j``).
+        """
+
+    def aggregate_linear(self, Y: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """``(s0 (m,), B (m, N*r))`` with s = s0 + B @ Z.ravel(); only when aggregate_is_linear."""
+        raise NotImplementedError
+
+    # ----- objective ------------------------------------------------------------
+    @abc.abstractmethod
+    def objective(
+        self, x: np.ndarray, Y: np.ndarray, Z: np.ndarray
+    ) -> tuple[float, np.ndarray, np.ndarray]:
+        """f and its gradients: ``(f, df_dx (n,), df_dZ (N*r,))``."""
+
+    # ----- optional hooks -------------------------------------------------------
+    def add_extra_constraints(self, prog: Any, x_vars: np.ndarray) -> list[Any]:
+        """Add constraints on x alone to a Drake MathematicalProgram (self-collision,
+        joint couplings, ...) and return their bindings.
+
+        The solver measures their violation (through the bindings, against their
+        bounds) in the merit function. Default: none.
+        """
+        return []
+
+    def describe_index_points(self, Y: np.ndarray) -> list[str]:
+        """Human-readable labels of index points, for logs."""
+        return [str(row.tolist()) for row in Y]
