@@ -1,0 +1,191 @@
+"""The stable-grasp SIPCC (paper Sec. IV): a robot holds a fixed object in balance.
+
+x is the robot's configuration q. An index point is a row ``[link, point]``:
+contact link ``link`` against object cloud point ``point``. g is the point's
+signed distance to the link (negative inside). z = (6 friction-edge
+magnitudes, normal magnitude) >= 0; complementarity acts on the normal.
+Because the object is fixed and index points lie on it, force and torque
+balance are linear in z and independent of q.
+"""
+
+from __future__ import annotations
+
+import logging
+
+import numpy as np
+from pydrake.multibody.inverse_kinematics import MinimumDistanceLowerBoundConstraint
+
+from sipcc_drake.errors import InputError
+from sipcc_drake.grasp.friction import force_directions, pyramid_matrix
+from sipcc_drake.grasp.setup import GraspSetup
+from sipcc_drake.sipcc.problem import SipccProblem
+
+logger = logging.getLogger(__name__)
+
+
+class GraspProblem(SipccProblem):
+    """SIPCC of a robot holding an object in force and torque balance under gravity."""
+
+    index_dim = 2
+    num_aggregate = 6
+    aggregate_is_linear = True
+
+    def __init__(self, setup: GraspSetup, q_start: np.ndarray) -> None:
+        self.setup = setup
+        plant = setup.plant
+        self.num_variables = plant.num_positions()
+        q_start = np.asarray(q_start, dtype=float)
+        if q_start.shape != (self.num_variables,) or not np.all(np.isfinite(q_start)):
+            raise InputError(
+                f"start configuration must be {self.num_variables} finite numbers, "
+                f"got shape {q_start.shape}"
+            )
+        self.q_start = q_start
+        contact = setup.settings.contact
+        self.num_edges = contact.num_friction_edges
+        self.force_dim = self.num_edges + 1
+        self.normal_force_index = self.num_edges
+        self._pyramid = pyramid_matrix(setup.friction, self.num_edges)
+        self._lower, self._upper = setup.scene.joint_limits()
+        self._link_columns = self._link_dependencies()
+        self._directions_W = force_directions(setup.cloud_W.normals, self.num_edges)
+        objective = setup.settings.objective
+        self._start_weight = objective.start_weight
+        self._force_weight = objective.force_weight
+
+    # ----- helpers ----------------------------------------------------------
+    def _link_dependencies(self) -> np.ndarray:
+        """(L, n) bool: the position entries that move each contact link."""
+        plant = self.setup.plant
+        parent_joint = {}
+        for index in plant.GetJointIndices():
+            joint = plant.get_joint(index)
+            parent_joint[joint.child_body().index()] = joint
+        columns = np.zeros((self.setup.num_links, self.num_variables), dtype=bool)
+        world = plant.world_body().index()
+        for i, (body, _) in enumerate(self.setup.distance.links):
+            current = body.index()
+            while current != world and current in parent_joint:
+                joint = parent_joint[current]
+                start, count = joint.position_start(), joint.num_positions()
+                columns[i, start : start + count] = True
+                current = joint.parent_body().index()
+        return columns
+
+    @staticmethod
+    def split(Y: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """Index-point rows to (link indices, cloud point indices), both int (N,)."""
+        Y = np.asarray(Y)
+        return Y[:, 0].astype(np.int64), Y[:, 1].astype(np.int64)
+
+    @staticmethod
+    def join(links: np.ndarray, points: np.ndarray) -> np.ndarray:
+        """(N, 2) float index-point rows from link and point indices."""
+        return np.column_stack([links, points]).astype(float)
+
+    def unit_wrenches(self, Y: np.ndarray) -> np.ndarray:
+        """(N, r, 6): the wrench [force; torque about the CoM] of a unit z component at each point."""
+        _, points = self.split(Y)
+        directions = self._directions_W[points]  # (N, r, 3)
+        arms = self.setup.cloud_W.points[points] - self.setup.com_W  # (N, 3)
+        torques = np.cross(arms[:, None, :], directions)
+        return np.concatenate([directions, torques], axis=2)
+
+    # ----- SipccProblem -----------------------------------------------------
+    def variable_bounds(self) -> tuple[np.ndarray, np.ndarray]:
+        return self._lower.copy(), self._upper.copy()
+
+    def constraint(self, x: np.ndarray, Y: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        links, points = self.split(Y)
+        return self.setup.distance.distances(x, links, points)
+
+    def constraint_values(self, x: np.ndarray, Y: np.ndarray) -> np.ndarray:
+        links, points = self.split(Y)
+        return self.setup.distance.distances_only(x, links, points)
+
+    def constraint_sparsity(self, Y: np.ndarray) -> np.ndarray:
+        links, _ = self.split(Y)
+        return self._link_columns[links]
+
+    def deepest_points(self, x: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        points, values = self.setup.distance.deepest_points(x)
+        links = np.arange(len(points))
+        return self.join(links, points), np.asarray(values, dtype=float)
+
+    def index_distance(self, Y_a: np.ndarray, Y_b: np.ndarray) -> np.ndarray:
+        links_a, points_a = self.split(Y_a)
+        links_b, points_b = self.split(Y_b)
+        cloud = self.setup.cloud_W.points
+        diff = cloud[points_a][:, None, :] - cloud[points_b][None, :, :]
+        dist = np.linalg.norm(diff, axis=2)
+        dist[links_a[:, None] != links_b[None, :]] = np.inf
+        return dist
+
+    def conic_matrix(self, Y: np.ndarray) -> np.ndarray:
+        return np.broadcast_to(self._pyramid, (len(Y),) + self._pyramid.shape).copy()
+
+    def aggregate_linear(self, Y: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        s0 = np.concatenate([self.setup.mass * self.setup.gravity_W, np.zeros(3)])
+        wrenches = self.unit_wrenches(Y)  # (N, r, 6)
+        B = wrenches.reshape(-1, 6).T  # column i*r + j
+        return s0, B
+
+    def aggregate(self, x, Y, Z):
+        s0, B = self.aggregate_linear(Y)
+        s = s0 + B @ np.asarray(Z, dtype=float).ravel()
+        return s, np.zeros((6, self.num_variables)), B
+
+    def objective(self, x, Y, Z):
+        dq = np.asarray(x, dtype=float) - self.q_start
+        Z = np.asarray(Z, dtype=float)
+        f = self._start_weight * float(dq @ dq)
+        grad_x = 2.0 * self._start_weight * dq
+        grad_z = np.zeros(Z.size)
+        if Z.size:
+            f += self._force_weight * float(Z[:, self.normal_force_index].sum())
+            grad_z.reshape(Z.shape)[:, self.normal_force_index] = self._force_weight
+        return f, grad_x, grad_z
+
+    def add_extra_constraints(self, prog, x_vars):
+        bindings = []
+        for joint, mimicked, multiplier, offset in self.setup.scene.robot.couplings:
+            plant = self.setup.plant
+            a = plant.GetJointByName(joint).position_start()
+            b = plant.GetJointByName(mimicked).position_start()
+            # q_a - multiplier * q_b = offset
+            bindings.append(
+                prog.AddLinearEqualityConstraint(
+                    np.array([[1.0, -float(multiplier)]]),
+                    np.array([float(offset)]),
+                    [x_vars[a], x_vars[b]],
+                )
+            )
+        settings = self.setup.settings.self_collision
+        if settings.enabled:
+            constraint = self._self_collision_constraint()
+            if constraint is not None:
+                bindings.append(prog.AddConstraint(constraint, x_vars))
+        return bindings
+
+    def _self_collision_constraint(self):
+        if getattr(self, "_collision_constraint", None) is None:
+            settings = self.setup.settings.self_collision
+            scene = self.setup.scene
+            self._diagram_context = scene.diagram.CreateDefaultContext()
+            plant_context = scene.plant.GetMyMutableContextFromRoot(self._diagram_context)
+            try:
+                self._collision_constraint = MinimumDistanceLowerBoundConstraint(
+                    scene.plant,
+                    settings.min_distance,
+                    plant_context,
+                    None,
+                    settings.influence_distance,
+                )
+            except RuntimeError as e:  # no candidate pairs: nothing to avoid
+                logger.warning("self-collision constraint not added: %s", e)
+                self._collision_constraint = False
+        return self._collision_constraint or None
+
+    def describe_index_points(self, Y: np.ndarray) -> list[str]:
+        links, points = self.split(Y)
+        return [f"{self.setup.link_names[l]}:{p}" for l, p in zip(links, points)]

@@ -1,0 +1,101 @@
+"""Settings of the stable-grasp formulation (paper Sec. IV), one dataclass per concern."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+from sipcc_drake.errors import InputError
+
+
+@dataclass(frozen=True)
+class DiscretizationSettings:
+    """Resolutions of the object point cloud and of the link signed distance fields.
+
+    cloud_spacing: m, spacing of object surface samples (paper: 1e-3; 4e-3 humanoid).
+    sdf_resolution: m, voxel size of the link SDF grids (paper: 8e-4; 4e-3 humanoid).
+    """
+
+    cloud_spacing: float = 1e-3
+    sdf_resolution: float = 8e-4
+
+    def __post_init__(self) -> None:
+        for name in ("cloud_spacing", "sdf_resolution"):
+            value = getattr(self, name)
+            if not value > 0:
+                raise InputError(f"{name} must be > 0 metres, got {value!r}")
+
+
+@dataclass(frozen=True)
+class ContactSettings:
+    """Contact model.
+
+    friction: Coulomb coefficient; None takes the object's default (paper: 0.7).
+    num_friction_edges: edges of the friction pyramid (paper: 6).
+    """
+
+    friction: float | None = None
+    num_friction_edges: int = 6
+
+    def __post_init__(self) -> None:
+        if self.friction is not None and not self.friction >= 0:
+            raise InputError(f"friction must be >= 0, got {self.friction!r}")
+        if self.num_friction_edges < 3:
+            raise InputError(
+                f"num_friction_edges must be >= 3, got {self.num_friction_edges!r}"
+            )
+
+
+@dataclass(frozen=True)
+class ObjectiveSettings:
+    """Weights of the optional objective terms.
+
+    start_weight: 1/rad^2 (and 1/m^2), weight of ||q - q_start||^2.
+    force_weight: 1/N, weight of the sum of normal forces.
+    """
+
+    start_weight: float = 1e-2
+    force_weight: float = 1e-3
+
+
+@dataclass(frozen=True)
+class SelfCollisionSettings:
+    """Robot self-collision through SceneGraph distance queries on the links' convex hulls.
+
+    enabled: add the constraint to every MPCC.
+    min_distance: m, least signed distance allowed between unfiltered link pairs.
+    influence_distance: m, pairs farther than min_distance + this are ignored.
+    """
+
+    enabled: bool = True
+    min_distance: float = 0.0
+    influence_distance: float = 0.01
+
+
+@dataclass(frozen=True)
+class OracleSettings:
+    """The oracles of paper Sec. IV.D.
+
+    lso_neighbourhood: number of cloud points nearest the MVO point searched by LSO (paper: 2000).
+    balance_weight: w1, weight of the balance score -s0 . s_z(x, y, 1).
+    distance_weight: w2, weight of the contact score exp(-g / distance_scale).
+    distance_scale: m, length that makes the contact score discriminate (the paper
+        writes exp(-g) with g in metres, which is nearly flat at millimetre scale).
+    max_link_distance: m, links farther than this from the object get no new point.
+    """
+
+    lso_neighbourhood: int = 2000
+    balance_weight: float = 1.0
+    distance_weight: float = 1.0
+    distance_scale: float = 0.01
+    max_link_distance: float = float("inf")
+
+
+@dataclass(frozen=True)
+class GraspSettings:
+    """Everything that shapes the grasp problem (not the solver's own settings)."""
+
+    discretization: DiscretizationSettings = DiscretizationSettings()
+    contact: ContactSettings = ContactSettings()
+    objective: ObjectiveSettings = ObjectiveSettings()
+    self_collision: SelfCollisionSettings = SelfCollisionSettings()
+    oracle: OracleSettings = OracleSettings()

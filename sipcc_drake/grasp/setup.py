@@ -1,0 +1,111 @@
+"""Everything a grasp solve precomputes: scene, object cloud, link SDFs, distance queries."""
+
+from __future__ import annotations
+
+import logging
+import time
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import numpy as np
+from pydrake.math import RigidTransform
+
+from sipcc_drake.geometry.mesh_io import load_mesh
+from sipcc_drake.geometry.point_cloud import ObjectPointCloud, load_point_cloud
+from sipcc_drake.geometry.robot_distance import RobotObjectDistance
+from sipcc_drake.geometry.sdf import SignedDistanceField, load_signed_distance_field
+from sipcc_drake.grasp.settings import GraspSettings
+from sipcc_drake.models import ObjectModel, RobotModel, Scene, build_scene
+
+logger = logging.getLogger(__name__)
+
+GRAVITY_W = np.array([0.0, 0.0, -9.8])
+
+
+@dataclass
+class GraspSetup:
+    """A robot, an object fixed in the world, and the geometry SIPCC queries.
+
+    cloud_W: the object's surface samples in world. link_names[i], link_meshes[i]
+    and sdfs[i] describe contact link i (its SDF is in the mesh frame G, posed
+    X_BG in its body). com_W: (3,) m. gravity_W: (3,) m/s^2.
+    """
+
+    scene: Scene
+    settings: GraspSettings
+    cloud_W: ObjectPointCloud
+    sdfs: list[SignedDistanceField]
+    link_names: list[str]
+    link_meshes: list[Path]
+    distance: RobotObjectDistance
+    friction: float
+    mass: float
+    com_W: np.ndarray
+    gravity_W: np.ndarray = field(default_factory=lambda: GRAVITY_W.copy())
+    setup_times: dict[str, float] = field(default_factory=dict)
+
+    @property
+    def plant(self):
+        return self.scene.plant
+
+    @property
+    def num_links(self) -> int:
+        return len(self.link_names)
+
+
+def build_grasp_setup(
+    robot: RobotModel,
+    obj: ObjectModel,
+    X_WO: RigidTransform,
+    settings: GraspSettings = GraspSettings(),
+    *,
+    cache_dir: str | Path | None = None,
+) -> GraspSetup:
+    """Load the models, sample the object, and build (or load cached) link SDFs."""
+    times: dict[str, float] = {}
+    t0 = time.perf_counter()
+    scene = build_scene(robot, obj, X_WO)
+    times["scene_s"] = time.perf_counter() - t0
+
+    t0 = time.perf_counter()
+    disc = settings.discretization
+    object_mesh = load_mesh(obj.mesh_path, require_watertight=True)
+    cloud_O = load_point_cloud(object_mesh, disc.cloud_spacing, cache_dir=cache_dir)
+    cloud_W = cloud_O.transformed(X_WO)
+    times["cloud_s"] = time.perf_counter() - t0
+
+    t0 = time.perf_counter()
+    links, sdfs, names, meshes = [], [], [], []
+    for body, mesh_path, X_BG in scene.contact_links:
+        sdfs.append(
+            load_signed_distance_field(
+                Path(mesh_path), disc.sdf_resolution, cache_dir=cache_dir
+            )
+        )
+        links.append((body, X_BG))
+        names.append(body.name())
+        meshes.append(Path(mesh_path))
+    times["sdf_s"] = time.perf_counter() - t0
+
+    distance = RobotObjectDistance(scene.plant, links, sdfs, cloud_W)
+    friction = obj.friction if settings.contact.friction is None else settings.contact.friction
+    com_W = X_WO.multiply(np.asarray(obj.com_O, dtype=float))
+    logger.info(
+        "grasp setup: %d cloud points, %d contact links, times %s",
+        len(cloud_W.points),
+        len(names),
+        {k: round(v, 3) for k, v in times.items()},
+    )
+    return GraspSetup(
+        scene=scene,
+        settings=settings,
+        cloud_W=cloud_W,
+        sdfs=sdfs,
+        link_names=names,
+        link_meshes=meshes,
+        distance=distance,
+        friction=float(friction),
+        mass=float(obj.mass),
+        com_W=np.asarray(com_W, dtype=float).reshape(3),
+        setup_times=times,
+    )
