@@ -1,0 +1,45 @@
+"""The stable-grasp formulation (paper Sec. IV) on a Drake MultibodyPlant."""
+
+from sipcc_drake.grasp.oracles import (
+    GlobalScoreOracle,
+    LocalScoreOracle,
+    MaximumViolationOracle,
+    make_oracle,
+)
+from sipcc_drake.grasp.problem import GraspProblem
+from sipcc_drake.grasp.result import Contact, GraspMetrics, GraspResult, grasp_metrics
+from sipcc_drake.grasp.settings import (
+    ContactSettings,
+    DiscretizationSettings,
+    GraspSettings,
+    ObjectiveSettings,
+    OracleSettings,
+    SelfCollisionSettings,
+)
+from sipcc_drake.grasp.setup import GraspSetup, build_grasp_setup
+from sipcc_drake.grasp.solve import solve_grasp
+from sipcc_drake.grasp.starts import PalmSpec, StartSettings, start_configuration
+
+__all__ = [
+    "Contact",
+    "ContactSettings",
+    "DiscretizationSettings",
+    "GlobalScoreOracle",
+    "GraspMetrics",
+    "GraspProblem",
+    "GraspResult",
+    "GraspSettings",
+    "GraspSetup",
+    "LocalScoreOracle",
+    "MaximumViolationOracle",
+    "ObjectiveSettings",
+    "OracleSettings",
+    "PalmSpec",
+    "SelfCollisionSettings",
+    "StartSettings",
+    "build_grasp_setup",
+    "grasp_metrics",
+    "make_oracle",
+    "solve_grasp",
+    "start_configuration",
+]

@@ -1,0 +1,241 @@
+"""A grasp solve's outcome, and its JSON form (schema in docs/result_schema.md).
+
+The metrics here are recomputed at the final configuration from the geometry
+(SDF distances, deepest points over the whole cloud, the wrench sum), not
+taken from the inner solver.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import enum
+import math
+from dataclasses import dataclass
+from typing import Any
+
+import numpy as np
+from pydrake.math import RigidTransform, RollPitchYaw
+
+from sipcc_drake.grasp.problem import GraspProblem
+
+SCHEMA_VERSION = 1
+
+
+@dataclass
+class Contact:
+    """One index point carrying normal force at the final pose (world frame, SI)."""
+
+    link: str
+    point_W: np.ndarray
+    normal_W: np.ndarray
+    force_W: np.ndarray
+    normal_force: float
+    distance: float
+
+
+@dataclass
+class GraspMetrics:
+    """The paper's success-test figures at the final pose.
+
+    penetration_m: L1 over links of max(0, -min distance over the whole cloud), m.
+    complementarity_gap: sum over index points of f_N * |g|, N*m.
+    balance_residual: ||[sum f + m g ; sum (p - com) x f]||_2.
+    success: all three below the paper's tolerances.
+    """
+
+    penetration_m: float
+    complementarity_gap: float
+    balance_residual: float
+    force_residual_N: float
+    torque_residual_Nm: float
+    success: bool
+
+
+def grasp_metrics(problem: GraspProblem, q, Y, Z, tolerances) -> tuple[GraspMetrics, list[Contact]]:
+    """Recompute the success test and the loaded contacts at (q, Y, Z)."""
+    setup = problem.setup
+    Z = np.asarray(Z, dtype=float).reshape(len(Y), problem.force_dim)
+    _, g_star = problem.deepest_points(q)
+    penetration = float(np.sum(np.maximum(0.0, -g_star)))
+    contacts: list[Contact] = []
+    if len(Y):
+        g = problem.constraint_values(q, Y)
+        normal = Z[:, problem.normal_force_index]
+        gap = float(np.sum(normal * np.abs(g)))
+        s0, B = problem.aggregate_linear(Y)
+        s = s0 + B @ Z.ravel()
+        links, points = problem.split(Y)
+        directions = problem.unit_wrenches(Y)[:, :, :3]
+        for i in np.flatnonzero(normal > 0.0):
+            contacts.append(
+                Contact(
+                    link=setup.link_names[links[i]],
+                    point_W=setup.cloud_W.points[points[i]].copy(),
+                    normal_W=setup.cloud_W.normals[points[i]].copy(),
+                    force_W=directions[i].T @ Z[i],
+                    normal_force=float(normal[i]),
+                    distance=float(g[i]),
+                )
+            )
+    else:
+        gap = 0.0
+        s = np.concatenate([setup.mass * setup.gravity_W, np.zeros(3)])
+    balance = float(np.linalg.norm(s))
+    success = (
+        penetration < tolerances.penetration_tolerance
+        and gap < tolerances.complementarity_gap_tolerance
+        and balance < tolerances.balance_tolerance
+    )
+    metrics = GraspMetrics(
+        penetration_m=penetration,
+        complementarity_gap=gap,
+        balance_residual=balance,
+        force_residual_N=float(np.linalg.norm(s[:3])),
+        torque_residual_Nm=float(np.linalg.norm(s[3:])),
+        success=bool(success),
+    )
+    return metrics, contacts
+
+
+@dataclass
+class GraspResult:
+    """What solve_grasp returns: the SIPCC result plus the grasp's own view of it."""
+
+    problem: GraspProblem
+    sipcc: Any  # sipcc_drake.sipcc.SipccResult
+    q: np.ndarray
+    metrics: GraspMetrics
+    contacts: list[Contact]
+    settings: dict
+
+    @property
+    def status(self) -> str:
+        return _plain(self.sipcc.status)
+
+    @property
+    def converged(self) -> bool:
+        return self.status == "converged" and self.metrics.success
+
+    def to_json(self) -> dict:
+        """The documented JSON result (docs/result_schema.md), plain Python types only."""
+        setup = self.problem.setup
+        scene = setup.scene
+        plant = scene.plant
+        context = plant.CreateDefaultContext()
+        plant.SetPositions(context, self.q)
+        names = scene.q_names()
+        base = scene.plant.get_body(scene.root_body_index) if hasattr(scene, "root_body_index") else None
+        root = base if base is not None else _root_body(plant, scene.robot_instance)
+        X_WB = plant.EvalBodyPoseInWorld(context, root)
+        quat = X_WB.rotation().ToQuaternion()
+        joints = {}
+        for index in plant.GetJointIndices(scene.robot_instance):
+            joint = plant.get_joint(index)
+            if joint.num_positions() == 1:
+                joints[joint.name()] = float(self.q[joint.position_start()])
+        links = []
+        for (body, X_BG), name, mesh in zip(setup.distance.links, setup.link_names, setup.link_meshes):
+            X_WG = plant.EvalBodyPoseInWorld(context, body).multiply(X_BG)
+            links.append({"name": name, "mesh": str(mesh), "X_WL": X_WG.GetAsMatrix4().tolist()})
+        sip = self.sipcc
+        history = [_plain(dataclasses.asdict(r)) for r in sip.history]
+        phases = sip.timings
+        timings = {
+            "oracle_s": phases.oracle,
+            "exchange_s": phases.exchange,
+            "mpcc_build_s": phases.mpcc_build,
+            "mpcc_s": phases.mpcc_solve,
+            "line_search_s": phases.line_search,
+            "other_s": phases.other,
+            "total_s": sip.total_time_s,
+            **{f"setup_{k}": v for k, v in setup.setup_times.items()},
+        }
+        return {
+            "schema_version": SCHEMA_VERSION,
+            "status": self.status,
+            "reason": str(getattr(sip, "reason", "")),
+            "time_s": float(sip.total_time_s),
+            "iterations": int(sip.iterations),
+            "robot": {"name": scene.robot.name, "urdf": str(scene.robot.description_path)},
+            "q": joints,
+            "base": {
+                "position": X_WB.translation().tolist(),
+                "quaternion_wxyz": [quat.w(), quat.x(), quat.y(), quat.z()],
+                "rpy": RollPitchYaw(X_WB.rotation()).vector().tolist(),
+            },
+            "q_names": list(names),
+            "q_vector": [float(v) for v in self.q],
+            "links": links,
+            "self_collision_filtered_pairs": _filtered_pairs(scene, setup.link_names),
+            "object": {
+                "name": scene.object.name,
+                "mesh": str(scene.object.mesh_path),
+                "X_WO": scene.X_WO.GetAsMatrix4().tolist(),
+                "mass": setup.mass,
+                "com_W": setup.com_W.tolist(),
+            },
+            "gravity_W": setup.gravity_W.tolist(),
+            "friction": setup.friction,
+            "contacts": [_plain(dataclasses.asdict(c)) for c in self.contacts],
+            "metrics": _plain(dataclasses.asdict(self.metrics)),
+            "history": history,
+            "settings": _plain(self.settings),
+            "timings": _plain(timings),
+            "n_cloud_points": int(len(setup.cloud_W.points)),
+            "avg_index_points": float(sip.avg_index_before_exchange),
+            "avg_active_index_points": float(sip.avg_index_after_exchange),
+        }
+
+
+def _root_body(plant, instance):
+    for index in plant.GetJointIndices(instance):
+        joint = plant.get_joint(index)
+        if joint.parent_body().index() == plant.world_body().index():
+            return joint.child_body()
+    return plant.get_body(plant.GetBodyIndices(instance)[0])
+
+
+def _filtered_pairs(scene, link_names: list[str]) -> list[list[str]]:
+    """Pairs of contact links whose collision SceneGraph filters (adjacent links and declared groups)."""
+    inspector = scene.scene_graph.model_inspector()
+    plant = scene.plant
+    geometry = {}
+    for body, _, _ in scene.contact_links:
+        ids = plant.GetCollisionGeometriesForBody(body)
+        if ids:
+            geometry[body.name()] = ids
+    names = [n for n in link_names if n in geometry]
+    pairs = []
+    for i, a in enumerate(names):
+        for b in names[i + 1 :]:
+            if all(
+                inspector.CollisionFiltered(ga, gb) for ga in geometry[a] for gb in geometry[b]
+            ):
+                pairs.append([a, b])
+    return pairs
+
+
+def _plain(value):
+    """JSON-ready copy: numpy to lists and floats, enums to their values, inf/nan to None."""
+    if isinstance(value, enum.Enum):
+        return _plain(value.value)
+    if isinstance(value, dict):
+        return {str(k): _plain(v) for k, v in value.items()}
+    if isinstance(value, (list, tuple)):
+        return [_plain(v) for v in value]
+    if isinstance(value, np.ndarray):
+        return _plain(value.tolist())
+    if isinstance(value, (np.floating, float)):
+        v = float(value)
+        return v if math.isfinite(v) else None
+    if isinstance(value, (np.integer,)):
+        return int(value)
+    if isinstance(value, (np.bool_,)):
+        return bool(value)
+    if dataclasses.is_dataclass(value) and not isinstance(value, type):
+        return _plain(dataclasses.asdict(value))
+    if isinstance(value, RigidTransform):
+        return value.GetAsMatrix4().tolist()
+    if value is None or isinstance(value, (str, int, bool)):
+        return value
+    return str(value)

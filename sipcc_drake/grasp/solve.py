@@ -1,0 +1,68 @@
+"""Solve a stable grasp: the grasp SIPCC handed to the generic solver."""
+
+from __future__ import annotations
+
+import dataclasses
+import logging
+from typing import Callable
+
+import numpy as np
+
+from sipcc_drake.errors import InputError
+from sipcc_drake.grasp.oracles import make_oracle
+from sipcc_drake.grasp.problem import GraspProblem
+from sipcc_drake.grasp.result import GraspResult, grasp_metrics
+from sipcc_drake.grasp.setup import GraspSetup
+from sipcc_drake.sipcc import SipccSettings, solve_sipcc
+
+logger = logging.getLogger(__name__)
+
+
+def default_grasp_solver_settings() -> SipccSettings:
+    """Solver settings tuned for grasps (units: metres and newtons)."""
+    return SipccSettings()
+
+
+def solve_grasp(
+    setup: GraspSetup,
+    q_start: np.ndarray,
+    *,
+    oracle: str = "LSO",
+    settings: SipccSettings | None = None,
+    callback: Callable | None = None,
+) -> GraspResult:
+    """Find q holding the object of ``setup`` in balance, starting from ``q_start``.
+
+    Raises InputError for a start that is not finite, of the wrong size or
+    outside the joint limits; non-convergence is a status in the result.
+    """
+    settings = settings or default_grasp_solver_settings()
+    problem = GraspProblem(setup, q_start)
+    lower, upper = problem.variable_bounds()
+    q_start = problem.q_start
+    tol = 1e-9
+    outside = np.flatnonzero((q_start < lower - tol) | (q_start > upper + tol))
+    if outside.size:
+        names = setup.scene.q_names()
+        detail = ", ".join(
+            f"{names[i]}={q_start[i]:.4g} not in [{lower[i]:.4g}, {upper[i]:.4g}]" for i in outside[:5]
+        )
+        raise InputError(f"start configuration outside the joint limits: {detail}")
+    chosen = make_oracle(oracle, setup.settings.oracle)
+    sipcc = solve_sipcc(problem, q_start, chosen, settings, callback=callback)
+    metrics, contacts = grasp_metrics(
+        problem, sipcc.x, sipcc.index_points, sipcc.forces, settings.termination
+    )
+    record = {
+        "oracle": chosen.name,
+        "grasp": dataclasses.asdict(setup.settings),
+        "sipcc": dataclasses.asdict(settings),
+    }
+    return GraspResult(
+        problem=problem,
+        sipcc=sipcc,
+        q=np.asarray(sipcc.x, dtype=float),
+        metrics=metrics,
+        contacts=contacts,
+        settings=record,
+    )

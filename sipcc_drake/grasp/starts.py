@@ -1,0 +1,154 @@
+"""Start configurations computed from the object alone: palm facing it from the side.
+
+A robot's grasp sidecar (``<robot>.grasp.json`` beside its description) says
+where its palm is and how it opens:
+
+* ``palm_normal_B`` / ``palm_closing_B``: unit axes in the root body frame B:
+  the way the palm faces, and the way its fingers close (the single-finger side
+  is +closing; it is put on top, since a lone finger underneath fails more
+  often, paper Sec. V);
+* ``palm_face_offset``: m, distance from B's origin to the palm face along the normal;
+* ``palm_half_extents``: m, half width and half height of the area in front of
+  the palm that must be clear of the object;
+* ``joints_close`` / ``joints_far``: joint values of the two starts.
+
+``close`` puts the palm face ``standoff`` from the object's nearest point in
+front of it, at the height of the centre of mass; ``far`` backs off by
+``far_extra_standoff`` more and turns the palm by ``far_yaw`` about the vertical
+and ``far_roll`` about the approach direction.
+"""
+
+from __future__ import annotations
+
+import json
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+from pydrake.math import RigidTransform, RollPitchYaw, RotationMatrix
+
+from sipcc_drake.errors import InputError, ModelError
+
+
+@dataclass(frozen=True)
+class StartSettings:
+    """How `close` and `far` are placed.
+
+    approach_W: direction the palm moves toward the object (horizontal), world.
+    standoff: m, palm-to-object gap of the close start.
+    far_extra_standoff: m, added gap of the far start.
+    far_yaw, far_roll: rad, turn of the far start.
+    """
+
+    approach_W: tuple[float, float, float] = (1.0, 0.0, 0.0)
+    standoff: float = 0.01
+    far_extra_standoff: float = 0.05
+    far_yaw: float = np.deg2rad(20.0)
+    far_roll: float = np.deg2rad(15.0)
+
+
+@dataclass(frozen=True)
+class PalmSpec:
+    """A robot's palm, read from its grasp sidecar (see module docstring)."""
+
+    normal_B: np.ndarray
+    closing_B: np.ndarray
+    face_offset: float
+    half_extents: tuple[float, float]
+    joints: dict[str, dict[str, float]]
+
+    @staticmethod
+    def load(path: Path) -> "PalmSpec":
+        path = Path(path)
+        if not path.is_file():
+            raise ModelError(f"grasp sidecar {path} not found: it says where the palm is")
+        try:
+            data = json.loads(path.read_text())
+            return PalmSpec(
+                normal_B=_unit(data["palm_normal_B"]),
+                closing_B=_unit(data["palm_closing_B"]),
+                face_offset=float(data["palm_face_offset"]),
+                half_extents=tuple(float(v) for v in data["palm_half_extents"]),
+                joints={k: dict(data[f"joints_{k}"]) for k in ("close", "far")},
+            )
+        except (KeyError, TypeError, ValueError, json.JSONDecodeError) as e:
+            raise ModelError(f"grasp sidecar {path}: missing or bad field ({e})") from e
+
+
+def _unit(v) -> np.ndarray:
+    v = np.asarray(v, dtype=float).reshape(3)
+    return v / np.linalg.norm(v)
+
+
+def palm_pose(points_W: np.ndarray, com_W: np.ndarray, palm: PalmSpec, approach_W, standoff: float) -> RigidTransform:
+    """Pose X_WB of the root so the palm faces the object at ``standoff`` in front of it."""
+    a = _unit(approach_W)
+    up = np.array([0.0, 0.0, 1.0])
+    if abs(a @ up) > 0.9:
+        raise InputError("approach_W must be roughly horizontal (palm facing from the side)")
+    a = _unit(a - (a @ up) * up)
+    # World axes the palm normal and closing axis map to.
+    R_W_target = np.column_stack([a, up, np.cross(a, up)])
+    R_B_source = np.column_stack([palm.normal_B, palm.closing_B, np.cross(palm.normal_B, palm.closing_B)])
+    R_WB = R_W_target @ R_B_source.T
+    lateral = np.cross(a, up)
+    rel = points_W - com_W
+    in_front = (np.abs(rel @ lateral) <= palm.half_extents[0]) & (np.abs(rel @ up) <= palm.half_extents[1])
+    along = rel @ a
+    nearest = along[in_front].min() if np.any(in_front) else along.min()
+    face_W = com_W + (nearest - standoff) * a
+    p_WB = face_W - palm.face_offset * (R_WB @ palm.normal_B)
+    return RigidTransform(RotationMatrix(R_WB), p_WB)
+
+
+def start_configuration(
+    kind: str,
+    scene,
+    points_W: np.ndarray,
+    com_W: np.ndarray,
+    palm: PalmSpec,
+    settings: StartSettings = StartSettings(),
+) -> np.ndarray:
+    """q of the named start (``close`` or ``far``) for the robot in ``scene``."""
+    if kind not in ("close", "far"):
+        raise InputError(f"start {kind!r}: expected 'close' or 'far'")
+    standoff = settings.standoff + (settings.far_extra_standoff if kind == "far" else 0.0)
+    X_WB = palm_pose(points_W, com_W, palm, settings.approach_W, standoff)
+    if kind == "far":
+        a = _unit(settings.approach_W)
+        turn = RotationMatrix.MakeZRotation(settings.far_yaw) @ RotationMatrix(
+            RollPitchYaw(0.0, 0.0, 0.0)
+        )
+        roll = RotationMatrix(_axis_angle(a, settings.far_roll))
+        R = turn @ roll @ X_WB.rotation()
+        # Turn about the object's centre of mass, so the palm still faces it.
+        p = com_W + (turn @ roll).multiply(X_WB.translation() - com_W)
+        X_WB = RigidTransform(R, p)
+    return configuration_from(scene, X_WB, palm.joints[kind])
+
+
+def _axis_angle(axis: np.ndarray, angle: float) -> np.ndarray:
+    axis = _unit(axis)
+    K = np.array([[0, -axis[2], axis[1]], [axis[2], 0, -axis[0]], [-axis[1], axis[0], 0]])
+    return np.eye(3) + np.sin(angle) * K + (1 - np.cos(angle)) * K @ K
+
+
+def configuration_from(scene, X_WB: RigidTransform, joint_values: dict[str, float]) -> np.ndarray:
+    """q with the floating base at X_WB and the named joints set (others at their defaults)."""
+    plant = scene.plant
+    context = plant.CreateDefaultContext()
+    base = [
+        plant.get_joint(i)
+        for i in plant.GetJointIndices()
+        if plant.get_joint(i).type_name() == "rpy_floating"
+    ]
+    if len(base) != 1:
+        raise ModelError("a start from a palm pose needs exactly one RpyFloatingJoint base")
+    base[0].SetPose(context, X_WB)
+    q = plant.GetPositions(context)
+    for name, value in joint_values.items():
+        if not plant.HasJointNamed(name):
+            raise ModelError(f"start names joint {name!r}, which the robot does not have")
+        joint = plant.GetJointByName(name)
+        q[joint.position_start()] = float(value)
+    return q
