@@ -1,0 +1,26 @@
+"""Geometry: mesh I/O, object point clouds, link signed distance fields, robot-object distances."""
+
+from sipcc_drake.geometry._cache import default_cache_dir
+from sipcc_drake.geometry.mesh_io import SUPPORTED_SUFFIXES, check_mesh, load_mesh, mesh_digest
+from sipcc_drake.geometry.point_cloud import ObjectPointCloud, load_point_cloud, sample_point_cloud
+from sipcc_drake.geometry.robot_distance import RobotObjectDistance
+from sipcc_drake.geometry.sdf import (
+    SignedDistanceField,
+    default_margin,
+    load_signed_distance_field,
+)
+
+__all__ = [
+    "SUPPORTED_SUFFIXES",
+    "ObjectPointCloud",
+    "RobotObjectDistance",
+    "SignedDistanceField",
+    "check_mesh",
+    "default_cache_dir",
+    "default_margin",
+    "load_mesh",
+    "load_point_cloud",
+    "load_signed_distance_field",
+    "mesh_digest",
+    "sample_point_cloud",
+]

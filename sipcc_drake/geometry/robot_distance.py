@@ -1,0 +1,282 @@
+"""Signed distances between robot links (SDF grids) and a fixed object point cloud.
+
+This is what the SIPCC solver evaluates: g(q, y) for index points y of the object cloud,
+its gradient in q, and each link's deepest cloud point (the maximum-violation oracle).
+The object is fixed in world; each link l carries an SDF in its geometry frame G_l,
+rigidly attached to body B_l at X_BG. Signed distances are metres, negative inside a link.
+"""
+
+from __future__ import annotations
+
+import logging
+from collections.abc import Sequence
+
+import numpy as np
+from pydrake.math import RigidTransform
+from pydrake.multibody.plant import MultibodyPlant
+from pydrake.multibody.tree import JacobianWrtVariable
+
+from sipcc_drake.errors import InputError
+from sipcc_drake.geometry.point_cloud import ObjectPointCloud
+from sipcc_drake.geometry.sdf import SignedDistanceField
+
+logger = logging.getLogger(__name__)
+
+#: Slack on box-prefilter comparisons, metres (covers float32 rounding of grid values).
+_BOX_SLACK = 1e-6
+
+
+class _CloudBuckets:
+    """The cloud's points bucketed on a regular world grid (CSR over all cells), for
+    fetching the points inside an axis-aligned world box without a KD-tree walk."""
+
+    def __init__(self, points: np.ndarray, cell: float) -> None:
+        self.cell = float(cell)
+        self.lower = points.min(axis=0) - 1e-9
+        ijk = np.floor((points - self.lower) / self.cell).astype(np.int64)
+        self.dims = ijk.max(axis=0) + 1
+        key = (ijk[:, 0] * self.dims[1] + ijk[:, 1]) * self.dims[2] + ijk[:, 2]
+        self.order = np.argsort(key, kind="stable")  # sorted position -> cloud index
+        n_cells = int(np.prod(self.dims))
+        counts = np.bincount(key, minlength=n_cells)
+        self.start = np.zeros(n_cells + 1, dtype=np.int64)
+        np.cumsum(counts, out=self.start[1:])
+        self.points = np.ascontiguousarray(points[self.order])
+
+    def in_box(self, lo: np.ndarray, hi: np.ndarray) -> np.ndarray:
+        """Sorted positions (into self.points / self.order) of points in cells meeting [lo, hi]."""
+        a = np.floor((lo - self.lower) / self.cell).astype(np.int64)
+        b = np.floor((hi - self.lower) / self.cell).astype(np.int64)
+        a = np.maximum(a, 0)
+        b = np.minimum(b, self.dims - 1)
+        if np.any(b < a):
+            return np.empty(0, dtype=np.int64)
+        ix = np.arange(a[0], b[0] + 1)
+        iy = np.arange(a[1], b[1] + 1)
+        col = (ix[:, None] * self.dims[1] + iy[None, :]).reshape(-1) * self.dims[2]
+        s = self.start[col + a[2]]
+        e = self.start[col + b[2] + 1]
+        lengths = e - s
+        total = int(lengths.sum())
+        if total == 0:
+            return np.empty(0, dtype=np.int64)
+        nz = lengths > 0
+        s, lengths = s[nz], lengths[nz]
+        # concatenated ranges s[i] .. s[i] + lengths[i]
+        out = np.ones(total, dtype=np.int64)
+        out[0] = s[0]
+        ends = np.cumsum(lengths)[:-1]
+        out[ends] = s[1:] - (s[:-1] + lengths[:-1]) + 1
+        return np.cumsum(out)
+
+
+class RobotObjectDistance:
+    """Signed distances from a world-fixed object cloud to the links of a robot.
+
+    plant: a finalized float MultibodyPlant (this object keeps its own context).
+    links: [(body, X_BG)], the collision geometry pose G in body B (RigidTransform).
+    sdfs: one SignedDistanceField per link, in its G frame (same order as links).
+    cloud_W: the object's point cloud in world.
+    q everywhere is the plant's full position vector, (nq,).
+    """
+
+    def __init__(
+        self,
+        plant: MultibodyPlant,
+        links: Sequence[tuple[object, RigidTransform]],
+        sdfs: Sequence[SignedDistanceField],
+        cloud_W: ObjectPointCloud,
+        *,
+        bucket_size: float | None = None,
+    ) -> None:
+        if not plant.is_finalized():
+            raise InputError("RobotObjectDistance: plant must be finalized")
+        if len(links) != len(sdfs):
+            raise InputError(
+                f"RobotObjectDistance: {len(links)} links but {len(sdfs)} sdfs; one SDF per link"
+            )
+        if len(links) == 0:
+            raise InputError("RobotObjectDistance: links is empty")
+        if len(cloud_W) == 0:
+            raise InputError("RobotObjectDistance: cloud_W has no points")
+        self.plant = plant
+        self.context = plant.CreateDefaultContext()
+        self.bodies = [body for body, _ in links]
+        self.X_BG = [
+            X if isinstance(X, RigidTransform) else RigidTransform(np.asarray(X, float))
+            for _, X in links
+        ]
+        self.sdfs = list(sdfs)
+        self.cloud_W = cloud_W
+        self.nq = plant.num_positions()
+        self._world = plant.world_frame()
+        if bucket_size is None:
+            bucket_size = max(4.0 * cloud_W.spacing, 2e-3)
+        self._buckets = _CloudBuckets(cloud_W.points, bucket_size)
+        # per-link constants in G: box centre, half extents, bounding radius
+        self._box_center_G = np.array([s.center for s in self.sdfs])
+        self._box_half_G = np.array([0.5 * (s.mesh_upper - s.mesh_lower) for s in self.sdfs])
+        self._radius = np.array([s.radius for s in self.sdfs])
+        self._step = max(2.0 * cloud_W.spacing, 1e-3)
+        self._q: np.ndarray | None = None
+        self._R_WG = np.zeros((len(links), 3, 3))
+        self._p_WG = np.zeros((len(links), 3))
+        self._R_WB = np.zeros((len(links), 3, 3))
+        self._p_WB = np.zeros((len(links), 3))
+
+    @property
+    def num_links(self) -> int:
+        """Number of links L."""
+        return len(self.sdfs)
+
+    # ------------------------------------------------------------------ kinematics
+    def _set_q(self, q: np.ndarray) -> None:
+        q = np.asarray(q, dtype=np.float64).reshape(-1)
+        if q.size != self.nq:
+            raise InputError(f"q has {q.size} entries; the plant has nq = {self.nq}")
+        if self._q is not None and np.array_equal(q, self._q):
+            return
+        self.plant.SetPositions(self.context, q)
+        for i, body in enumerate(self.bodies):
+            X_WB = self.plant.EvalBodyPoseInWorld(self.context, body)
+            X_WG = X_WB.multiply(self.X_BG[i])
+            self._R_WB[i] = X_WB.rotation().matrix()
+            self._p_WB[i] = X_WB.translation()
+            self._R_WG[i] = X_WG.rotation().matrix()
+            self._p_WG[i] = X_WG.translation()
+        self._q = q.copy()
+
+    def pose_of_link(self, q: np.ndarray, link: int) -> RigidTransform:
+        """X_WG of link's geometry frame at configuration q."""
+        self._set_q(q)
+        return RigidTransform(self._R_WG[link].copy(), self._p_WG[link].copy())
+
+    def _to_G(self, link: int, p_W: np.ndarray) -> np.ndarray:
+        return (p_W - self._p_WG[link]) @ self._R_WG[link]
+
+    # ------------------------------------------------------------------ distances
+    def distances(
+        self, q: np.ndarray, link_index: np.ndarray, point_index: np.ndarray
+    ) -> tuple[np.ndarray, np.ndarray]:
+        """Signed distance of each cloud point to its link, and its gradient in q.
+
+        link_index, point_index: (N,) int. Returns d (N,) metres (negative = point inside
+        the link) and d_dq (N, nq) = -n_W^T J_q with n_W the SDF gradient in world and
+        J_q the kQDot translational Jacobian of the body-fixed point coincident with y.
+        """
+        link_index, point_index = self._check_pairs(link_index, point_index)
+        self._set_q(q)
+        n = link_index.size
+        d = np.empty(n)
+        d_dq = np.zeros((n, self.nq))
+        for link in np.unique(link_index):
+            sel = np.flatnonzero(link_index == link)
+            p_W = self.cloud_W.points[point_index[sel]]
+            dl, g_G = self.sdfs[link].distance_and_gradient(self._to_G(link, p_W))
+            n_W = g_G @ self._R_WG[link].T
+            p_BP = (p_W - self._p_WB[link]) @ self._R_WB[link]
+            J = self.plant.CalcJacobianTranslationalVelocity(
+                self.context, JacobianWrtVariable.kQDot, self.bodies[link].body_frame(),
+                p_BP.T, self._world, self._world,
+            )  # (3M, nq), rows 3i..3i+2 are point i
+            d[sel] = dl
+            d_dq[sel] = -np.einsum("mk,mkq->mq", n_W, J.reshape(sel.size, 3, self.nq))
+        return d, d_dq
+
+    def distances_only(
+        self, q: np.ndarray, link_index: np.ndarray, point_index: np.ndarray
+    ) -> np.ndarray:
+        """Signed distances (N,) metres of cloud points to links, no gradient (see distances)."""
+        link_index, point_index = self._check_pairs(link_index, point_index)
+        self._set_q(q)
+        d = np.empty(link_index.size)
+        for link in np.unique(link_index):
+            sel = np.flatnonzero(link_index == link)
+            p_W = self.cloud_W.points[point_index[sel]]
+            d[sel] = self.sdfs[link].distance(self._to_G(link, p_W))
+        return d
+
+    def link_distances(self, q: np.ndarray, link: int, point_index: np.ndarray) -> np.ndarray:
+        """Signed distances (M,) metres of the given cloud points to one link."""
+        self._set_q(q)
+        idx = np.asarray(point_index, dtype=np.int64).reshape(-1)
+        return self.sdfs[link].distance(self._to_G(link, self.cloud_W.points[idx]))
+
+    def _check_pairs(self, link_index: np.ndarray, point_index: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        li = np.asarray(link_index, dtype=np.int64).reshape(-1)
+        pi = np.asarray(point_index, dtype=np.int64).reshape(-1)
+        if li.shape != pi.shape:
+            raise InputError(
+                f"link_index {li.shape} and point_index {pi.shape} must have the same length"
+            )
+        if li.size and (li.min() < 0 or li.max() >= self.num_links):
+            raise InputError(f"link_index entries must be in [0, {self.num_links})")
+        if pi.size and (pi.min() < 0 or pi.max() >= len(self.cloud_W)):
+            raise InputError(f"point_index entries must be in [0, {len(self.cloud_W)})")
+        return li, pi
+
+    # ------------------------------------------------------------------ search
+    def _points_near_link(self, link: int, delta: float) -> tuple[np.ndarray, np.ndarray]:
+        """Cloud indices and p_G of every point whose distance to link's mesh box (in G)
+        is <= delta: a superset of the points with signed distance <= delta."""
+        R = self._R_WG[link]
+        c_W = R @ self._box_center_G[link] + self._p_WG[link]
+        half_G = self._box_half_G[link] + delta
+        half_W = np.abs(R) @ half_G
+        pos = self._buckets.in_box(c_W - half_W, c_W + half_W)
+        if pos.size == 0:
+            return pos, np.empty((0, 3))
+        p_G = self._to_G(link, self._buckets.points[pos])
+        excess = np.abs(p_G - self._box_center_G[link]) - self._box_half_G[link]
+        np.maximum(excess, 0.0, out=excess)
+        near = np.einsum("ij,ij->i", excess, excess) <= (delta + _BOX_SLACK) ** 2
+        return self._buckets.order[pos[near]], p_G[near]
+
+    def _deepest_of_link(self, link: int) -> tuple[int, float]:
+        R = self._R_WG[link]
+        c_W = R @ self._box_center_G[link] + self._p_WG[link]
+        r0, _ = self.cloud_W.tree.query(c_W)
+        delta = max(float(r0) - self._radius[link], 0.0) + self._step
+        for _ in range(64):
+            idx, p_G = self._points_near_link(link, delta)
+            if idx.size:
+                d = self.sdfs[link].distance(p_G)
+                k = int(np.argmin(d))
+                best = float(d[k])
+                if best <= delta:
+                    return int(idx[k]), best
+                delta = best  # every point outside has d > delta; one more round is exact
+            else:
+                delta = 2.0 * delta + self._step
+        raise RuntimeError("deepest point search did not terminate")  # pragma: no cover
+
+    def deepest_points(self, q: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """For every link, the cloud point of least signed distance over the whole cloud.
+
+        Returns point_index (L,) int and d (L,) metres (negative = penetrating). Exact up
+        to SDF interpolation: points are pruned by their distance to the link's box.
+        """
+        self._set_q(q)
+        out_i = np.empty(self.num_links, dtype=np.int64)
+        out_d = np.empty(self.num_links)
+        for link in range(self.num_links):
+            out_i[link], out_d[link] = self._deepest_of_link(link)
+        return out_i, out_d
+
+    def points_within(self, q: np.ndarray, link: int, distance: float) -> tuple[np.ndarray, np.ndarray]:
+        """Cloud points with signed distance <= distance (metres) to link: (indices (M,), d (M,))."""
+        self._set_q(q)
+        idx, p_G = self._points_near_link(link, float(distance))
+        if idx.size == 0:
+            return idx, np.empty(0)
+        d = self.sdfs[link].distance(p_G)
+        keep = d <= distance
+        return idx[keep], d[keep]
+
+    def neighbourhood(
+        self, q: np.ndarray, link: int, point_index: int, k: int = 2000
+    ) -> tuple[np.ndarray, np.ndarray]:
+        """The k cloud points nearest cloud point point_index (the LSO neighbourhood) and
+        their signed distances to link: (indices (k,), d (k,))."""
+        idx = self.cloud_W.nearest(self.cloud_W.points[int(point_index)], k)
+        return idx, self.link_distances(q, link, idx)
