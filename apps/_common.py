@@ -1,0 +1,30 @@
+"""Printing and writing shared by the command-line apps (nothing the library needs)."""
+
+from __future__ import annotations
+
+import collections
+import json
+from pathlib import Path
+
+
+def write_json(data: dict, path: Path) -> None:
+    path = Path(path)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    path.write_text(json.dumps(data, indent=1, allow_nan=False))
+
+
+def print_summary(data: dict) -> None:
+    """One screen: status, time, iterations, contacts per link, metrics."""
+    m = data["metrics"]
+    t = data["timings"]
+    print(f"status      {data['status']}  ({data['reason']})")
+    print(f"robot       {data['robot']['name']}   object {data['object']['name']}"
+          f"   cloud points {data['n_cloud_points']}")
+    print(f"time        {data['time_s']:.2f} s  (oracle {t['oracle_s']:.2f}, MPCC {t['mpcc_s']:.2f},"
+          f" line search {t['line_search_s']:.2f}); iterations {data['iterations']}")
+    print(f"index pts   avg {data['avg_index_points']:.1f}, avg active {data['avg_active_index_points']:.1f}")
+    print(f"penetration {m['penetration_m']:.2e} m   comp gap {m['complementarity_gap']:.2e} N*m"
+          f"   balance {m['balance_residual']:.2e}   success {m['success']}")
+    per_link = collections.Counter(c["link"] for c in data["contacts"])
+    print(f"contacts    {len(data['contacts'])}: "
+          + (", ".join(f"{k} x{v}" for k, v in sorted(per_link.items())) or "none"))

@@ -1,0 +1,91 @@
+"""sipcc-grasp: find a robot pose that holds an object in force and torque balance (SIPCC).
+
+Exit status: 0 converged (the paper's success test holds), 1 not converged
+(the best iterate is still written), 2 bad input.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import logging
+import sys
+from pathlib import Path
+
+import numpy as np
+
+from apps._common import print_summary, write_json
+from sipcc_drake.grasp.case import GraspCase, prepare_case
+from sipcc_drake.errors import SipccError
+from sipcc_drake.grasp import DiscretizationSettings, solve_grasp
+from sipcc_drake.grasp.solve import default_grasp_solver_settings
+
+logger = logging.getLogger("sipcc-grasp")
+
+
+def build_parser() -> argparse.ArgumentParser:
+    disc = DiscretizationSettings()
+    solver = default_grasp_solver_settings()
+    parser = argparse.ArgumentParser(prog="sipcc-grasp", description=__doc__,
+                                     formatter_class=argparse.RawDescriptionHelpFormatter)
+    parser.add_argument("--robot", default="gripper", help="built-in name (gripper, humanoid) or a URDF/SDFormat path")
+    parser.add_argument("--object", default="sphere", dest="object_name",
+                        help="built-in name (sphere, wineglass, bowl, big_sphere), a model file (.sdf/.urdf) or a bare mesh (.obj/.stl/.ply)")
+    parser.add_argument("--mass", type=float, help="object mass, kg (required for a bare mesh)")
+    parser.add_argument("--com", type=float, nargs=3, metavar=("X", "Y", "Z"), help="object centre of mass in its frame, m")
+    parser.add_argument("--friction", type=float, help="Coulomb friction coefficient (default: the object's, 0.7)")
+    parser.add_argument("--object-pose", type=float, nargs=6, metavar=("X", "Y", "Z", "ROLL", "PITCH", "YAW"),
+                        help="pose of the object frame in world, m and rad (default: the case's, else identity)")
+    parser.add_argument("--start", default="close",
+                        help="close | far | comma-separated q values | a JSON file ({'q': {name: value}} or a list)")
+    parser.add_argument("--oracle", default="LSO", type=str.upper, choices=["LSO", "MVO", "GSO"])
+    parser.add_argument("--solver", default=solver.mpcc.solver, choices=["snopt", "ipopt"])
+    parser.add_argument("--cloud-res", type=float, default=None,
+                        help=f"object cloud spacing, m (default {disc.cloud_spacing}; the robot's own default if it has one)")
+    parser.add_argument("--sdf-res", type=float, default=None,
+                        help=f"link SDF voxel size, m (default {disc.sdf_resolution}; the robot's own default if it has one)")
+    parser.add_argument("--max-iters", type=int, default=solver.termination.max_outer_iterations, help="outer iterations at most")
+    parser.add_argument("--time-limit", type=float, default=None, help="wall-clock limit of the solve, s")
+    parser.add_argument("--seed", type=int, default=0, help="seed of the point-cloud sampling")
+    parser.add_argument("--json", type=Path, help="write the JSON result here")
+    parser.add_argument("-v", "--verbose", action="count", default=0, help="-v: a line per iteration; -vv: debug")
+    return parser
+
+
+def main(argv: list[str] | None = None) -> int:
+    parser = build_parser()
+    args = parser.parse_args(argv)
+    level = logging.WARNING if args.verbose == 0 else logging.INFO if args.verbose == 1 else logging.DEBUG
+    logging.basicConfig(level=level, format="%(levelname)s %(name)s: %(message)s")
+    try:
+        case = GraspCase(
+            robot=args.robot,
+            object=args.object_name,
+            mass=args.mass,
+            com=tuple(args.com) if args.com else None,
+            friction=args.friction,
+            object_pose=tuple(args.object_pose) if args.object_pose else None,
+            start=args.start,
+            cloud_res=args.cloud_res,
+            sdf_res=args.sdf_res,
+            seed=args.seed,
+        )
+        inputs = prepare_case(case)
+        settings = inputs.solver_settings(
+            solver=args.solver, max_iters=args.max_iters, time_limit=args.time_limit
+        )
+        result = solve_grasp(inputs.setup, inputs.q_start, oracle=args.oracle, settings=settings)
+    except SipccError as e:
+        print(f"sipcc-grasp: error: {e}", file=sys.stderr)
+        return 2
+    data = result.to_json()
+    data["settings"]["case"] = inputs.describe()
+    print_summary(data)
+    if args.json:
+        write_json(data, args.json)
+        print(f"result written to {args.json}")
+    return 0 if result.converged else 1
+
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -1,0 +1,163 @@
+"""A grasp case as a user names it (robot, object, pose, start) turned into a ready setup."""
+
+from __future__ import annotations
+
+import dataclasses
+import json
+import math
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+from pydrake.math import RigidTransform, RollPitchYaw
+
+from sipcc_drake.errors import InputError, ModelError
+from sipcc_drake.grasp.settings import DiscretizationSettings, GraspSettings, ContactSettings
+from sipcc_drake.grasp.setup import GraspSetup, build_grasp_setup
+from sipcc_drake.grasp.starts import PalmSpec, StartSettings, start_configuration
+from sipcc_drake.models import resolve_object, resolve_robot
+from sipcc_drake.sipcc import SipccSettings
+
+
+@dataclass(frozen=True)
+class GraspCase:
+    """Everything that names one grasp problem; None fields take the robot's or object's defaults.
+
+    object_pose: (x, y, z, roll, pitch, yaw) of the object frame in world, m and rad.
+    start: "close", "far", comma-separated q values, or a JSON file path.
+    cloud_res, sdf_res: m.
+    """
+
+    robot: str = "gripper"
+    object: str = "sphere"
+    mass: float | None = None
+    com: tuple[float, float, float] | None = None
+    friction: float | None = None
+    object_pose: tuple[float, ...] | None = None
+    start: str = "close"
+    cloud_res: float | None = None
+    sdf_res: float | None = None
+    seed: int = 0
+
+
+@dataclass
+class PreparedCase:
+    """A case with its models loaded, geometry built and start resolved."""
+
+    case: GraspCase
+    setup: GraspSetup
+    q_start: np.ndarray
+    palm: PalmSpec | None
+    robot_defaults: dict
+
+    def describe(self) -> dict:
+        return dataclasses.asdict(self.case)
+
+    def solver_settings(self, *, solver: str = "snopt", max_iters: int | None = None,
+                        time_limit: float | None = None) -> SipccSettings:
+        """The default solver settings with the given overrides."""
+        base = SipccSettings()
+        termination = base.termination
+        if max_iters is not None:
+            if max_iters < 1:
+                raise InputError(f"--max-iters must be >= 1, got {max_iters}")
+            termination = dataclasses.replace(termination, max_outer_iterations=int(max_iters))
+        if time_limit is not None:
+            if not time_limit > 0:
+                raise InputError(f"--time-limit must be > 0 seconds, got {time_limit}")
+            termination = dataclasses.replace(termination, time_limit_s=float(time_limit))
+        mpcc = dataclasses.replace(base.mpcc, solver=solver)
+        return dataclasses.replace(base, termination=termination, mpcc=mpcc)
+
+
+def grasp_sidecar_path(description_path: Path) -> Path:
+    """``<robot>.grasp.json`` beside the robot's description."""
+    description_path = Path(description_path)
+    return description_path.with_name(description_path.stem + ".grasp.json")
+
+
+def object_pose(values) -> RigidTransform:
+    if values is None:
+        return RigidTransform()
+    values = np.asarray(values, dtype=float).ravel()
+    if values.shape != (6,) or not np.all(np.isfinite(values)):
+        raise InputError("object pose must be 6 finite numbers: x y z roll pitch yaw")
+    return RigidTransform(RollPitchYaw(values[3:]), values[:3])
+
+
+def prepare_case(case: GraspCase, *, cache_dir: str | Path | None = None) -> PreparedCase:
+    """Load the models, build the geometry and resolve the start of ``case``."""
+    robot = resolve_robot(case.robot)
+    obj = resolve_object(case.object, mass=case.mass, com=case.com, friction=case.friction)
+    sidecar = grasp_sidecar_path(robot.description_path)
+    palm = PalmSpec.load(sidecar) if sidecar.is_file() else None
+    defaults = json.loads(sidecar.read_text()) if sidecar.is_file() else {}
+    disc = DiscretizationSettings(
+        cloud_spacing=case.cloud_res if case.cloud_res is not None else defaults.get("cloud_spacing", 1e-3),
+        sdf_resolution=case.sdf_res if case.sdf_res is not None else defaults.get("sdf_resolution", 8e-4),
+    )
+    settings = GraspSettings(discretization=disc, contact=ContactSettings(friction=case.friction))
+    setup = build_grasp_setup(robot, obj, object_pose(case.object_pose), settings, cache_dir=cache_dir)
+    q_start = resolve_start(case.start, setup, palm, defaults)
+    return PreparedCase(case=case, setup=setup, q_start=q_start, palm=palm, robot_defaults=defaults)
+
+
+def resolve_start(start: str, setup: GraspSetup, palm: PalmSpec | None, defaults: dict) -> np.ndarray:
+    """q of a start given as close/far, inline values or a JSON file."""
+    scene = setup.scene
+    names = scene.q_names()
+    text = str(start).strip()
+    if text in ("close", "far"):
+        if palm is None:
+            raise ModelError(
+                f"robot {scene.robot.name!r} has no grasp sidecar "
+                f"({grasp_sidecar_path(scene.robot.description_path)}): give --start as values or a JSON file"
+            )
+        start_settings = StartSettings(
+            standoff=float(defaults.get("standoff", StartSettings.standoff)),
+            far_extra_standoff=float(defaults.get("far_extra_standoff", StartSettings.far_extra_standoff)),
+        )
+        return start_configuration(text, scene, setup.cloud_W.points, setup.com_W, palm, start_settings)
+    path = Path(text)
+    if path.suffix.lower() == ".json" or path.is_file():
+        if not path.is_file():
+            raise InputError(f"start file {path} not found")
+        try:
+            data = json.loads(path.read_text())
+        except json.JSONDecodeError as e:
+            raise InputError(f"start file {path}: not valid JSON ({e})") from e
+        if isinstance(data, dict) and "q_vector" in data:
+            values = data["q_vector"]
+        elif isinstance(data, dict) and "q" in data:
+            values = data["q"]
+        else:
+            values = data
+        if isinstance(values, dict):
+            q = scene.default_q().copy()
+            for name, value in values.items():
+                if name not in names:
+                    raise InputError(f"start file {path}: unknown position {name!r}; known: {names}")
+                q[names.index(name)] = float(value)
+            return _finite(q, f"start file {path}")
+        return _finite(_vector(values, len(names), f"start file {path}"), f"start file {path}")
+    try:
+        values = [float(v) for v in text.replace(",", " ").split()]
+    except ValueError as e:
+        raise InputError(
+            f"--start {text!r}: expected close, far, {len(names)} comma-separated numbers or a JSON file"
+        ) from e
+    return _finite(_vector(values, len(names), "--start"), "--start")
+
+
+def _vector(values, n: int, where: str) -> np.ndarray:
+    q = np.asarray(values, dtype=float).ravel()
+    if q.shape != (n,):
+        raise InputError(f"{where}: expected {n} configuration values, got {q.size}")
+    return q
+
+
+def _finite(q: np.ndarray, where: str) -> np.ndarray:
+    if not np.all(np.isfinite(q)):
+        bad = [i for i, v in enumerate(q) if not math.isfinite(v)]
+        raise InputError(f"{where}: configuration entries {bad} are not finite (NaN or inf)")
+    return q
