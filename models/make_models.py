@@ -171,7 +171,7 @@ def gripper_link_meshes() -> dict[str, tuple[trimesh.Trimesh, trimesh.Trimesh]]:
 
 
 def _fmt(v) -> str:
-    return " ".join(f"{float(x):.6g}" for x in v)
+    return " ".join(f"{float(x):.9g}" for x in v)
 
 
 def _inertial_xml(com, inertia, mass) -> str:

@@ -72,7 +72,7 @@
   </link>
   <link name="a_distal">
     <inertial>
-      <origin xyz="0.000875606 0 0.0133924" rpy="0 0 0"/>
+      <origin xyz="0.00087560628 0 0.0133924198" rpy="0 0 0"/>
       <mass value="0.05"/>
       <inertia ixx="1.14831e-05" ixy="0" ixz="-3.18984e-07" iyy="9.69427e-06" iyz="0" izz="4.61335e-06"/>
     </inertial>
@@ -136,7 +136,7 @@
   </link>
   <link name="b_distal">
     <inertial>
-      <origin xyz="0.000875606 0 0.0133924" rpy="0 0 0"/>
+      <origin xyz="0.00087560628 0 0.0133924198" rpy="0 0 0"/>
       <mass value="0.05"/>
       <inertia ixx="1.14831e-05" ixy="0" ixz="-3.18984e-07" iyy="9.69427e-06" iyz="0" izz="4.61335e-06"/>
     </inertial>
@@ -200,7 +200,7 @@
   </link>
   <link name="c_distal">
     <inertial>
-      <origin xyz="0.000875606 0 0.0133924" rpy="0 0 0"/>
+      <origin xyz="0.00087560628 0 0.0133924198" rpy="0 0 0"/>
       <mass value="0.05"/>
       <inertia ixx="1.14831e-05" ixy="0" ixz="-3.18984e-07" iyy="9.69427e-06" iyz="0" izz="4.61335e-06"/>
     </inertial>
@@ -217,7 +217,7 @@
   <joint name="a_knuckle_weld" type="fixed">
     <parent link="palm"/>
     <child link="a_knuckle"/>
-    <origin xyz="0.0455 0 0.13" rpy="0 0 3.14159"/>
+    <origin xyz="0.0455 0 0.13" rpy="0 0 3.14159265"/>
   </joint>
   <joint name="a_proximal_joint" type="revolute">
     <parent link="a_knuckle"/>
