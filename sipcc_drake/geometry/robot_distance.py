@@ -43,26 +43,32 @@ class _CloudBuckets:
         np.cumsum(counts, out=self.start[1:])
         self.points = np.ascontiguousarray(points[self.order])
 
-    def in_box(self, lo: np.ndarray, hi: np.ndarray) -> np.ndarray:
-        """Sorted positions (into self.points / self.order) of points in cells meeting [lo, hi]."""
-        a = np.floor((lo - self.lower) / self.cell).astype(np.int64)
-        b = np.floor((hi - self.lower) / self.cell).astype(np.int64)
-        a = np.maximum(a, 0)
-        b = np.minimum(b, self.dims - 1)
+    def cells_in_box(self, lo: np.ndarray, hi: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """Non-empty cells meeting the world box [lo, hi]: (linear ids (C,), centres (C, 3))."""
+        a = np.maximum(np.floor((lo - self.lower) / self.cell).astype(np.int64), 0)
+        b = np.minimum(np.floor((hi - self.lower) / self.cell).astype(np.int64), self.dims - 1)
         if np.any(b < a):
-            return np.empty(0, dtype=np.int64)
+            return np.empty(0, dtype=np.int64), np.empty((0, 3))
         ix = np.arange(a[0], b[0] + 1)
         iy = np.arange(a[1], b[1] + 1)
-        col = (ix[:, None] * self.dims[1] + iy[None, :]).reshape(-1) * self.dims[2]
-        s = self.start[col + a[2]]
-        e = self.start[col + b[2] + 1]
-        lengths = e - s
+        iz = np.arange(a[2], b[2] + 1)
+        ids = ((ix[:, None, None] * self.dims[1] + iy[None, :, None]) * self.dims[2] + iz).reshape(-1)
+        ids = ids[self.start[ids + 1] > self.start[ids]]
+        ijk = np.empty((ids.size, 3))
+        ijk[:, 2] = ids % self.dims[2]
+        rest = ids // self.dims[2]
+        ijk[:, 1] = rest % self.dims[1]
+        ijk[:, 0] = rest // self.dims[1]
+        return ids, self.lower + (ijk + 0.5) * self.cell
+
+    def positions_of_cells(self, ids: np.ndarray) -> np.ndarray:
+        """Positions (into self.points / self.order) of all points in the given cells."""
+        s = self.start[ids]
+        lengths = self.start[ids + 1] - s
         total = int(lengths.sum())
         if total == 0:
             return np.empty(0, dtype=np.int64)
-        nz = lengths > 0
-        s, lengths = s[nz], lengths[nz]
-        # concatenated ranges s[i] .. s[i] + lengths[i]
+        # concatenated ranges s[i] .. s[i] + lengths[i] (all lengths > 0)
         out = np.ones(total, dtype=np.int64)
         out[0] = s[0]
         ends = np.cumsum(lengths)[:-1]
@@ -117,7 +123,8 @@ class RobotObjectDistance:
         self._box_center_G = np.array([s.center for s in self.sdfs])
         self._box_half_G = np.array([0.5 * (s.mesh_upper - s.mesh_lower) for s in self.sdfs])
         self._radius = np.array([s.radius for s in self.sdfs])
-        self._step = max(2.0 * cloud_W.spacing, 1e-3)
+        self._cell_half_diagonal = 0.5 * np.sqrt(3.0) * bucket_size
+        self._last_deepest = np.zeros(len(links), dtype=np.int64)
         self._q: np.ndarray | None = None
         self._R_WG = np.zeros((len(links), 3, 3))
         self._p_WG = np.zeros((len(links), 3))
@@ -218,37 +225,47 @@ class RobotObjectDistance:
     # ------------------------------------------------------------------ search
     def _points_near_link(self, link: int, delta: float) -> tuple[np.ndarray, np.ndarray]:
         """Cloud indices and p_G of every point whose distance to link's mesh box (in G)
-        is <= delta: a superset of the points with signed distance <= delta."""
-        R = self._R_WG[link]
-        c_W = R @ self._box_center_G[link] + self._p_WG[link]
-        half_G = self._box_half_G[link] + delta
-        half_W = np.abs(R) @ half_G
-        pos = self._buckets.in_box(c_W - half_W, c_W + half_W)
+        is <= delta: a superset of the points with signed distance <= delta (the SDF is
+        never below the distance to the mesh box)."""
+        R, p_WG = self._R_WG[link], self._p_WG[link]
+        c_G, half_G = self._box_center_G[link], self._box_half_G[link]
+        c_W = R @ c_G + p_WG
+        half_W = np.abs(R) @ (half_G + delta)
+        ids, centres_W = self._buckets.cells_in_box(c_W - half_W, c_W + half_W)
+        if ids.size == 0:
+            return ids, np.empty((0, 3))
+        # a cell can hold a near point only if its centre is within delta + half diagonal
+        excess = np.abs((centres_W - p_WG) @ R - c_G) - half_G
+        np.maximum(excess, 0.0, out=excess)
+        reach = delta + self._cell_half_diagonal + _BOX_SLACK
+        ids = ids[np.einsum("ij,ij->i", excess, excess) <= reach * reach]
+        pos = self._buckets.positions_of_cells(ids)
         if pos.size == 0:
             return pos, np.empty((0, 3))
-        p_G = self._to_G(link, self._buckets.points[pos])
-        excess = np.abs(p_G - self._box_center_G[link]) - self._box_half_G[link]
+        p_G = (self._buckets.points[pos] - p_WG) @ R
+        excess = np.abs(p_G - c_G) - half_G
         np.maximum(excess, 0.0, out=excess)
         near = np.einsum("ij,ij->i", excess, excess) <= (delta + _BOX_SLACK) ** 2
         return self._buckets.order[pos[near]], p_G[near]
 
     def _deepest_of_link(self, link: int) -> tuple[int, float]:
+        # an upper bound of the minimum from seed points: the cloud point nearest the
+        # link's box centre and the link's previous deepest point
         R = self._R_WG[link]
         c_W = R @ self._box_center_G[link] + self._p_WG[link]
-        r0, _ = self.cloud_W.tree.query(c_W)
-        delta = max(float(r0) - self._radius[link], 0.0) + self._step
-        for _ in range(64):
-            idx, p_G = self._points_near_link(link, delta)
-            if idx.size:
-                d = self.sdfs[link].distance(p_G)
-                k = int(np.argmin(d))
-                best = float(d[k])
-                if best <= delta:
-                    return int(idx[k]), best
-                delta = best  # every point outside has d > delta; one more round is exact
-            else:
-                delta = 2.0 * delta + self._step
-        raise RuntimeError("deepest point search did not terminate")  # pragma: no cover
+        _, nearest = self.cloud_W.tree.query(c_W)
+        seeds = np.array([int(nearest), int(self._last_deepest[link])])
+        upper = self.sdfs[link].distance(self._to_G(link, self.cloud_W.points[seeds]))
+        k = int(np.argmin(upper))
+        best_index, best = int(seeds[k]), float(upper[k])
+        idx, p_G = self._points_near_link(link, max(best, 0.0))
+        if idx.size:
+            d = self.sdfs[link].distance(p_G)
+            k = int(np.argmin(d))
+            if d[k] < best:
+                best_index, best = int(idx[k]), float(d[k])
+        self._last_deepest[link] = best_index
+        return best_index, best
 
     def deepest_points(self, q: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """For every link, the cloud point of least signed distance over the whole cloud.
