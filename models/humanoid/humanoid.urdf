@@ -979,7 +979,7 @@
     <child link="l_shoulder_pitch_link"/>
     <origin xyz="0 0.144 0.16" rpy="0 0 0"/>
     <axis xyz="0 1 0"/>
-    <limit lower="-3.14159265" upper="1.57079633" effort="60" velocity="3"/>
+    <limit lower="-3.14159265358979" upper="1.5707963267949" effort="60" velocity="3"/>
   </joint>
   <joint name="l_shoulder_roll" type="revolute">
     <parent link="l_shoulder_pitch_link"/>
@@ -1127,7 +1127,7 @@
     <child link="r_shoulder_pitch_link"/>
     <origin xyz="0 -0.144 0.16" rpy="-0 0 -0"/>
     <axis xyz="0 1 0"/>
-    <limit lower="-3.14159265" upper="1.57079633" effort="60" velocity="3"/>
+    <limit lower="-3.14159265358979" upper="1.5707963267949" effort="60" velocity="3"/>
   </joint>
   <joint name="r_shoulder_roll" type="revolute">
     <parent link="r_shoulder_pitch_link"/>

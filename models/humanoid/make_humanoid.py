@@ -110,11 +110,11 @@ LIMITS = {
     "flexion": (0.0, 1.6, 2, 3),
     # thumb opposition: about the palm's long axis; positive swings the thumb in front of the palm face.
     "thumb_opposition": (0.0, 1.6, 2, 3),
-    # legs: hip yaw positive turns the toes outward... (left: toward +y); roll positive = abduction.
+    # legs: hip yaw positive turns the toes outward; hip roll positive is abduction.
     "hip_yaw": (-0.8, 0.8, 100, 3), "hip_roll": (-0.5, 0.5, 150, 3),
     # hip pitch negative swings the thigh forward; knee positive flexes (shank backward).
     "hip_pitch": (-1.8, 0.8, 200, 3), "knee_pitch": (0.0, 2.6, 200, 3),
-    # ankle pitch positive: toes down; ankle roll positive: sole tilts to face inward... (left).
+    # ankle pitch positive: toes down; ankle roll positive: the sole tilts to face outward.
     "ankle_pitch": (-1.3, 1.0, 150, 3), "ankle_roll": (-0.6, 0.6, 100, 3),
 }
 
@@ -402,7 +402,7 @@ def joint_xml(j: Joint) -> str:
     return (f'  <joint name="{j.name}" type="revolute">\n{note}'
             f'    <parent link="{j.parent}"/>\n    <child link="{j.child}"/>\n'
             f'    <origin xyz="{_fmt(j.xyz)}" rpy="{_fmt(j.rpy)}"/>\n    <axis xyz="{_fmt(j.axis)}"/>\n'
-            f'    <limit lower="{lo:.9g}" upper="{hi:.9g}" effort="{effort:g}" velocity="{velocity:g}"/>\n'
+            f'    <limit lower="{lo:.15g}" upper="{hi:.15g}" effort="{effort:g}" velocity="{velocity:g}"/>\n'
             f'  </joint>\n')
 
 
