@@ -1,6 +1,57 @@
-"""The generic SIPCC solver: problem interface, MPCC step, exchange loop."""
+"""The generic SIPCC solver: problem interface, MPCC step, exchange loop (paper Sec. III, Alg. 1)."""
 
+from sipcc_drake.sipcc.evaluation import ExtraConstraints, PointEvaluation, evaluate_point, merit, violation_vector
+from sipcc_drake.sipcc.mpcc import MpccProgram, MpccStep, build_mpcc, solve_mpcc
 from sipcc_drake.sipcc.oracle import DeepestPointOracle, Oracle, OracleQuery
 from sipcc_drake.sipcc.problem import SipccProblem
+from sipcc_drake.sipcc.result import (
+    IterationRecord,
+    PhaseTimings,
+    SipccMetrics,
+    SipccResult,
+    SipccStatus,
+    evaluate_success,
+    metrics_from_evaluation,
+)
+from sipcc_drake.sipcc.settings import (
+    ComplementaritySchedule,
+    ExchangeSettings,
+    LineSearchSettings,
+    MeritWeights,
+    MpccSettings,
+    SipccSettings,
+    TerminationSettings,
+)
+from sipcc_drake.sipcc.solver import SipccState, solve_sipcc
 
-__all__ = ["DeepestPointOracle", "Oracle", "OracleQuery", "SipccProblem"]
+__all__ = [
+    "ComplementaritySchedule",
+    "DeepestPointOracle",
+    "ExchangeSettings",
+    "ExtraConstraints",
+    "IterationRecord",
+    "LineSearchSettings",
+    "MeritWeights",
+    "MpccProgram",
+    "MpccSettings",
+    "MpccStep",
+    "Oracle",
+    "OracleQuery",
+    "PhaseTimings",
+    "PointEvaluation",
+    "SipccMetrics",
+    "SipccProblem",
+    "SipccResult",
+    "SipccSettings",
+    "SipccState",
+    "SipccStatus",
+    "TerminationSettings",
+    "build_mpcc",
+    "evaluate_point",
+    "evaluate_success",
+    "merit",
+    "metrics_from_evaluation",
+    "solve_mpcc",
+    "solve_sipcc",
+    "violation_vector",
+]

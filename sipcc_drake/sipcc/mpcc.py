@@ -1,0 +1,375 @@
+"""The instantiated MPCC of one outer iteration (paper problem (3), relaxed as in Sec. III.C).
+
+Variables x (n,) and Z (N, r). Constraints: bounds on x (optionally a box around x_k); Z >= 0;
+the conic rows A_i z_i >= 0 as one sparse linear constraint; the aggregate s = 0 (linear when the
+problem says so, else one custom evaluator); g(x, y_i) >= 0 and g(x, y_i) * z_i[normal] <= tau as
+one evaluator of 2N rows over [x, Z[:, normal]]; the problem's extra constraints on x. Objective:
+one custom cost with its gradient.
+
+Evaluators receive AutoDiffXd from SNOPT (and floats plus AutoDiffXd from Ipopt). Each computes
+its Jacobian with respect to its own bound variables in numpy; when the incoming derivative seed
+is the identity (what both solvers send), the Jacobian is returned as the gradient directly,
+otherwise chained with the seed.
+"""
+
+from __future__ import annotations
+
+import logging
+import time
+from dataclasses import dataclass, field
+from typing import Any
+
+import numpy as np
+import scipy.sparse as sp
+from pydrake.autodiffutils import AutoDiffXd, ExtractGradient, ExtractValue, InitializeAutoDiff
+from pydrake.solvers import (
+    IpoptSolver,
+    MathematicalProgram,
+    SnoptSolver,
+    SolutionResult,
+    SolverOptions,
+)
+
+from sipcc_drake.errors import InputError, SipccError
+from sipcc_drake.sipcc.problem import SipccProblem
+from sipcc_drake.sipcc.settings import MpccSettings
+
+logger = logging.getLogger(__name__)
+
+
+def _split(v: np.ndarray) -> tuple[np.ndarray, np.ndarray | None]:
+    """Values and derivative seed of an evaluator input (seed None for floats)."""
+    if v.dtype == object:
+        return ExtractValue(v).ravel(), ExtractGradient(v)
+    return np.asarray(v, dtype=float), None
+
+
+def _is_identity(seed: np.ndarray) -> bool:
+    n, m = seed.shape
+    return n == m and np.count_nonzero(seed) == n and bool(np.all(seed.diagonal() == 1.0))
+
+
+def _pack(values: np.ndarray, jacobian: np.ndarray, seed: np.ndarray | None) -> np.ndarray:
+    """Return floats, or AutoDiffXd carrying J (fast path) or J @ seed."""
+    if seed is None:
+        return values
+    if not _is_identity(seed):
+        jacobian = jacobian @ seed
+    return InitializeAutoDiff(values, jacobian).ravel()
+
+
+class _Counter:
+    """Evaluator calls per evaluator name."""
+
+    def __init__(self) -> None:
+        self.calls: dict[str, int] = {}
+
+    def hit(self, name: str) -> None:
+        self.calls[name] = self.calls.get(name, 0) + 1
+
+    @property
+    def total(self) -> int:
+        return sum(self.calls.values())
+
+
+class _ContactEvaluator:
+    """Rows 0..N-1: g(x, y_i); rows N..2N-1: g(x, y_i) * z_i[normal] (2N rows over [x, zN]).
+
+    Without forces (r = 0) only the first N rows, over x.
+    """
+
+    def __init__(self, problem: SipccProblem, Y: np.ndarray, with_forces: bool, counter: _Counter) -> None:
+        self.problem, self.Y, self.with_forces, self.counter = problem, Y, with_forces, counter
+        self.n, self.N = problem.num_variables, len(Y)
+
+    def values_and_jacobian(self, v: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        n, N = self.n, self.N
+        x = v[:n]
+        g, Jg = self.problem.constraint(x, self.Y)
+        g = np.asarray(g, dtype=float).ravel()
+        if not self.with_forces:
+            return g, np.asarray(Jg, dtype=float)
+        zN = v[n:]
+        J = np.zeros((2 * N, n + N))
+        J[:N, :n] = Jg
+        J[N:, :n] = zN[:, None] * Jg
+        J[N + np.arange(N), n + np.arange(N)] = g
+        return np.concatenate([g, g * zN]), J
+
+    def __call__(self, v: np.ndarray) -> np.ndarray:
+        self.counter.hit("contact")
+        values, seed = _split(v)
+        out, J = self.values_and_jacobian(values)
+        return _pack(out, J, seed)
+
+    def sparsity_pattern(self) -> list[tuple[int, int]]:
+        """Row i depends on the x entries of constraint_sparsity; row N+i also on z_i."""
+        S = np.asarray(self.problem.constraint_sparsity(self.Y), dtype=bool)
+        rows, cols = np.nonzero(S)
+        pattern = list(zip(rows.tolist(), cols.tolist()))
+        if self.with_forces:
+            pattern += list(zip((rows + self.N).tolist(), cols.tolist()))
+            pattern += [(self.N + i, self.n + i) for i in range(self.N)]
+        return pattern
+
+
+class _AggregateEvaluator:
+    """s(x, Y, Z) over [x, vec(Z)], for problems whose aggregate is not linear."""
+
+    def __init__(self, problem: SipccProblem, Y: np.ndarray, counter: _Counter) -> None:
+        self.problem, self.Y, self.counter = problem, Y, counter
+        self.n, self.N, self.r = problem.num_variables, len(Y), problem.force_dim
+
+    def values_and_jacobian(self, v: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        x, Z = v[: self.n], v[self.n :].reshape(self.N, self.r)
+        s, ds_dx, ds_dZ = self.problem.aggregate(x, self.Y, Z)
+        return np.asarray(s, dtype=float).ravel(), np.hstack([ds_dx, ds_dZ])
+
+    def __call__(self, v: np.ndarray) -> np.ndarray:
+        self.counter.hit("aggregate")
+        values, seed = _split(v)
+        out, J = self.values_and_jacobian(values)
+        return _pack(out, J, seed)
+
+
+class _ObjectiveEvaluator:
+    """f(x, Y, Z) over [x, vec(Z)] with its gradient."""
+
+    def __init__(self, problem: SipccProblem, Y: np.ndarray, counter: _Counter) -> None:
+        self.problem, self.Y, self.counter = problem, Y, counter
+        self.n, self.N, self.r = problem.num_variables, len(Y), problem.force_dim
+
+    def __call__(self, v: np.ndarray) -> Any:
+        self.counter.hit("objective")
+        values, seed = _split(v)
+        x, Z = values[: self.n], values[self.n :].reshape(self.N, self.r)
+        f, df_dx, df_dZ = self.problem.objective(x, self.Y, Z)
+        if seed is None:
+            return float(f)
+        grad = np.concatenate([np.asarray(df_dx, float).ravel(), np.asarray(df_dZ, float).ravel()])
+        if not _is_identity(seed):
+            grad = grad @ seed
+        return AutoDiffXd(float(f), grad)
+
+
+@dataclass
+class MpccProgram:
+    """An inspectable instantiated MPCC (problem (3)) around the iterate (x_k, Z_k).
+
+    prog: the Drake MathematicalProgram. x_vars: (n,) and Z_vars: (N, r) its decision variables.
+    bindings: name -> Binding (or list of bindings for "extra"); names among "x_bounds",
+    "z_bounds", "conic", "aggregate", "contact", "objective", "extra".
+    contact_evaluator: the Python evaluator behind bindings["contact"] (None when N = 0).
+    """
+
+    prog: MathematicalProgram
+    x_vars: np.ndarray
+    Z_vars: np.ndarray
+    bindings: dict[str, Any]
+    problem: SipccProblem
+    Y: np.ndarray
+    x_k: np.ndarray
+    Z_k: np.ndarray
+    tau: float
+    major_iterations: int
+    contact_evaluator: _ContactEvaluator | None = None
+    aggregate_evaluator: _AggregateEvaluator | None = None
+    counter: _Counter = field(default_factory=_Counter)
+
+
+@dataclass(frozen=True)
+class MpccStep:
+    """The endpoint (x_d, Z_d) of one MPCC solve, whatever the solver's verdict.
+
+    status: "solved", "iteration_limit", "infeasible" or "failed". info: the solver's code (SNOPT
+    info, Ipopt status). success: the solver claimed a solution. time_s: wall-clock of the solve.
+    evaluator_calls: Python evaluator calls during the solve.
+    """
+
+    x_d: np.ndarray
+    Z_d: np.ndarray
+    status: str
+    info: int
+    success: bool
+    time_s: float
+    evaluator_calls: int
+    solver: str
+
+
+def build_mpcc(
+    problem: SipccProblem,
+    x_k: np.ndarray,
+    Y: np.ndarray,
+    Z_k: np.ndarray,
+    tau: float,
+    settings: MpccSettings,
+    *,
+    major_iterations: int | None = None,
+) -> MpccProgram:
+    """Instantiate problem (3) at the index set Y (N, p), warm-started from x_k (n,), Z_k (N, r).
+
+    tau: the complementarity relaxation g_i * z_i[normal] <= tau. major_iterations: the solver's
+    major-iteration limit for this build (default settings.major_iterations_initial).
+    """
+    n, r = problem.num_variables, problem.force_dim
+    x_k = np.asarray(x_k, dtype=float).ravel()
+    Y = np.asarray(Y, dtype=float).reshape(-1, problem.index_dim)
+    N = len(Y)
+    Z_k = np.asarray(Z_k, dtype=float).reshape(N, r)
+    if x_k.shape != (n,):
+        raise InputError(f"build_mpcc: x_k has shape {x_k.shape}; expected ({n},)")
+
+    prog = MathematicalProgram()
+    x_vars = prog.NewContinuousVariables(n, "x")
+    Z_vars = prog.NewContinuousVariables(N, r, "z") if N * r else np.empty((N, r), dtype=object)
+    counter = _Counter()
+    bindings: dict[str, Any] = {}
+
+    lb, ub = (np.asarray(b, dtype=float).ravel() for b in problem.variable_bounds())
+    if settings.trust_region is not None:
+        centre = np.clip(x_k, lb, ub)
+        lb = np.maximum(lb, centre - settings.trust_region)
+        ub = np.minimum(ub, centre + settings.trust_region)
+    bindings["x_bounds"] = prog.AddBoundingBoxConstraint(lb, ub, x_vars)
+
+    z_flat = Z_vars.ravel()
+    if N * r:
+        bindings["z_bounds"] = prog.AddBoundingBoxConstraint(0.0, np.inf, z_flat)
+        A = np.asarray(problem.conic_matrix(Y), dtype=float)
+        m_h = A.shape[1] if A.ndim == 3 else 0
+        if m_h:
+            i, a, b = np.meshgrid(np.arange(N), np.arange(m_h), np.arange(r), indexing="ij")
+            A_sparse = sp.csc_matrix(
+                (A.ravel(), ((i * m_h + a).ravel(), (i * r + b).ravel())), shape=(N * m_h, N * r)
+            )
+            A_sparse.eliminate_zeros()
+            bindings["conic"] = prog.AddLinearConstraint(
+                A_sparse, np.zeros(N * m_h), np.full(N * m_h, np.inf), z_flat
+            )
+
+    aggregate_evaluator = None
+    if problem.num_aggregate:
+        if problem.aggregate_is_linear:
+            if N * r:
+                s0, B = problem.aggregate_linear(Y)
+                B = sp.csc_matrix(np.asarray(B, dtype=float)) if not sp.issparse(B) else sp.csc_matrix(B)
+                s0 = np.asarray(s0, dtype=float).ravel()
+                bindings["aggregate"] = prog.AddLinearEqualityConstraint(B, -s0, z_flat)
+        else:
+            aggregate_evaluator = _AggregateEvaluator(problem, Y, counter)
+            zeros = np.zeros(problem.num_aggregate)
+            agg_vars = np.concatenate([x_vars, z_flat])
+            bindings["aggregate"] = prog.AddConstraint(aggregate_evaluator, zeros, zeros, agg_vars, "aggregate")
+
+    contact_evaluator = None
+    if N:
+        with_forces = r > 0
+        contact_evaluator = _ContactEvaluator(problem, Y, with_forces, counter)
+        if with_forces:
+            lower = np.concatenate([np.zeros(N), np.full(N, -np.inf)])
+            upper = np.concatenate([np.full(N, np.inf), np.full(N, tau)])
+            contact_vars = np.concatenate([x_vars, Z_vars[:, problem.normal_force_index]])
+        else:
+            lower, upper, contact_vars = np.zeros(N), np.full(N, np.inf), x_vars
+        binding = prog.AddConstraint(contact_evaluator, lower, upper, contact_vars, "contact")
+        binding.evaluator().SetGradientSparsityPattern(contact_evaluator.sparsity_pattern())
+        bindings["contact"] = binding
+
+    bindings["objective"] = prog.AddCost(
+        _ObjectiveEvaluator(problem, Y, counter), np.concatenate([x_vars, z_flat])
+    )
+    bindings["extra"] = list(problem.add_extra_constraints(prog, x_vars))
+
+    prog.SetInitialGuess(x_vars, x_k)
+    if N * r:
+        prog.SetInitialGuess(z_flat, np.maximum(Z_k.ravel(), 0.0))
+    return MpccProgram(
+        prog=prog,
+        x_vars=x_vars,
+        Z_vars=Z_vars,
+        bindings=bindings,
+        problem=problem,
+        Y=Y,
+        x_k=x_k,
+        Z_k=Z_k,
+        tau=float(tau),
+        major_iterations=int(major_iterations or settings.major_iterations_initial),
+        contact_evaluator=contact_evaluator,
+        aggregate_evaluator=aggregate_evaluator,
+        counter=counter,
+    )
+
+
+def _status_of(result: Any) -> str:
+    code = result.get_solution_result()
+    if code == SolutionResult.kSolutionFound:
+        return "solved"
+    if code == SolutionResult.kIterationLimit:
+        return "iteration_limit"
+    if code in (SolutionResult.kInfeasibleConstraints, SolutionResult.kInfeasibleOrUnbounded):
+        return "infeasible"
+    return "failed"
+
+
+def _solver_and_options(mpcc: MpccProgram, settings: MpccSettings) -> tuple[Any, SolverOptions]:
+    options = SolverOptions()
+    if settings.solver == "snopt":
+        solver = SnoptSolver()
+        sid = solver.solver_id()
+        options.SetOption(sid, "Major iterations limit", mpcc.major_iterations)
+        options.SetOption(sid, "Iterations limit", settings.minor_iterations_limit)
+        if settings.major_step_limit is not None:
+            options.SetOption(sid, "Major step limit", float(settings.major_step_limit))
+        if settings.feasibility_tolerance is not None:
+            options.SetOption(sid, "Major feasibility tolerance", float(settings.feasibility_tolerance))
+        if settings.optimality_tolerance is not None:
+            options.SetOption(sid, "Major optimality tolerance", float(settings.optimality_tolerance))
+    else:
+        solver = IpoptSolver()
+        sid = solver.solver_id()
+        options.SetOption(sid, "max_iter", mpcc.major_iterations)
+        options.SetOption(sid, "print_level", 0)
+        if settings.feasibility_tolerance is not None:
+            options.SetOption(sid, "constr_viol_tol", float(settings.feasibility_tolerance))
+        if settings.optimality_tolerance is not None:
+            options.SetOption(sid, "tol", float(settings.optimality_tolerance))
+    if not solver.available():
+        raise InputError(f"MpccSettings.solver: {settings.solver!r} is not available in this Drake build")
+    for name, value in settings.solver_options.items():
+        options.SetOption(sid, name, value)
+    return solver, options
+
+
+def solve_mpcc(mpcc: MpccProgram, settings: MpccSettings) -> MpccStep:
+    """Solve the MPCC; the endpoint is result.GetSolution even on iteration limit or infeasibility."""
+    solver, options = _solver_and_options(mpcc, settings)
+    calls_before = mpcc.counter.total
+    t0 = time.perf_counter()
+    try:
+        result = solver.Solve(mpcc.prog, None, options)
+    except RuntimeError as e:
+        raise SipccError(f"solve_mpcc: {settings.solver} raised while solving the MPCC: {e}") from e
+    elapsed = time.perf_counter() - t0
+    status = _status_of(result)
+    x_d = np.asarray(result.GetSolution(mpcc.x_vars), dtype=float)
+    N, r = mpcc.Z_vars.shape
+    Z_d = np.asarray(result.GetSolution(mpcc.Z_vars.ravel()), dtype=float).reshape(N, r) if N * r else mpcc.Z_k
+    if not (np.all(np.isfinite(x_d)) and np.all(np.isfinite(Z_d))):
+        logger.warning("MPCC solve returned non-finite values; the step is discarded")
+        x_d, Z_d, status = mpcc.x_k.copy(), mpcc.Z_k.copy(), "failed"
+    details = result.get_solver_details()
+    info = int(getattr(details, "info", getattr(details, "status", -1)))
+    logger.debug(
+        "MPCC %s: N=%d status=%s info=%d time=%.3fs calls=%d",
+        settings.solver, N, status, info, elapsed, mpcc.counter.total - calls_before,
+    )
+    return MpccStep(
+        x_d=x_d,
+        Z_d=Z_d,
+        status=status,
+        info=info,
+        success=bool(result.is_success()),
+        time_s=elapsed,
+        evaluator_calls=mpcc.counter.total - calls_before,
+        solver=settings.solver,
+    )

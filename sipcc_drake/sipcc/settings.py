@@ -1,0 +1,252 @@
+"""Settings of the SIPCC solver (paper Sec. III.B-E, Algorithm 1), one frozen dataclass per concern.
+
+The defaults live here and only here; apps read them from these classes. Units are SI; "paper"
+gives the value used in the paper's experiments where there is one.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+from typing import Any
+
+from sipcc_drake.errors import InputError
+
+_SOLVERS = ("snopt", "ipopt")
+
+
+def _require(condition: bool, name: str, message: str) -> None:
+    if not condition:
+        raise InputError(f"{name}: {message}")
+
+
+@dataclass(frozen=True)
+class TerminationSettings:
+    """When the outer loop stops.
+
+    Converged means the paper's success test (Sec. V), evaluated afresh at the returned iterate by
+    :func:`sipcc_drake.sipcc.result.evaluate_success`:
+    ``sum over groups of max(0, -g*) < penetration_tolerance`` and
+    ``complementarity gap < complementarity_gap_tolerance`` and
+    ``||s||_2 < balance_tolerance`` (and, only if set finite, the extra-constraint violation
+    below ``extra_constraint_tolerance`` and the accepted step ``alpha * ||dx||_2`` below
+    ``step_tolerance``).
+
+    How eps_x enters: Algorithm 1 line 29 also asks for a small step, but the paper's experiments
+    stop on the success test alone, so ``step_tolerance`` defaults to inf (not tested). Set it
+    finite to require, in addition, ``alpha * ||x_d - x_k||_2 <= step_tolerance``.
+    """
+
+    #: N_outer^max, outer iterations at most (count). Paper: not given; its runs took 8-24.
+    max_outer_iterations: int = 50
+    #: wall-clock budget of one solve_sipcc (s), checked between phases; inf = none. An MPCC solve
+    #: in progress is not interrupted (SNOPT's "Time limit" does not stop a CPU-bound solve), so
+    #: a run can overshoot by one MPCC solve, bounded by MpccSettings' iteration limits.
+    time_limit_s: float = math.inf
+    #: eps_x, accepted step length alpha * ||dx||_2 (units of x); inf = not tested (paper's runs).
+    step_tolerance: float = math.inf
+    #: eps_gap, sum_i z_i[normal] * |g(x, y_i)| (units of z times units of g; grasp: N*m). Paper: 1e-2.
+    complementarity_gap_tolerance: float = 1e-2
+    #: eps_s, ||s(x, Y, Z)||_2 (units of s; grasp: N and N*m mixed). Paper: 1e-2.
+    balance_tolerance: float = 1e-2
+    #: eps_p, sum over groups of max(0, -min_y g(x, y)) (units of g; grasp: m). Paper: 1e-3.
+    penetration_tolerance: float = 1e-3
+    #: sum of violations of the problem's extra constraints (their own units); inf = not tested,
+    #: as in the paper's success test. The grasp may want e.g. 1e-4 (self-collision, metres).
+    extra_constraint_tolerance: float = math.inf
+    #: stop with status "failed" after this many consecutive outer iterations whose MPCC reported
+    #: infeasibility; None = never (then the run ends on max_outer_iterations). Ours, not the paper's.
+    max_consecutive_infeasible: int | None = 10
+
+    def __post_init__(self) -> None:
+        _require(self.max_outer_iterations >= 1, "TerminationSettings.max_outer_iterations", "must be >= 1")
+        _require(self.time_limit_s > 0, "TerminationSettings.time_limit_s", "must be > 0 (inf for none)")
+        for name in (
+            "step_tolerance",
+            "complementarity_gap_tolerance",
+            "balance_tolerance",
+            "penetration_tolerance",
+            "extra_constraint_tolerance",
+        ):
+            _require(getattr(self, name) > 0, f"TerminationSettings.{name}", "must be > 0 (inf to disable)")
+        _require(
+            self.max_consecutive_infeasible is None or self.max_consecutive_infeasible >= 1,
+            "TerminationSettings.max_consecutive_infeasible",
+            "must be None or >= 1",
+        )
+
+
+@dataclass(frozen=True)
+class ComplementaritySchedule:
+    """Relaxation g_i * z_i[normal] <= tau_k of the MPCC at outer iteration k (paper Sec. III.C).
+
+    ``tau_k = max(initial * rate**k, minimum)``; paper e.g. 0.01 * 0.2^k floored at 1e-7.
+    (Algorithm 1 line 9 writes tau_0 <- z^T g(x_k, Y); we use the schedule of Sec. III.C.)
+    """
+
+    #: tau_0 (units of z times units of g; grasp: N*m). Paper: 0.01.
+    initial: float = 1e-2
+    #: geometric rate per outer iteration (dimensionless, in (0, 1]). Paper: 0.2.
+    rate: float = 0.2
+    #: tau_min, the floor (same units as initial). Paper: 1e-7.
+    minimum: float = 1e-7
+
+    def __post_init__(self) -> None:
+        _require(self.initial > 0, "ComplementaritySchedule.initial", "must be > 0")
+        _require(0 < self.rate <= 1, "ComplementaritySchedule.rate", "must be in (0, 1]")
+        _require(0 <= self.minimum <= self.initial, "ComplementaritySchedule.minimum", "must be in [0, initial]")
+
+    def tau(self, k: int) -> float:
+        """tau_k for outer iteration k >= 0."""
+        return max(self.initial * self.rate**k, self.minimum)
+
+
+@dataclass(frozen=True)
+class ExchangeSettings:
+    """Which index points survive from one outer iteration to the next (paper Sec. III.B).
+
+    A point is kept while it carries force or is near: ``z_i[normal] >= force_threshold`` OR
+    ``g(x_k, y_i) <= distance_threshold``; it is dropped only when both far and unloaded. This is
+    the paper's text ("we delete the index points whose distances to the robot are bigger than a
+    threshold and the forces ... are smaller than some other threshold"); Algorithm 1 line 5
+    writes AND for keeping, which would drop a touching but unloaded point or a loaded point that
+    separated, and we read it as a typo.
+    """
+
+    #: z_min (units of z; grasp: N). Paper: not given.
+    force_threshold: float = 1e-4
+    #: g_max (units of g; grasp: m). Paper: not given.
+    distance_threshold: float = 1e-2
+    #: new points closer than this (problem.index_distance units; grasp: 1e-3 m) to a kept point
+    #: or to an earlier new point are not added.
+    min_index_separation: float = 1e-3
+    #: at most this many new oracle points per outer iteration (count); None = all.
+    max_new_points: int | None = None
+
+    def __post_init__(self) -> None:
+        _require(self.force_threshold >= 0, "ExchangeSettings.force_threshold", "must be >= 0")
+        _require(self.min_index_separation >= 0, "ExchangeSettings.min_index_separation", "must be >= 0")
+        _require(
+            self.max_new_points is None or self.max_new_points >= 1,
+            "ExchangeSettings.max_new_points",
+            "must be None or >= 1",
+        )
+
+
+@dataclass(frozen=True)
+class MeritWeights:
+    """Weights of the violation families in v of the merit phi = f + mu * ||v||_1 (paper eq. (5)).
+
+    The families are in different units (paper Sec. III.D allows a weight per entry).
+    """
+
+    #: min(g(x, y_i), 0) at the index points (per unit of g).
+    constraint: float = 1.0
+    #: min(A_i z_i, 0), the pointwise conic constraint (per unit of z).
+    conic: float = 1.0
+    #: |g(x, y_i) * z_i[normal]|, the complementarity term (per unit of g*z).
+    complementarity: float = 1.0
+    #: s(x, Y, Z), the aggregate (balance) equality (per unit of s).
+    balance: float = 1.0
+    #: sum over groups of min(g*, 0), the max-violation term (per unit of g).
+    max_violation: float = 1.0
+    #: violations of the problem's extra constraints on x, against their bounds.
+    extra: float = 1.0
+
+
+@dataclass(frozen=True)
+class LineSearchSettings:
+    """Backtracking on the merit phi = f + mu_k * ||v||_1 (paper Sec. III.D).
+
+    A step is accepted at the first alpha in 1, shrink, shrink^2, ... with
+    phi(alpha) <= phi(0) (Algorithm 1 line 20). When none is accepted within max_backtracks,
+    the last (smallest) trial is taken, as Algorithm 1 line 28 does.
+    mu_k = max(mu_floor, 2 * (grad f . p) / ||v(x_k)||_1) (eq. (6), doubled); when
+    ||v(x_k)||_1 <= violation_zero the ratio is undefined and mu_k = max(mu_floor, mu_{k-1}).
+    """
+
+    #: alpha <- shrink * alpha per backtrack (dimensionless). Paper: 0.8.
+    shrink: float = 0.8
+    #: N_inner^max, trial steps after the full one (count). Paper: not given.
+    max_backtracks: int = 10
+    #: g_min: when the accepted point has min_y g <= g_min, the deepest points of the groups at or
+    #: below it join the next index set (units of g; grasp: m). Paper: -1e-3.
+    penetration_limit: float = -1e-3
+    #: weights of the violation families in v.
+    weights: MeritWeights = field(default_factory=MeritWeights)
+    #: lower bound on mu_k (units of f per unit of weighted violation).
+    mu_floor: float = 1.0
+    #: ||v||_1 at or below this counts as zero in eq. (6).
+    violation_zero: float = 1e-12
+
+    def __post_init__(self) -> None:
+        _require(0 < self.shrink < 1, "LineSearchSettings.shrink", "must be in (0, 1)")
+        _require(self.max_backtracks >= 0, "LineSearchSettings.max_backtracks", "must be >= 0")
+        _require(self.mu_floor > 0, "LineSearchSettings.mu_floor", "must be > 0")
+
+
+@dataclass(frozen=True)
+class MpccSettings:
+    """The inner MPCC solve (paper Sec. III.C, III.E).
+
+    ``solver_options`` is the only pass-through: each (name, value) is set verbatim on the chosen
+    solver (SNOPT names like "Major print level"; Ipopt names like "mu_strategy") after ours, so
+    it overrides them.
+    """
+
+    #: "snopt" (paper) or "ipopt".
+    solver: str = "snopt"
+    #: major iterations of the first outer iteration (SNOPT "Major iterations limit", Ipopt
+    #: max_iter) (count). Paper: e.g. 5.
+    major_iterations_initial: int = 5
+    #: added per outer iteration (count per iteration). Paper: "a few".
+    major_iterations_growth: int = 2
+    #: cap (count). Paper: 50.
+    major_iterations_max: int = 50
+    #: SNOPT "Iterations limit" (minor iterations, count); Ipopt ignores it.
+    minor_iterations_limit: int = 10000
+    #: SNOPT "Major step limit" (relative: a step is at most this times (1 + ||x||)). Paper: 0.02.
+    #: None = SNOPT's default (2.0). Ipopt has no equivalent (use trust_region).
+    major_step_limit: float | None = 0.02
+    #: half-width of a box on x around x_k intersected with the bounds (units of x, one value for
+    #: every entry); None = no box.
+    trust_region: float | None = None
+    #: SNOPT "Major feasibility tolerance" / Ipopt constr_viol_tol; None = solver default.
+    feasibility_tolerance: float | None = 1e-6
+    #: SNOPT "Major optimality tolerance" / Ipopt tol; None = solver default.
+    optimality_tolerance: float | None = 1e-6
+    #: passed through verbatim to the solver (see class docstring).
+    solver_options: dict[str, Any] = field(default_factory=dict)
+
+    def __post_init__(self) -> None:
+        _require(self.solver in _SOLVERS, "MpccSettings.solver", f"got {self.solver!r}; accepted: {_SOLVERS}")
+        _require(self.major_iterations_initial >= 1, "MpccSettings.major_iterations_initial", "must be >= 1")
+        _require(self.major_iterations_growth >= 0, "MpccSettings.major_iterations_growth", "must be >= 0")
+        _require(
+            self.major_iterations_max >= self.major_iterations_initial,
+            "MpccSettings.major_iterations_max",
+            "must be >= major_iterations_initial",
+        )
+        _require(
+            self.major_step_limit is None or self.major_step_limit > 0,
+            "MpccSettings.major_step_limit",
+            "must be None or > 0",
+        )
+        _require(
+            self.trust_region is None or self.trust_region > 0, "MpccSettings.trust_region", "must be None or > 0"
+        )
+
+    def major_iterations(self, k: int) -> int:
+        """Major-iteration limit of outer iteration k >= 0."""
+        return min(self.major_iterations_initial + self.major_iterations_growth * k, self.major_iterations_max)
+
+
+@dataclass(frozen=True)
+class SipccSettings:
+    """Everything solve_sipcc needs, grouped by concern."""
+
+    termination: TerminationSettings = field(default_factory=TerminationSettings)
+    complementarity: ComplementaritySchedule = field(default_factory=ComplementaritySchedule)
+    exchange: ExchangeSettings = field(default_factory=ExchangeSettings)
+    line_search: LineSearchSettings = field(default_factory=LineSearchSettings)
+    mpcc: MpccSettings = field(default_factory=MpccSettings)

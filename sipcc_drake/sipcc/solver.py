@@ -1,0 +1,337 @@
+"""The SIPCC outer loop (paper Algorithm 1): exchange, oracle, MPCC step, merit line search.
+
+One outer iteration k, from the iterate (x_k, Y_k, Z_k):
+
+1. Exchange: keep y_i while z_i[normal] >= z_min OR g(x_k, y_i) <= g_max (see ExchangeSettings).
+2. Add the deepest points queued by the previous line search (the g_min rule) and the oracle's
+   proposals, each at least min_index_separation from the points already in the set; new z = 0.
+3. Build the MPCC with tau_k and solve it from (x_k, Z_k): endpoint (x_d, Z_d).
+4. Backtrack on phi = f + mu_k ||v||_1 along (x_d - x_k, Z_d - Z_k); mu_k from eq. (6), doubled.
+   If the point taken has min_y g <= g_min, its deepest points join the next index set.
+5. Evaluate the success test afresh at the new iterate; stop when it passes.
+
+When the run ends without converging, the best iterate seen (least success-test violation
+scaled by the tolerances, then least objective) is returned, the start included.
+"""
+
+from __future__ import annotations
+
+import logging
+import math
+import time
+from collections.abc import Callable
+from dataclasses import dataclass
+
+import numpy as np
+
+from sipcc_drake.errors import InputError
+from sipcc_drake.sipcc.evaluation import ExtraConstraints, PointEvaluation, evaluate_point, violation_vector
+from sipcc_drake.sipcc.mpcc import build_mpcc, solve_mpcc
+from sipcc_drake.sipcc.oracle import Oracle, OracleQuery
+from sipcc_drake.sipcc.problem import SipccProblem
+from sipcc_drake.sipcc.result import (
+    IterationRecord,
+    PhaseTimings,
+    SipccMetrics,
+    SipccResult,
+    SipccStatus,
+    evaluate_success,
+    metrics_from_evaluation,
+)
+from sipcc_drake.sipcc.settings import SipccSettings
+
+logger = logging.getLogger(__name__)
+
+
+@dataclass(frozen=True)
+class SipccState:
+    """The iterate after outer iteration k, handed to the callback.
+
+    x: (n,), Y: (N, p), Z: (N, r); metrics: the success test at (x, Y, Z).
+    """
+
+    k: int
+    x: np.ndarray
+    Y: np.ndarray
+    Z: np.ndarray
+    metrics: SipccMetrics
+
+
+class _TimeUp(Exception):
+    pass
+
+
+class _Clock:
+    """Phase timings and the wall-clock limit."""
+
+    def __init__(self, limit_s: float) -> None:
+        self.start = time.perf_counter()
+        self.limit_s = limit_s
+        self.timings = PhaseTimings()
+
+    def elapsed(self) -> float:
+        return time.perf_counter() - self.start
+
+    def check(self) -> None:
+        if self.elapsed() > self.limit_s:
+            raise _TimeUp
+
+    def add(self, phase: str, t0: float) -> float:
+        dt = time.perf_counter() - t0
+        setattr(self.timings, phase, getattr(self.timings, phase) + dt)
+        return dt
+
+
+def _dedup(
+    problem: SipccProblem, existing: np.ndarray, candidates: np.ndarray, separation: float, limit: int | None
+) -> np.ndarray:
+    """Candidates at least `separation` from existing points and from each other (in order)."""
+    if len(candidates) == 0:
+        return candidates
+    chosen: list[int] = []
+    far_from_existing = np.ones(len(candidates), dtype=bool)
+    if len(existing) and separation > 0:
+        far_from_existing = np.all(problem.index_distance(candidates, existing) >= separation, axis=1)
+    among = problem.index_distance(candidates, candidates) if separation > 0 else None
+    for j in np.flatnonzero(far_from_existing):
+        if limit is not None and len(chosen) >= limit:
+            break
+        if among is not None and chosen and np.any(among[j, chosen] < separation):
+            continue
+        chosen.append(int(j))
+    return candidates[chosen]
+
+
+def _validate(problem: SipccProblem, x0: np.ndarray, initial: np.ndarray | None) -> tuple[np.ndarray, np.ndarray]:
+    x0 = np.asarray(x0, dtype=float).ravel()
+    if x0.shape != (problem.num_variables,):
+        raise InputError(f"solve_sipcc: x0 has shape {x0.shape}; expected ({problem.num_variables},)")
+    if not np.all(np.isfinite(x0)):
+        raise InputError("solve_sipcc: x0 has non-finite entries; expected finite values")
+    if initial is None:
+        initial = np.zeros((0, problem.index_dim))
+    initial = np.asarray(initial, dtype=float)
+    if initial.ndim != 2 or initial.shape[1] != problem.index_dim:
+        raise InputError(
+            f"solve_sipcc: initial_index_points has shape {initial.shape}; expected (M, {problem.index_dim})"
+        )
+    return x0, initial
+
+
+def solve_sipcc(
+    problem: SipccProblem,
+    x0: np.ndarray,
+    oracle: Oracle,
+    settings: SipccSettings = SipccSettings(),
+    *,
+    callback: Callable[[IterationRecord, SipccState], bool | None] | None = None,
+    initial_index_points: np.ndarray | None = None,
+) -> SipccResult:
+    """Run Algorithm 1 from x0 (n,) with the given oracle.
+
+    callback(record, state) runs after every outer iteration; returning True stops the run with
+    status "stopped". initial_index_points (M, p) join the first index set (after dedup).
+    Non-convergence is a status in the result, never an exception; Ctrl-C gives "interrupted".
+    """
+    x, queued = _validate(problem, x0, initial_index_points)
+    term, ex, ls = settings.termination, settings.exchange, settings.line_search
+    clock = _Clock(term.time_limit_s)
+    extra = ExtraConstraints(problem)
+    r, nidx = problem.force_dim, problem.normal_force_index
+
+    Y = np.zeros((0, problem.index_dim))
+    Z = np.zeros((0, r))
+    ev = evaluate_point(problem, x, Y, Z, extra)
+    metrics, passed = metrics_from_evaluation(problem, ev, term)
+    best = (metrics.scaled_violation(term), metrics.objective, x, Y, Z, -1)
+    history: list[IterationRecord] = []
+    mu_prev = ls.mu_floor
+    consecutive_infeasible = 0
+    status, reason = SipccStatus.MAX_ITERATIONS, ""
+    last_mpcc = "none"
+    infeasible_count = 0
+
+    try:
+        for k in range(term.max_outer_iterations):
+            clock.check()
+            # ----- exchange ------------------------------------------------------------
+            t0 = time.perf_counter()
+            n_before = len(Y)
+            if n_before:
+                keep = ev.g <= ex.distance_threshold
+                if r:
+                    keep |= Z[:, nidx] >= ex.force_threshold
+                Y_kept, Z_kept = Y[keep], Z[keep]
+            else:
+                Y_kept, Z_kept = Y, Z
+            queued = _dedup(problem, Y_kept, queued, ex.min_index_separation, None)
+            Y_base = np.vstack([Y_kept, queued])
+            s0 = (
+                np.asarray(problem.aggregate(x, Y_kept, Z_kept)[0], float).ravel()
+                if problem.num_aggregate
+                else np.zeros(0)
+            )
+            clock.add("exchange", t0)
+            # ----- oracle ------------------------------------------------------------
+            clock.check()
+            t0 = time.perf_counter()
+            proposals = np.asarray(
+                oracle.propose(problem, OracleQuery(x=x, Y=Y_kept, Z=Z_kept, balance_residual=s0)), float
+            ).reshape(-1, problem.index_dim)
+            oracle_time = clock.add("oracle", t0)
+            t0 = time.perf_counter()
+            new = _dedup(problem, Y_base, proposals, ex.min_index_separation, ex.max_new_points)
+            Y_next = np.vstack([Y_base, new])
+            Z_next = np.vstack([Z_kept, np.zeros((len(queued) + len(new), r))])
+            n_added = len(queued) + len(new)
+            queued = np.zeros((0, problem.index_dim))
+            clock.add("exchange", t0)
+
+            # ----- MPCC step -----------------------------------------------------------
+            tau = settings.complementarity.tau(k)
+            major = settings.mpcc.major_iterations(k)
+            clock.check()
+            t0 = time.perf_counter()
+            mpcc = build_mpcc(problem, x, Y_next, Z_next, tau, settings.mpcc, major_iterations=major)
+            clock.add("mpcc_build", t0)
+            t0 = time.perf_counter()
+            step = solve_mpcc(mpcc, settings.mpcc)
+            clock.add("mpcc_solve", t0)
+            last_mpcc = f"{step.status} ({step.solver} code {step.info})"
+            if step.status == "infeasible":
+                consecutive_infeasible += 1
+                infeasible_count += 1
+            else:
+                consecutive_infeasible = 0
+
+            # ----- line search ---------------------------------------------------------
+            clock.check()
+            t0 = time.perf_counter()
+            dx, dZ = step.x_d - x, step.Z_d - Z_next
+            ev_k = evaluate_point(problem, x, Y_next, Z_next, extra, with_gradient=True)
+            v_norm = float(np.abs(violation_vector(problem, ev_k, ls.weights)).sum())
+            slope = float(ev_k.df_dx @ dx + (ev_k.df_dZ @ dZ.ravel() if dZ.size else 0.0))
+            if v_norm > ls.violation_zero:
+                mu = max(ls.mu_floor, 2.0 * slope / v_norm)
+            else:
+                mu = max(ls.mu_floor, mu_prev)
+            mu_prev = mu
+            phi0 = ev_k.f + mu * v_norm
+            alpha, accepted, backtracks = 1.0, False, 0
+            while True:
+                x_t = x + alpha * dx
+                Z_t = np.maximum(Z_next + alpha * dZ, 0.0)
+                ev_t = evaluate_point(problem, x_t, Y_next, Z_t, extra)
+                phi = ev_t.f + mu * float(np.abs(violation_vector(problem, ev_t, ls.weights)).sum())
+                if phi <= phi0 + 1e-12 * max(1.0, abs(phi0)):
+                    accepted = True
+                    break
+                if backtracks >= ls.max_backtracks:
+                    break
+                alpha *= ls.shrink
+                backtracks += 1
+            # g_min rule: the point is taken either way, so guard whichever is taken.
+            deep = ev_t.g_star <= ls.penetration_limit
+            if np.any(deep):
+                queued = ev_t.Y_star[deep]
+            step_norm = alpha * float(np.linalg.norm(dx))
+            x, Y, Z, ev = x_t, Y_next, Z_t, ev_t
+            metrics, passed = metrics_from_evaluation(problem, ev, term, step_norm)
+            ls_time = clock.add("line_search", t0)
+
+            t0 = time.perf_counter()
+            score = (metrics.scaled_violation(term), metrics.objective)
+            if score < best[:2]:
+                best = (score[0], score[1], x, Y, Z, k)
+            record = IterationRecord(
+                k=k,
+                n_index_before_exchange=n_before,
+                n_index_after_exchange=len(Y_kept),
+                n_added=n_added,
+                merit=phi,
+                mu=mu,
+                alpha=alpha,
+                tau=tau,
+                gap=metrics.complementarity_gap,
+                balance_residual=metrics.balance_residual,
+                penetration=metrics.penetration,
+                mpcc_status=step.status,
+                mpcc_info=step.info,
+                mpcc_time=step.time_s,
+                oracle_time=oracle_time,
+                line_search_time=ls_time,
+                step_norm=step_norm,
+                n_index=len(Y),
+                n_dropped=n_before - len(Y_kept),
+                accepted=accepted,
+                backtracks=backtracks,
+                objective=metrics.objective,
+                max_violation=metrics.max_violation,
+                major_iterations_limit=major,
+                passed=passed,
+            )
+            history.append(record)
+            logger.info(
+                "k=%d N=%d (+%d -%d) mpcc=%s/%d %.3fs alpha=%.3g mu=%.3g f=%.6g pen=%.2e gap=%.2e bal=%.2e",
+                k, len(Y), n_added, record.n_dropped, step.status, step.info, step.time_s, alpha, mu,
+                metrics.objective, metrics.penetration, metrics.complementarity_gap, metrics.balance_residual,
+            )
+            logger.debug("k=%d backtracks=%d accepted=%s tau=%.2e step=%.3e", k, backtracks, accepted, tau, step_norm)
+            stop = False
+            if callback is not None:
+                stop = callback(record, SipccState(k=k, x=x, Y=Y, Z=Z, metrics=metrics)) is True
+            clock.add("other", t0)
+            if passed:
+                status, reason = SipccStatus.CONVERGED, f"success test passed at outer iteration {k}"
+                break
+            if stop:
+                status, reason = SipccStatus.STOPPED, f"callback asked to stop after outer iteration {k}"
+                break
+            if term.max_consecutive_infeasible is not None and consecutive_infeasible >= term.max_consecutive_infeasible:
+                status = SipccStatus.FAILED
+                reason = f"MPCC infeasible in {consecutive_infeasible} consecutive outer iterations (last: {last_mpcc})"
+                break
+        else:
+            status = SipccStatus.MAX_ITERATIONS
+            reason = (
+                f"max outer iterations ({term.max_outer_iterations}) reached without passing the success test; "
+                f"last MPCC: {last_mpcc}; {infeasible_count} of {len(history)} MPCC solves reported infeasible"
+            )
+    except _TimeUp:
+        status = SipccStatus.TIME_LIMIT
+        reason = f"time limit {term.time_limit_s:g} s reached after {len(history)} outer iterations (last MPCC: {last_mpcc})"
+    except KeyboardInterrupt:
+        status = SipccStatus.INTERRUPTED
+        reason = f"interrupted after {len(history)} outer iterations"
+
+    if status is SipccStatus.CONVERGED:
+        x_out, Y_out, Z_out, returned = x, Y, Z, len(history) - 1
+    else:
+        _, _, x_out, Y_out, Z_out, returned = best
+    step_norm = history[returned].step_norm if returned >= 0 else math.nan
+    final_metrics, final_passed = evaluate_success(
+        problem, x_out, Y_out, Z_out, term, extra=extra, step_norm=step_norm
+    )
+    if status is not SipccStatus.CONVERGED and final_passed:
+        logger.debug("best iterate passes the success test but the run ended with %s", status.value)
+    total = clock.elapsed()
+    clock.timings.other += max(0.0, total - clock.timings.total())
+    iters = len(history)
+    result = SipccResult(
+        status=status,
+        reason=reason,
+        x=np.array(x_out),
+        index_points=np.array(Y_out),
+        forces=np.array(Z_out),
+        metrics=final_metrics,
+        history=history,
+        timings=clock.timings,
+        total_time_s=total,
+        iterations=iters,
+        avg_index_before_exchange=float(np.mean([h.n_index_before_exchange for h in history])) if iters else 0.0,
+        avg_index_points=float(np.mean([h.n_index for h in history])) if iters else 0.0,
+        avg_index_after_exchange=float(np.mean([h.n_index_after_exchange for h in history])) if iters else 0.0,
+        returned_iteration=returned,
+    )
+    logger.info("SIPCC %s after %d iterations in %.3fs: %s", status.value, iters, total, reason)
+    return result
