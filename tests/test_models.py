@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import logging
 import math
 from pathlib import Path
 
@@ -100,14 +101,16 @@ def test_gripper_joint_limits_match_facts(gripper_scene):
     assert np.all(q0 >= lower) and np.all(q0 <= upper)
 
 
-def test_gripper_couplings():
-    """The scissor coupling is exposed as data and Drake also sees it as one coupler constraint."""
+def test_gripper_couplings(caplog):
+    """The scissor coupling is exposed as data; Drake parses it silently into one coupler constraint."""
     robot = resolve_robot("gripper")
     assert robot.couplings == (Coupling("scissor_c", "scissor_b", -1.0, 0.0),)
     plant = MultibodyPlant(0.0)
-    Parser(plant).AddModels(str(robot.description_path))
-    plant.Finalize()
+    with caplog.at_level(logging.WARNING, logger="drake"):
+        Parser(plant).AddModels(str(robot.description_path))
+        plant.Finalize()
     assert plant.num_constraints() == 1
+    assert not [r for r in caplog.records if r.name.startswith("drake")]
 
 
 def test_gripper_finger_layout(gripper_scene):
