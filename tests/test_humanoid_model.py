@@ -67,11 +67,13 @@ class Humanoid:
         self.plant_context = self.plant.GetMyContextFromRoot(self.context)
 
     def set(self, joints: dict[str, float]) -> None:
+        """Base at the identity, the given joints set (rad), all others 0."""
         self.plant.SetPositions(self.plant_context, np.zeros(self.plant.num_positions()))
         for name, value in joints.items():
             self.plant.GetJointByName(name).set_angle(self.plant_context, value)
 
     def X_WB(self, body: str) -> RigidTransform:
+        """Pose of a body in world."""
         return self.plant.EvalBodyPoseInWorld(self.plant_context, self.plant.GetBodyByName(body))
 
     def joint_origin(self, joint: str) -> np.ndarray:
@@ -81,7 +83,8 @@ class Humanoid:
 
     def pair_distances(self, max_distance: float = 0.05) -> list[tuple[str, str, float]]:
         """(name A, name B, signed distance) for every unfiltered geometry pair within max_distance."""
-        query = self.scene_graph.get_query_output_port().Eval(self.scene_graph.GetMyContextFromRoot(self.context))
+        sg_context = self.scene_graph.GetMyContextFromRoot(self.context)
+        query = self.scene_graph.get_query_output_port().Eval(sg_context)
         inspector = query.inspector()
 
         def name(gid) -> str:
@@ -112,7 +115,8 @@ def test_parses_with_63_positions(humanoid):
 
 def test_joint_names_and_limits(humanoid):
     """Joint names follow the documented scheme and the limits match the documented table."""
-    names = {humanoid.plant.get_joint(i).name() for i in humanoid.plant.GetJointIndices(humanoid.model)} - {"base"}
+    plant = humanoid.plant
+    names = {plant.get_joint(i).name() for i in plant.GetJointIndices(humanoid.model)} - {"base"}
     assert names == expected_joint_names()
     for name in names:
         joint = humanoid.plant.GetJointByName(name)
@@ -140,8 +144,8 @@ def test_sizes_match_the_facts(humanoid):
     h = humanoid
     h.set({})
     p_torso = h.X_WB("torso").translation()
-    sole_z = min((h.X_WB(f"{s}_foot").multiply(trimesh.load(HUMANOID_DIR / "meshes" / "foot_collision.obj",
-                                                             force="mesh").vertices.T))[2].min() for s in SIDES)
+    foot = trimesh.load(HUMANOID_DIR / "meshes" / "foot_collision.obj", force="mesh").vertices.T
+    sole_z = min(h.X_WB(f"{s}_foot").multiply(foot)[2].min() for s in SIDES)
     assert p_torso[2] - sole_z == pytest.approx(1.0, abs=0.01)
     assert np.linalg.norm(p_torso - h.X_WB("pelvis").translation()) == pytest.approx(0.2, abs=0.01)
     for s, sign in (("l", 1.0), ("r", -1.0)):
@@ -158,8 +162,8 @@ def test_sizes_match_the_facts(humanoid):
 
 
 def test_meshes_are_closed_convex_and_moderate():
-    """Every link's collision and visual OBJ is watertight, outward-wound (positive volume), at most ~1.6k faces,
-    and the collision mesh equals its convex hull."""
+    """Every link's collision and visual OBJ is watertight, outward-wound (positive volume), at most ~1.6k
+    faces, and the collision mesh equals its convex hull."""
     root = ET.parse(URDF).getroot()
     for link in root.findall("link"):
         collision = link.find("collision/geometry/mesh")
@@ -253,7 +257,8 @@ def test_starts_within_limits_and_collision_free(humanoid, start):
     assert set(joints) == expected_joint_names()
     for name, value in joints.items():
         joint = humanoid.plant.GetJointByName(name)
-        assert joint.position_lower_limits()[0] - 1e-9 <= value <= joint.position_upper_limits()[0] + 1e-9, name
+        lo, hi = joint.position_lower_limits()[0], joint.position_upper_limits()[0]
+        assert lo - 1e-9 <= value <= hi + 1e-9, name
     humanoid.set(joints)
     pairs = humanoid.pair_distances(0.3)
     self_pairs = [d for a, b, d in pairs if "big_sphere" not in (a, b)]

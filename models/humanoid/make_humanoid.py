@@ -234,6 +234,8 @@ def write_obj(mesh: trimesh.Trimesh, path: Path, note: str) -> None:
 
 @dataclass
 class Link:
+    """A link: its name, mesh file stem (shared by mirror twins), mass key and colour key."""
+
     name: str
     shape: str  # mesh file stem
     mass_key: str
@@ -242,6 +244,8 @@ class Link:
 
 @dataclass
 class Joint:
+    """A revolute joint: origin xyz / rpy in the parent frame (m, rad), axis in the child frame."""
+
     name: str
     parent: str
     child: str
@@ -254,11 +258,14 @@ class Joint:
 
 @dataclass
 class Tree:
+    """Links and joints in URDF order."""
+
     links: list = field(default_factory=list)
     joints: list = field(default_factory=list)
 
 
 def mirror_name(name: str) -> str:
+    """Right-side twin of a left-side name ('l_palm' -> 'r_palm'); other names unchanged."""
     return "r_" + name[2:] if name.startswith("l_") else name
 
 
@@ -281,7 +288,8 @@ def left_arm() -> Tree:
         L(Link("l_" + name, shape, shape, color))
     J(Joint("l_shoulder_pitch", "torso", "l_shoulder_pitch_link", (0, SHOULDER_Y, SHOULDER_Z), (0, 1, 0),
             "shoulder_pitch"))
-    J(Joint("l_shoulder_roll", "l_shoulder_pitch_link", "l_shoulder_roll_link", (0, 0, 0), (1, 0, 0), "shoulder_roll"))
+    J(Joint("l_shoulder_roll", "l_shoulder_pitch_link", "l_shoulder_roll_link", (0, 0, 0), (1, 0, 0),
+            "shoulder_roll"))
     J(Joint("l_shoulder_yaw", "l_shoulder_roll_link", "l_upper_arm", (0, 0, 0), (0, 0, 1), "shoulder_yaw"))
     J(Joint("l_elbow_pitch", "l_upper_arm", "l_forearm", (0, 0, -UPPER_ARM), (0, 1, 0), "elbow_pitch"))
     J(Joint("l_wrist_yaw", "l_forearm", "l_wrist", (0, 0, -FOREARM), (0, 0, 1), "wrist_yaw"))
@@ -298,10 +306,10 @@ def left_arm() -> Tree:
             J(Joint("l_thumb_j1", "l_palm", "l_thumb_proximal", tuple(THUMB_BASE), axis, "thumb_opposition",
                     rpy=(0.0, tilt, 0.0), note="opposition about the palm's long axis"))
         else:
-            J(Joint(f"l_{finger}_j1", "l_palm", f"l_{finger}_proximal", (FINGER_X[finger], 0.0, -HAND_TO_FINGER_BASE),
-                    (-1, 0, 0), "flexion"))
-        J(Joint(f"l_{finger}_j2", f"l_{finger}_proximal", f"l_{finger}_middle", (0, 0, -PHALANX[0]), (-1, 0, 0),
-                "flexion"))
+            J(Joint(f"l_{finger}_j1", "l_palm", f"l_{finger}_proximal",
+                    (FINGER_X[finger], 0.0, -HAND_TO_FINGER_BASE), (-1, 0, 0), "flexion"))
+        J(Joint(f"l_{finger}_j2", f"l_{finger}_proximal", f"l_{finger}_middle", (0, 0, -PHALANX[0]),
+                (-1, 0, 0), "flexion"))
         J(Joint(f"l_{finger}_j3", f"l_{finger}_middle", f"l_{finger}_distal", (0, 0, -PHALANX[1]), (-1, 0, 0),
                 "flexion"))
     return t
@@ -315,7 +323,8 @@ def left_leg() -> Tree:
         t.links.append(Link("l_" + name, name, name, color))
     J = t.joints.append
     J(Joint("l_hip_yaw", "pelvis", "l_hip_yaw_link", (0, HIP_Y, HIP_YAW_Z), (0, 0, 1), "hip_yaw"))
-    J(Joint("l_hip_roll", "l_hip_yaw_link", "l_hip_roll_link", (0, 0, -HIP_YAW_TO_ROLL), (1, 0, 0), "hip_roll"))
+    J(Joint("l_hip_roll", "l_hip_yaw_link", "l_hip_roll_link", (0, 0, -HIP_YAW_TO_ROLL), (1, 0, 0),
+            "hip_roll"))
     J(Joint("l_hip_pitch", "l_hip_roll_link", "l_thigh", (0, 0, 0), (0, 1, 0), "hip_pitch"))
     J(Joint("l_knee_pitch", "l_thigh", "l_shank", (0, 0, -THIGH), (0, 1, 0), "knee_pitch"))
     J(Joint("l_ankle_pitch", "l_shank", "l_ankle_link", (0, 0, -SHANK), (0, 1, 0), "ankle_pitch"))
@@ -368,7 +377,8 @@ def filter_groups() -> dict[str, list[str]]:
 def contact_links(tree: Tree | None = None) -> list[str]:
     """Names of the links allowed to touch the object, in URDF order."""
     tree = tree or build_tree()
-    leg_or_head = ("pelvis", "neck", "head", "hip_yaw_link", "hip_roll_link", "thigh", "shank", "ankle_link", "foot")
+    leg_or_head = ("pelvis", "neck", "head",
+                   "hip_yaw_link", "hip_roll_link", "thigh", "shank", "ankle_link", "foot")
     return [k.name for k in tree.links if not k.name.removeprefix("l_").removeprefix("r_") in leg_or_head]
 
 
@@ -381,10 +391,12 @@ def _fmt(v) -> str:
 
 
 def link_xml(link: Link, inertial: tuple[np.ndarray, np.ndarray, float]) -> str:
+    """URDF <link> with inertial (com (3,), inertia about com (3, 3), mass), visual and convex collision."""
     com, inertia, mass = inertial
     i = inertia
     return (f'  <link name="{link.name}">\n'
-            f'    <inertial>\n      <origin xyz="{_fmt(com)}" rpy="0 0 0"/>\n      <mass value="{mass:.6g}"/>\n'
+            f'    <inertial>\n      <origin xyz="{_fmt(com)}" rpy="0 0 0"/>\n'
+            f'      <mass value="{mass:.6g}"/>\n'
             f'      <inertia ixx="{i[0, 0]:.6g}" ixy="{i[0, 1]:.6g}" ixz="{i[0, 2]:.6g}" iyy="{i[1, 1]:.6g}" '
             f'iyz="{i[1, 2]:.6g}" izz="{i[2, 2]:.6g}"/>\n    </inertial>\n'
             f'    <visual>\n      <origin xyz="0 0 0" rpy="0 0 0"/>\n'
@@ -392,11 +404,13 @@ def link_xml(link: Link, inertial: tuple[np.ndarray, np.ndarray, float]) -> str:
             f'      <material name="{link.color}"><color rgba="{COLORS[link.color]}"/></material>\n'
             f'    </visual>\n'
             f'    <collision>\n      <origin xyz="0 0 0" rpy="0 0 0"/>\n'
-            f'      <geometry><mesh filename="meshes/{link.shape}_collision.obj"><drake:declare_convex/></mesh>'
+            f'      <geometry><mesh filename="meshes/{link.shape}_collision.obj">'
+            f'<drake:declare_convex/></mesh>'
             f'</geometry>\n    </collision>\n  </link>\n')
 
 
 def joint_xml(j: Joint) -> str:
+    """URDF revolute <joint> with its documented limits."""
     lo, hi, effort, velocity = LIMITS[j.limit_key]
     note = f"    <!-- {j.note} -->\n" if j.note else ""
     return (f'  <joint name="{j.name}" type="revolute">\n{note}'
@@ -436,6 +450,7 @@ HEADER = """<?xml version="1.0"?>
 
 
 def main() -> None:
+    """Write the meshes, humanoid.urdf and humanoid.json."""
     MESH_DIR.mkdir(parents=True, exist_ok=True)
     coarse, fine = shapes(False), shapes(True)
     for name in coarse:
@@ -453,7 +468,8 @@ def main() -> None:
     for group, members in filter_groups().items():
         body += f'  <drake:collision_filter_group name="{group}">\n'
         body += "".join(f'    <drake:member link="{m}"/>\n' for m in members)
-        body += f'    <drake:ignored_collision_filter_group name="{group}"/>\n  </drake:collision_filter_group>\n'
+        body += (f'    <drake:ignored_collision_filter_group name="{group}"/>\n'
+                 '  </drake:collision_filter_group>\n')
     URDF_PATH.write_text(HEADER.format(n_joints=len(tree.joints)) + body + "</robot>\n")
     sidecar = {
         "comment": ("Humanoid facts for the loader, generated by models/humanoid/make_humanoid.py. "
