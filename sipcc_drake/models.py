@@ -42,6 +42,7 @@ logger = logging.getLogger(__name__)
 #: Built-in robots: name -> description path relative to the models directory.
 ROBOTS: dict[str, str] = {
     "gripper": "gripper/gripper.urdf",
+    "humanoid": "humanoid/humanoid.urdf",
 }
 
 #: Built-in objects: name -> JSON sidecar {mass, com, friction, mesh, description} (relative).
