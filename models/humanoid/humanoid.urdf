@@ -26,160 +26,160 @@
 <robot name="humanoid" xmlns:drake="http://drake.mit.edu">
   <link name="pelvis">
     <inertial>
-      <origin xyz="-1.30104261e-18 -8.67361738e-19 -0.015" rpy="0 0 0"/>
+      <origin xyz="0 0 -0.015" rpy="0 0 0"/>
       <mass value="5"/>
-      <inertia ixx="0.0241448" ixy="-8.12158e-20" ixz="1.62432e-19" iyy="0.0161425" iyz="-8.93374e-20" izz="0.0241502"/>
+      <inertia ixx="0.0241448" ixy="0" ixz="0" iyy="0.0161425" iyz="0" izz="0.0241502"/>
     </inertial>
-    <visual>
+    <visual name="pelvis_visual">
       <origin xyz="0 0 0" rpy="0 0 0"/>
       <geometry><mesh filename="meshes/pelvis.obj"/></geometry>
       <material name="body"><color rgba="0.85 0.85 0.88 1"/></material>
     </visual>
-    <collision>
+    <collision name="pelvis_collision">
       <origin xyz="0 0 0" rpy="0 0 0"/>
       <geometry><mesh filename="meshes/pelvis_collision.obj"><drake:declare_convex/></mesh></geometry>
     </collision>
   </link>
   <link name="torso">
     <inertial>
-      <origin xyz="0.00181068753 8.67361738e-19 0.0570492423" rpy="0 0 0"/>
+      <origin xyz="0.00181068753 0 0.0570492423" rpy="0 0 0"/>
       <mass value="10"/>
-      <inertia ixx="0.0909127" ixy="1.08661e-19" ixz="-0.000653931" iyy="0.0844648" iyz="-3.72552e-19" izz="0.0491506"/>
+      <inertia ixx="0.0909127" ixy="0" ixz="-0.000653931" iyy="0.0844648" iyz="0" izz="0.0491506"/>
     </inertial>
-    <visual>
+    <visual name="torso_visual">
       <origin xyz="0 0 0" rpy="0 0 0"/>
       <geometry><mesh filename="meshes/torso.obj"/></geometry>
       <material name="body"><color rgba="0.85 0.85 0.88 1"/></material>
     </visual>
-    <collision>
+    <collision name="torso_collision">
       <origin xyz="0 0 0" rpy="0 0 0"/>
       <geometry><mesh filename="meshes/torso_collision.obj"><drake:declare_convex/></mesh></geometry>
     </collision>
   </link>
   <link name="neck">
     <inertial>
-      <origin xyz="-4.33680869e-19 9.75781955e-19 0.02" rpy="0 0 0"/>
+      <origin xyz="0 0 0.02" rpy="0 0 0"/>
       <mass value="0.3"/>
-      <inertia ixx="0.00021234" ixy="7.11117e-22" ixz="8.57523e-22" iyy="0.000211871" iyz="-9.93472e-22" izz="0.000104087"/>
+      <inertia ixx="0.00021234" ixy="0" ixz="0" iyy="0.000211871" iyz="0" izz="0.000104087"/>
     </inertial>
-    <visual>
+    <visual name="neck_visual">
       <origin xyz="0 0 0" rpy="0 0 0"/>
       <geometry><mesh filename="meshes/neck.obj"/></geometry>
       <material name="joint"><color rgba="0.3 0.3 0.35 1"/></material>
     </visual>
-    <collision>
+    <collision name="neck_collision">
       <origin xyz="0 0 0" rpy="0 0 0"/>
       <geometry><mesh filename="meshes/neck_collision.obj"><drake:declare_convex/></mesh></geometry>
     </collision>
   </link>
   <link name="head">
     <inertial>
-      <origin xyz="0.01 -3.46944695e-18 0.065" rpy="0 0 0"/>
+      <origin xyz="0.01 0 0.065" rpy="0 0 0"/>
       <mass value="1.5"/>
-      <inertia ixx="0.00311534" ixy="6.28896e-21" ixz="2.51558e-20" iyy="0.00352583" iyz="-7.54675e-20" izz="0.0028881"/>
+      <inertia ixx="0.00311534" ixy="0" ixz="0" iyy="0.00352583" iyz="0" izz="0.0028881"/>
     </inertial>
-    <visual>
+    <visual name="head_visual">
       <origin xyz="0 0 0" rpy="0 0 0"/>
       <geometry><mesh filename="meshes/head.obj"/></geometry>
       <material name="head"><color rgba="0.9 0.9 0.92 1"/></material>
     </visual>
-    <collision>
+    <collision name="head_collision">
       <origin xyz="0 0 0" rpy="0 0 0"/>
       <geometry><mesh filename="meshes/head_collision.obj"><drake:declare_convex/></mesh></geometry>
     </collision>
   </link>
   <link name="l_shoulder_pitch_link">
     <inertial>
-      <origin xyz="8.67361738e-19 8.67361738e-19 0" rpy="0 0 0"/>
+      <origin xyz="0 0 0" rpy="0 0 0"/>
       <mass value="0.6"/>
-      <inertia ixx="0.000474997" ixy="3.02802e-21" ixz="1.68223e-21" iyy="0.000474997" iyz="1.68223e-21" izz="0.000474997"/>
+      <inertia ixx="0.000474997" ixy="0" ixz="0" iyy="0.000474997" iyz="0" izz="0.000474997"/>
     </inertial>
-    <visual>
+    <visual name="l_shoulder_pitch_link_visual">
       <origin xyz="0 0 0" rpy="0 0 0"/>
       <geometry><mesh filename="meshes/shoulder_pitch_link.obj"/></geometry>
       <material name="joint"><color rgba="0.3 0.3 0.35 1"/></material>
     </visual>
-    <collision>
+    <collision name="l_shoulder_pitch_link_collision">
       <origin xyz="0 0 0" rpy="0 0 0"/>
       <geometry><mesh filename="meshes/shoulder_pitch_link_collision.obj"><drake:declare_convex/></mesh></geometry>
     </collision>
   </link>
   <link name="l_shoulder_roll_link">
     <inertial>
-      <origin xyz="-1.35525272e-19 4.33680869e-19 4.33680869e-19" rpy="0 0 0"/>
+      <origin xyz="0 0 0" rpy="0 0 0"/>
       <mass value="0.4"/>
-      <inertia ixx="0.000191563" ixy="3.57536e-22" ixz="4.76714e-22" iyy="0.000191563" iyz="-9.53429e-22" izz="0.000191563"/>
+      <inertia ixx="0.000191563" ixy="0" ixz="0" iyy="0.000191563" iyz="0" izz="0.000191563"/>
     </inertial>
-    <visual>
+    <visual name="l_shoulder_roll_link_visual">
       <origin xyz="0 0 0" rpy="0 0 0"/>
       <geometry><mesh filename="meshes/shoulder_roll_link.obj"/></geometry>
       <material name="joint"><color rgba="0.3 0.3 0.35 1"/></material>
     </visual>
-    <collision>
+    <collision name="l_shoulder_roll_link_collision">
       <origin xyz="0 0 0" rpy="0 0 0"/>
       <geometry><mesh filename="meshes/shoulder_roll_link_collision.obj"><drake:declare_convex/></mesh></geometry>
     </collision>
   </link>
   <link name="l_upper_arm">
     <inertial>
-      <origin xyz="8.67361738e-19 4.33680869e-19 -0.1025" rpy="0 0 0"/>
+      <origin xyz="0 0 -0.1025" rpy="0 0 0"/>
       <mass value="1.2"/>
-      <inertia ixx="0.00301347" ixy="-1.63469e-21" ixz="9.80812e-21" iyy="0.00300946" iyz="-0" izz="0.000678723"/>
+      <inertia ixx="0.00301347" ixy="0" ixz="0" iyy="0.00300946" iyz="0" izz="0.000678723"/>
     </inertial>
-    <visual>
+    <visual name="l_upper_arm_visual">
       <origin xyz="0 0 0" rpy="0 0 0"/>
       <geometry><mesh filename="meshes/upper_arm.obj"/></geometry>
       <material name="limb"><color rgba="0.55 0.58 0.65 1"/></material>
     </visual>
-    <collision>
+    <collision name="l_upper_arm_collision">
       <origin xyz="0 0 0" rpy="0 0 0"/>
       <geometry><mesh filename="meshes/upper_arm_collision.obj"><drake:declare_convex/></mesh></geometry>
     </collision>
   </link>
   <link name="l_forearm">
     <inertial>
-      <origin xyz="-4.33680869e-19 -4.33680869e-19 -0.049" rpy="0 0 0"/>
+      <origin xyz="0 0 -0.049" rpy="0 0 0"/>
       <mass value="0.7"/>
-      <inertia ixx="0.00128227" ixy="-3.80131e-22" ixz="-3.04105e-21" iyy="0.00128055" iyz="-0" izz="0.000290807"/>
+      <inertia ixx="0.00128227" ixy="0" ixz="0" iyy="0.00128055" iyz="0" izz="0.000290807"/>
     </inertial>
-    <visual>
+    <visual name="l_forearm_visual">
       <origin xyz="0 0 0" rpy="0 0 0"/>
       <geometry><mesh filename="meshes/forearm.obj"/></geometry>
       <material name="limb"><color rgba="0.55 0.58 0.65 1"/></material>
     </visual>
-    <collision>
+    <collision name="l_forearm_collision">
       <origin xyz="0 0 0" rpy="0 0 0"/>
       <geometry><mesh filename="meshes/forearm_collision.obj"><drake:declare_convex/></mesh></geometry>
     </collision>
   </link>
   <link name="l_wrist">
     <inertial>
-      <origin xyz="2.16840434e-19 1.62630326e-19 0" rpy="0 0 0"/>
+      <origin xyz="0 0 0" rpy="0 0 0"/>
       <mass value="0.2"/>
-      <inertia ixx="4.50368e-05" ixy="-6.13646e-23" ixz="2.3102e-22" iyy="4.50368e-05" iyz="-6.93059e-22" izz="4.50368e-05"/>
+      <inertia ixx="4.50368e-05" ixy="0" ixz="0" iyy="4.50368e-05" iyz="0" izz="4.50368e-05"/>
     </inertial>
-    <visual>
+    <visual name="l_wrist_visual">
       <origin xyz="0 0 0" rpy="0 0 0"/>
       <geometry><mesh filename="meshes/wrist.obj"/></geometry>
       <material name="joint"><color rgba="0.3 0.3 0.35 1"/></material>
     </visual>
-    <collision>
+    <collision name="l_wrist_collision">
       <origin xyz="0 0 0" rpy="0 0 0"/>
       <geometry><mesh filename="meshes/wrist_collision.obj"><drake:declare_convex/></mesh></geometry>
     </collision>
   </link>
   <link name="l_palm">
     <inertial>
-      <origin xyz="5.83331249e-19 -6.50521303e-19 -0.031" rpy="0 0 0"/>
+      <origin xyz="0 0 -0.031" rpy="0 0 0"/>
       <mass value="0.3"/>
-      <inertia ixx="7.34159e-05" ixy="9.63802e-22" ixz="1.316e-21" iyy="0.000174404" iyz="1.70898e-22" izz="0.000136033"/>
+      <inertia ixx="7.34159e-05" ixy="0" ixz="0" iyy="0.000174404" iyz="0" izz="0.000136033"/>
     </inertial>
-    <visual>
+    <visual name="l_palm_visual">
       <origin xyz="0 0 0" rpy="0 0 0"/>
       <geometry><mesh filename="meshes/palm.obj"/></geometry>
       <material name="hand"><color rgba="0.2 0.2 0.22 1"/></material>
     </visual>
-    <collision>
+    <collision name="l_palm_collision">
       <origin xyz="0 0 0" rpy="0 0 0"/>
       <geometry><mesh filename="meshes/palm_collision.obj"><drake:declare_convex/></mesh></geometry>
     </collision>
@@ -188,334 +188,334 @@
     <inertial>
       <origin xyz="0 0 -0.016" rpy="0 0 0"/>
       <mass value="0.02"/>
-      <inertia ixx="3.52268e-06" ixy="3.36468e-24" ixz="1.4356e-23" iyy="3.51858e-06" iyz="-7.17798e-24" izz="6.71038e-07"/>
+      <inertia ixx="3.52268e-06" ixy="0" ixz="0" iyy="3.51858e-06" iyz="0" izz="6.71038e-07"/>
     </inertial>
-    <visual>
+    <visual name="l_thumb_proximal_visual">
       <origin xyz="0 0 0" rpy="0 0 0"/>
       <geometry><mesh filename="meshes/thumb_proximal.obj"/></geometry>
       <material name="hand"><color rgba="0.2 0.2 0.22 1"/></material>
     </visual>
-    <collision>
+    <collision name="l_thumb_proximal_collision">
       <origin xyz="0 0 0" rpy="0 0 0"/>
       <geometry><mesh filename="meshes/thumb_proximal_collision.obj"><drake:declare_convex/></mesh></geometry>
     </collision>
   </link>
   <link name="l_thumb_middle">
     <inertial>
-      <origin xyz="0 1.35525272e-19 -0.011" rpy="0 0 0"/>
+      <origin xyz="0 0 -0.011" rpy="0 0 0"/>
       <mass value="0.012"/>
-      <inertia ixx="1.27571e-06" ixy="1.25295e-24" ixz="5.20094e-25" iyy="1.27372e-06" iyz="5.86288e-24" izz="3.51732e-07"/>
+      <inertia ixx="1.27571e-06" ixy="0" ixz="0" iyy="1.27372e-06" iyz="0" izz="3.51732e-07"/>
     </inertial>
-    <visual>
+    <visual name="l_thumb_middle_visual">
       <origin xyz="0 0 0" rpy="0 0 0"/>
       <geometry><mesh filename="meshes/thumb_middle.obj"/></geometry>
       <material name="hand"><color rgba="0.2 0.2 0.22 1"/></material>
     </visual>
-    <collision>
+    <collision name="l_thumb_middle_collision">
       <origin xyz="0 0 0" rpy="0 0 0"/>
       <geometry><mesh filename="meshes/thumb_middle_collision.obj"><drake:declare_convex/></mesh></geometry>
     </collision>
   </link>
   <link name="l_thumb_distal">
     <inertial>
-      <origin xyz="-2.71050543e-20 -2.16840434e-19 -0.009" rpy="0 0 0"/>
+      <origin xyz="0 0 -0.009" rpy="0 0 0"/>
       <mass value="0.008"/>
-      <inertia ixx="6.44626e-07" ixy="-1.67437e-25" ixz="4.00278e-25" iyy="6.43512e-07" iyz="2.09296e-24" izz="2.04734e-07"/>
+      <inertia ixx="6.44626e-07" ixy="0" ixz="0" iyy="6.43512e-07" iyz="0" izz="2.04734e-07"/>
     </inertial>
-    <visual>
+    <visual name="l_thumb_distal_visual">
       <origin xyz="0 0 0" rpy="0 0 0"/>
       <geometry><mesh filename="meshes/thumb_distal.obj"/></geometry>
       <material name="hand"><color rgba="0.2 0.2 0.22 1"/></material>
     </visual>
-    <collision>
+    <collision name="l_thumb_distal_collision">
       <origin xyz="0 0 0" rpy="0 0 0"/>
       <geometry><mesh filename="meshes/thumb_distal_collision.obj"><drake:declare_convex/></mesh></geometry>
     </collision>
   </link>
   <link name="l_index_proximal">
     <inertial>
-      <origin xyz="-1.08420217e-19 -1.08420217e-19 -0.016" rpy="0 0 0"/>
+      <origin xyz="0 0 -0.016" rpy="0 0 0"/>
       <mass value="0.02"/>
-      <inertia ixx="3.24569e-06" ixy="1.11437e-24" ixz="-1.11437e-24" iyy="3.2424e-06" iyz="-5.57183e-24" izz="5.25029e-07"/>
+      <inertia ixx="3.24569e-06" ixy="0" ixz="0" iyy="3.2424e-06" iyz="0" izz="5.25029e-07"/>
     </inertial>
-    <visual>
+    <visual name="l_index_proximal_visual">
       <origin xyz="0 0 0" rpy="0 0 0"/>
       <geometry><mesh filename="meshes/finger_proximal.obj"/></geometry>
       <material name="hand"><color rgba="0.2 0.2 0.22 1"/></material>
     </visual>
-    <collision>
+    <collision name="l_index_proximal_collision">
       <origin xyz="0 0 0" rpy="0 0 0"/>
       <geometry><mesh filename="meshes/finger_proximal_collision.obj"><drake:declare_convex/></mesh></geometry>
     </collision>
   </link>
   <link name="l_index_middle">
     <inertial>
-      <origin xyz="1.08420217e-19 -3.25260652e-19 -0.011" rpy="0 0 0"/>
+      <origin xyz="0 0 -0.011" rpy="0 0 0"/>
       <mass value="0.012"/>
-      <inertia ixx="1.14169e-06" ixy="1.02971e-24" ixz="-0" iyy="1.1401e-06" iyz="-9.26739e-24" izz="2.70955e-07"/>
+      <inertia ixx="1.14169e-06" ixy="0" ixz="0" iyy="1.1401e-06" iyz="0" izz="2.70955e-07"/>
     </inertial>
-    <visual>
+    <visual name="l_index_middle_visual">
       <origin xyz="0 0 0" rpy="0 0 0"/>
       <geometry><mesh filename="meshes/finger_middle.obj"/></geometry>
       <material name="hand"><color rgba="0.2 0.2 0.22 1"/></material>
     </visual>
-    <collision>
+    <collision name="l_index_middle_collision">
       <origin xyz="0 0 0" rpy="0 0 0"/>
       <geometry><mesh filename="meshes/finger_middle_collision.obj"><drake:declare_convex/></mesh></geometry>
     </collision>
   </link>
   <link name="l_index_distal">
     <inertial>
-      <origin xyz="-2.03287907e-20 -2.16840434e-19 -0.009" rpy="0 0 0"/>
+      <origin xyz="0 0 -0.009" rpy="0 0 0"/>
       <mass value="0.008"/>
-      <inertia ixx="5.65886e-07" ixy="-2.19336e-25" ixz="-2.19336e-24" iyy="5.65009e-07" iyz="-1.63771e-24" izz="1.5485e-07"/>
+      <inertia ixx="5.65886e-07" ixy="0" ixz="0" iyy="5.65009e-07" iyz="0" izz="1.5485e-07"/>
     </inertial>
-    <visual>
+    <visual name="l_index_distal_visual">
       <origin xyz="0 0 0" rpy="0 0 0"/>
       <geometry><mesh filename="meshes/finger_distal.obj"/></geometry>
       <material name="hand"><color rgba="0.2 0.2 0.22 1"/></material>
     </visual>
-    <collision>
+    <collision name="l_index_distal_collision">
       <origin xyz="0 0 0" rpy="0 0 0"/>
       <geometry><mesh filename="meshes/finger_distal_collision.obj"><drake:declare_convex/></mesh></geometry>
     </collision>
   </link>
   <link name="l_middle_proximal">
     <inertial>
-      <origin xyz="-1.08420217e-19 -1.08420217e-19 -0.016" rpy="0 0 0"/>
+      <origin xyz="0 0 -0.016" rpy="0 0 0"/>
       <mass value="0.02"/>
-      <inertia ixx="3.24569e-06" ixy="1.11437e-24" ixz="-1.11437e-24" iyy="3.2424e-06" iyz="-5.57183e-24" izz="5.25029e-07"/>
+      <inertia ixx="3.24569e-06" ixy="0" ixz="0" iyy="3.2424e-06" iyz="0" izz="5.25029e-07"/>
     </inertial>
-    <visual>
+    <visual name="l_middle_proximal_visual">
       <origin xyz="0 0 0" rpy="0 0 0"/>
       <geometry><mesh filename="meshes/finger_proximal.obj"/></geometry>
       <material name="hand"><color rgba="0.2 0.2 0.22 1"/></material>
     </visual>
-    <collision>
+    <collision name="l_middle_proximal_collision">
       <origin xyz="0 0 0" rpy="0 0 0"/>
       <geometry><mesh filename="meshes/finger_proximal_collision.obj"><drake:declare_convex/></mesh></geometry>
     </collision>
   </link>
   <link name="l_middle_middle">
     <inertial>
-      <origin xyz="1.08420217e-19 -3.25260652e-19 -0.011" rpy="0 0 0"/>
+      <origin xyz="0 0 -0.011" rpy="0 0 0"/>
       <mass value="0.012"/>
-      <inertia ixx="1.14169e-06" ixy="1.02971e-24" ixz="-0" iyy="1.1401e-06" iyz="-9.26739e-24" izz="2.70955e-07"/>
+      <inertia ixx="1.14169e-06" ixy="0" ixz="0" iyy="1.1401e-06" iyz="0" izz="2.70955e-07"/>
     </inertial>
-    <visual>
+    <visual name="l_middle_middle_visual">
       <origin xyz="0 0 0" rpy="0 0 0"/>
       <geometry><mesh filename="meshes/finger_middle.obj"/></geometry>
       <material name="hand"><color rgba="0.2 0.2 0.22 1"/></material>
     </visual>
-    <collision>
+    <collision name="l_middle_middle_collision">
       <origin xyz="0 0 0" rpy="0 0 0"/>
       <geometry><mesh filename="meshes/finger_middle_collision.obj"><drake:declare_convex/></mesh></geometry>
     </collision>
   </link>
   <link name="l_middle_distal">
     <inertial>
-      <origin xyz="-2.03287907e-20 -2.16840434e-19 -0.009" rpy="0 0 0"/>
+      <origin xyz="0 0 -0.009" rpy="0 0 0"/>
       <mass value="0.008"/>
-      <inertia ixx="5.65886e-07" ixy="-2.19336e-25" ixz="-2.19336e-24" iyy="5.65009e-07" iyz="-1.63771e-24" izz="1.5485e-07"/>
+      <inertia ixx="5.65886e-07" ixy="0" ixz="0" iyy="5.65009e-07" iyz="0" izz="1.5485e-07"/>
     </inertial>
-    <visual>
+    <visual name="l_middle_distal_visual">
       <origin xyz="0 0 0" rpy="0 0 0"/>
       <geometry><mesh filename="meshes/finger_distal.obj"/></geometry>
       <material name="hand"><color rgba="0.2 0.2 0.22 1"/></material>
     </visual>
-    <collision>
+    <collision name="l_middle_distal_collision">
       <origin xyz="0 0 0" rpy="0 0 0"/>
       <geometry><mesh filename="meshes/finger_distal_collision.obj"><drake:declare_convex/></mesh></geometry>
     </collision>
   </link>
   <link name="l_ring_proximal">
     <inertial>
-      <origin xyz="-1.08420217e-19 -1.08420217e-19 -0.016" rpy="0 0 0"/>
+      <origin xyz="0 0 -0.016" rpy="0 0 0"/>
       <mass value="0.02"/>
-      <inertia ixx="3.24569e-06" ixy="1.11437e-24" ixz="-1.11437e-24" iyy="3.2424e-06" iyz="-5.57183e-24" izz="5.25029e-07"/>
+      <inertia ixx="3.24569e-06" ixy="0" ixz="0" iyy="3.2424e-06" iyz="0" izz="5.25029e-07"/>
     </inertial>
-    <visual>
+    <visual name="l_ring_proximal_visual">
       <origin xyz="0 0 0" rpy="0 0 0"/>
       <geometry><mesh filename="meshes/finger_proximal.obj"/></geometry>
       <material name="hand"><color rgba="0.2 0.2 0.22 1"/></material>
     </visual>
-    <collision>
+    <collision name="l_ring_proximal_collision">
       <origin xyz="0 0 0" rpy="0 0 0"/>
       <geometry><mesh filename="meshes/finger_proximal_collision.obj"><drake:declare_convex/></mesh></geometry>
     </collision>
   </link>
   <link name="l_ring_middle">
     <inertial>
-      <origin xyz="1.08420217e-19 -3.25260652e-19 -0.011" rpy="0 0 0"/>
+      <origin xyz="0 0 -0.011" rpy="0 0 0"/>
       <mass value="0.012"/>
-      <inertia ixx="1.14169e-06" ixy="1.02971e-24" ixz="-0" iyy="1.1401e-06" iyz="-9.26739e-24" izz="2.70955e-07"/>
+      <inertia ixx="1.14169e-06" ixy="0" ixz="0" iyy="1.1401e-06" iyz="0" izz="2.70955e-07"/>
     </inertial>
-    <visual>
+    <visual name="l_ring_middle_visual">
       <origin xyz="0 0 0" rpy="0 0 0"/>
       <geometry><mesh filename="meshes/finger_middle.obj"/></geometry>
       <material name="hand"><color rgba="0.2 0.2 0.22 1"/></material>
     </visual>
-    <collision>
+    <collision name="l_ring_middle_collision">
       <origin xyz="0 0 0" rpy="0 0 0"/>
       <geometry><mesh filename="meshes/finger_middle_collision.obj"><drake:declare_convex/></mesh></geometry>
     </collision>
   </link>
   <link name="l_ring_distal">
     <inertial>
-      <origin xyz="-2.03287907e-20 -2.16840434e-19 -0.009" rpy="0 0 0"/>
+      <origin xyz="0 0 -0.009" rpy="0 0 0"/>
       <mass value="0.008"/>
-      <inertia ixx="5.65886e-07" ixy="-2.19336e-25" ixz="-2.19336e-24" iyy="5.65009e-07" iyz="-1.63771e-24" izz="1.5485e-07"/>
+      <inertia ixx="5.65886e-07" ixy="0" ixz="0" iyy="5.65009e-07" iyz="0" izz="1.5485e-07"/>
     </inertial>
-    <visual>
+    <visual name="l_ring_distal_visual">
       <origin xyz="0 0 0" rpy="0 0 0"/>
       <geometry><mesh filename="meshes/finger_distal.obj"/></geometry>
       <material name="hand"><color rgba="0.2 0.2 0.22 1"/></material>
     </visual>
-    <collision>
+    <collision name="l_ring_distal_collision">
       <origin xyz="0 0 0" rpy="0 0 0"/>
       <geometry><mesh filename="meshes/finger_distal_collision.obj"><drake:declare_convex/></mesh></geometry>
     </collision>
   </link>
   <link name="l_little_proximal">
     <inertial>
-      <origin xyz="-1.08420217e-19 -1.08420217e-19 -0.016" rpy="0 0 0"/>
+      <origin xyz="0 0 -0.016" rpy="0 0 0"/>
       <mass value="0.02"/>
-      <inertia ixx="3.24569e-06" ixy="1.11437e-24" ixz="-1.11437e-24" iyy="3.2424e-06" iyz="-5.57183e-24" izz="5.25029e-07"/>
+      <inertia ixx="3.24569e-06" ixy="0" ixz="0" iyy="3.2424e-06" iyz="0" izz="5.25029e-07"/>
     </inertial>
-    <visual>
+    <visual name="l_little_proximal_visual">
       <origin xyz="0 0 0" rpy="0 0 0"/>
       <geometry><mesh filename="meshes/finger_proximal.obj"/></geometry>
       <material name="hand"><color rgba="0.2 0.2 0.22 1"/></material>
     </visual>
-    <collision>
+    <collision name="l_little_proximal_collision">
       <origin xyz="0 0 0" rpy="0 0 0"/>
       <geometry><mesh filename="meshes/finger_proximal_collision.obj"><drake:declare_convex/></mesh></geometry>
     </collision>
   </link>
   <link name="l_little_middle">
     <inertial>
-      <origin xyz="1.08420217e-19 -3.25260652e-19 -0.011" rpy="0 0 0"/>
+      <origin xyz="0 0 -0.011" rpy="0 0 0"/>
       <mass value="0.012"/>
-      <inertia ixx="1.14169e-06" ixy="1.02971e-24" ixz="-0" iyy="1.1401e-06" iyz="-9.26739e-24" izz="2.70955e-07"/>
+      <inertia ixx="1.14169e-06" ixy="0" ixz="0" iyy="1.1401e-06" iyz="0" izz="2.70955e-07"/>
     </inertial>
-    <visual>
+    <visual name="l_little_middle_visual">
       <origin xyz="0 0 0" rpy="0 0 0"/>
       <geometry><mesh filename="meshes/finger_middle.obj"/></geometry>
       <material name="hand"><color rgba="0.2 0.2 0.22 1"/></material>
     </visual>
-    <collision>
+    <collision name="l_little_middle_collision">
       <origin xyz="0 0 0" rpy="0 0 0"/>
       <geometry><mesh filename="meshes/finger_middle_collision.obj"><drake:declare_convex/></mesh></geometry>
     </collision>
   </link>
   <link name="l_little_distal">
     <inertial>
-      <origin xyz="-2.03287907e-20 -2.16840434e-19 -0.009" rpy="0 0 0"/>
+      <origin xyz="0 0 -0.009" rpy="0 0 0"/>
       <mass value="0.008"/>
-      <inertia ixx="5.65886e-07" ixy="-2.19336e-25" ixz="-2.19336e-24" iyy="5.65009e-07" iyz="-1.63771e-24" izz="1.5485e-07"/>
+      <inertia ixx="5.65886e-07" ixy="0" ixz="0" iyy="5.65009e-07" iyz="0" izz="1.5485e-07"/>
     </inertial>
-    <visual>
+    <visual name="l_little_distal_visual">
       <origin xyz="0 0 0" rpy="0 0 0"/>
       <geometry><mesh filename="meshes/finger_distal.obj"/></geometry>
       <material name="hand"><color rgba="0.2 0.2 0.22 1"/></material>
     </visual>
-    <collision>
+    <collision name="l_little_distal_collision">
       <origin xyz="0 0 0" rpy="0 0 0"/>
       <geometry><mesh filename="meshes/finger_distal_collision.obj"><drake:declare_convex/></mesh></geometry>
     </collision>
   </link>
   <link name="r_shoulder_pitch_link">
     <inertial>
-      <origin xyz="8.67361738e-19 8.67361738e-19 0" rpy="0 0 0"/>
+      <origin xyz="0 0 0" rpy="0 0 0"/>
       <mass value="0.6"/>
-      <inertia ixx="0.000474997" ixy="3.02802e-21" ixz="1.68223e-21" iyy="0.000474997" iyz="1.68223e-21" izz="0.000474997"/>
+      <inertia ixx="0.000474997" ixy="0" ixz="0" iyy="0.000474997" iyz="0" izz="0.000474997"/>
     </inertial>
-    <visual>
+    <visual name="r_shoulder_pitch_link_visual">
       <origin xyz="0 0 0" rpy="0 0 0"/>
       <geometry><mesh filename="meshes/shoulder_pitch_link.obj"/></geometry>
       <material name="joint"><color rgba="0.3 0.3 0.35 1"/></material>
     </visual>
-    <collision>
+    <collision name="r_shoulder_pitch_link_collision">
       <origin xyz="0 0 0" rpy="0 0 0"/>
       <geometry><mesh filename="meshes/shoulder_pitch_link_collision.obj"><drake:declare_convex/></mesh></geometry>
     </collision>
   </link>
   <link name="r_shoulder_roll_link">
     <inertial>
-      <origin xyz="-1.35525272e-19 4.33680869e-19 4.33680869e-19" rpy="0 0 0"/>
+      <origin xyz="0 0 0" rpy="0 0 0"/>
       <mass value="0.4"/>
-      <inertia ixx="0.000191563" ixy="3.57536e-22" ixz="4.76714e-22" iyy="0.000191563" iyz="-9.53429e-22" izz="0.000191563"/>
+      <inertia ixx="0.000191563" ixy="0" ixz="0" iyy="0.000191563" iyz="0" izz="0.000191563"/>
     </inertial>
-    <visual>
+    <visual name="r_shoulder_roll_link_visual">
       <origin xyz="0 0 0" rpy="0 0 0"/>
       <geometry><mesh filename="meshes/shoulder_roll_link.obj"/></geometry>
       <material name="joint"><color rgba="0.3 0.3 0.35 1"/></material>
     </visual>
-    <collision>
+    <collision name="r_shoulder_roll_link_collision">
       <origin xyz="0 0 0" rpy="0 0 0"/>
       <geometry><mesh filename="meshes/shoulder_roll_link_collision.obj"><drake:declare_convex/></mesh></geometry>
     </collision>
   </link>
   <link name="r_upper_arm">
     <inertial>
-      <origin xyz="8.67361738e-19 4.33680869e-19 -0.1025" rpy="0 0 0"/>
+      <origin xyz="0 0 -0.1025" rpy="0 0 0"/>
       <mass value="1.2"/>
-      <inertia ixx="0.00301347" ixy="-1.63469e-21" ixz="9.80812e-21" iyy="0.00300946" iyz="-0" izz="0.000678723"/>
+      <inertia ixx="0.00301347" ixy="0" ixz="0" iyy="0.00300946" iyz="0" izz="0.000678723"/>
     </inertial>
-    <visual>
+    <visual name="r_upper_arm_visual">
       <origin xyz="0 0 0" rpy="0 0 0"/>
       <geometry><mesh filename="meshes/upper_arm.obj"/></geometry>
       <material name="limb"><color rgba="0.55 0.58 0.65 1"/></material>
     </visual>
-    <collision>
+    <collision name="r_upper_arm_collision">
       <origin xyz="0 0 0" rpy="0 0 0"/>
       <geometry><mesh filename="meshes/upper_arm_collision.obj"><drake:declare_convex/></mesh></geometry>
     </collision>
   </link>
   <link name="r_forearm">
     <inertial>
-      <origin xyz="-4.33680869e-19 -4.33680869e-19 -0.049" rpy="0 0 0"/>
+      <origin xyz="0 0 -0.049" rpy="0 0 0"/>
       <mass value="0.7"/>
-      <inertia ixx="0.00128227" ixy="-3.80131e-22" ixz="-3.04105e-21" iyy="0.00128055" iyz="-0" izz="0.000290807"/>
+      <inertia ixx="0.00128227" ixy="0" ixz="0" iyy="0.00128055" iyz="0" izz="0.000290807"/>
     </inertial>
-    <visual>
+    <visual name="r_forearm_visual">
       <origin xyz="0 0 0" rpy="0 0 0"/>
       <geometry><mesh filename="meshes/forearm.obj"/></geometry>
       <material name="limb"><color rgba="0.55 0.58 0.65 1"/></material>
     </visual>
-    <collision>
+    <collision name="r_forearm_collision">
       <origin xyz="0 0 0" rpy="0 0 0"/>
       <geometry><mesh filename="meshes/forearm_collision.obj"><drake:declare_convex/></mesh></geometry>
     </collision>
   </link>
   <link name="r_wrist">
     <inertial>
-      <origin xyz="2.16840434e-19 1.62630326e-19 0" rpy="0 0 0"/>
+      <origin xyz="0 0 0" rpy="0 0 0"/>
       <mass value="0.2"/>
-      <inertia ixx="4.50368e-05" ixy="-6.13646e-23" ixz="2.3102e-22" iyy="4.50368e-05" iyz="-6.93059e-22" izz="4.50368e-05"/>
+      <inertia ixx="4.50368e-05" ixy="0" ixz="0" iyy="4.50368e-05" iyz="0" izz="4.50368e-05"/>
     </inertial>
-    <visual>
+    <visual name="r_wrist_visual">
       <origin xyz="0 0 0" rpy="0 0 0"/>
       <geometry><mesh filename="meshes/wrist.obj"/></geometry>
       <material name="joint"><color rgba="0.3 0.3 0.35 1"/></material>
     </visual>
-    <collision>
+    <collision name="r_wrist_collision">
       <origin xyz="0 0 0" rpy="0 0 0"/>
       <geometry><mesh filename="meshes/wrist_collision.obj"><drake:declare_convex/></mesh></geometry>
     </collision>
   </link>
   <link name="r_palm">
     <inertial>
-      <origin xyz="5.83331249e-19 -6.50521303e-19 -0.031" rpy="0 0 0"/>
+      <origin xyz="0 0 -0.031" rpy="0 0 0"/>
       <mass value="0.3"/>
-      <inertia ixx="7.34159e-05" ixy="9.63802e-22" ixz="1.316e-21" iyy="0.000174404" iyz="1.70898e-22" izz="0.000136033"/>
+      <inertia ixx="7.34159e-05" ixy="0" ixz="0" iyy="0.000174404" iyz="0" izz="0.000136033"/>
     </inertial>
-    <visual>
+    <visual name="r_palm_visual">
       <origin xyz="0 0 0" rpy="0 0 0"/>
       <geometry><mesh filename="meshes/palm.obj"/></geometry>
       <material name="hand"><color rgba="0.2 0.2 0.22 1"/></material>
     </visual>
-    <collision>
+    <collision name="r_palm_collision">
       <origin xyz="0 0 0" rpy="0 0 0"/>
       <geometry><mesh filename="meshes/palm_collision.obj"><drake:declare_convex/></mesh></geometry>
     </collision>
@@ -524,430 +524,430 @@
     <inertial>
       <origin xyz="0 0 -0.016" rpy="0 0 0"/>
       <mass value="0.02"/>
-      <inertia ixx="3.52268e-06" ixy="3.36468e-24" ixz="1.4356e-23" iyy="3.51858e-06" iyz="-7.17798e-24" izz="6.71038e-07"/>
+      <inertia ixx="3.52268e-06" ixy="0" ixz="0" iyy="3.51858e-06" iyz="0" izz="6.71038e-07"/>
     </inertial>
-    <visual>
+    <visual name="r_thumb_proximal_visual">
       <origin xyz="0 0 0" rpy="0 0 0"/>
       <geometry><mesh filename="meshes/thumb_proximal.obj"/></geometry>
       <material name="hand"><color rgba="0.2 0.2 0.22 1"/></material>
     </visual>
-    <collision>
+    <collision name="r_thumb_proximal_collision">
       <origin xyz="0 0 0" rpy="0 0 0"/>
       <geometry><mesh filename="meshes/thumb_proximal_collision.obj"><drake:declare_convex/></mesh></geometry>
     </collision>
   </link>
   <link name="r_thumb_middle">
     <inertial>
-      <origin xyz="0 1.35525272e-19 -0.011" rpy="0 0 0"/>
+      <origin xyz="0 0 -0.011" rpy="0 0 0"/>
       <mass value="0.012"/>
-      <inertia ixx="1.27571e-06" ixy="1.25295e-24" ixz="5.20094e-25" iyy="1.27372e-06" iyz="5.86288e-24" izz="3.51732e-07"/>
+      <inertia ixx="1.27571e-06" ixy="0" ixz="0" iyy="1.27372e-06" iyz="0" izz="3.51732e-07"/>
     </inertial>
-    <visual>
+    <visual name="r_thumb_middle_visual">
       <origin xyz="0 0 0" rpy="0 0 0"/>
       <geometry><mesh filename="meshes/thumb_middle.obj"/></geometry>
       <material name="hand"><color rgba="0.2 0.2 0.22 1"/></material>
     </visual>
-    <collision>
+    <collision name="r_thumb_middle_collision">
       <origin xyz="0 0 0" rpy="0 0 0"/>
       <geometry><mesh filename="meshes/thumb_middle_collision.obj"><drake:declare_convex/></mesh></geometry>
     </collision>
   </link>
   <link name="r_thumb_distal">
     <inertial>
-      <origin xyz="-2.71050543e-20 -2.16840434e-19 -0.009" rpy="0 0 0"/>
+      <origin xyz="0 0 -0.009" rpy="0 0 0"/>
       <mass value="0.008"/>
-      <inertia ixx="6.44626e-07" ixy="-1.67437e-25" ixz="4.00278e-25" iyy="6.43512e-07" iyz="2.09296e-24" izz="2.04734e-07"/>
+      <inertia ixx="6.44626e-07" ixy="0" ixz="0" iyy="6.43512e-07" iyz="0" izz="2.04734e-07"/>
     </inertial>
-    <visual>
+    <visual name="r_thumb_distal_visual">
       <origin xyz="0 0 0" rpy="0 0 0"/>
       <geometry><mesh filename="meshes/thumb_distal.obj"/></geometry>
       <material name="hand"><color rgba="0.2 0.2 0.22 1"/></material>
     </visual>
-    <collision>
+    <collision name="r_thumb_distal_collision">
       <origin xyz="0 0 0" rpy="0 0 0"/>
       <geometry><mesh filename="meshes/thumb_distal_collision.obj"><drake:declare_convex/></mesh></geometry>
     </collision>
   </link>
   <link name="r_index_proximal">
     <inertial>
-      <origin xyz="-1.08420217e-19 -1.08420217e-19 -0.016" rpy="0 0 0"/>
+      <origin xyz="0 0 -0.016" rpy="0 0 0"/>
       <mass value="0.02"/>
-      <inertia ixx="3.24569e-06" ixy="1.11437e-24" ixz="-1.11437e-24" iyy="3.2424e-06" iyz="-5.57183e-24" izz="5.25029e-07"/>
+      <inertia ixx="3.24569e-06" ixy="0" ixz="0" iyy="3.2424e-06" iyz="0" izz="5.25029e-07"/>
     </inertial>
-    <visual>
+    <visual name="r_index_proximal_visual">
       <origin xyz="0 0 0" rpy="0 0 0"/>
       <geometry><mesh filename="meshes/finger_proximal.obj"/></geometry>
       <material name="hand"><color rgba="0.2 0.2 0.22 1"/></material>
     </visual>
-    <collision>
+    <collision name="r_index_proximal_collision">
       <origin xyz="0 0 0" rpy="0 0 0"/>
       <geometry><mesh filename="meshes/finger_proximal_collision.obj"><drake:declare_convex/></mesh></geometry>
     </collision>
   </link>
   <link name="r_index_middle">
     <inertial>
-      <origin xyz="1.08420217e-19 -3.25260652e-19 -0.011" rpy="0 0 0"/>
+      <origin xyz="0 0 -0.011" rpy="0 0 0"/>
       <mass value="0.012"/>
-      <inertia ixx="1.14169e-06" ixy="1.02971e-24" ixz="-0" iyy="1.1401e-06" iyz="-9.26739e-24" izz="2.70955e-07"/>
+      <inertia ixx="1.14169e-06" ixy="0" ixz="0" iyy="1.1401e-06" iyz="0" izz="2.70955e-07"/>
     </inertial>
-    <visual>
+    <visual name="r_index_middle_visual">
       <origin xyz="0 0 0" rpy="0 0 0"/>
       <geometry><mesh filename="meshes/finger_middle.obj"/></geometry>
       <material name="hand"><color rgba="0.2 0.2 0.22 1"/></material>
     </visual>
-    <collision>
+    <collision name="r_index_middle_collision">
       <origin xyz="0 0 0" rpy="0 0 0"/>
       <geometry><mesh filename="meshes/finger_middle_collision.obj"><drake:declare_convex/></mesh></geometry>
     </collision>
   </link>
   <link name="r_index_distal">
     <inertial>
-      <origin xyz="-2.03287907e-20 -2.16840434e-19 -0.009" rpy="0 0 0"/>
+      <origin xyz="0 0 -0.009" rpy="0 0 0"/>
       <mass value="0.008"/>
-      <inertia ixx="5.65886e-07" ixy="-2.19336e-25" ixz="-2.19336e-24" iyy="5.65009e-07" iyz="-1.63771e-24" izz="1.5485e-07"/>
+      <inertia ixx="5.65886e-07" ixy="0" ixz="0" iyy="5.65009e-07" iyz="0" izz="1.5485e-07"/>
     </inertial>
-    <visual>
+    <visual name="r_index_distal_visual">
       <origin xyz="0 0 0" rpy="0 0 0"/>
       <geometry><mesh filename="meshes/finger_distal.obj"/></geometry>
       <material name="hand"><color rgba="0.2 0.2 0.22 1"/></material>
     </visual>
-    <collision>
+    <collision name="r_index_distal_collision">
       <origin xyz="0 0 0" rpy="0 0 0"/>
       <geometry><mesh filename="meshes/finger_distal_collision.obj"><drake:declare_convex/></mesh></geometry>
     </collision>
   </link>
   <link name="r_middle_proximal">
     <inertial>
-      <origin xyz="-1.08420217e-19 -1.08420217e-19 -0.016" rpy="0 0 0"/>
+      <origin xyz="0 0 -0.016" rpy="0 0 0"/>
       <mass value="0.02"/>
-      <inertia ixx="3.24569e-06" ixy="1.11437e-24" ixz="-1.11437e-24" iyy="3.2424e-06" iyz="-5.57183e-24" izz="5.25029e-07"/>
+      <inertia ixx="3.24569e-06" ixy="0" ixz="0" iyy="3.2424e-06" iyz="0" izz="5.25029e-07"/>
     </inertial>
-    <visual>
+    <visual name="r_middle_proximal_visual">
       <origin xyz="0 0 0" rpy="0 0 0"/>
       <geometry><mesh filename="meshes/finger_proximal.obj"/></geometry>
       <material name="hand"><color rgba="0.2 0.2 0.22 1"/></material>
     </visual>
-    <collision>
+    <collision name="r_middle_proximal_collision">
       <origin xyz="0 0 0" rpy="0 0 0"/>
       <geometry><mesh filename="meshes/finger_proximal_collision.obj"><drake:declare_convex/></mesh></geometry>
     </collision>
   </link>
   <link name="r_middle_middle">
     <inertial>
-      <origin xyz="1.08420217e-19 -3.25260652e-19 -0.011" rpy="0 0 0"/>
+      <origin xyz="0 0 -0.011" rpy="0 0 0"/>
       <mass value="0.012"/>
-      <inertia ixx="1.14169e-06" ixy="1.02971e-24" ixz="-0" iyy="1.1401e-06" iyz="-9.26739e-24" izz="2.70955e-07"/>
+      <inertia ixx="1.14169e-06" ixy="0" ixz="0" iyy="1.1401e-06" iyz="0" izz="2.70955e-07"/>
     </inertial>
-    <visual>
+    <visual name="r_middle_middle_visual">
       <origin xyz="0 0 0" rpy="0 0 0"/>
       <geometry><mesh filename="meshes/finger_middle.obj"/></geometry>
       <material name="hand"><color rgba="0.2 0.2 0.22 1"/></material>
     </visual>
-    <collision>
+    <collision name="r_middle_middle_collision">
       <origin xyz="0 0 0" rpy="0 0 0"/>
       <geometry><mesh filename="meshes/finger_middle_collision.obj"><drake:declare_convex/></mesh></geometry>
     </collision>
   </link>
   <link name="r_middle_distal">
     <inertial>
-      <origin xyz="-2.03287907e-20 -2.16840434e-19 -0.009" rpy="0 0 0"/>
+      <origin xyz="0 0 -0.009" rpy="0 0 0"/>
       <mass value="0.008"/>
-      <inertia ixx="5.65886e-07" ixy="-2.19336e-25" ixz="-2.19336e-24" iyy="5.65009e-07" iyz="-1.63771e-24" izz="1.5485e-07"/>
+      <inertia ixx="5.65886e-07" ixy="0" ixz="0" iyy="5.65009e-07" iyz="0" izz="1.5485e-07"/>
     </inertial>
-    <visual>
+    <visual name="r_middle_distal_visual">
       <origin xyz="0 0 0" rpy="0 0 0"/>
       <geometry><mesh filename="meshes/finger_distal.obj"/></geometry>
       <material name="hand"><color rgba="0.2 0.2 0.22 1"/></material>
     </visual>
-    <collision>
+    <collision name="r_middle_distal_collision">
       <origin xyz="0 0 0" rpy="0 0 0"/>
       <geometry><mesh filename="meshes/finger_distal_collision.obj"><drake:declare_convex/></mesh></geometry>
     </collision>
   </link>
   <link name="r_ring_proximal">
     <inertial>
-      <origin xyz="-1.08420217e-19 -1.08420217e-19 -0.016" rpy="0 0 0"/>
+      <origin xyz="0 0 -0.016" rpy="0 0 0"/>
       <mass value="0.02"/>
-      <inertia ixx="3.24569e-06" ixy="1.11437e-24" ixz="-1.11437e-24" iyy="3.2424e-06" iyz="-5.57183e-24" izz="5.25029e-07"/>
+      <inertia ixx="3.24569e-06" ixy="0" ixz="0" iyy="3.2424e-06" iyz="0" izz="5.25029e-07"/>
     </inertial>
-    <visual>
+    <visual name="r_ring_proximal_visual">
       <origin xyz="0 0 0" rpy="0 0 0"/>
       <geometry><mesh filename="meshes/finger_proximal.obj"/></geometry>
       <material name="hand"><color rgba="0.2 0.2 0.22 1"/></material>
     </visual>
-    <collision>
+    <collision name="r_ring_proximal_collision">
       <origin xyz="0 0 0" rpy="0 0 0"/>
       <geometry><mesh filename="meshes/finger_proximal_collision.obj"><drake:declare_convex/></mesh></geometry>
     </collision>
   </link>
   <link name="r_ring_middle">
     <inertial>
-      <origin xyz="1.08420217e-19 -3.25260652e-19 -0.011" rpy="0 0 0"/>
+      <origin xyz="0 0 -0.011" rpy="0 0 0"/>
       <mass value="0.012"/>
-      <inertia ixx="1.14169e-06" ixy="1.02971e-24" ixz="-0" iyy="1.1401e-06" iyz="-9.26739e-24" izz="2.70955e-07"/>
+      <inertia ixx="1.14169e-06" ixy="0" ixz="0" iyy="1.1401e-06" iyz="0" izz="2.70955e-07"/>
     </inertial>
-    <visual>
+    <visual name="r_ring_middle_visual">
       <origin xyz="0 0 0" rpy="0 0 0"/>
       <geometry><mesh filename="meshes/finger_middle.obj"/></geometry>
       <material name="hand"><color rgba="0.2 0.2 0.22 1"/></material>
     </visual>
-    <collision>
+    <collision name="r_ring_middle_collision">
       <origin xyz="0 0 0" rpy="0 0 0"/>
       <geometry><mesh filename="meshes/finger_middle_collision.obj"><drake:declare_convex/></mesh></geometry>
     </collision>
   </link>
   <link name="r_ring_distal">
     <inertial>
-      <origin xyz="-2.03287907e-20 -2.16840434e-19 -0.009" rpy="0 0 0"/>
+      <origin xyz="0 0 -0.009" rpy="0 0 0"/>
       <mass value="0.008"/>
-      <inertia ixx="5.65886e-07" ixy="-2.19336e-25" ixz="-2.19336e-24" iyy="5.65009e-07" iyz="-1.63771e-24" izz="1.5485e-07"/>
+      <inertia ixx="5.65886e-07" ixy="0" ixz="0" iyy="5.65009e-07" iyz="0" izz="1.5485e-07"/>
     </inertial>
-    <visual>
+    <visual name="r_ring_distal_visual">
       <origin xyz="0 0 0" rpy="0 0 0"/>
       <geometry><mesh filename="meshes/finger_distal.obj"/></geometry>
       <material name="hand"><color rgba="0.2 0.2 0.22 1"/></material>
     </visual>
-    <collision>
+    <collision name="r_ring_distal_collision">
       <origin xyz="0 0 0" rpy="0 0 0"/>
       <geometry><mesh filename="meshes/finger_distal_collision.obj"><drake:declare_convex/></mesh></geometry>
     </collision>
   </link>
   <link name="r_little_proximal">
     <inertial>
-      <origin xyz="-1.08420217e-19 -1.08420217e-19 -0.016" rpy="0 0 0"/>
+      <origin xyz="0 0 -0.016" rpy="0 0 0"/>
       <mass value="0.02"/>
-      <inertia ixx="3.24569e-06" ixy="1.11437e-24" ixz="-1.11437e-24" iyy="3.2424e-06" iyz="-5.57183e-24" izz="5.25029e-07"/>
+      <inertia ixx="3.24569e-06" ixy="0" ixz="0" iyy="3.2424e-06" iyz="0" izz="5.25029e-07"/>
     </inertial>
-    <visual>
+    <visual name="r_little_proximal_visual">
       <origin xyz="0 0 0" rpy="0 0 0"/>
       <geometry><mesh filename="meshes/finger_proximal.obj"/></geometry>
       <material name="hand"><color rgba="0.2 0.2 0.22 1"/></material>
     </visual>
-    <collision>
+    <collision name="r_little_proximal_collision">
       <origin xyz="0 0 0" rpy="0 0 0"/>
       <geometry><mesh filename="meshes/finger_proximal_collision.obj"><drake:declare_convex/></mesh></geometry>
     </collision>
   </link>
   <link name="r_little_middle">
     <inertial>
-      <origin xyz="1.08420217e-19 -3.25260652e-19 -0.011" rpy="0 0 0"/>
+      <origin xyz="0 0 -0.011" rpy="0 0 0"/>
       <mass value="0.012"/>
-      <inertia ixx="1.14169e-06" ixy="1.02971e-24" ixz="-0" iyy="1.1401e-06" iyz="-9.26739e-24" izz="2.70955e-07"/>
+      <inertia ixx="1.14169e-06" ixy="0" ixz="0" iyy="1.1401e-06" iyz="0" izz="2.70955e-07"/>
     </inertial>
-    <visual>
+    <visual name="r_little_middle_visual">
       <origin xyz="0 0 0" rpy="0 0 0"/>
       <geometry><mesh filename="meshes/finger_middle.obj"/></geometry>
       <material name="hand"><color rgba="0.2 0.2 0.22 1"/></material>
     </visual>
-    <collision>
+    <collision name="r_little_middle_collision">
       <origin xyz="0 0 0" rpy="0 0 0"/>
       <geometry><mesh filename="meshes/finger_middle_collision.obj"><drake:declare_convex/></mesh></geometry>
     </collision>
   </link>
   <link name="r_little_distal">
     <inertial>
-      <origin xyz="-2.03287907e-20 -2.16840434e-19 -0.009" rpy="0 0 0"/>
+      <origin xyz="0 0 -0.009" rpy="0 0 0"/>
       <mass value="0.008"/>
-      <inertia ixx="5.65886e-07" ixy="-2.19336e-25" ixz="-2.19336e-24" iyy="5.65009e-07" iyz="-1.63771e-24" izz="1.5485e-07"/>
+      <inertia ixx="5.65886e-07" ixy="0" ixz="0" iyy="5.65009e-07" iyz="0" izz="1.5485e-07"/>
     </inertial>
-    <visual>
+    <visual name="r_little_distal_visual">
       <origin xyz="0 0 0" rpy="0 0 0"/>
       <geometry><mesh filename="meshes/finger_distal.obj"/></geometry>
       <material name="hand"><color rgba="0.2 0.2 0.22 1"/></material>
     </visual>
-    <collision>
+    <collision name="r_little_distal_collision">
       <origin xyz="0 0 0" rpy="0 0 0"/>
       <geometry><mesh filename="meshes/finger_distal_collision.obj"><drake:declare_convex/></mesh></geometry>
     </collision>
   </link>
   <link name="l_hip_yaw_link">
     <inertial>
-      <origin xyz="-6.50521303e-19 0 -0.02" rpy="0 0 0"/>
+      <origin xyz="0 0 -0.02" rpy="0 0 0"/>
       <mass value="0.8"/>
-      <inertia ixx="0.000918101" ixy="-7.25527e-22" ixz="-3.26487e-21" iyy="0.000915983" iyz="8.70632e-21" izz="0.000555206"/>
+      <inertia ixx="0.000918101" ixy="0" ixz="0" iyy="0.000915983" iyz="0" izz="0.000555206"/>
     </inertial>
-    <visual>
+    <visual name="l_hip_yaw_link_visual">
       <origin xyz="0 0 0" rpy="0 0 0"/>
       <geometry><mesh filename="meshes/hip_yaw_link.obj"/></geometry>
       <material name="joint"><color rgba="0.3 0.3 0.35 1"/></material>
     </visual>
-    <collision>
+    <collision name="l_hip_yaw_link_collision">
       <origin xyz="0 0 0" rpy="0 0 0"/>
       <geometry><mesh filename="meshes/hip_yaw_link_collision.obj"><drake:declare_convex/></mesh></geometry>
     </collision>
   </link>
   <link name="l_hip_roll_link">
     <inertial>
-      <origin xyz="-1.30104261e-18 -1.30104261e-18 8.67361738e-19" rpy="0 0 0"/>
+      <origin xyz="0 0 0" rpy="0 0 0"/>
       <mass value="1"/>
-      <inertia ixx="0.000863596" ixy="2.46081e-21" ixz="-1.96865e-21" iyy="0.000863596" iyz="-1.96865e-21" izz="0.000863596"/>
+      <inertia ixx="0.000863596" ixy="0" ixz="0" iyy="0.000863596" iyz="0" izz="0.000863596"/>
     </inertial>
-    <visual>
+    <visual name="l_hip_roll_link_visual">
       <origin xyz="0 0 0" rpy="0 0 0"/>
       <geometry><mesh filename="meshes/hip_roll_link.obj"/></geometry>
       <material name="joint"><color rgba="0.3 0.3 0.35 1"/></material>
     </visual>
-    <collision>
+    <collision name="l_hip_roll_link_collision">
       <origin xyz="0 0 0" rpy="0 0 0"/>
       <geometry><mesh filename="meshes/hip_roll_link_collision.obj"><drake:declare_convex/></mesh></geometry>
     </collision>
   </link>
   <link name="l_thigh">
     <inertial>
-      <origin xyz="4.33680869e-19 0 -0.17" rpy="0 0 0"/>
+      <origin xyz="0 0 -0.17" rpy="0 0 0"/>
       <mass value="3.5"/>
-      <inertia ixx="0.0334924" ixy="-3.92638e-20" ixz="-6.46699e-20" iyy="0.0334657" iyz="6.46699e-20" izz="0.00411282"/>
+      <inertia ixx="0.0334924" ixy="0" ixz="0" iyy="0.0334657" iyz="0" izz="0.00411282"/>
     </inertial>
-    <visual>
+    <visual name="l_thigh_visual">
       <origin xyz="0 0 0" rpy="0 0 0"/>
       <geometry><mesh filename="meshes/thigh.obj"/></geometry>
       <material name="limb"><color rgba="0.55 0.58 0.65 1"/></material>
     </visual>
-    <collision>
+    <collision name="l_thigh_collision">
       <origin xyz="0 0 0" rpy="0 0 0"/>
       <geometry><mesh filename="meshes/thigh_collision.obj"><drake:declare_convex/></mesh></geometry>
     </collision>
   </link>
   <link name="l_shank">
     <inertial>
-      <origin xyz="3.43980509e-19 0 -0.155" rpy="0 0 0"/>
+      <origin xyz="0 0 -0.155" rpy="0 0 0"/>
       <mass value="2.2"/>
-      <inertia ixx="0.0211651" ixy="1.7503e-20" ixz="-4.52201e-20" iyy="0.0211511" iyz="-5.0549e-20" izz="0.00210375"/>
+      <inertia ixx="0.0211651" ixy="0" ixz="0" iyy="0.0211511" iyz="0" izz="0.00210375"/>
     </inertial>
-    <visual>
+    <visual name="l_shank_visual">
       <origin xyz="0 0 0" rpy="0 0 0"/>
       <geometry><mesh filename="meshes/shank.obj"/></geometry>
       <material name="limb"><color rgba="0.55 0.58 0.65 1"/></material>
     </visual>
-    <collision>
+    <collision name="l_shank_collision">
       <origin xyz="0 0 0" rpy="0 0 0"/>
       <geometry><mesh filename="meshes/shank_collision.obj"><drake:declare_convex/></mesh></geometry>
     </collision>
   </link>
   <link name="l_ankle_link">
     <inertial>
-      <origin xyz="-1.35525272e-19 4.33680869e-19 4.33680869e-19" rpy="0 0 0"/>
+      <origin xyz="0 0 0" rpy="0 0 0"/>
       <mass value="0.4"/>
-      <inertia ixx="0.000191563" ixy="3.57536e-22" ixz="4.76714e-22" iyy="0.000191563" iyz="-9.53429e-22" izz="0.000191563"/>
+      <inertia ixx="0.000191563" ixy="0" ixz="0" iyy="0.000191563" iyz="0" izz="0.000191563"/>
     </inertial>
-    <visual>
+    <visual name="l_ankle_link_visual">
       <origin xyz="0 0 0" rpy="0 0 0"/>
       <geometry><mesh filename="meshes/ankle_link.obj"/></geometry>
       <material name="joint"><color rgba="0.3 0.3 0.35 1"/></material>
     </visual>
-    <collision>
+    <collision name="l_ankle_link_collision">
       <origin xyz="0 0 0" rpy="0 0 0"/>
       <geometry><mesh filename="meshes/ankle_link_collision.obj"><drake:declare_convex/></mesh></geometry>
     </collision>
   </link>
   <link name="l_foot">
     <inertial>
-      <origin xyz="0.0315954111 -8.67361738e-19 -0.0729713428" rpy="0 0 0"/>
+      <origin xyz="0.0315954111 0 -0.0729713428" rpy="0 0 0"/>
       <mass value="1.2"/>
-      <inertia ixx="0.00136584" ixy="5.74459e-21" ixz="0.000108673" iyy="0.00451226" iyz="2.6261e-20" izz="0.00524225"/>
+      <inertia ixx="0.00136584" ixy="0" ixz="0.000108673" iyy="0.00451226" iyz="0" izz="0.00524225"/>
     </inertial>
-    <visual>
+    <visual name="l_foot_visual">
       <origin xyz="0 0 0" rpy="0 0 0"/>
       <geometry><mesh filename="meshes/foot.obj"/></geometry>
       <material name="body"><color rgba="0.85 0.85 0.88 1"/></material>
     </visual>
-    <collision>
+    <collision name="l_foot_collision">
       <origin xyz="0 0 0" rpy="0 0 0"/>
       <geometry><mesh filename="meshes/foot_collision.obj"><drake:declare_convex/></mesh></geometry>
     </collision>
   </link>
   <link name="r_hip_yaw_link">
     <inertial>
-      <origin xyz="-6.50521303e-19 0 -0.02" rpy="0 0 0"/>
+      <origin xyz="0 0 -0.02" rpy="0 0 0"/>
       <mass value="0.8"/>
-      <inertia ixx="0.000918101" ixy="-7.25527e-22" ixz="-3.26487e-21" iyy="0.000915983" iyz="8.70632e-21" izz="0.000555206"/>
+      <inertia ixx="0.000918101" ixy="0" ixz="0" iyy="0.000915983" iyz="0" izz="0.000555206"/>
     </inertial>
-    <visual>
+    <visual name="r_hip_yaw_link_visual">
       <origin xyz="0 0 0" rpy="0 0 0"/>
       <geometry><mesh filename="meshes/hip_yaw_link.obj"/></geometry>
       <material name="joint"><color rgba="0.3 0.3 0.35 1"/></material>
     </visual>
-    <collision>
+    <collision name="r_hip_yaw_link_collision">
       <origin xyz="0 0 0" rpy="0 0 0"/>
       <geometry><mesh filename="meshes/hip_yaw_link_collision.obj"><drake:declare_convex/></mesh></geometry>
     </collision>
   </link>
   <link name="r_hip_roll_link">
     <inertial>
-      <origin xyz="-1.30104261e-18 -1.30104261e-18 8.67361738e-19" rpy="0 0 0"/>
+      <origin xyz="0 0 0" rpy="0 0 0"/>
       <mass value="1"/>
-      <inertia ixx="0.000863596" ixy="2.46081e-21" ixz="-1.96865e-21" iyy="0.000863596" iyz="-1.96865e-21" izz="0.000863596"/>
+      <inertia ixx="0.000863596" ixy="0" ixz="0" iyy="0.000863596" iyz="0" izz="0.000863596"/>
     </inertial>
-    <visual>
+    <visual name="r_hip_roll_link_visual">
       <origin xyz="0 0 0" rpy="0 0 0"/>
       <geometry><mesh filename="meshes/hip_roll_link.obj"/></geometry>
       <material name="joint"><color rgba="0.3 0.3 0.35 1"/></material>
     </visual>
-    <collision>
+    <collision name="r_hip_roll_link_collision">
       <origin xyz="0 0 0" rpy="0 0 0"/>
       <geometry><mesh filename="meshes/hip_roll_link_collision.obj"><drake:declare_convex/></mesh></geometry>
     </collision>
   </link>
   <link name="r_thigh">
     <inertial>
-      <origin xyz="4.33680869e-19 0 -0.17" rpy="0 0 0"/>
+      <origin xyz="0 0 -0.17" rpy="0 0 0"/>
       <mass value="3.5"/>
-      <inertia ixx="0.0334924" ixy="-3.92638e-20" ixz="-6.46699e-20" iyy="0.0334657" iyz="6.46699e-20" izz="0.00411282"/>
+      <inertia ixx="0.0334924" ixy="0" ixz="0" iyy="0.0334657" iyz="0" izz="0.00411282"/>
     </inertial>
-    <visual>
+    <visual name="r_thigh_visual">
       <origin xyz="0 0 0" rpy="0 0 0"/>
       <geometry><mesh filename="meshes/thigh.obj"/></geometry>
       <material name="limb"><color rgba="0.55 0.58 0.65 1"/></material>
     </visual>
-    <collision>
+    <collision name="r_thigh_collision">
       <origin xyz="0 0 0" rpy="0 0 0"/>
       <geometry><mesh filename="meshes/thigh_collision.obj"><drake:declare_convex/></mesh></geometry>
     </collision>
   </link>
   <link name="r_shank">
     <inertial>
-      <origin xyz="3.43980509e-19 0 -0.155" rpy="0 0 0"/>
+      <origin xyz="0 0 -0.155" rpy="0 0 0"/>
       <mass value="2.2"/>
-      <inertia ixx="0.0211651" ixy="1.7503e-20" ixz="-4.52201e-20" iyy="0.0211511" iyz="-5.0549e-20" izz="0.00210375"/>
+      <inertia ixx="0.0211651" ixy="0" ixz="0" iyy="0.0211511" iyz="0" izz="0.00210375"/>
     </inertial>
-    <visual>
+    <visual name="r_shank_visual">
       <origin xyz="0 0 0" rpy="0 0 0"/>
       <geometry><mesh filename="meshes/shank.obj"/></geometry>
       <material name="limb"><color rgba="0.55 0.58 0.65 1"/></material>
     </visual>
-    <collision>
+    <collision name="r_shank_collision">
       <origin xyz="0 0 0" rpy="0 0 0"/>
       <geometry><mesh filename="meshes/shank_collision.obj"><drake:declare_convex/></mesh></geometry>
     </collision>
   </link>
   <link name="r_ankle_link">
     <inertial>
-      <origin xyz="-1.35525272e-19 4.33680869e-19 4.33680869e-19" rpy="0 0 0"/>
+      <origin xyz="0 0 0" rpy="0 0 0"/>
       <mass value="0.4"/>
-      <inertia ixx="0.000191563" ixy="3.57536e-22" ixz="4.76714e-22" iyy="0.000191563" iyz="-9.53429e-22" izz="0.000191563"/>
+      <inertia ixx="0.000191563" ixy="0" ixz="0" iyy="0.000191563" iyz="0" izz="0.000191563"/>
     </inertial>
-    <visual>
+    <visual name="r_ankle_link_visual">
       <origin xyz="0 0 0" rpy="0 0 0"/>
       <geometry><mesh filename="meshes/ankle_link.obj"/></geometry>
       <material name="joint"><color rgba="0.3 0.3 0.35 1"/></material>
     </visual>
-    <collision>
+    <collision name="r_ankle_link_collision">
       <origin xyz="0 0 0" rpy="0 0 0"/>
       <geometry><mesh filename="meshes/ankle_link_collision.obj"><drake:declare_convex/></mesh></geometry>
     </collision>
   </link>
   <link name="r_foot">
     <inertial>
-      <origin xyz="0.0315954111 -8.67361738e-19 -0.0729713428" rpy="0 0 0"/>
+      <origin xyz="0.0315954111 0 -0.0729713428" rpy="0 0 0"/>
       <mass value="1.2"/>
-      <inertia ixx="0.00136584" ixy="5.74459e-21" ixz="0.000108673" iyy="0.00451226" iyz="2.6261e-20" izz="0.00524225"/>
+      <inertia ixx="0.00136584" ixy="0" ixz="0.000108673" iyy="0.00451226" iyz="0" izz="0.00524225"/>
     </inertial>
-    <visual>
+    <visual name="r_foot_visual">
       <origin xyz="0 0 0" rpy="0 0 0"/>
       <geometry><mesh filename="meshes/foot.obj"/></geometry>
       <material name="body"><color rgba="0.85 0.85 0.88 1"/></material>
     </visual>
-    <collision>
+    <collision name="r_foot_collision">
       <origin xyz="0 0 0" rpy="0 0 0"/>
       <geometry><mesh filename="meshes/foot_collision.obj"><drake:declare_convex/></mesh></geometry>
     </collision>

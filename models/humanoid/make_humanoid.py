@@ -393,17 +393,18 @@ def _fmt(v) -> str:
 def link_xml(link: Link, inertial: tuple[np.ndarray, np.ndarray, float]) -> str:
     """URDF <link> with inertial (com (3,), inertia about com (3, 3), mass), visual and convex collision."""
     com, inertia, mass = inertial
-    i = inertia
+    com = np.where(np.abs(com) < 1e-12, 0.0, com)  # drop round-off on symmetric shapes
+    i = np.where(np.abs(inertia) < 1e-12, 0.0, inertia)
     return (f'  <link name="{link.name}">\n'
             f'    <inertial>\n      <origin xyz="{_fmt(com)}" rpy="0 0 0"/>\n'
             f'      <mass value="{mass:.6g}"/>\n'
             f'      <inertia ixx="{i[0, 0]:.6g}" ixy="{i[0, 1]:.6g}" ixz="{i[0, 2]:.6g}" iyy="{i[1, 1]:.6g}" '
             f'iyz="{i[1, 2]:.6g}" izz="{i[2, 2]:.6g}"/>\n    </inertial>\n'
-            f'    <visual>\n      <origin xyz="0 0 0" rpy="0 0 0"/>\n'
+            f'    <visual name="{link.name}_visual">\n      <origin xyz="0 0 0" rpy="0 0 0"/>\n'
             f'      <geometry><mesh filename="meshes/{link.shape}.obj"/></geometry>\n'
             f'      <material name="{link.color}"><color rgba="{COLORS[link.color]}"/></material>\n'
             f'    </visual>\n'
-            f'    <collision>\n      <origin xyz="0 0 0" rpy="0 0 0"/>\n'
+            f'    <collision name="{link.name}_collision">\n      <origin xyz="0 0 0" rpy="0 0 0"/>\n'
             f'      <geometry><mesh filename="meshes/{link.shape}_collision.obj">'
             f'<drake:declare_convex/></mesh>'
             f'</geometry>\n    </collision>\n  </link>\n')
