@@ -16,7 +16,7 @@ from sipcc_drake.grasp.settings import DiscretizationSettings, GraspSettings, Co
 from sipcc_drake.grasp.setup import GraspSetup, build_grasp_setup
 from sipcc_drake.grasp.starts import PalmSpec, StartSettings, start_configuration
 from sipcc_drake.models import resolve_object, resolve_robot
-from sipcc_drake.sipcc import SipccSettings
+from sipcc_drake.sipcc.settings import SipccSettings
 
 
 @dataclass(frozen=True)
@@ -97,7 +97,9 @@ def prepare_case(case: GraspCase, *, cache_dir: str | Path | None = None) -> Pre
         sdf_resolution=case.sdf_res if case.sdf_res is not None else defaults.get("sdf_resolution", 8e-4),
     )
     settings = GraspSettings(discretization=disc, contact=ContactSettings(friction=case.friction))
-    setup = build_grasp_setup(robot, obj, object_pose(case.object_pose), settings, cache_dir=cache_dir)
+    setup = build_grasp_setup(
+        robot, obj, object_pose(case.object_pose), settings, cache_dir=cache_dir, seed=case.seed
+    )
     q_start = resolve_start(case.start, setup, palm, defaults)
     return PreparedCase(case=case, setup=setup, q_start=q_start, palm=palm, robot_defaults=defaults)
 
@@ -117,7 +119,8 @@ def resolve_start(start: str, setup: GraspSetup, palm: PalmSpec | None, defaults
             standoff=float(defaults.get("standoff", StartSettings.standoff)),
             far_extra_standoff=float(defaults.get("far_extra_standoff", StartSettings.far_extra_standoff)),
         )
-        return start_configuration(text, scene, setup.cloud_W.points, setup.com_W, palm, start_settings)
+        q = start_configuration(text, scene, setup.cloud_W.points, setup.com_W, palm, start_settings)
+        return back_off(setup, q, start_settings)
     path = Path(text)
     if path.suffix.lower() == ".json" or path.is_file():
         if not path.is_file():
@@ -160,4 +163,26 @@ def _finite(q: np.ndarray, where: str) -> np.ndarray:
     if not np.all(np.isfinite(q)):
         bad = [i for i, v in enumerate(q) if not math.isfinite(v)]
         raise InputError(f"{where}: configuration entries {bad} are not finite (NaN or inf)")
+    return q
+
+
+def back_off(setup: GraspSetup, q: np.ndarray, settings: StartSettings, max_steps: int = 50) -> np.ndarray:
+    """Move a computed start away from the object until no link is closer than half the standoff.
+
+    The palm pose keeps the palm clear, but flexed fingers of a wide object may
+    still reach into it; a start is meant to be near, not inside.
+    """
+    approach = np.asarray(settings.approach_W, dtype=float)
+    approach = approach / np.linalg.norm(approach)
+    base = [i for i, name in enumerate(setup.scene.q_names()) if name in ("base_x", "base_y", "base_z")]
+    if len(base) != 3:
+        return q
+    q = q.copy()
+    clearance = 0.5 * settings.standoff
+    for _ in range(max_steps):
+        _, g = setup.distance.deepest_points(q)
+        worst = float(np.min(g))
+        if worst >= clearance:
+            break
+        q[base] -= (clearance - worst + 1e-3) * approach
     return q

@@ -63,7 +63,7 @@ class GraspProblem(SipccProblem):
             parent_joint[joint.child_body().index()] = joint
         columns = np.zeros((self.setup.num_links, self.num_variables), dtype=bool)
         world = plant.world_body().index()
-        for i, (body, _) in enumerate(self.setup.distance.links):
+        for i, body in enumerate(self.setup.distance.bodies):
             current = body.index()
             while current != world and current in parent_joint:
                 joint = parent_joint[current]

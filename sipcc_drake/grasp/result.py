@@ -134,7 +134,9 @@ class GraspResult:
             if joint.num_positions() == 1:
                 joints[joint.name()] = float(self.q[joint.position_start()])
         links = []
-        for (body, X_BG), name, mesh in zip(setup.distance.links, setup.link_names, setup.link_meshes):
+        for body, X_BG, name, mesh in zip(
+            setup.distance.bodies, setup.distance.X_BG, setup.link_names, setup.link_meshes
+        ):
             X_WG = plant.EvalBodyPoseInWorld(context, body).multiply(X_BG)
             links.append({"name": name, "mesh": str(mesh), "X_WL": X_WG.GetAsMatrix4().tolist()})
         sip = self.sipcc

@@ -13,7 +13,8 @@ from sipcc_drake.grasp.oracles import make_oracle
 from sipcc_drake.grasp.problem import GraspProblem
 from sipcc_drake.grasp.result import GraspResult, grasp_metrics
 from sipcc_drake.grasp.setup import GraspSetup
-from sipcc_drake.sipcc import SipccSettings, solve_sipcc
+from sipcc_drake.sipcc.settings import SipccSettings
+from sipcc_drake.sipcc.solver import solve_sipcc
 
 logger = logging.getLogger(__name__)
 
