@@ -2,6 +2,7 @@
 
 from sipcc_drake.geometry._cache import default_cache_dir
 from sipcc_drake.geometry.mesh_io import SUPPORTED_SUFFIXES, check_mesh, load_mesh, mesh_digest
+from sipcc_drake.geometry.plant_links import CollisionMeshLink, collision_mesh_links
 from sipcc_drake.geometry.point_cloud import ObjectPointCloud, load_point_cloud, sample_point_cloud
 from sipcc_drake.geometry.robot_distance import RobotObjectDistance
 from sipcc_drake.geometry.sdf import (
@@ -12,10 +13,12 @@ from sipcc_drake.geometry.sdf import (
 
 __all__ = [
     "SUPPORTED_SUFFIXES",
+    "CollisionMeshLink",
     "ObjectPointCloud",
     "RobotObjectDistance",
     "SignedDistanceField",
     "check_mesh",
+    "collision_mesh_links",
     "default_cache_dir",
     "default_margin",
     "load_mesh",

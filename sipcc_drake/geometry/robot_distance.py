@@ -130,6 +130,7 @@ class RobotObjectDistance:
         self._p_WG = np.zeros((len(links), 3))
         self._R_WB = np.zeros((len(links), 3, 3))
         self._p_WB = np.zeros((len(links), 3))
+        self._X_WG = [RigidTransform() for _ in links]
 
     @property
     def num_links(self) -> int:
@@ -147,6 +148,7 @@ class RobotObjectDistance:
         for i, body in enumerate(self.bodies):
             X_WB = self.plant.EvalBodyPoseInWorld(self.context, body)
             X_WG = X_WB.multiply(self.X_BG[i])
+            self._X_WG[i] = X_WG
             self._R_WB[i] = X_WB.rotation().matrix()
             self._p_WB[i] = X_WB.translation()
             self._R_WG[i] = X_WG.rotation().matrix()
@@ -156,7 +158,7 @@ class RobotObjectDistance:
     def pose_of_link(self, q: np.ndarray, link: int) -> RigidTransform:
         """X_WG of link's geometry frame at configuration q."""
         self._set_q(q)
-        return RigidTransform(self._R_WG[link].copy(), self._p_WG[link].copy())
+        return RigidTransform(self._X_WG[link])
 
     def _to_G(self, link: int, p_W: np.ndarray) -> np.ndarray:
         return (p_W - self._p_WG[link]) @ self._R_WG[link]
