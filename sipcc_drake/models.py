@@ -23,10 +23,11 @@ from typing import NamedTuple
 import numpy as np
 import trimesh
 from pydrake.geometry import Convex, Mesh, SceneGraph
-from pydrake.math import RigidTransform
+from pydrake.math import RigidTransform, RollPitchYaw, RotationMatrix
 from pydrake.multibody.parsing import Parser
 from pydrake.multibody.plant import AddMultibodyPlantSceneGraph, CoulombFriction, MultibodyPlant
 from pydrake.multibody.tree import (
+    FixedOffsetFrame,
     ModelInstanceIndex,
     RigidBody,
     RotationalInertia,
@@ -91,6 +92,11 @@ class RobotModel:
     description_path: Path
     floating_base: bool = True
     couplings: tuple[Coupling, ...] = ()
+    #: (roll, pitch, yaw) rad of the frame F on the base body that the floating joint moves
+    #: (R_BF); chosen so that the robot's usual working orientation is near rpy = 0, far from
+    #: the RPY singularity at pitch = +/-90 deg. Read from "floating_base_rpy" of the optional
+    #: sidecar <description stem>.grasp.json.
+    base_frame_rpy: tuple[float, float, float] = (0.0, 0.0, 0.0)
 
 
 @dataclass(frozen=True)
@@ -189,7 +195,21 @@ def resolve_robot(name_or_path: str | os.PathLike, *, floating_base: bool = True
         name = path.stem
     _require_file(path, "robot description")
     return RobotModel(name=name, description_path=path.resolve(), floating_base=floating_base,
-                      couplings=_couplings_of(path))
+                      couplings=_couplings_of(path), base_frame_rpy=_base_frame_rpy(path))
+
+
+def _base_frame_rpy(path: Path) -> tuple[float, float, float]:
+    sidecar = path.with_name(path.stem + ".grasp.json")
+    if not sidecar.is_file():
+        return (0.0, 0.0, 0.0)
+    try:
+        values = json.loads(sidecar.read_text()).get("floating_base_rpy", [0.0, 0.0, 0.0])
+        rpy = tuple(float(v) for v in values)
+    except (ValueError, TypeError, AttributeError) as e:
+        raise ModelError(f"{sidecar}: floating_base_rpy must be 3 numbers (rad): {e}") from e
+    if len(rpy) != 3 or not all(math.isfinite(v) for v in rpy):
+        raise ModelError(f"{sidecar}: floating_base_rpy must be 3 finite numbers (rad), got {values!r}")
+    return rpy
 
 
 # --------------------------------------------------------------------------------------------
@@ -474,7 +494,12 @@ def build_scene(robot: RobotModel, obj: ObjectModel, X_WO: RigidTransform | None
         if base is None:
             raise ModelError(f"robot description {str(robot.description_path)!r} is already jointed to world; "
                              "use floating_base=False")
-        joint = plant.AddJoint(RpyFloatingJoint(FLOATING_JOINT_NAME, plant.world_frame(), base.body_frame()))
+        child = base.body_frame()
+        if any(robot.base_frame_rpy):
+            child = plant.AddFrame(FixedOffsetFrame(
+                "floating_base_frame", base.body_frame(),
+                RigidTransform(RotationMatrix(RollPitchYaw(robot.base_frame_rpy)), np.zeros(3))))
+        joint = plant.AddJoint(RpyFloatingJoint(FLOATING_JOINT_NAME, plant.world_frame(), child))
         pitch = math.pi / 2 - BASE_PITCH_MARGIN
         joint.set_position_limits([-BASE_ANGLE_LIMIT, -pitch, -BASE_ANGLE_LIMIT, -np.inf, -np.inf, -np.inf],
                                   [BASE_ANGLE_LIMIT, pitch, BASE_ANGLE_LIMIT, np.inf, np.inf, np.inf])

@@ -144,7 +144,9 @@ def configuration_from(scene, X_WB: RigidTransform, joint_values: dict[str, floa
     ]
     if len(base) != 1:
         raise ModelError("a start from a palm pose needs exactly one RpyFloatingJoint base")
-    base[0].SetPose(context, X_WB)
+    # The joint moves a frame F fixed on the root body B (see RobotModel.base_frame_rpy).
+    X_BF = base[0].frame_on_child().GetFixedPoseInBodyFrame()
+    base[0].SetPose(context, X_WB.multiply(X_BF))
     q = plant.GetPositions(context)
     for name, value in joint_values.items():
         if not plant.HasJointNamed(name):
