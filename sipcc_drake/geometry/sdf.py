@@ -32,6 +32,9 @@ DEFAULT_RESOLUTION = 8e-4
 #: Nodes per igl.signed_distance call (bounds the temporary memory of a build).
 _BUILD_CHUNK = 1 << 20
 
+#: Points per vectorized block in queries (temporaries stay in L2 cache).
+_QUERY_CHUNK = 8192
+
 #: Corner order of a cell: bit 2 -> +x, bit 1 -> +y, bit 0 -> +z.
 _CORNERS = np.array([[(c >> 2) & 1, (c >> 1) & 1, c & 1] for c in range(8)], dtype=np.int64)
 
@@ -79,9 +82,11 @@ class SignedDistanceField:
         nx, ny, nz = self.shape
         self._strides = np.array([ny * nz, nz, 1], dtype=np.int64)
         self._offsets = (_CORNERS @ self._strides).astype(np.int64)
+        self._offsets_col = self._offsets[:, None]
         self._inv_h = 1.0 / self.spacing
-        self._max_cell = np.array(self.shape, dtype=np.float64) - 1.0
-        self._max_base = np.array(self.shape, dtype=np.int64) - 2
+        self._origin_col = self.origin[:, None]
+        self._max_cell_col = (np.array(self.shape, dtype=np.float64) - 1.0)[:, None]
+        self._max_base_col = (np.array(self.shape, dtype=np.int64) - 2)[:, None]
 
     # ------------------------------------------------------------------ geometry
     @property
@@ -121,6 +126,9 @@ class SignedDistanceField:
     def distance_and_gradient(self, p_GQ: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """Signed distance (N,) and its gradient (N, 3) w.r.t. p_GQ, both in G.
 
+        The gradient array is a transposed (3, N) buffer (Fortran-ordered); use it as any
+        (N, 3) array, or np.ascontiguousarray if C order matters.
+
         The gradient is the exact gradient of the trilinear interpolant, so finite
         differences of `distance` agree with it. Outside the grid (p != c = clamp(p)) the
         value is max(sqrt(d(c)^2 + |p - c|^2), distance from p to the mesh bounding box):
@@ -136,44 +144,57 @@ class SignedDistanceField:
         if p.ndim != 2 or p.shape[1] != 3:
             p = p.reshape(-1, 3)
         n = p.shape[0]
-        # grid coordinates, clamped to the grid box
-        u = p - self.origin
-        u *= self._inv_h
-        uc = np.clip(u, 0.0, self._max_cell)
-        base = uc.astype(np.int64)  # floor, uc >= 0
-        np.minimum(base, self._max_base, out=base)
-        f = uc - base  # (N, 3) in [0, 1]
-        flat = base @ self._strides
-        corners = np.take(self.values, flat[:, None] + self._offsets)  # (N, 8) float32
-        c = corners.astype(np.float64)
-        fx, fy, fz = f[:, 0], f[:, 1], f[:, 2]
-        # lerp along z, then y, then x; keep the differences for the gradient
-        c00 = c[:, 0] + fz * (c[:, 1] - c[:, 0])
-        c01 = c[:, 2] + fz * (c[:, 3] - c[:, 2])
-        c10 = c[:, 4] + fz * (c[:, 5] - c[:, 4])
-        c11 = c[:, 6] + fz * (c[:, 7] - c[:, 6])
-        c0 = c00 + fy * (c01 - c00)
-        c1 = c10 + fy * (c11 - c10)
-        d = c0 + fx * (c1 - c0)
-        grad = None
-        if want_gradient:
-            grad = np.empty((n, 3), dtype=np.float64)
-            grad[:, 0] = c1 - c0
-            gy0 = c01 - c00
-            gy1 = c11 - c10
-            grad[:, 1] = gy0 + fx * (gy1 - gy0)
-            gz00 = c[:, 1] - c[:, 0]
-            gz01 = c[:, 3] - c[:, 2]
-            gz10 = c[:, 5] - c[:, 4]
-            gz11 = c[:, 7] - c[:, 6]
-            gz0 = gz00 + fy * (gz01 - gz00)
-            gz1 = gz10 + fy * (gz11 - gz10)
-            grad[:, 2] = gz0 + fx * (gz1 - gz0)
+        d = np.empty(n)
+        grad = np.empty((3, n)) if want_gradient else None
+        # chunks small enough for the temporaries to stay in cache
+        for start in range(0, n, _QUERY_CHUNK):
+            stop = min(start + _QUERY_CHUNK, n)
+            self._evaluate_chunk(
+                p[start:stop], d[start:stop], None if grad is None else grad[:, start:stop]
+            )
+        return d, (None if grad is None else grad.T)
+
+    def _evaluate_chunk(self, p: np.ndarray, d: np.ndarray, grad: np.ndarray | None) -> None:
+        """Fill d (n,) and grad (3, n) for points p (n, 3); arrays are laid out (3, n) or
+        (8, n) so every row a numpy call touches is contiguous."""
+        n = p.shape[0]
+        u = np.empty((3, n))
+        np.subtract(p.T, self._origin_col, out=u)
+        u *= self._inv_h  # grid coordinates
+        uc = np.clip(u, 0.0, self._max_cell_col)  # clamped to the grid box
+        base = uc.astype(np.int64)  # floor, as uc >= 0
+        np.minimum(base, self._max_base_col, out=base)
+        f = uc - base  # (3, n) position in the cell, [0, 1]
+        flat = base[0] * self._strides[0]
+        flat += base[1] * self._strides[1]
+        flat += base[2]
+        c = np.take(self.values, self._offsets_col + flat).astype(np.float64)  # (8, n)
+        fx, fy, fz = f
+        # corner c = 4x + 2y + z; lerp along z, then y, then x
+        dz = c[1::2] - c[0::2]  # (4, n), rows 2x + y
+        cz = dz * fz
+        cz += c[0::2]
+        dy = cz[1::2] - cz[0::2]  # (2, n), rows x
+        cy = dy * fy
+        cy += cz[0::2]
+        dx = cy[1] - cy[0]
+        np.multiply(dx, fx, out=d)
+        d += cy[0]
+        if grad is not None:
+            grad[0] = dx
+            np.subtract(dy[1], dy[0], out=grad[1])
+            grad[1] *= fx
+            grad[1] += dy[0]
+            dzy = dz[1::2] - dz[0::2]
+            dzy *= fy
+            dzy += dz[0::2]
+            np.subtract(dzy[1], dzy[0], out=grad[2])
+            grad[2] *= fx
+            grad[2] += dzy[0]
             grad *= self._inv_h
-        outside = np.flatnonzero(np.any(u != uc, axis=1))
+        outside = np.flatnonzero(np.any(u != uc, axis=0))
         if outside.size:
             self._outside(p, u, uc, outside, d, grad)
-        return d, grad
 
     def _outside(
         self,
@@ -184,24 +205,26 @@ class SignedDistanceField:
         d: np.ndarray,
         grad: np.ndarray | None,
     ) -> None:
-        """Replace values (and gradients) of points outside the grid by lower bounds."""
+        """Replace values (and gradients) of points outside the grid by lower bounds.
+
+        p (n, 3); u, uc (3, n) grid coordinates and their clamped values; grad (3, n).
+        """
         po = p[idx]
-        clamped = u[idx] != uc[idx]
-        e = np.where(clamped, (u[idx] - uc[idx]) * self.spacing, 0.0)  # p - clamp(p)
+        clamped = (u[:, idx] != uc[:, idx]).T
+        e = np.where(clamped, (u[:, idx] - uc[:, idx]).T * self.spacing, 0.0)  # p - clamp(p)
         dc = np.maximum(d[idx], 0.0)
         d_clamp = np.sqrt(dc * dc + np.einsum("ij,ij->i", e, e))
-        # distance to the mesh bounding box
-        eb = np.maximum(self.mesh_lower - po, 0.0) + np.minimum(self.mesh_upper - po, 0.0)
-        eb = -eb  # p - clamp_to_box(p)
+        # p minus its closest point on the mesh bounding box
+        eb = np.maximum(po - self.mesh_upper, 0.0) + np.minimum(po - self.mesh_lower, 0.0)
         d_box = np.sqrt(np.einsum("ij,ij->i", eb, eb))
         use_box = d_box > d_clamp
         d[idx] = np.where(use_box, d_box, d_clamp)
         if grad is not None:
-            g = grad[idx]
+            g = grad[:, idx].T
             g[clamped] = 0.0  # clamped coordinates do not move the clamped point
             g_clamp = (dc[:, None] * g + e) / np.maximum(d_clamp, 1e-300)[:, None]
             g_box = eb / np.maximum(d_box, 1e-300)[:, None]
-            grad[idx] = np.where(use_box[:, None], g_box, g_clamp)
+            grad[:, idx] = np.where(use_box[:, None], g_box, g_clamp).T
 
     # ------------------------------------------------------------------ build / io
     @classmethod
