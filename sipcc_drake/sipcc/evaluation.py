@@ -90,15 +90,19 @@ def evaluate_point(
     extra: ExtraConstraints | None,
     *,
     with_gradient: bool = False,
+    deepest: tuple[np.ndarray, np.ndarray] | None = None,
 ) -> PointEvaluation:
-    """Evaluate g, the deepest points, h, s, the extra constraints and f afresh at (x, Y, Z)."""
+    """Evaluate g, the deepest points, h, s, the extra constraints and f afresh at (x, Y, Z).
+
+    deepest: ``problem.deepest_points(x)`` already computed at this same x (reused, not recomputed).
+    """
     N = len(Y)
     if N:
         g, _ = problem.constraint(x, Y)
         g = np.asarray(g, dtype=float).ravel()
     else:
         g = np.zeros(0)
-    Y_star, g_star = problem.deepest_points(x)
+    Y_star, g_star = deepest if deepest is not None else problem.deepest_points(x)
     g_star = np.asarray(g_star, dtype=float).ravel()
     if N and problem.force_dim:
         A = problem.conic_matrix(Y)

@@ -238,11 +238,12 @@ def build_mpcc(
         A = np.asarray(problem.conic_matrix(Y), dtype=float)
         m_h = A.shape[1] if A.ndim == 3 else 0
         if m_h:
-            i, a, b = np.meshgrid(np.arange(N), np.arange(m_h), np.arange(r), indexing="ij")
+            # Block diagonal, built column by column: column i*r + b holds A[i, :, b] in rows i*m_h + a.
+            rows = (np.arange(N)[:, None, None] * m_h + np.arange(m_h)[None, None, :]).repeat(r, axis=1)
             A_sparse = sp.csc_matrix(
-                (A.ravel(), ((i * m_h + a).ravel(), (i * r + b).ravel())), shape=(N * m_h, N * r)
+                (A.transpose(0, 2, 1).ravel(), rows.ravel(), np.arange(0, N * r * m_h + 1, m_h)),
+                shape=(N * m_h, N * r),
             )
-            A_sparse.eliminate_zeros()
             bindings["conic"] = prog.AddLinearConstraint(
                 A_sparse, np.zeros(N * m_h), np.full(N * m_h, np.inf), z_flat
             )
@@ -252,7 +253,7 @@ def build_mpcc(
         if problem.aggregate_is_linear:
             if N * r:
                 s0, B = problem.aggregate_linear(Y)
-                B = sp.csc_matrix(np.asarray(B, dtype=float)) if not sp.issparse(B) else sp.csc_matrix(B)
+                B = sp.csc_matrix(B) if sp.issparse(B) else np.asarray(B, dtype=float)
                 s0 = np.asarray(s0, dtype=float).ravel()
                 bindings["aggregate"] = prog.AddLinearEqualityConstraint(B, -s0, z_flat)
         else:
@@ -340,15 +341,29 @@ def _solver_and_options(mpcc: MpccProgram, settings: MpccSettings) -> tuple[Any,
     return solver, options
 
 
+class _DropIterationLimitWarning(logging.Filter):
+    """Drake warns on every Ipopt iteration limit; the outer loop sets low limits on purpose."""
+
+    def filter(self, record: logging.LogRecord) -> bool:
+        return "maximum iteration limit" not in record.getMessage()
+
+
+_DRAKE_LOGGER = logging.getLogger("drake")
+_ITERATION_LIMIT_FILTER = _DropIterationLimitWarning()
+
+
 def solve_mpcc(mpcc: MpccProgram, settings: MpccSettings) -> MpccStep:
     """Solve the MPCC; the endpoint is result.GetSolution even on iteration limit or infeasibility."""
     solver, options = _solver_and_options(mpcc, settings)
     calls_before = mpcc.counter.total
     t0 = time.perf_counter()
+    _DRAKE_LOGGER.addFilter(_ITERATION_LIMIT_FILTER)
     try:
         result = solver.Solve(mpcc.prog, None, options)
     except RuntimeError as e:
         raise SipccError(f"solve_mpcc: {settings.solver} raised while solving the MPCC: {e}") from e
+    finally:
+        _DRAKE_LOGGER.removeFilter(_ITERATION_LIMIT_FILTER)
     elapsed = time.perf_counter() - t0
     status = _status_of(result)
     x_d = np.asarray(result.GetSolution(mpcc.x_vars), dtype=float)

@@ -16,12 +16,15 @@ class OracleQuery:
 
     x: (n,) current iterate. Y: (N, p) index points kept after the exchange.
     Z: (N, r) their forces. balance_residual: (m,) s(x, Y, Z), the paper's s_0.
+    deepest: ``problem.deepest_points(x)`` when the solver already has it (the line search
+    evaluated it at this x), else None: oracles may use it to skip a search.
     """
 
     x: np.ndarray
     Y: np.ndarray
     Z: np.ndarray
     balance_residual: np.ndarray
+    deepest: tuple[np.ndarray, np.ndarray] | None = None
 
 
 class Oracle(abc.ABC):
@@ -41,5 +44,5 @@ class DeepestPointOracle(Oracle):
     name = "MVO"
 
     def propose(self, problem: SipccProblem, query: OracleQuery) -> np.ndarray:
-        Y_star, _ = problem.deepest_points(query.x)
+        Y_star, _ = query.deepest if query.deepest is not None else problem.deepest_points(query.x)
         return Y_star

@@ -55,8 +55,9 @@ class TerminationSettings:
     #: as in the paper's success test. The grasp may want e.g. 1e-4 (self-collision, metres).
     extra_constraint_tolerance: float = math.inf
     #: stop with status "failed" after this many consecutive outer iterations whose MPCC reported
-    #: infeasibility; None = never (then the run ends on max_outer_iterations). Ours, not the paper's.
-    max_consecutive_infeasible: int | None = 10
+    #: infeasibility; None = never, as in the paper (the run ends on max_outer_iterations, and the
+    #: reason counts the infeasible MPCCs). Ours, not the paper's.
+    max_consecutive_infeasible: int | None = None
 
     def __post_init__(self) -> None:
         _require(self.max_outer_iterations >= 1, "TerminationSettings.max_outer_iterations", "must be >= 1")

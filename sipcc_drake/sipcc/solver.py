@@ -176,7 +176,11 @@ def solve_sipcc(
             clock.check()
             t0 = time.perf_counter()
             proposals = np.asarray(
-                oracle.propose(problem, OracleQuery(x=x, Y=Y_kept, Z=Z_kept, balance_residual=s0)), float
+                oracle.propose(
+                    problem,
+                    OracleQuery(x=x, Y=Y_kept, Z=Z_kept, balance_residual=s0, deepest=(ev.Y_star, ev.g_star)),
+                ),
+                float,
             ).reshape(-1, problem.index_dim)
             oracle_time = clock.add("oracle", t0)
             t0 = time.perf_counter()
@@ -208,7 +212,9 @@ def solve_sipcc(
             clock.check()
             t0 = time.perf_counter()
             dx, dZ = step.x_d - x, step.Z_d - Z_next
-            ev_k = evaluate_point(problem, x, Y_next, Z_next, extra, with_gradient=True)
+            ev_k = evaluate_point(
+                problem, x, Y_next, Z_next, extra, with_gradient=True, deepest=(ev.Y_star, ev.g_star)
+            )
             v_norm = float(np.abs(violation_vector(problem, ev_k, ls.weights)).sum())
             slope = float(ev_k.df_dx @ dx + (ev_k.df_dZ @ dZ.ravel() if dZ.size else 0.0))
             if v_norm > ls.violation_zero:

@@ -42,6 +42,8 @@ class ChebyshevProblem(SipccProblem):
         self.num_variables = degree + 1
         self.t_max = t_max
         self.grid = np.linspace(-1.0, 1.0, samples)
+        self._grid_powers = self.grid[:, None] ** np.arange(degree)
+        self._grid_target = self.grid**degree
 
     @property
     def optimum(self) -> float:
@@ -74,7 +76,7 @@ class ChebyshevProblem(SipccProblem):
         return g, J
 
     def deepest_points(self, x):
-        e, _ = self._residual(x, self.grid)
+        e = self._grid_target - self._grid_powers @ x[1:]
         rows, values = [], []
         for s in (1.0, -1.0):
             g = x[0] - s * e

@@ -53,14 +53,17 @@ def test_chebyshev_degree_four():
     assert result.x[0] == pytest.approx(0.125, abs=1e-4)
 
 
-def test_infeasible_problem_ends_with_a_status_not_an_exception():
-    """With t <= 0.1 < 0.25 the SIP is infeasible: the run stops, not converged, and says why."""
+@pytest.mark.parametrize("stop_after", [None, 5])
+def test_infeasible_problem_ends_with_a_status_not_an_exception(stop_after):
+    """With t <= 0.1 < 0.25 the SIP is infeasible: the run stops (on the iteration cap, or failed after
+    consecutive infeasible MPCCs), not converged, and its reason says infeasible."""
     problem = ChebyshevProblem(degree=3, t_max=0.1)
-    settings = dataclasses.replace(
-        CHEBYSHEV, termination=dataclasses.replace(CHEBYSHEV.termination, max_outer_iterations=30)
+    termination = dataclasses.replace(
+        CHEBYSHEV.termination, max_outer_iterations=30, max_consecutive_infeasible=stop_after
     )
-    result = solve_sipcc(problem, np.zeros(4), DeepestPointOracle(), settings)
-    assert result.status in (SipccStatus.FAILED, SipccStatus.MAX_ITERATIONS)
+    result = solve_sipcc(problem, np.zeros(4), DeepestPointOracle(), dataclasses.replace(CHEBYSHEV, termination=termination))
+    expected = SipccStatus.MAX_ITERATIONS if stop_after is None else SipccStatus.FAILED
+    assert result.status is expected, result.reason
     assert "infeasible" in result.reason
     assert result.iterations <= 30
     assert result.metrics.penetration > 0.1  # max |x^3 - p| >= 0.25 > t
