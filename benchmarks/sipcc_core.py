@@ -54,7 +54,9 @@ def _cases():
             ChebyshevProblem(3, t_max=0.1), np.zeros(4),
             dataclasses.replace(
                 cheb,
-                termination=dataclasses.replace(cheb.termination, max_outer_iterations=30, max_consecutive_infeasible=5),
+                termination=dataclasses.replace(
+                    cheb.termination, max_outer_iterations=30, max_consecutive_infeasible=5
+                ),
             ),
         ),
         "cradle_close": (cradle, np.array([0.0, -0.12]), SipccSettings()),
@@ -104,7 +106,8 @@ def _table(rows: dict) -> str:
     for name, row in rows.items():
         m = row["metrics"]
         lines.append(
-            f"{name:24s} {row['status']:14s} {row['iterations']:4d} {row['time_s']:8.4f} {row['mpcc_time_s']:8.4f} "
+            f"{name:24s} {row['status']:14s} {row['iterations']:4d} {row['time_s']:8.4f} "
+            f"{row['mpcc_time_s']:8.4f} "
             f"{row['overhead_fraction']:6.1%} {m['penetration']:8.1e} {m['complementarity_gap']:8.1e} "
             f"{m['balance_residual']:8.1e} {m['objective']:9.4g}"
         )
@@ -130,7 +133,9 @@ def _gate(rows: dict, slack: float) -> list[str]:
 
 
 def main() -> int:
-    parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    parser = argparse.ArgumentParser(
+        description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter
+    )
     parser.add_argument("--repeats", type=int, default=5, help="runs per case; the median time is reported")
     parser.add_argument("--gate", action="store_true", help="compare with the baseline; exit 1 when worse")
     parser.add_argument("--slack", type=float, default=2.0, help="allowed time factor over the baseline")

@@ -1,6 +1,12 @@
 """The generic SIPCC solver: problem interface, MPCC step, exchange loop (paper Sec. III, Alg. 1)."""
 
-from sipcc_drake.sipcc.evaluation import ExtraConstraints, PointEvaluation, evaluate_point, merit, violation_vector
+from sipcc_drake.sipcc.evaluation import (
+    ExtraConstraints,
+    PointEvaluation,
+    evaluate_point,
+    merit,
+    violation_vector,
+)
 from sipcc_drake.sipcc.mpcc import MpccProgram, MpccStep, build_mpcc, solve_mpcc
 from sipcc_drake.sipcc.oracle import DeepestPointOracle, Oracle, OracleQuery
 from sipcc_drake.sipcc.problem import SipccProblem

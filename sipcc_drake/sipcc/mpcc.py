@@ -120,10 +120,19 @@ class _AggregateEvaluator:
         self.problem, self.Y, self.counter = problem, Y, counter
         self.n, self.N, self.r = problem.num_variables, len(Y), problem.force_dim
 
+    #: (m, 2m) [I, -I] when the aggregate is elastic (slack variables follow x and Z).
+    slack_matrix: np.ndarray | None = None
+
     def values_and_jacobian(self, v: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-        x, Z = v[: self.n], v[self.n :].reshape(self.N, self.r)
+        nz = self.n + self.N * self.r
+        x, Z = v[: self.n], v[self.n : nz].reshape(self.N, self.r)
         s, ds_dx, ds_dZ = self.problem.aggregate(x, self.Y, Z)
-        return np.asarray(s, dtype=float).ravel(), np.hstack([ds_dx, ds_dZ])
+        s = np.asarray(s, dtype=float).ravel()
+        J = np.hstack([ds_dx, ds_dZ])
+        if self.slack_matrix is not None:
+            s = s + self.slack_matrix @ v[nz:]
+            J = np.hstack([J, self.slack_matrix])
+        return s, J
 
     def __call__(self, v: np.ndarray) -> np.ndarray:
         self.counter.hit("aggregate")
@@ -250,17 +259,38 @@ def build_mpcc(
 
     aggregate_evaluator = None
     if problem.num_aggregate:
+        m = problem.num_aggregate
+        elastic = settings.aggregate_elastic_weight is not None
+        if elastic:
+            # s + slack_plus - slack_minus = 0 with a weighted L1 cost on the slacks: the MPCC stays
+            # feasible while the index set cannot balance yet, and x still moves toward contact.
+            slack = prog.NewContinuousVariables(2 * m, "balance_slack")
+            bindings["aggregate_slack_bounds"] = prog.AddBoundingBoxConstraint(0.0, np.inf, slack)
+            bindings["aggregate_slack_cost"] = prog.AddLinearCost(
+                np.full(2 * m, float(settings.aggregate_elastic_weight)), 0.0, slack
+            )
+            slack_matrix = np.hstack([np.eye(m), -np.eye(m)])
         if problem.aggregate_is_linear:
-            if N * r:
-                s0, B = problem.aggregate_linear(Y)
-                B = sp.csc_matrix(B) if sp.issparse(B) else np.asarray(B, dtype=float)
-                s0 = np.asarray(s0, dtype=float).ravel()
+            s0, B = problem.aggregate_linear(Y) if N * r else (
+                np.asarray(problem.aggregate(x_k, Y, Z_k)[0], dtype=float), np.zeros((m, 0)))
+            B = B.toarray() if sp.issparse(B) else np.asarray(B, dtype=float)
+            s0 = np.asarray(s0, dtype=float).ravel()
+            if elastic:
+                bindings["aggregate"] = prog.AddLinearEqualityConstraint(
+                    np.hstack([B, slack_matrix]), -s0, np.concatenate([z_flat, slack])
+                )
+            elif N * r:
                 bindings["aggregate"] = prog.AddLinearEqualityConstraint(B, -s0, z_flat)
         else:
             aggregate_evaluator = _AggregateEvaluator(problem, Y, counter)
-            zeros = np.zeros(problem.num_aggregate)
+            zeros = np.zeros(m)
             agg_vars = np.concatenate([x_vars, z_flat])
-            bindings["aggregate"] = prog.AddConstraint(aggregate_evaluator, zeros, zeros, agg_vars, "aggregate")
+            if elastic:
+                aggregate_evaluator.slack_matrix = slack_matrix
+                agg_vars = np.concatenate([agg_vars, slack])
+            bindings["aggregate"] = prog.AddConstraint(
+                aggregate_evaluator, zeros, zeros, agg_vars, "aggregate"
+            )
 
     contact_evaluator = None
     if N:
@@ -361,6 +391,8 @@ def solve_mpcc(mpcc: MpccProgram, settings: MpccSettings) -> MpccStep:
     try:
         result = solver.Solve(mpcc.prog, None, options)
     except RuntimeError as e:
+        if "KeyboardInterrupt" in str(e):  # Ctrl-C inside a Python evaluator, wrapped by Drake
+            raise KeyboardInterrupt from e
         raise SipccError(f"solve_mpcc: {settings.solver} raised while solving the MPCC: {e}") from e
     finally:
         _DRAKE_LOGGER.removeFilter(_ITERATION_LIMIT_FILTER)
@@ -368,7 +400,9 @@ def solve_mpcc(mpcc: MpccProgram, settings: MpccSettings) -> MpccStep:
     status = _status_of(result)
     x_d = np.asarray(result.GetSolution(mpcc.x_vars), dtype=float)
     N, r = mpcc.Z_vars.shape
-    Z_d = np.asarray(result.GetSolution(mpcc.Z_vars.ravel()), dtype=float).reshape(N, r) if N * r else mpcc.Z_k
+    Z_d = mpcc.Z_k
+    if N * r:
+        Z_d = np.asarray(result.GetSolution(mpcc.Z_vars.ravel()), dtype=float).reshape(N, r)
     if not (np.all(np.isfinite(x_d)) and np.all(np.isfinite(Z_d))):
         logger.warning("MPCC solve returned non-finite values; the step is discarded")
         x_d, Z_d, status = mpcc.x_k.copy(), mpcc.Z_k.copy(), "failed"

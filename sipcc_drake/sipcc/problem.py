@@ -116,6 +116,10 @@ class SipccProblem(abc.ABC):
 
         The solver measures their violation (through the bindings, against their
         bounds) in the merit function. Default: none.
+
+        Called once per outer iteration on that iteration's fresh MPCC program, and
+        once per solve on a private program used only to measure violations: it must
+        be repeatable and bind only entries of ``x_vars``.
         """
         return []
 

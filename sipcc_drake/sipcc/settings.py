@@ -95,7 +95,9 @@ class ComplementaritySchedule:
     def __post_init__(self) -> None:
         _require(self.initial > 0, "ComplementaritySchedule.initial", "must be > 0")
         _require(0 < self.rate <= 1, "ComplementaritySchedule.rate", "must be in (0, 1]")
-        _require(0 <= self.minimum <= self.initial, "ComplementaritySchedule.minimum", "must be in [0, initial]")
+        _require(
+            0 <= self.minimum <= self.initial, "ComplementaritySchedule.minimum", "must be in [0, initial]"
+        )
 
     def tau(self, k: int) -> float:
         """tau_k for outer iteration k >= 0."""
@@ -216,6 +218,12 @@ class MpccSettings:
     feasibility_tolerance: float | None = 1e-6
     #: SNOPT "Major optimality tolerance" / Ipopt tol; None = solver default.
     optimality_tolerance: float | None = 1e-6
+    #: weight (units of f per unit of s) of an L1 elastic slack on the aggregate equality s = 0 in
+    #: the MPCC; None = s = 0 exactly. Ours, not the paper's: a linear s = 0 that the current index
+    #: set cannot meet makes SNOPT stop at once ("linear constraints infeasible") without moving x;
+    #: with the slack it still moves x toward the points it would load. The outer loop's success
+    #: test still asks ||s|| < balance_tolerance.
+    aggregate_elastic_weight: float | None = None
     #: passed through verbatim to the solver (see class docstring).
     solver_options: dict[str, Any] = field(default_factory=dict)
 
@@ -234,12 +242,15 @@ class MpccSettings:
             "must be None or > 0",
         )
         _require(
-            self.trust_region is None or self.trust_region > 0, "MpccSettings.trust_region", "must be None or > 0"
+            self.trust_region is None or self.trust_region > 0,
+            "MpccSettings.trust_region",
+            "must be None or > 0",
         )
 
     def major_iterations(self, k: int) -> int:
         """Major-iteration limit of outer iteration k >= 0."""
-        return min(self.major_iterations_initial + self.major_iterations_growth * k, self.major_iterations_max)
+        grown = self.major_iterations_initial + self.major_iterations_growth * k
+        return min(grown, self.major_iterations_max)
 
 
 @dataclass(frozen=True)

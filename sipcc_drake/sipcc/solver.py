@@ -38,7 +38,7 @@ from sipcc_drake.sipcc.result import (
     evaluate_success,
     metrics_from_evaluation,
 )
-from sipcc_drake.sipcc.settings import SipccSettings
+from sipcc_drake.sipcc.settings import ExchangeSettings, LineSearchSettings, SipccSettings
 
 logger = logging.getLogger(__name__)
 
@@ -102,7 +102,9 @@ def _dedup(
     return candidates[chosen]
 
 
-def _validate(problem: SipccProblem, x0: np.ndarray, initial: np.ndarray | None) -> tuple[np.ndarray, np.ndarray]:
+def _validate(
+    problem: SipccProblem, x0: np.ndarray, initial: np.ndarray | None
+) -> tuple[np.ndarray, np.ndarray]:
     x0 = np.asarray(x0, dtype=float).ravel()
     if x0.shape != (problem.num_variables,):
         raise InputError(f"solve_sipcc: x0 has shape {x0.shape}; expected ({problem.num_variables},)")
@@ -116,6 +118,59 @@ def _validate(problem: SipccProblem, x0: np.ndarray, initial: np.ndarray | None)
             f"solve_sipcc: initial_index_points has shape {initial.shape}; expected (M, {problem.index_dim})"
         )
     return x0, initial
+
+
+def _kept(problem: SipccProblem, ev: PointEvaluation, ex: ExchangeSettings) -> np.ndarray:
+    """(N,) bool: keep y_i while it carries force or is near (Algorithm 1 line 5, as the text reads)."""
+    keep = ev.g <= ex.distance_threshold
+    if problem.force_dim:
+        keep |= ev.normal_forces(problem) >= ex.force_threshold
+    return keep
+
+
+@dataclass
+class _LineSearch:
+    x: np.ndarray
+    Z: np.ndarray
+    ev: PointEvaluation
+    merit: float
+    mu: float
+    alpha: float
+    accepted: bool
+    backtracks: int
+
+
+def _line_search(
+    problem: SipccProblem,
+    extra: ExtraConstraints,
+    ls: LineSearchSettings,
+    start: PointEvaluation,
+    x_d: np.ndarray,
+    Z_d: np.ndarray,
+    mu_prev: float,
+) -> _LineSearch:
+    """Backtrack from start = (x_k, Y, Z_k) (evaluated with its gradient) towards (x_d, Z_d)."""
+    x, Y, Z = start.x, start.Y, start.Z
+    dx, dZ = x_d - x, Z_d - Z
+    v_norm = float(np.abs(violation_vector(problem, start, ls.weights)).sum())
+    slope = float(start.df_dx @ dx + (start.df_dZ @ dZ.ravel() if dZ.size else 0.0))
+    if v_norm > ls.violation_zero:
+        mu = max(ls.mu_floor, 2.0 * slope / v_norm)  # eq. (6), right-hand side doubled
+    else:
+        mu = max(ls.mu_floor, mu_prev)
+    phi0 = start.f + mu * v_norm
+    alpha, backtracks = 1.0, 0
+    while True:
+        x_t = x + alpha * dx
+        Z_t = np.maximum(Z + alpha * dZ, 0.0)
+        ev = evaluate_point(problem, x_t, Y, Z_t, extra)
+        phi = ev.f + mu * float(np.abs(violation_vector(problem, ev, ls.weights)).sum())
+        if phi <= phi0 + 1e-12 * max(1.0, abs(phi0)):
+            return _LineSearch(x_t, Z_t, ev, phi, mu, alpha, True, backtracks)
+        if backtracks >= ls.max_backtracks:  # Algorithm 1 line 28: the last trial is taken anyway
+            return _LineSearch(x_t, Z_t, ev, phi, mu, alpha, False, backtracks)
+        alpha *= ls.shrink
+        backtracks += 1
 
 
 def solve_sipcc(
@@ -137,61 +192,46 @@ def solve_sipcc(
     term, ex, ls = settings.termination, settings.exchange, settings.line_search
     clock = _Clock(term.time_limit_s)
     extra = ExtraConstraints(problem)
-    r, nidx = problem.force_dim, problem.normal_force_index
+    p, r = problem.index_dim, problem.force_dim
 
-    Y = np.zeros((0, problem.index_dim))
-    Z = np.zeros((0, r))
+    Y, Z = np.zeros((0, p)), np.zeros((0, r))
     ev = evaluate_point(problem, x, Y, Z, extra)
     metrics, passed = metrics_from_evaluation(problem, ev, term)
     best = (metrics.scaled_violation(term), metrics.objective, x, Y, Z, -1)
     history: list[IterationRecord] = []
     mu_prev = ls.mu_floor
-    consecutive_infeasible = 0
-    status, reason = SipccStatus.MAX_ITERATIONS, ""
-    last_mpcc = "none"
-    infeasible_count = 0
+    consecutive_infeasible = infeasible_count = 0
+    status, reason, last_mpcc = SipccStatus.MAX_ITERATIONS, "", "none"
 
     try:
         for k in range(term.max_outer_iterations):
+            # ----- exchange, then the g_min points queued by the last line search --------------
             clock.check()
-            # ----- exchange ------------------------------------------------------------
             t0 = time.perf_counter()
             n_before = len(Y)
-            if n_before:
-                keep = ev.g <= ex.distance_threshold
-                if r:
-                    keep |= Z[:, nidx] >= ex.force_threshold
-                Y_kept, Z_kept = Y[keep], Z[keep]
-            else:
-                Y_kept, Z_kept = Y, Z
+            keep = _kept(problem, ev, ex)
+            Y_kept, Z_kept = Y[keep], Z[keep]
             queued = _dedup(problem, Y_kept, queued, ex.min_index_separation, None)
             Y_base = np.vstack([Y_kept, queued])
-            s0 = (
-                np.asarray(problem.aggregate(x, Y_kept, Z_kept)[0], float).ravel()
-                if problem.num_aggregate
-                else np.zeros(0)
-            )
+            s0 = np.zeros(0)
+            if problem.num_aggregate:
+                s0 = np.asarray(problem.aggregate(x, Y_kept, Z_kept)[0], float).ravel()
             clock.add("exchange", t0)
-            # ----- oracle ------------------------------------------------------------
+            # ----- oracle (the deepest points at x are known from the last evaluation) ---------
             clock.check()
             t0 = time.perf_counter()
-            proposals = np.asarray(
-                oracle.propose(
-                    problem,
-                    OracleQuery(x=x, Y=Y_kept, Z=Z_kept, balance_residual=s0, deepest=(ev.Y_star, ev.g_star)),
-                ),
-                float,
-            ).reshape(-1, problem.index_dim)
+            query = OracleQuery(x=x, Y=Y_kept, Z=Z_kept, balance_residual=s0, deepest=(ev.Y_star, ev.g_star))
+            proposals = np.asarray(oracle.propose(problem, query), float).reshape(-1, p)
             oracle_time = clock.add("oracle", t0)
             t0 = time.perf_counter()
             new = _dedup(problem, Y_base, proposals, ex.min_index_separation, ex.max_new_points)
-            Y_next = np.vstack([Y_base, new])
-            Z_next = np.vstack([Z_kept, np.zeros((len(queued) + len(new), r))])
             n_added = len(queued) + len(new)
-            queued = np.zeros((0, problem.index_dim))
+            Y_next = np.vstack([Y_base, new])
+            Z_next = np.vstack([Z_kept, np.zeros((n_added, r))])
+            queued = np.zeros((0, p))
             clock.add("exchange", t0)
 
-            # ----- MPCC step -----------------------------------------------------------
+            # ----- MPCC step ---------------------------------------------------------------------
             tau = settings.complementarity.tau(k)
             major = settings.mpcc.major_iterations(k)
             clock.check()
@@ -202,49 +242,28 @@ def solve_sipcc(
             step = solve_mpcc(mpcc, settings.mpcc)
             clock.add("mpcc_solve", t0)
             last_mpcc = f"{step.status} ({step.solver} code {step.info})"
-            if step.status == "infeasible":
-                consecutive_infeasible += 1
-                infeasible_count += 1
-            else:
-                consecutive_infeasible = 0
+            infeasible = step.status == "infeasible"
+            consecutive_infeasible = consecutive_infeasible + 1 if infeasible else 0
+            infeasible_count += infeasible
 
-            # ----- line search ---------------------------------------------------------
+            # ----- line search on the merit ----------------------------------------------------
             clock.check()
             t0 = time.perf_counter()
-            dx, dZ = step.x_d - x, step.Z_d - Z_next
-            ev_k = evaluate_point(
+            start = evaluate_point(
                 problem, x, Y_next, Z_next, extra, with_gradient=True, deepest=(ev.Y_star, ev.g_star)
             )
-            v_norm = float(np.abs(violation_vector(problem, ev_k, ls.weights)).sum())
-            slope = float(ev_k.df_dx @ dx + (ev_k.df_dZ @ dZ.ravel() if dZ.size else 0.0))
-            if v_norm > ls.violation_zero:
-                mu = max(ls.mu_floor, 2.0 * slope / v_norm)
-            else:
-                mu = max(ls.mu_floor, mu_prev)
-            mu_prev = mu
-            phi0 = ev_k.f + mu * v_norm
-            alpha, accepted, backtracks = 1.0, False, 0
-            while True:
-                x_t = x + alpha * dx
-                Z_t = np.maximum(Z_next + alpha * dZ, 0.0)
-                ev_t = evaluate_point(problem, x_t, Y_next, Z_t, extra)
-                phi = ev_t.f + mu * float(np.abs(violation_vector(problem, ev_t, ls.weights)).sum())
-                if phi <= phi0 + 1e-12 * max(1.0, abs(phi0)):
-                    accepted = True
-                    break
-                if backtracks >= ls.max_backtracks:
-                    break
-                alpha *= ls.shrink
-                backtracks += 1
-            # g_min rule: the point is taken either way, so guard whichever is taken.
-            deep = ev_t.g_star <= ls.penetration_limit
+            search = _line_search(problem, extra, ls, start, step.x_d, step.Z_d, mu_prev)
+            mu_prev = search.mu
+            # g_min rule (Alg. 1 lines 22-23): the point is taken either way, so guard whichever is.
+            deep = search.ev.g_star <= ls.penetration_limit
             if np.any(deep):
-                queued = ev_t.Y_star[deep]
-            step_norm = alpha * float(np.linalg.norm(dx))
-            x, Y, Z, ev = x_t, Y_next, Z_t, ev_t
+                queued = search.ev.Y_star[deep]
+            step_norm = search.alpha * float(np.linalg.norm(step.x_d - x))
+            x, Y, Z, ev = search.x, Y_next, search.Z, search.ev
             metrics, passed = metrics_from_evaluation(problem, ev, term, step_norm)
             ls_time = clock.add("line_search", t0)
 
+            # ----- bookkeeping, callback, termination ------------------------------------------
             t0 = time.perf_counter()
             score = (metrics.scaled_violation(term), metrics.objective)
             if score < best[:2]:
@@ -254,9 +273,9 @@ def solve_sipcc(
                 n_index_before_exchange=n_before,
                 n_index_after_exchange=len(Y_kept),
                 n_added=n_added,
-                merit=phi,
-                mu=mu,
-                alpha=alpha,
+                merit=search.merit,
+                mu=search.mu,
+                alpha=search.alpha,
                 tau=tau,
                 gap=metrics.complementarity_gap,
                 balance_residual=metrics.balance_residual,
@@ -269,8 +288,8 @@ def solve_sipcc(
                 step_norm=step_norm,
                 n_index=len(Y),
                 n_dropped=n_before - len(Y_kept),
-                accepted=accepted,
-                backtracks=backtracks,
+                accepted=search.accepted,
+                backtracks=search.backtracks,
                 objective=metrics.objective,
                 max_violation=metrics.max_violation,
                 major_iterations_limit=major,
@@ -279,10 +298,14 @@ def solve_sipcc(
             history.append(record)
             logger.info(
                 "k=%d N=%d (+%d -%d) mpcc=%s/%d %.3fs alpha=%.3g mu=%.3g f=%.6g pen=%.2e gap=%.2e bal=%.2e",
-                k, len(Y), n_added, record.n_dropped, step.status, step.info, step.time_s, alpha, mu,
-                metrics.objective, metrics.penetration, metrics.complementarity_gap, metrics.balance_residual,
+                k, len(Y), n_added, record.n_dropped, step.status, step.info, step.time_s, search.alpha,
+                search.mu, metrics.objective, metrics.penetration, metrics.complementarity_gap,
+                metrics.balance_residual,
             )
-            logger.debug("k=%d backtracks=%d accepted=%s tau=%.2e step=%.3e", k, backtracks, accepted, tau, step_norm)
+            logger.debug(
+                "k=%d backtracks=%d accepted=%s tau=%.2e step=%.3e queued=%d calls=%d",
+                k, search.backtracks, search.accepted, tau, step_norm, len(queued), step.evaluator_calls,
+            )
             stop = False
             if callback is not None:
                 stop = callback(record, SipccState(k=k, x=x, Y=Y, Z=Z, metrics=metrics)) is True
@@ -293,19 +316,27 @@ def solve_sipcc(
             if stop:
                 status, reason = SipccStatus.STOPPED, f"callback asked to stop after outer iteration {k}"
                 break
-            if term.max_consecutive_infeasible is not None and consecutive_infeasible >= term.max_consecutive_infeasible:
+            limit = term.max_consecutive_infeasible
+            if limit is not None and consecutive_infeasible >= limit:
                 status = SipccStatus.FAILED
-                reason = f"MPCC infeasible in {consecutive_infeasible} consecutive outer iterations (last: {last_mpcc})"
+                reason = (
+                    f"MPCC infeasible in {consecutive_infeasible} consecutive outer iterations "
+                    f"(last: {last_mpcc})"
+                )
                 break
         else:
             status = SipccStatus.MAX_ITERATIONS
             reason = (
-                f"max outer iterations ({term.max_outer_iterations}) reached without passing the success test; "
-                f"last MPCC: {last_mpcc}; {infeasible_count} of {len(history)} MPCC solves reported infeasible"
+                f"max outer iterations ({term.max_outer_iterations}) reached without passing the success "
+                f"test; last MPCC: {last_mpcc}; {infeasible_count} of {len(history)} MPCC solves reported "
+                "infeasible"
             )
     except _TimeUp:
         status = SipccStatus.TIME_LIMIT
-        reason = f"time limit {term.time_limit_s:g} s reached after {len(history)} outer iterations (last MPCC: {last_mpcc})"
+        reason = (
+            f"time limit {term.time_limit_s:g} s reached after {len(history)} outer iterations "
+            f"(last MPCC: {last_mpcc})"
+        )
     except KeyboardInterrupt:
         status = SipccStatus.INTERRUPTED
         reason = f"interrupted after {len(history)} outer iterations"
@@ -323,6 +354,10 @@ def solve_sipcc(
     total = clock.elapsed()
     clock.timings.other += max(0.0, total - clock.timings.total())
     iters = len(history)
+
+    def mean(values: list[int]) -> float:
+        return float(np.mean(values)) if values else 0.0
+
     result = SipccResult(
         status=status,
         reason=reason,
@@ -334,9 +369,9 @@ def solve_sipcc(
         timings=clock.timings,
         total_time_s=total,
         iterations=iters,
-        avg_index_before_exchange=float(np.mean([h.n_index_before_exchange for h in history])) if iters else 0.0,
-        avg_index_points=float(np.mean([h.n_index for h in history])) if iters else 0.0,
-        avg_index_after_exchange=float(np.mean([h.n_index_after_exchange for h in history])) if iters else 0.0,
+        avg_index_before_exchange=mean([h.n_index_before_exchange for h in history]),
+        avg_index_after_exchange=mean([h.n_index_after_exchange for h in history]),
+        avg_index_points=mean([h.n_index for h in history]),
         returned_iteration=returned,
     )
     logger.info("SIPCC %s after %d iterations in %.3fs: %s", status.value, iters, total, reason)

@@ -37,8 +37,16 @@ class ChebyshevProblem(SipccProblem):
     index_dim = 2
     num_aggregate = 0
 
-    def __init__(self, degree: int = 3, samples: int = 2001, t_max: float = 10.0) -> None:
+    def __init__(
+        self,
+        degree: int = 3,
+        samples: int = 2001,
+        t_max: float = 10.0,
+        fixed: tuple[int, float] | None = None,
+    ) -> None:
+        """fixed = (j, value): the extra constraint c_j = value (through add_extra_constraints)."""
         self.degree = degree
+        self.fixed = fixed
         self.num_variables = degree + 1
         self.t_max = t_max
         self.grid = np.linspace(-1.0, 1.0, samples)
@@ -74,6 +82,18 @@ class ChebyshevProblem(SipccProblem):
         J[:, 0] = 1.0
         J[:, 1:] = s[:, None] * powers
         return g, J
+
+    def constraint_sparsity(self, Y):
+        """t always; c_j only where y^j != 0 (at y = 0 only c_0)."""
+        S = np.ones((len(Y), self.num_variables), dtype=bool)
+        S[:, 2:] = (Y[:, 0] != 0.0)[:, None]
+        return S
+
+    def add_extra_constraints(self, prog, x_vars):
+        if self.fixed is None:
+            return []
+        j, value = self.fixed
+        return [prog.AddLinearEqualityConstraint(np.ones((1, 1)), np.array([value]), x_vars[1 + j : 2 + j])]
 
     def deepest_points(self, x):
         e = self._grid_target - self._grid_powers @ x[1:]
@@ -132,7 +152,8 @@ class DiskInCradleProblem(SipccProblem):
         self.num_variables = 2
         angles = 2 * np.pi * np.arange(samples) / samples
         self.points = radius * np.stack([np.cos(angles), np.sin(angles)], axis=1)
-        self.normals = np.array([[-np.cos(half_angle), np.sin(half_angle)], [np.cos(half_angle), np.sin(half_angle)]])
+        c, s = np.cos(half_angle), np.sin(half_angle)
+        self.normals = np.array([[-c, s], [c, s]])
 
     # closed form -----------------------------------------------------------------------------
     def optimal_apex(self) -> np.ndarray:

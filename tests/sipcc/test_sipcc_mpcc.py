@@ -41,19 +41,45 @@ def _binding_values(mpcc, name):
     return binding, mpcc.prog.FindDecisionVariableIndices(binding.variables())
 
 
-@pytest.mark.parametrize("setup", [_bowl_setup, _cradle_setup])
+def _chebyshev_setup():
+    problem = ChebyshevProblem()
+    Y = np.array([[0.0, 1.0], [0.5, -1.0], [-0.7, 1.0]])
+    return problem, np.array([0.1, 0.2, 0.3, 0.4]), Y, np.zeros((3, 0))
+
+
+def _missing_from_pattern(mpcc, problem, x, Z):
+    binding = mpcc.bindings["contact"]
+    pattern = set(binding.evaluator().gradient_sparsity_pattern())
+    v = np.concatenate([x, Z[:, problem.normal_force_index]]) if problem.force_dim else x
+    J = _finite_difference(lambda w: np.asarray(binding.evaluator().Eval(w), float), v)
+    rows, cols = np.nonzero(np.abs(J) > 1e-9)
+    return [(r, c) for r, c in zip(rows, cols) if (r, c) not in pattern], len(pattern), J.size
+
+
+@pytest.mark.parametrize("setup", [_bowl_setup, _cradle_setup, _chebyshev_setup])
 def test_contact_sparsity_pattern_covers_the_jacobian(setup):
     """Every nonzero of the contact evaluator's Jacobian (finite differences) is in its declared pattern."""
     problem, x, Y, Z = setup()
     mpcc = build_mpcc(problem, x, Y, Z, 1e-3, MpccSettings())
-    binding = mpcc.bindings["contact"]
-    pattern = set(binding.evaluator().gradient_sparsity_pattern())
-    v = np.concatenate([x, Z[:, problem.normal_force_index]])
-    J = _finite_difference(lambda w: np.asarray(binding.evaluator().Eval(w), float), v)
-    rows, cols = np.nonzero(np.abs(J) > 1e-9)
-    missing = [(r, c) for r, c in zip(rows, cols) if (r, c) not in pattern]
+    missing, n_pattern, n_full = _missing_from_pattern(mpcc, problem, x, Z)
     assert not missing, f"Jacobian entries outside the sparsity pattern: {missing[:5]}"
-    assert len(pattern) < J.size  # the pattern says something: z_j does not enter row N+i for j != i
+    assert n_pattern < n_full  # the pattern says something (z_j not in row N+i for j != i; c_j at y = 0)
+
+
+def test_sparsity_check_catches_an_undeclared_dependence():
+    """A problem declaring too sparse a pattern is caught by the coverage check (SNOPT would drop entries)."""
+
+    class Wrong(ChebyshevProblem):
+        def constraint_sparsity(self, Y):
+            S = super().constraint_sparsity(Y)
+            S[:, 1] = False  # g does depend on c_0
+            return S
+
+    problem, x, Y, Z = _chebyshev_setup()
+    problem = Wrong()
+    mpcc = build_mpcc(problem, x, Y, Z, 1e-3, MpccSettings())
+    missing, _, _ = _missing_from_pattern(mpcc, problem, x, Z)
+    assert {c for _, c in missing} == {1}
 
 
 @pytest.mark.parametrize("setup", [_bowl_setup, _cradle_setup])

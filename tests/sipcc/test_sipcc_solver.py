@@ -53,6 +53,20 @@ def test_chebyshev_degree_four():
     assert result.x[0] == pytest.approx(0.125, abs=1e-4)
 
 
+def test_extra_constraints_enter_the_mpcc_and_the_metrics():
+    """With the extra constraint c_1 = 0.5 the best error for x^3 is max |y^3 - 0.5 y| = 0.5 (at y = 1),
+    the even coefficients stay 0, and the extra violation at the result is ~0."""
+    problem = ChebyshevProblem(degree=3, fixed=(1, 0.5))
+    result = solve_sipcc(problem, np.zeros(4), DeepestPointOracle(), CHEBYSHEV)
+    assert result.status is SipccStatus.CONVERGED, result.reason
+    assert result.x[0] == pytest.approx(0.5, abs=1e-4)
+    np.testing.assert_allclose(result.x[1:], [0.0, 0.5, 0.0], atol=1e-4)
+    assert result.metrics.extra_violation < 1e-8
+    off, _ = evaluate_success(problem, np.array([0.5, 0.0, 0.4, 0.0]), result.index_points, result.forces,
+                              CHEBYSHEV.termination)
+    assert off.extra_violation == pytest.approx(0.1)
+
+
 @pytest.mark.parametrize("stop_after", [None, 5])
 def test_infeasible_problem_ends_with_a_status_not_an_exception(stop_after):
     """With t <= 0.1 < 0.25 the SIP is infeasible: the run stops (on the iteration cap, or failed after
@@ -61,7 +75,8 @@ def test_infeasible_problem_ends_with_a_status_not_an_exception(stop_after):
     termination = dataclasses.replace(
         CHEBYSHEV.termination, max_outer_iterations=30, max_consecutive_infeasible=stop_after
     )
-    result = solve_sipcc(problem, np.zeros(4), DeepestPointOracle(), dataclasses.replace(CHEBYSHEV, termination=termination))
+    settings = dataclasses.replace(CHEBYSHEV, termination=termination)
+    result = solve_sipcc(problem, np.zeros(4), DeepestPointOracle(), settings)
     expected = SipccStatus.MAX_ITERATIONS if stop_after is None else SipccStatus.FAILED
     assert result.status is expected, result.reason
     assert "infeasible" in result.reason
@@ -161,7 +176,8 @@ def test_callback_can_stop_the_run():
         seen.append((record.k, state.x.copy()))
         return record.k == 1
 
-    result = solve_sipcc(problem, problem.centre_at_angle(1.0, 0.005), DeepestPointOracle(), callback=callback)
+    x0 = problem.centre_at_angle(1.0, 0.005)
+    result = solve_sipcc(problem, x0, DeepestPointOracle(), callback=callback)
     assert result.status is SipccStatus.STOPPED
     assert [k for k, _ in seen] == [0, 1] and result.iterations == 2
 
@@ -174,9 +190,28 @@ def test_keyboard_interrupt_returns_the_best_iterate():
         if record.k == 2:
             raise KeyboardInterrupt
 
-    result = solve_sipcc(problem, problem.centre_at_angle(1.0, 0.005), DeepestPointOracle(), callback=callback)
+    x0 = problem.centre_at_angle(1.0, 0.005)
+    result = solve_sipcc(problem, x0, DeepestPointOracle(), callback=callback)
     assert result.status is SipccStatus.INTERRUPTED
     assert result.iterations == 3 and np.all(np.isfinite(result.x))
+
+
+def test_keyboard_interrupt_inside_the_mpcc_solve_is_caught():
+    """Ctrl-C raised inside a problem function while SNOPT runs also ends with status interrupted."""
+
+    class Interrupting(DiskInBowlProblem):
+        calls = 0
+
+        def constraint(self, x, Y):
+            Interrupting.calls += 1
+            if Interrupting.calls == 40:
+                raise KeyboardInterrupt
+            return super().constraint(x, Y)
+
+    problem = Interrupting()
+    result = solve_sipcc(problem, problem.centre_at_angle(1.0, 0.005), DeepestPointOracle())
+    assert result.status is SipccStatus.INTERRUPTED
+    assert np.all(np.isfinite(result.x))
 
 
 def test_not_converged_returns_the_best_iterate_with_fresh_metrics():
@@ -186,7 +221,9 @@ def test_not_converged_returns_the_best_iterate_with_fresh_metrics():
     result = solve_sipcc(problem, problem.centre_at_angle(1.0, 0.005), DeepestPointOracle(), settings)
     assert result.status is SipccStatus.MAX_ITERATIONS
     assert "max outer iterations" in result.reason
-    metrics, passed = evaluate_success(problem, result.x, result.index_points, result.forces, settings.termination)
+    metrics, passed = evaluate_success(
+        problem, result.x, result.index_points, result.forces, settings.termination
+    )
     assert not passed
     assert metrics == dataclasses.replace(result.metrics, step_norm=metrics.step_norm)
     k = result.returned_iteration
