@@ -26,13 +26,13 @@ from sipcc_drake.geometry.mesh_io import check_mesh, load_mesh, mesh_digest
 logger = logging.getLogger(__name__)
 
 #: Bump when the sampling changes (invalidates cached clouds).
-CLOUD_FORMAT_VERSION = 1
+CLOUD_FORMAT_VERSION = 2
 
 #: Default spacing, metres (the paper's 1 mm).
 DEFAULT_SPACING = 1e-3
 
 #: Candidates per final point before thinning, and the exclusion radius / spacing.
-_OVERSAMPLING = 3.0
+_OVERSAMPLING = 2.5
 _EXCLUSION = 0.85
 
 #: Faces meeting at a crease sharper than this do not share vertex normals, degrees.
@@ -127,7 +127,8 @@ def _corner_normals(mesh: trimesh.Trimesh) -> np.ndarray:
 def _thin(points: np.ndarray, normals: np.ndarray, radius: float, rng: np.random.Generator) -> np.ndarray:
     """Mask of a maximal set of points no two closer than radius (same-side pairs only)."""
     n = points.shape[0]
-    pairs = cKDTree(points).query_pairs(radius, output_type="ndarray")
+    tree = cKDTree(points, balanced_tree=False, compact_nodes=False)
+    pairs = tree.query_pairs(radius, output_type="ndarray")
     a, b = pairs[:, 0], pairs[:, 1]
     # points on the two faces of a thin wall do not exclude each other
     same_side = np.einsum("ij,ij->i", normals[a], normals[b]) > -0.5

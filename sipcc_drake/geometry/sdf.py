@@ -30,7 +30,7 @@ SDF_FORMAT_VERSION = 1
 DEFAULT_RESOLUTION = 8e-4
 
 #: Nodes per igl.signed_distance call (bounds the temporary memory of a build).
-_BUILD_CHUNK = 1 << 20
+_BUILD_CHUNK = 1 << 18
 
 #: Points per vectorized block in queries (temporaries stay in L2 cache).
 _QUERY_CHUNK = 8192
@@ -255,11 +255,10 @@ class SignedDistanceField:
         F = np.ascontiguousarray(mesh.faces, dtype=np.int64)
         t0 = time.perf_counter()
         values = np.empty(n_nodes, dtype=np.float32)
-        ii = np.arange(n_nodes, dtype=np.int64)
         nx, ny, nz = shape
         sign_type = igl.SignedDistanceType.SIGNED_DISTANCE_TYPE_PSEUDONORMAL
         for start in range(0, n_nodes, _BUILD_CHUNK):
-            k = ii[start : start + _BUILD_CHUNK]
+            k = np.arange(start, min(start + _BUILD_CHUNK, n_nodes), dtype=np.int64)
             P = np.empty((k.size, 3), dtype=np.float64)
             P[:, 0] = k // (ny * nz)
             P[:, 1] = (k // nz) % ny
