@@ -1,7 +1,8 @@
 """Benchmark of the SIPCC solver core on the reference problems of tests/sipcc/problems.py.
 
 For each case: outer iterations, wall-clock time (median of --repeats runs), final metrics and the
-overhead fraction (time outside the MPCC solves and the oracle, over the total). Prints a table and
+overhead (time outside the MPCC solves and the oracle: as a fraction of the total, and in ms per outer
+iteration; it includes the problem's own evaluations in the line search). Prints a table and
 writes benchmarks/results/sipcc_core.json; with --gate, exits 1 when a case no longer converges,
 needs more iterations, or got more than --slack times slower than benchmarks/baselines/sipcc_core.json
 (--write-baseline stores the current figures as that baseline).
@@ -91,6 +92,7 @@ def run(repeats: int) -> dict:
             "mpcc_time_s": r.timings.mpcc_solve,
             "oracle_time_s": r.timings.oracle,
             "overhead_fraction": r.overhead_fraction,
+            "overhead_ms_per_iteration": 1e3 * r.overhead_fraction * r.total_time_s / max(r.iterations, 1),
             "timings": dataclasses.asdict(r.timings),
             "metrics": dataclasses.asdict(r.metrics),
             "avg_index_points": r.avg_index_points,
@@ -101,14 +103,14 @@ def run(repeats: int) -> dict:
 
 def _table(rows: dict) -> str:
     head = f"{'case':24s} {'status':14s} {'iter':>4s} {'time s':>8s} {'mpcc s':>8s} {'overhd':>6s} " \
-           f"{'pen m':>8s} {'gap':>8s} {'bal':>8s} {'f':>9s}"
+           f"{'ms/it':>6s} {'pen m':>8s} {'gap':>8s} {'bal':>8s} {'f':>9s}"
     lines = [head, "-" * len(head)]
     for name, row in rows.items():
         m = row["metrics"]
         lines.append(
             f"{name:24s} {row['status']:14s} {row['iterations']:4d} {row['time_s']:8.4f} "
             f"{row['mpcc_time_s']:8.4f} "
-            f"{row['overhead_fraction']:6.1%} {m['penetration']:8.1e} {m['complementarity_gap']:8.1e} "
+            f"{row['overhead_fraction']:6.1%} {row['overhead_ms_per_iteration']:6.2f} {m['penetration']:8.1e} {m['complementarity_gap']:8.1e} "
             f"{m['balance_residual']:8.1e} {m['objective']:9.4g}"
         )
     return "\n".join(lines)
