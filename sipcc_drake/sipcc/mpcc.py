@@ -306,9 +306,20 @@ def build_mpcc(
         binding.evaluator().SetGradientSparsityPattern(contact_evaluator.sparsity_pattern())
         bindings["contact"] = binding
 
-    bindings["objective"] = prog.AddCost(
-        _ObjectiveEvaluator(problem, Y, counter), np.concatenate([x_vars, z_flat])
-    )
+    closed_form = problem.objective_closed_form(Y)
+    if closed_form is None:
+        bindings["objective"] = prog.AddCost(
+            _ObjectiveEvaluator(problem, Y, counter), np.concatenate([x_vars, z_flat])
+        )
+    else:
+        Q, b, c, w = closed_form
+        bindings["objective"] = prog.AddQuadraticCost(
+            np.asarray(Q, dtype=float), np.asarray(b, dtype=float).ravel(), float(c), x_vars
+        )
+        w = np.asarray(w, dtype=float).ravel()
+        used = np.flatnonzero(w)
+        if used.size:
+            bindings["objective_forces"] = prog.AddLinearCost(w[used], 0.0, z_flat[used])
     bindings["extra"] = list(problem.add_extra_constraints(prog, x_vars))
 
     prog.SetInitialGuess(x_vars, x_k)

@@ -109,6 +109,15 @@ class SipccProblem(abc.ABC):
     ) -> tuple[float, np.ndarray, np.ndarray]:
         """f and its gradients: ``(f, df_dx (n,), df_dZ (N*r,))``."""
 
+    def objective_closed_form(self, Y: np.ndarray) -> tuple | None:
+        """Optional: f as ``0.5 x^T Q x + b^T x + c + w @ Z.ravel()``; returns (Q, b, c, w) or None.
+
+        When given, the MPCC uses Drake's own quadratic and linear costs instead of a Python
+        cost over every variable (whose AutoDiff gradient grows with (n + N r)^2). It must agree
+        with :meth:`objective`, which the merit function still uses.
+        """
+        return None
+
     # ----- optional hooks -------------------------------------------------------
     def add_extra_constraints(self, prog: Any, x_vars: np.ndarray) -> list[Any]:
         """Add constraints on x alone to a Drake MathematicalProgram (self-collision,

@@ -120,6 +120,10 @@ class ExchangeSettings:
     force_threshold: float = 1e-4
     #: g_max (units of g; grasp: m). Paper: not given.
     distance_threshold: float = 1e-2
+    #: "near_or_loaded" keeps a point that is near OR carries force (the text's reading, default);
+    #: "loaded_and_near" keeps it only when both (Algorithm 1 line 5 read literally): a far start
+    #: then carries only the points that hold the object, as the paper's "avg active" (5-16) shows.
+    keep_rule: str = "near_or_loaded"
     #: new points closer than this (problem.index_distance units; grasp: 1e-3 m) to a kept point
     #: or to an earlier new point are not added.
     min_index_separation: float = 1e-3
@@ -128,6 +132,11 @@ class ExchangeSettings:
 
     def __post_init__(self) -> None:
         _require(self.force_threshold >= 0, "ExchangeSettings.force_threshold", "must be >= 0")
+        _require(
+            self.keep_rule in ("near_or_loaded", "loaded_and_near"),
+            "ExchangeSettings.keep_rule",
+            f"got {self.keep_rule!r}; accepted: 'near_or_loaded', 'loaded_and_near'",
+        )
         _require(self.min_index_separation >= 0, "ExchangeSettings.min_index_separation", "must be >= 0")
         _require(
             self.max_new_points is None or self.max_new_points >= 1,

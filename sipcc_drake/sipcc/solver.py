@@ -121,11 +121,12 @@ def _validate(
 
 
 def _kept(problem: SipccProblem, ev: PointEvaluation, ex: ExchangeSettings) -> np.ndarray:
-    """(N,) bool: keep y_i while it carries force or is near (Algorithm 1 line 5, as the text reads)."""
-    keep = ev.g <= ex.distance_threshold
-    if problem.force_dim:
-        keep |= ev.normal_forces(problem) >= ex.force_threshold
-    return keep
+    """(N,) bool: which y_i survive the exchange (see ExchangeSettings.keep_rule)."""
+    near = ev.g <= ex.distance_threshold
+    if not problem.force_dim:
+        return near
+    loaded = ev.normal_forces(problem) >= ex.force_threshold
+    return (near & loaded) if ex.keep_rule == "loaded_and_near" else (near | loaded)
 
 
 @dataclass
