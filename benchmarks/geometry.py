@@ -100,7 +100,9 @@ def main() -> int:
         dt = best_time(lambda p=points: palm.distance_and_gradient(p), 20)
         metrics.append(Metric(f"lookup_grad_{label}", BATCH / dt / 1e6, "M points/s", "higher", "best of 20"))
     dt = best_time(lambda: palm.distance(near), 20)
-    metrics.append(Metric("lookup_value_near_surface", BATCH / dt / 1e6, "M points/s", "higher", "best of 20"))
+    metrics.append(
+        Metric("lookup_value_near_surface", BATCH / dt / 1e6, "M points/s", "higher", "best of 20")
+    )
 
     # ---- the object cloud
     glass = load_mesh(obj.mesh_path)

@@ -191,8 +191,8 @@ def gripper_configurations(distance, n, seed):
     start = base.position_start()
     for _ in range(n):
         q = rng.uniform(np.clip(lower, -1, 1), np.clip(upper, -1, 1))
-        q[start : start + 3] = [-np.pi / 2 + rng.normal(scale=0.2), rng.normal(scale=0.2), rng.normal(scale=0.3)]
-        q[start + 3 : start + 6] = [rng.normal(scale=0.02), -0.22 + rng.normal(scale=0.02), 0.2 + rng.normal(scale=0.02)]
+        q[start : start + 3] = [-np.pi / 2, 0.0, 0.0] + rng.normal(scale=[0.2, 0.2, 0.3])
+        q[start + 3 : start + 6] = [0.0, -0.22, 0.2] + rng.normal(scale=0.02, size=3)
         yield q
 
 
