@@ -65,9 +65,10 @@ def check_mesh(
         return mesh
     if not mesh.is_winding_consistent:
         raise MeshError(f"{name}: mesh faces are not consistently wound; fix the winding")
-    volume = float(mesh.volume)
+    with np.errstate(invalid="ignore", divide="ignore"):  # trimesh divides by the volume
+        volume = float(mesh.volume)
     scale = float(np.max(mesh.extents)) if len(mesh.vertices) else 0.0
-    if abs(volume) <= 1e-12 * max(scale, 1e-12) ** 3 or scale == 0.0:
+    if scale == 0.0 or abs(volume) <= 1e-9 * scale**3:
         raise MeshError(f"{name}: mesh encloses zero volume ({volume:g} m^3)")
     if volume < 0.0:
         logger.warning("%s: faces wound inward (volume %.3g m^3); flipping them", name, volume)

@@ -250,13 +250,10 @@ class RobotObjectDistance:
         near = np.einsum("ij,ij->i", excess, excess) <= (delta + _BOX_SLACK) ** 2
         return self._buckets.order[pos[near]], p_G[near]
 
-    def _deepest_of_link(self, link: int) -> tuple[int, float]:
+    def _deepest_of_link(self, link: int, nearest: int) -> tuple[int, float]:
         # an upper bound of the minimum from seed points: the cloud point nearest the
         # link's box centre and the link's previous deepest point
-        R = self._R_WG[link]
-        c_W = R @ self._box_center_G[link] + self._p_WG[link]
-        _, nearest = self.cloud_W.tree.query(c_W)
-        seeds = np.array([int(nearest), int(self._last_deepest[link])])
+        seeds = np.array([nearest, int(self._last_deepest[link])])
         upper = self.sdfs[link].distance(self._to_G(link, self.cloud_W.points[seeds]))
         k = int(np.argmin(upper))
         best_index, best = int(seeds[k]), float(upper[k])
@@ -278,8 +275,10 @@ class RobotObjectDistance:
         self._set_q(q)
         out_i = np.empty(self.num_links, dtype=np.int64)
         out_d = np.empty(self.num_links)
+        centres_W = np.einsum("lij,lj->li", self._R_WG, self._box_center_G) + self._p_WG
+        _, nearest = self.cloud_W.tree.query(centres_W)
         for link in range(self.num_links):
-            out_i[link], out_d[link] = self._deepest_of_link(link)
+            out_i[link], out_d[link] = self._deepest_of_link(link, int(nearest[link]))
         return out_i, out_d
 
     def points_within(self, q: np.ndarray, link: int, distance: float) -> tuple[np.ndarray, np.ndarray]:

@@ -10,7 +10,7 @@ import trimesh
 from geometry_helpers import box_mesh, capsule_mesh
 
 from sipcc_drake.errors import MeshError, SipccError
-from sipcc_drake.geometry import load_mesh, mesh_digest
+from sipcc_drake.geometry import check_mesh, load_mesh, mesh_digest
 
 
 @pytest.mark.parametrize("suffix", [".obj", ".stl", ".ply"])
@@ -76,3 +76,14 @@ def test_digest_tracks_content():
     assert mesh_digest(a) == mesh_digest(b)
     b.vertices = np.asarray(b.vertices) + [1e-9, 0.0, 0.0]
     assert mesh_digest(a) != mesh_digest(b)
+
+
+def test_zero_volume(tmp_path):
+    """A closed but flat mesh (coplanar tetrahedron) raises MeshError for zero volume."""
+    vertices = np.array([[0, 0, 0], [0.01, 0, 0], [0, 0.01, 0], [0.01, 0.01, 0]], dtype=float)
+    faces = np.array([[0, 2, 1], [0, 1, 3], [1, 2, 3], [0, 3, 2]])
+    flat = trimesh.Trimesh(vertices, faces, process=False)
+    if not flat.is_watertight:
+        pytest.skip("trimesh does not see this tetrahedron as closed")
+    with pytest.raises(MeshError, match="zero volume"):
+        check_mesh(flat, name="flat")
