@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import igl
 import numpy as np
 import pytest
 import trimesh
@@ -12,7 +13,6 @@ from scipy.spatial import cKDTree
 from sipcc_drake.errors import InputError
 from sipcc_drake.geometry import (
     ObjectPointCloud,
-    SignedDistanceField,
     load_point_cloud,
     sample_point_cloud,
 )
@@ -48,10 +48,15 @@ def test_normals_unit_and_outward(mesh_and_cloud):
     """Normals are unit length; stepping along them leaves the solid, against them enters it."""
     mesh, cloud = mesh_and_cloud
     np.testing.assert_allclose(np.linalg.norm(cloud.normals, axis=1), 1.0, atol=1e-12)
-    sdf = SignedDistanceField.from_mesh(mesh, 5e-4)
+    V, F = np.asarray(mesh.vertices, float), np.asarray(mesh.faces, np.int64)
+    winding = igl.SignedDistanceType.SIGNED_DISTANCE_TYPE_WINDING_NUMBER
+
+    def signed(p):
+        return igl.signed_distance(p, V, F, sign_type=winding)[0]
+
     eps = 2e-4
-    assert np.all(sdf.distance(cloud.points + eps * cloud.normals) > 0)
-    assert np.mean(sdf.distance(cloud.points - eps * cloud.normals) < 0) > 0.99
+    assert np.all(signed(cloud.points + eps * cloud.normals) > 0)
+    assert np.mean(signed(cloud.points - eps * cloud.normals) < 0) > 0.99
 
 
 def test_capsule_normals_are_smooth():

@@ -241,3 +241,23 @@ def test_gripper_gradient_matches_finite_differences(gripper):
 def test_model_paths_known():
     """The gripper test inputs point at the project's model files."""
     assert GRIPPER_URDF.name == "gripper.urdf" and WINEGLASS_OBJ.suffix == ".obj"
+
+
+@requires_gripper
+def test_wineglass_cloud_normals_outward(gripper):
+    """On the thin-walled wine glass, stepping 0.2 mm along a normal leaves the solid, against it enters."""
+    import igl
+
+    from sipcc_drake.geometry import load_mesh
+
+    glass = load_mesh(WINEGLASS_OBJ)
+    V, F = np.asarray(glass.vertices, float), np.asarray(glass.faces, np.int64)
+    cloud = gripper.cloud_W  # built at the world origin: object frame = world
+    rng = np.random.default_rng(4)
+    pick = rng.choice(len(cloud), 2000, replace=False)
+    p, n = cloud.points[pick], cloud.normals[pick]
+    winding = igl.SignedDistanceType.SIGNED_DISTANCE_TYPE_WINDING_NUMBER  # not the SDF's own sign test
+    outside = igl.signed_distance(p + 2e-4 * n, V, F, sign_type=winding)[0]
+    inside = igl.signed_distance(p - 2e-4 * n, V, F, sign_type=winding)[0]
+    assert np.all(outside > 0)
+    assert np.mean(inside < 0) > 0.98
