@@ -17,6 +17,7 @@ from sipcc_drake.grasp.setup import GraspSetup, build_grasp_setup
 from sipcc_drake.grasp.starts import PalmSpec, StartSettings, start_configuration
 from sipcc_drake.models import resolve_object, resolve_robot
 from sipcc_drake.sipcc.settings import SipccSettings
+from sipcc_drake.grasp.solve import default_grasp_solver_settings
 
 
 @dataclass(frozen=True)
@@ -56,7 +57,7 @@ class PreparedCase:
     def solver_settings(self, *, solver: str = "snopt", max_iters: int | None = None,
                         time_limit: float | None = None) -> SipccSettings:
         """The default solver settings with the given overrides."""
-        base = SipccSettings()
+        base = default_grasp_solver_settings()
         termination = base.termination
         if max_iters is not None:
             if max_iters < 1:

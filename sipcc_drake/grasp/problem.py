@@ -146,6 +146,16 @@ class GraspProblem(SipccProblem):
             grad_z.reshape(Z.shape)[:, self.normal_force_index] = self._force_weight
         return f, grad_x, grad_z
 
+    def objective_closed_form(self, Y):
+        n = self.num_variables
+        w = self._start_weight
+        Q = 2.0 * w * np.eye(n)
+        b = -2.0 * w * self.q_start
+        c = w * float(self.q_start @ self.q_start)
+        weights = np.zeros((len(Y), self.force_dim))
+        weights[:, self.normal_force_index] = self._force_weight
+        return Q, b, c, weights.ravel()
+
     def add_extra_constraints(self, prog, x_vars):
         bindings = []
         for joint, mimicked, multiplier, offset in self.setup.scene.robot.couplings:

@@ -13,7 +13,12 @@ from sipcc_drake.grasp.oracles import make_oracle
 from sipcc_drake.grasp.problem import GraspProblem
 from sipcc_drake.grasp.result import GraspResult, grasp_metrics
 from sipcc_drake.grasp.setup import GraspSetup
-from sipcc_drake.sipcc.settings import SipccSettings
+from sipcc_drake.sipcc.settings import (
+    ComplementaritySchedule,
+    ExchangeSettings,
+    MpccSettings,
+    SipccSettings,
+)
 from sipcc_drake.sipcc.solver import solve_sipcc
 
 logger = logging.getLogger(__name__)
@@ -21,7 +26,11 @@ logger = logging.getLogger(__name__)
 
 def default_grasp_solver_settings() -> SipccSettings:
     """Solver settings tuned for grasps (units: metres and newtons)."""
-    return SipccSettings()
+    return SipccSettings(
+        mpcc=MpccSettings(aggregate_elastic_weight=10.0, complementarity_elastic_initial=300.0),
+        exchange=ExchangeSettings(distance_threshold=2e-3, force_threshold=1e-3),
+        complementarity=ComplementaritySchedule(initial=1e-2, rate=0.5, minimum=1e-5),
+    )
 
 
 def solve_grasp(

@@ -81,6 +81,8 @@ class _ContactEvaluator:
     def __init__(self, problem: SipccProblem, Y: np.ndarray, with_forces: bool, counter: _Counter) -> None:
         self.problem, self.Y, self.with_forces, self.counter = problem, Y, with_forces, counter
         self.n, self.N = problem.num_variables, len(Y)
+        #: True when N complementarity slacks follow [x, zN] in the bound variables.
+        self.elastic = False
 
     def values_and_jacobian(self, v: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         n, N = self.n, self.N
@@ -89,12 +91,16 @@ class _ContactEvaluator:
         g = np.asarray(g, dtype=float).ravel()
         if not self.with_forces:
             return g, np.asarray(Jg, dtype=float)
-        zN = v[n:]
-        J = np.zeros((2 * N, n + N))
+        zN = v[n : n + N]
+        J = np.zeros((2 * N, n + (2 * N if self.elastic else N)))
         J[:N, :n] = Jg
         J[N:, :n] = zN[:, None] * Jg
         J[N + np.arange(N), n + np.arange(N)] = g
-        return np.concatenate([g, g * zN]), J
+        product = g * zN
+        if self.elastic:
+            product = product - v[n + N :]
+            J[N + np.arange(N), n + N + np.arange(N)] = -1.0
+        return np.concatenate([g, product]), J
 
     def __call__(self, v: np.ndarray) -> np.ndarray:
         self.counter.hit("contact")
@@ -110,6 +116,8 @@ class _ContactEvaluator:
         if self.with_forces:
             pattern += list(zip((rows + self.N).tolist(), cols.tolist()))
             pattern += [(self.N + i, self.n + i) for i in range(self.N)]
+            if self.elastic:
+                pattern += [(self.N + i, self.n + self.N + i) for i in range(self.N)]
         return pattern
 
 
@@ -214,6 +222,7 @@ def build_mpcc(
     settings: MpccSettings,
     *,
     major_iterations: int | None = None,
+    complementarity_weight: float | None = None,
 ) -> MpccProgram:
     """Instantiate problem (3) at the index set Y (N, p), warm-started from x_k (n,), Z_k (N, r).
 
@@ -302,6 +311,15 @@ def build_mpcc(
             contact_vars = np.concatenate([x_vars, Z_vars[:, problem.normal_force_index]])
         else:
             lower, upper, contact_vars = np.zeros(N), np.full(N, np.inf), x_vars
+        if with_forces and complementarity_weight is not None:
+            # Elastic complementarity: g_i z_i - sigma_i <= tau, sigma_i >= 0, cost rho * sum(sigma).
+            sigma = prog.NewContinuousVariables(N, "complementarity_slack")
+            bindings["complementarity_slack_bounds"] = prog.AddBoundingBoxConstraint(0.0, np.inf, sigma)
+            bindings["complementarity_slack_cost"] = prog.AddLinearCost(
+                np.full(N, float(complementarity_weight)), 0.0, sigma
+            )
+            contact_evaluator.elastic = True
+            contact_vars = np.concatenate([contact_vars, sigma])
         binding = prog.AddConstraint(contact_evaluator, lower, upper, contact_vars, "contact")
         binding.evaluator().SetGradientSparsityPattern(contact_evaluator.sparsity_pattern())
         bindings["contact"] = binding

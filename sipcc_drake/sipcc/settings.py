@@ -233,6 +233,15 @@ class MpccSettings:
     #: with the slack it still moves x toward the points it would load. The outer loop's success
     #: test still asks ||s|| < balance_tolerance.
     aggregate_elastic_weight: float | None = None
+    #: rho_0, weight (units of f per unit of g*z) of an L1 elastic slack sigma_i >= 0 on the relaxed
+    #: complementarity, g_i * z_i[normal] <= tau + sigma_i; None = no slack (paper). Ours: with it a
+    #: force may appear at a point not yet touched, at a cost rho * g * z that pulls the robot
+    #: onto the point, instead of being forbidden once tau is small.
+    complementarity_elastic_initial: float | None = None
+    #: rho_k = min(rho_0 * growth**k, maximum) (dimensionless factor per outer iteration).
+    complementarity_elastic_growth: float = 2.0
+    #: cap of rho_k (same units as rho_0).
+    complementarity_elastic_max: float = 1e6
     #: passed through verbatim to the solver (see class docstring).
     solver_options: dict[str, Any] = field(default_factory=dict)
 
@@ -255,6 +264,13 @@ class MpccSettings:
             "MpccSettings.trust_region",
             "must be None or > 0",
         )
+
+    def complementarity_weight(self, k: int) -> float | None:
+        """rho_k of outer iteration k >= 0 (None: no elastic complementarity)."""
+        if self.complementarity_elastic_initial is None:
+            return None
+        grown = self.complementarity_elastic_initial * self.complementarity_elastic_growth**k
+        return min(grown, self.complementarity_elastic_max)
 
     def major_iterations(self, k: int) -> int:
         """Major-iteration limit of outer iteration k >= 0."""

@@ -237,7 +237,10 @@ def solve_sipcc(
             major = settings.mpcc.major_iterations(k)
             clock.check()
             t0 = time.perf_counter()
-            mpcc = build_mpcc(problem, x, Y_next, Z_next, tau, settings.mpcc, major_iterations=major)
+            mpcc = build_mpcc(
+                problem, x, Y_next, Z_next, tau, settings.mpcc, major_iterations=major,
+                complementarity_weight=settings.mpcc.complementarity_weight(k),
+            )
             clock.add("mpcc_build", t0)
             t0 = time.perf_counter()
             step = solve_mpcc(mpcc, settings.mpcc)
