@@ -18,6 +18,7 @@ from sipcc_drake.sipcc.settings import (
     ExchangeSettings,
     MpccSettings,
     SipccSettings,
+    TerminationSettings,
 )
 from sipcc_drake.sipcc.solver import solve_sipcc
 
@@ -27,7 +28,13 @@ logger = logging.getLogger(__name__)
 def default_grasp_solver_settings() -> SipccSettings:
     """Solver settings tuned for grasps (units: metres and newtons)."""
     return SipccSettings(
-        mpcc=MpccSettings(aggregate_elastic_weight=10.0, complementarity_elastic_initial=300.0),
+        mpcc=MpccSettings(
+            aggregate_elastic_weight=10.0,
+            complementarity_elastic_initial=30.0,
+            complementarity_elastic_growth=2.0,
+            complementarity_elastic_balance_gate=0.05,
+        ),
+        termination=TerminationSettings(force_support_distance=1e-3),
         exchange=ExchangeSettings(distance_threshold=2e-3, force_threshold=1e-3),
         complementarity=ComplementaritySchedule(initial=1e-2, rate=0.5, minimum=1e-5),
     )

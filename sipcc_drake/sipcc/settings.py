@@ -54,6 +54,10 @@ class TerminationSettings:
     #: sum of violations of the problem's extra constraints (their own units); inf = not tested,
     #: as in the paper's success test. The grasp may want e.g. 1e-4 (self-collision, metres).
     extra_constraint_tolerance: float = math.inf
+    #: accepted iterates carry force only at index points with g <= this (units of g; grasp: m):
+    #: forces the relaxed complementarity leaves at points still apart are zeroed before the
+    #: success test, so a converged force field is supported on contacts; inf = keep them (paper).
+    force_support_distance: float = math.inf
     #: stop with status "failed" after this many consecutive outer iterations whose MPCC reported
     #: infeasibility; None = never, as in the paper (the run ends on max_outer_iterations, and the
     #: reason counts the infeasible MPCCs). Ours, not the paper's.
@@ -242,6 +246,10 @@ class MpccSettings:
     complementarity_elastic_growth: float = 2.0
     #: cap of rho_k (same units as rho_0).
     complementarity_elastic_max: float = 1e6
+    #: rho grows only at outer iterations whose current balance residual ||s(x_k)|| is at most this
+    #: (units of s); None = every iteration. A homotopy: forces at points not yet touched may pull
+    #: the robot in until the object balances, then complementarity is tightened.
+    complementarity_elastic_balance_gate: float | None = None
     #: passed through verbatim to the solver (see class docstring).
     solver_options: dict[str, Any] = field(default_factory=dict)
 
@@ -266,7 +274,7 @@ class MpccSettings:
         )
 
     def complementarity_weight(self, k: int) -> float | None:
-        """rho_k of outer iteration k >= 0 (None: no elastic complementarity)."""
+        """rho after k growth steps (None: no elastic complementarity)."""
         if self.complementarity_elastic_initial is None:
             return None
         grown = self.complementarity_elastic_initial * self.complementarity_elastic_growth**k

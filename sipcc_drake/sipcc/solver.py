@@ -205,6 +205,7 @@ def solve_sipcc(
     status, reason, last_mpcc = SipccStatus.MAX_ITERATIONS, "", "none"
 
     try:
+        rho_stage = 0
         for k in range(term.max_outer_iterations):
             # ----- exchange, then the g_min points queued by the last line search --------------
             clock.check()
@@ -233,13 +234,16 @@ def solve_sipcc(
             clock.add("exchange", t0)
 
             # ----- MPCC step ---------------------------------------------------------------------
+            gate = settings.mpcc.complementarity_elastic_balance_gate
+            if k > 0 and (gate is None or float(np.linalg.norm(s0)) <= gate):
+                rho_stage += 1
             tau = settings.complementarity.tau(k)
             major = settings.mpcc.major_iterations(k)
             clock.check()
             t0 = time.perf_counter()
             mpcc = build_mpcc(
                 problem, x, Y_next, Z_next, tau, settings.mpcc, major_iterations=major,
-                complementarity_weight=settings.mpcc.complementarity_weight(k),
+                complementarity_weight=settings.mpcc.complementarity_weight(rho_stage),
             )
             clock.add("mpcc_build", t0)
             t0 = time.perf_counter()
@@ -264,6 +268,14 @@ def solve_sipcc(
                 queued = search.ev.Y_star[deep]
             step_norm = search.alpha * float(np.linalg.norm(step.x_d - x))
             x, Y, Z, ev = search.x, Y_next, search.Z, search.ev
+            if r and math.isfinite(term.force_support_distance):
+                # Forces live only where there is contact: the relaxation leaves small forces at
+                # points still apart (g z <= tau), which are no contact force at all.
+                apart = ev.g > term.force_support_distance
+                if np.any(apart & (Z[:, problem.normal_force_index] > 0)):
+                    Z = Z.copy()
+                    Z[apart] = 0.0
+                    ev = evaluate_point(problem, x, Y, Z, extra, deepest=(ev.Y_star, ev.g_star))
             metrics, passed = metrics_from_evaluation(problem, ev, term, step_norm)
             ls_time = clock.add("line_search", t0)
 
