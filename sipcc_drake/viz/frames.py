@@ -164,10 +164,12 @@ class FrameRecorder:
         return frame
 
     def __call__(self, record, state) -> None:
+        """Keep the frame of this outer iteration; log (once) and swallow any error; return None."""
         try:
             self.frames.append(self.frame(record, state))
         except Exception:  # a drawing problem must never stop the solver
             self.errors += 1
             if self.errors == 1:
-                logger.exception("visualization: could not record outer iteration %s", getattr(state, "k", "?"))
+                logger.exception("visualization: could not record outer iteration %s",
+                                 getattr(state, "k", "?"))
         return None

@@ -33,7 +33,8 @@ def record_frames(viewer: GraspViewer, frames: list[GraspFrame]) -> None:
     viewer.stop_and_publish_recording()
 
 
-def result_frames(data_or_result: Any, viewer: GraspViewer, frames: list[GraspFrame] | None) -> list[GraspFrame]:
+def result_frames(data_or_result: Any, viewer: GraspViewer,
+                  frames: list[GraspFrame] | None) -> list[GraspFrame]:
     """Start, per-iteration and final frames of a JSON result (dict) or a GraspResult."""
     if isinstance(data_or_result, dict):
         found = frames_from_result_json(data_or_result)

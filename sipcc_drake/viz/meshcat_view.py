@@ -25,7 +25,6 @@ from typing import Any
 import numpy as np
 import trimesh
 from pydrake.geometry import Box, Capsule, Cylinder, Ellipsoid, Mesh, Meshcat, Rgba, Sphere
-from pydrake.math import RigidTransform
 
 from sipcc_drake.errors import InputError
 from sipcc_drake.viz.frames import FrameRecorder, GraspFrame, frame_from_forces, iteration_label
@@ -140,7 +139,8 @@ class GraspViewer:
     def _object_geometry(self) -> tuple[np.ndarray, float]:
         mesh = trimesh.load(str(self.scene.object.mesh_path), force="mesh")
         lo, hi = mesh.bounds
-        corners_O = np.array([[x, y, z] for x in (lo[0], hi[0]) for y in (lo[1], hi[1]) for z in (lo[2], hi[2])])
+        corners_O = np.array([[x, y, z] for x in (lo[0], hi[0]) for y in (lo[1], hi[1])
+                              for z in (lo[2], hi[2])])
         return self.scene.X_WO.multiply(corners_O.T).T, float(np.max(hi - lo))
 
     def _draw_static(self) -> None:
@@ -165,8 +165,11 @@ class GraspViewer:
         return self._force_scale
 
     def fit_force_scale(self, frames: list[GraspFrame]) -> float | None:
-        """Unless settings.force_scale is set, scale arrows so the largest force in ``frames`` is
-        drawn 40 % as long as the object's largest extent (None while they carry no force)."""
+        """Fit the arrow scale to ``frames``, unless settings.force_scale is set; return the scale.
+
+        The largest force in ``frames`` is drawn 40 % as long as the object's largest extent
+        (None while the frames carry no force).
+        """
         if self.settings.force_scale is not None:
             return self.force_scale
         largest = 0.0
@@ -221,7 +224,7 @@ class GraspViewer:
         approach /= np.linalg.norm(approach)
         view_from = np.cross(np.array([0.0, 0.0, 1.0]), approach) + np.array([0.0, 0.0, 0.35])
         view_from /= np.linalg.norm(view_from)
-        distance = 0.95 * radius / math.sin(math.radians(CAMERA_FOV_DEG) / 2.0)
+        distance = 0.85 * radius / math.sin(math.radians(CAMERA_FOV_DEG) / 2.0)
         self.set_camera(target + distance * view_from, target)
 
     def _text_axes(self) -> tuple[np.ndarray, np.ndarray]:
@@ -273,7 +276,7 @@ class GraspViewer:
     def _draw_contents(self, group: str, frame: GraspFrame) -> None:
         s = self.settings
         radius = self._length(s.point_radius, 0.02)
-        shaft = self._length(s.shaft_radius, 0.007)
+        shaft = self._length(s.shaft_radius, 0.009)
         scale = self.force_scale or 0.0
         self._mesh(f"{group}/idle_points", spheres(frame.points_W[~frame.carrying], radius), s.idle_rgba)
         self._mesh(f"{group}/carrying_points", spheres(frame.points_W[frame.carrying], 1.25 * radius),
@@ -281,9 +284,10 @@ class GraspViewer:
         tails = frame.points_W[frame.carrying]
         normal = scale * frame.normal_forces_W[frame.carrying]
         friction = scale * frame.friction_forces_W[frame.carrying]
-        self._mesh(f"{group}/normal_forces", arrows(tails, normal, shaft, s.min_arrow_length), s.normal_force_rgba)
-        self._mesh(f"{group}/friction_forces", arrows(tails + normal, friction, 0.8 * shaft, s.min_arrow_length),
-                   s.friction_force_rgba)
+        self._mesh(f"{group}/normal_forces", arrows(tails, normal, shaft, s.min_arrow_length),
+                   s.normal_force_rgba)
+        self._mesh(f"{group}/friction_forces",
+                   arrows(tails + normal, friction, 0.8 * shaft, s.min_arrow_length), s.friction_force_rgba)
         label = frame.label
         if label:
             if scale > 0.0:
@@ -349,6 +353,8 @@ class GraspViewer:
         frames = frames_from_result_json(data) if self._recording else [final_frame_from_json(data)]
         if self._camera is None:
             self.frame_camera(frames[-1].q)
+        if self.force_scale is None and self.fit_force_scale(frames[-1:]) is None:
+            self.fit_force_scale(frames)
         for frame in frames:
             self.draw(frame)
 

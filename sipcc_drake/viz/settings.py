@@ -18,7 +18,7 @@ class ViewerSettings:
     point_radius: radius of the sphere drawn at each index point, m. None: 2 % of the
         object's largest extent.
     shaft_radius: radius of a force arrow's shaft, m (the head is 2.2 times wider and 5 shaft
-        diameters long, shortened for short arrows). None: 0.7 % of the object's largest extent.
+        diameters long, shortened for short arrows). None: 0.9 % of the object's largest extent.
     min_arrow_length: forces drawn shorter than this are not drawn, m.
     seconds_per_frame: time between two frames (outer iterations) of a recording, s.
     text_height: capital-letter height of the 3D metrics label, m. None: 2.5 % of the view's
