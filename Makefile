@@ -3,7 +3,7 @@ VENV := .venv
 PY := $(VENV)/bin/python
 STAMP := $(VENV)/.installed
 
-.PHONY: test demo table1 bench models
+.PHONY: test demo table1 bench models chromium
 
 $(PY):
 	python3 -m venv $(VENV)
@@ -13,8 +13,16 @@ $(STAMP): pyproject.toml | $(PY)
 	$(PY) -m pip install -e '.[test]'
 	touch $(STAMP)
 
-test: $(STAMP)
+test: $(STAMP) chromium
 	$(PY) -m pytest -q tests
+
+# Debian's chromium for the browser test (tests/viz/test_browser.py), installed when missing (needs root).
+chromium:
+	@command -v chromium >/dev/null 2>&1 || [ -x /usr/bin/chromium ] || \
+	if [ "$$(id -u)" = 0 ]; then \
+		(apt-get update && DEBIAN_FRONTEND=noninteractive apt-get install -y chromium) || \
+		echo "note: could not install chromium; the browser test will be skipped"; \
+	else echo "note: chromium missing and not root (try: sudo apt-get install chromium); the browser test will be skipped"; fi
 
 demo: $(STAMP)
 	$(PY) -m apps.demo
