@@ -12,13 +12,14 @@ import logging
 from collections.abc import Sequence
 
 import numpy as np
-from pydrake.math import RigidTransform
+from pydrake.math import RigidTransform, RotationMatrix
 from pydrake.multibody.plant import MultibodyPlant
-from pydrake.multibody.tree import JacobianWrtVariable
+from pydrake.multibody.tree import BodyIndex, JacobianWrtVariable
 
 from sipcc_drake.errors import InputError
 from sipcc_drake.geometry.point_cloud import ObjectPointCloud
 from sipcc_drake.geometry.sdf import SignedDistanceField
+from sipcc_drake.geometry.sdf_set import SignedDistanceFieldSet
 
 logger = logging.getLogger(__name__)
 
@@ -113,6 +114,8 @@ class RobotObjectDistance:
             for _, X in links
         ]
         self.sdfs = list(sdfs)
+        #: all link fields packed for one vectorized query over mixed links.
+        self.field_set = SignedDistanceFieldSet(self.sdfs)
         self.cloud_W = cloud_W
         self.nq = plant.num_positions()
         self._world = plant.world_frame()
@@ -126,11 +129,23 @@ class RobotObjectDistance:
         self._cell_half_diagonal = 0.5 * np.sqrt(3.0) * bucket_size
         self._last_deepest = np.zeros(len(links), dtype=np.int64)
         self._q: np.ndarray | None = None
+        # distinct bodies (several links may share one) and each link's body among them
+        body_ids: dict[int, int] = {}
+        for body in self.bodies:
+            body_ids.setdefault(int(body.index()), len(body_ids))
+        self._link_body = np.array([body_ids[int(b.index())] for b in self.bodies], dtype=np.int64)
+        self._body_index = list(body_ids)  # distinct body -> plant BodyIndex (int)
+        self._body_frames = [plant.get_body(BodyIndex(i)).body_frame() for i in self._body_index]
+        self._R_BG = np.array([X.rotation().matrix() for X in self.X_BG])
+        self._p_BG = np.array([X.translation() for X in self.X_BG])
         self._R_WG = np.zeros((len(links), 3, 3))
         self._p_WG = np.zeros((len(links), 3))
         self._R_WB = np.zeros((len(links), 3, 3))
         self._p_WB = np.zeros((len(links), 3))
-        self._X_WG = [RigidTransform() for _ in links]
+        # per distinct body at self._q: [J_w; J_v] of the body origin (kQDot, world), filled lazily
+        self._J_body = np.zeros((len(self._body_index), 6, self.nq))
+        self._J_valid = np.zeros(len(self._body_index), dtype=bool)
+        self._origin_G = np.zeros(3)
 
     @property
     def num_links(self) -> int:
@@ -145,20 +160,35 @@ class RobotObjectDistance:
         if self._q is not None and np.array_equal(q, self._q):
             return
         self.plant.SetPositions(self.context, q)
-        for i, body in enumerate(self.bodies):
-            X_WB = self.plant.EvalBodyPoseInWorld(self.context, body)
-            X_WG = X_WB.multiply(self.X_BG[i])
-            self._X_WG[i] = X_WG
-            self._R_WB[i] = X_WB.rotation().matrix()
-            self._p_WB[i] = X_WB.translation()
-            self._R_WG[i] = X_WG.rotation().matrix()
-            self._p_WG[i] = X_WG.translation()
+        poses = self.plant.get_body_poses_output_port().Eval(self.context)
+        X_WB = np.array([poses[b].GetAsMatrix34() for b in self._body_index])[self._link_body]
+        self._R_WB[:] = X_WB[:, :, :3]
+        self._p_WB[:] = X_WB[:, :, 3]
+        # X_WG = X_WB X_BG
+        np.matmul(self._R_WB, self._R_BG, out=self._R_WG)
+        self._p_WG[:] = np.einsum("lij,lj->li", self._R_WB, self._p_BG) + self._p_WB
+        self._J_valid[:] = False
         self._q = q.copy()
+
+    def _body_jacobians(self, bodies: np.ndarray) -> np.ndarray:
+        """(B, 6, nq) [J_w; J_v] (kQDot, in world) of the distinct bodies' origins at self._q,
+        computed once per q and body (SNOPT evaluates one q for several constraints).
+        bodies: (M,) distinct-body indices needed (repeats allowed)."""
+        missing = np.zeros(self._J_valid.size, dtype=bool)
+        missing[bodies] = True
+        missing &= ~self._J_valid
+        for b in np.flatnonzero(missing):
+            self._J_body[b] = self.plant.CalcJacobianSpatialVelocity(
+                self.context, JacobianWrtVariable.kQDot, self._body_frames[b], self._origin_G,
+                self._world, self._world,
+            )  # rows 0-2 angular, 3-5 translational
+            self._J_valid[b] = True
+        return self._J_body
 
     def pose_of_link(self, q: np.ndarray, link: int) -> RigidTransform:
         """X_WG of link's geometry frame at configuration q."""
         self._set_q(q)
-        return RigidTransform(self._X_WG[link])
+        return RigidTransform(RotationMatrix(self._R_WG[link].copy()), self._p_WG[link].copy())
 
     def _to_G(self, link: int, p_W: np.ndarray) -> np.ndarray:
         return (p_W - self._p_WG[link]) @ self._R_WG[link]
@@ -172,24 +202,28 @@ class RobotObjectDistance:
         link_index, point_index: (N,) int. Returns d (N,) metres (negative = point inside
         the link) and d_dq (N, nq) = -n_W^T J_q with n_W the SDF gradient in world and
         J_q the kQDot translational Jacobian of the body-fixed point coincident with y.
+        All pairs go through one packed-SDF evaluation; J_q(P) = J_v(Bo) - [p_BoP]x J_w
+        from one spatial Jacobian per body and q.
         """
         link_index, point_index = self._check_pairs(link_index, point_index)
         self._set_q(q)
-        n = link_index.size
-        d = np.empty(n)
-        d_dq = np.zeros((n, self.nq))
-        for link in np.unique(link_index):
-            sel = np.flatnonzero(link_index == link)
-            p_W = self.cloud_W.points[point_index[sel]]
-            dl, g_G = self.sdfs[link].distance_and_gradient(self._to_G(link, p_W))
-            n_W = g_G @ self._R_WG[link].T
-            p_BP = (p_W - self._p_WB[link]) @ self._R_WB[link]
-            J = self.plant.CalcJacobianTranslationalVelocity(
-                self.context, JacobianWrtVariable.kQDot, self.bodies[link].body_frame(),
-                p_BP.T, self._world, self._world,
-            )  # (3M, nq), rows 3i..3i+2 are point i
-            d[sel] = dl
-            d_dq[sel] = -np.einsum("mk,mkq->mq", n_W, J.reshape(sel.size, 3, self.nq))
+        p_W = self.cloud_W.points[point_index]
+        R_WG = self._R_WG[link_index]
+        p_G = self._pairs_to_G(link_index, p_W, R_WG)
+        d, g_G = self.field_set.distance_and_gradient(link_index, p_G)
+        n_W = np.matmul(g_G[:, None, :], R_WG.transpose(0, 2, 1))[:, 0]  # R_WG g_G
+        body = self._link_body[link_index]
+        J = self._body_jacobians(body)
+        # -n.(v_Bo + w x r) = (n x r).w - n.v_Bo, r = p_W - p_WBo
+        r = p_W - self._p_WB[link_index]
+        n0, n1, n2 = n_W.T
+        r0, r1, r2 = r.T
+        a = np.empty((link_index.size, 6))
+        np.subtract(n1 * r2, n2 * r1, out=a[:, 0])
+        np.subtract(n2 * r0, n0 * r2, out=a[:, 1])
+        np.subtract(n0 * r1, n1 * r0, out=a[:, 2])
+        np.negative(n_W, out=a[:, 3:])
+        d_dq = np.einsum("nk,nkq->nq", a, J[body])
         return d, d_dq
 
     def distances_only(
@@ -198,12 +232,18 @@ class RobotObjectDistance:
         """Signed distances (N,) metres of cloud points to links, no gradient (see distances)."""
         link_index, point_index = self._check_pairs(link_index, point_index)
         self._set_q(q)
-        d = np.empty(link_index.size)
-        for link in np.unique(link_index):
-            sel = np.flatnonzero(link_index == link)
-            p_W = self.cloud_W.points[point_index[sel]]
-            d[sel] = self.sdfs[link].distance(self._to_G(link, p_W))
-        return d
+        p_W = self.cloud_W.points[point_index]
+        if link_index.size > 64 and np.all(link_index == link_index[0]):  # one link, e.g. LSO
+            link = int(link_index[0])
+            return self.sdfs[link].distance(self._to_G(link, p_W))
+        return self.field_set.distance(
+            link_index, self._pairs_to_G(link_index, p_W, self._R_WG[link_index])
+        )
+
+    def _pairs_to_G(self, link_index: np.ndarray, p_W: np.ndarray, R_WG: np.ndarray) -> np.ndarray:
+        """(N, 3) p_G of points p_W (N, 3) in their links' G frames; R_WG (N, 3, 3) gathered.
+        A stacked matmul rounds exactly as _to_G's per-link product."""
+        return np.matmul((p_W - self._p_WG[link_index])[:, None, :], R_WG)[:, 0]
 
     def link_distances(self, q: np.ndarray, link: int, point_index: np.ndarray) -> np.ndarray:
         """Signed distances (M,) metres of the given cloud points to one link."""

@@ -16,6 +16,8 @@ from sipcc_drake.grasp.setup import GraspSetup
 from sipcc_drake.sipcc.settings import (
     ComplementaritySchedule,
     ExchangeSettings,
+    LineSearchSettings,
+    MeritWeights,
     MpccSettings,
     SipccSettings,
     TerminationSettings,
@@ -29,10 +31,17 @@ def default_grasp_solver_settings() -> SipccSettings:
     """Solver settings tuned for grasps (units: metres and newtons)."""
     return SipccSettings(
         mpcc=MpccSettings(
-            aggregate_elastic_weight=10.0,
+            aggregate_elastic_weight=100.0,
             complementarity_elastic_initial=30.0,
             complementarity_elastic_growth=2.0,
-            complementarity_elastic_balance_gate=0.05,
+            complementarity_elastic_balance_gate=0.01,
+            complementarity_elastic_relax=True,
+        ),
+        line_search=LineSearchSettings(
+            # metres of penetration weigh like newtons of imbalance at the millimetre scale
+            weights=MeritWeights(constraint=1e3, max_violation=1e3, extra=1e3),
+            stay_on_failure=False,
+            queue_full_step_penetration=True,
         ),
         termination=TerminationSettings(force_support_distance=1e-3),
         exchange=ExchangeSettings(distance_threshold=2e-3, force_threshold=1e-3),

@@ -146,6 +146,10 @@ class IterationRecord:
     max_violation: float = math.nan
     major_iterations_limit: int = 0
     passed: bool = False
+    #: ||s(x_d, Z_d)|| at the MPCC's own endpoint (before line search and force-support cleaning).
+    mpcc_balance_residual: float = math.nan
+    #: weight rho of the elastic complementarity in this MPCC (nan: none).
+    complementarity_weight: float = math.nan
 
 
 @dataclass

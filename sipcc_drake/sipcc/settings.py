@@ -190,6 +190,13 @@ class LineSearchSettings:
     penetration_limit: float = -1e-3
     #: weights of the violation families in v.
     weights: MeritWeights = field(default_factory=MeritWeights)
+    #: when no trial decreases the merit: True keeps (x_k, Z_k) (ours: a step that makes things
+    #: worse is not taken; the next MPCC has more points and iterations), False takes the last
+    #: trial as Algorithm 1 line 28 does.
+    stay_on_failure: bool = False
+    #: also queue, for the next index set, the deepest points of the full step (alpha = 1) that
+    #: reach g_min, not only those of the accepted point (ours; the paper: accepted point only).
+    queue_full_step_penetration: bool = False
     #: lower bound on mu_k (units of f per unit of weighted violation).
     mu_floor: float = 1.0
     #: ||v||_1 at or below this counts as zero in eq. (6).
@@ -246,10 +253,14 @@ class MpccSettings:
     complementarity_elastic_growth: float = 2.0
     #: cap of rho_k (same units as rho_0).
     complementarity_elastic_max: float = 1e6
-    #: rho grows only at outer iterations whose current balance residual ||s(x_k)|| is at most this
-    #: (units of s); None = every iteration. A homotopy: forces at points not yet touched may pull
-    #: the robot in until the object balances, then complementarity is tightened.
+    #: rho grows only after an MPCC whose endpoint balances to within this, ||s(x_d, Z_d)|| (units
+    #: of s); None = every iteration. A homotopy: forces at points not yet touched may pull the
+    #: robot in while no balanced force set is in reach; once one is, complementarity tightens.
     complementarity_elastic_balance_gate: float | None = None
+    #: with a gate: after an MPCC whose endpoint misses it, rho steps back down by one growth
+    #: factor (never below rho_0), so a robot stuck with contacts that cannot balance may reach
+    #: for other points again.
+    complementarity_elastic_relax: bool = False
     #: passed through verbatim to the solver (see class docstring).
     solver_options: dict[str, Any] = field(default_factory=dict)
 

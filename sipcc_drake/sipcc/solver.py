@@ -139,6 +139,8 @@ class _LineSearch:
     alpha: float
     accepted: bool
     backtracks: int
+    #: the evaluation of the full step (alpha = 1), where the MPCC wanted to go.
+    full_step: PointEvaluation | None = None
 
 
 def _line_search(
@@ -160,16 +162,20 @@ def _line_search(
     else:
         mu = max(ls.mu_floor, mu_prev)
     phi0 = start.f + mu * v_norm
-    alpha, backtracks = 1.0, 0
+    alpha, backtracks, full_step = 1.0, 0, None
     while True:
         x_t = x + alpha * dx
         Z_t = np.maximum(Z + alpha * dZ, 0.0)
         ev = evaluate_point(problem, x_t, Y, Z_t, extra)
+        full_step = ev if full_step is None else full_step
         phi = ev.f + mu * float(np.abs(violation_vector(problem, ev, ls.weights)).sum())
         if phi <= phi0 + 1e-12 * max(1.0, abs(phi0)):
-            return _LineSearch(x_t, Z_t, ev, phi, mu, alpha, True, backtracks)
-        if backtracks >= ls.max_backtracks:  # Algorithm 1 line 28: the last trial is taken anyway
-            return _LineSearch(x_t, Z_t, ev, phi, mu, alpha, False, backtracks)
+            return _LineSearch(x_t, Z_t, ev, phi, mu, alpha, True, backtracks, full_step)
+        if backtracks >= ls.max_backtracks:
+            if ls.stay_on_failure:  # no trial decreased the merit: keep the iterate
+                return _LineSearch(x, Z, start, phi0, mu, 0.0, False, backtracks, full_step)
+            # Algorithm 1 line 28: the last trial is taken anyway
+            return _LineSearch(x_t, Z_t, ev, phi, mu, alpha, False, backtracks, full_step)
         alpha *= ls.shrink
         backtracks += 1
 
@@ -205,7 +211,7 @@ def solve_sipcc(
     status, reason, last_mpcc = SipccStatus.MAX_ITERATIONS, "", "none"
 
     try:
-        rho_stage = 0
+        rho_stage, endpoint_balance = 0, math.inf
         for k in range(term.max_outer_iterations):
             # ----- exchange, then the g_min points queued by the last line search --------------
             clock.check()
@@ -235,20 +241,26 @@ def solve_sipcc(
 
             # ----- MPCC step ---------------------------------------------------------------------
             gate = settings.mpcc.complementarity_elastic_balance_gate
-            if k > 0 and (gate is None or float(np.linalg.norm(s0)) <= gate):
+            if k > 0 and (gate is None or endpoint_balance <= gate):
                 rho_stage += 1
+            elif k > 0 and settings.mpcc.complementarity_elastic_relax and rho_stage > 0:
+                rho_stage -= 1  # no balanced force set within the current reach: widen it again
             tau = settings.complementarity.tau(k)
+            rho = settings.mpcc.complementarity_weight(rho_stage)
             major = settings.mpcc.major_iterations(k)
             clock.check()
             t0 = time.perf_counter()
             mpcc = build_mpcc(
                 problem, x, Y_next, Z_next, tau, settings.mpcc, major_iterations=major,
-                complementarity_weight=settings.mpcc.complementarity_weight(rho_stage),
+                complementarity_weight=rho,
             )
             clock.add("mpcc_build", t0)
             t0 = time.perf_counter()
             step = solve_mpcc(mpcc, settings.mpcc)
             clock.add("mpcc_solve", t0)
+            if r and problem.num_aggregate:
+                # how well the MPCC's own endpoint balances (gates the complementarity penalty)
+                endpoint_balance = float(np.linalg.norm(problem.aggregate(step.x_d, Y_next, step.Z_d)[0]))
             last_mpcc = f"{step.status} ({step.solver} code {step.info})"
             infeasible = step.status == "infeasible"
             consecutive_infeasible = consecutive_infeasible + 1 if infeasible else 0
@@ -266,6 +278,11 @@ def solve_sipcc(
             deep = search.ev.g_star <= ls.penetration_limit
             if np.any(deep):
                 queued = search.ev.Y_star[deep]
+            if ls.queue_full_step_penetration and search.full_step is not None:
+                # Where the full step went too deep is where the next MPCC needs index points.
+                deep_full = search.full_step.g_star <= ls.penetration_limit
+                if np.any(deep_full):
+                    queued = np.vstack([queued, search.full_step.Y_star[deep_full]])
             step_norm = search.alpha * float(np.linalg.norm(step.x_d - x))
             x, Y, Z, ev = search.x, Y_next, search.Z, search.ev
             if r and math.isfinite(term.force_support_distance):
@@ -309,6 +326,8 @@ def solve_sipcc(
                 objective=metrics.objective,
                 max_violation=metrics.max_violation,
                 major_iterations_limit=major,
+                mpcc_balance_residual=endpoint_balance,
+                complementarity_weight=rho if rho is not None else math.nan,
                 passed=passed,
             )
             history.append(record)

@@ -209,14 +209,14 @@ class GraspViewer:
         """Point the camera at the robot (at q) and the object, seen from beside the approach, a bit above.
 
         The approach is the horizontal direction from the robot's bodies to the object; the view is
-        perpendicular to it, 20 degrees above horizontal, aimed between the object and the scene's
-        centre, at a distance that fits the scene's bounding sphere into the view.
+        perpendicular to it, 20 degrees above horizontal, aimed at the scene's centre moved 30 %
+        toward the object, at a distance that fits the scene's bounding sphere into the view.
         """
         points = self.scene_points_W(q)
         lo, hi = points.min(axis=0), points.max(axis=0)
         radius = max(0.5 * float(np.linalg.norm(hi - lo)), 1e-3)
         object_center = self._object_corners_W.mean(axis=0)
-        target = 0.5 * (0.5 * (lo + hi) + object_center)
+        target = 0.7 * (0.5 * (lo + hi)) + 0.3 * object_center
         approach = object_center - points[len(self._object_corners_W):].mean(axis=0)
         approach[2] = 0.0
         if np.linalg.norm(approach) < 1e-6:
@@ -224,7 +224,7 @@ class GraspViewer:
         approach /= np.linalg.norm(approach)
         view_from = np.cross(np.array([0.0, 0.0, 1.0]), approach) + np.array([0.0, 0.0, 0.35])
         view_from /= np.linalg.norm(view_from)
-        distance = 0.85 * radius / math.sin(math.radians(CAMERA_FOV_DEG) / 2.0)
+        distance = 0.92 * radius / math.sin(math.radians(CAMERA_FOV_DEG) / 2.0)
         self.set_camera(target + distance * view_from, target)
 
     def _text_axes(self) -> tuple[np.ndarray, np.ndarray]:

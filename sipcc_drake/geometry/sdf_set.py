@@ -1,0 +1,200 @@
+"""Several signed distance fields packed for one vectorized query over mixed fields.
+
+The solver asks for small batches of (link, point) pairs spread over all links (tens of
+pairs over 13-43 links); one SignedDistanceField call per link costs far more in numpy
+call overhead than in arithmetic. The set stores every grid in one flat float32 array,
+with per-field origin, spacing, shape, strides and offset gathered per query point, so one
+trilinear evaluation handles all pairs. Values equal SignedDistanceField's exactly (same
+floating-point operations in the same order), including its outside-the-grid lower bound.
+Signed distances are in metres, negative inside.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+
+import numpy as np
+
+from sipcc_drake.errors import InputError
+from sipcc_drake.geometry.sdf import _CORNERS, _QUERY_CHUNK, SignedDistanceField
+
+
+class SignedDistanceFieldSet:
+    """The fields of several links, each in its own frame G_l, queried together.
+
+    fields: L SignedDistanceFields. Queries take field_index (N,) int in [0, L) and
+    p_GQ (N, 3): point i is expressed in the frame of field field_index[i], metres.
+    """
+
+    def __init__(self, fields: Sequence[SignedDistanceField]) -> None:
+        fields = list(fields)
+        if not fields:
+            raise InputError("SignedDistanceFieldSet: fields is empty; give at least one field")
+        for i, f in enumerate(fields):
+            if not isinstance(f, SignedDistanceField):
+                raise InputError(
+                    f"SignedDistanceFieldSet: fields[{i}] is {type(f).__name__}, "
+                    "expected a SignedDistanceField"
+                )
+        self.fields = fields
+        sizes = np.array([f.values.size for f in fields], dtype=np.int64)
+        #: (L,) start of each field's values in `values`.
+        self.offsets = np.zeros(len(fields), dtype=np.int64)
+        np.cumsum(sizes[:-1], out=self.offsets[1:])
+        #: (sum of node counts,) float32: every field's values, C order, one after another.
+        self.values = np.concatenate([f.values for f in fields])
+        shapes = np.array([f.shape for f in fields], dtype=np.int64)  # (L, 3)
+        strides = np.column_stack(
+            [shapes[:, 1] * shapes[:, 2], shapes[:, 2], np.ones(len(fields), dtype=np.int64)]
+        )
+        # per-field constants, laid out (K, L) so one gather gives them all as (K, N) rows:
+        # floats: origin (3), 1 / spacing, last node index (3); ints: the 8 corner offsets
+        # into `values`, the x and y strides, the last cell index (3)
+        corners = (_CORNERS @ strides.T) + self.offsets[None, :]  # (8, L)
+        self._float_constants = np.vstack(
+            [
+                np.array([f.origin for f in fields]).T,
+                np.array([1.0 / f.spacing for f in fields])[None, :],
+                (shapes.astype(np.float64) - 1.0).T,
+            ]
+        )
+        self._int_constants = np.ascontiguousarray(
+            np.vstack([corners, strides[:, :2].T, (shapes - 2).T]), dtype=np.int64
+        )
+        # (L, 7) rows for points off the grid: spacing, mesh_upper (3), mesh_lower (3)
+        self._outside_constants = np.column_stack(
+            [
+                np.array([f.spacing for f in fields]),
+                np.array([f.mesh_upper for f in fields]),
+                np.array([f.mesh_lower for f in fields]),
+            ]
+        )
+
+    def __len__(self) -> int:
+        return len(self.fields)
+
+    @property
+    def nbytes(self) -> int:
+        """Memory held by the packed grid values, bytes."""
+        return int(self.values.nbytes)
+
+    # ------------------------------------------------------------------ queries
+    def distance(self, field_index: np.ndarray, p_GQ: np.ndarray) -> np.ndarray:
+        """Signed distance (N,) metres of points p_GQ (N, 3) to their fields, negative inside.
+
+        Equal to ``fields[field_index[i]].distance(p_GQ[i])`` for every i.
+        """
+        return self._evaluate(field_index, p_GQ, want_gradient=False)[0]
+
+    def distance_and_gradient(
+        self, field_index: np.ndarray, p_GQ: np.ndarray
+    ) -> tuple[np.ndarray, np.ndarray]:
+        """Signed distance (N,) and its gradient (N, 3) w.r.t. p_GQ, each in its field's G.
+
+        Equal to SignedDistanceField.distance_and_gradient per point (see there for the
+        outside-the-grid bound). The gradient is a transposed (3, N) buffer, as there.
+        """
+        return self._evaluate(field_index, p_GQ, want_gradient=True)  # type: ignore[return-value]
+
+    def _evaluate(
+        self, field_index: np.ndarray, p_GQ: np.ndarray, want_gradient: bool
+    ) -> tuple[np.ndarray, np.ndarray | None]:
+        p = np.asarray(p_GQ, dtype=np.float64)
+        if p.ndim != 2 or p.shape[1] != 3:
+            p = p.reshape(-1, 3)
+        n = p.shape[0]
+        idx = np.asarray(field_index, dtype=np.int64).reshape(-1)
+        if idx.size == 1 and n != 1:
+            idx = np.full(n, int(idx[0]), dtype=np.int64)
+        if idx.size != n:
+            raise InputError(
+                f"SignedDistanceFieldSet: field_index has {idx.size} entries for {n} points"
+            )
+        if n and (idx.min() < 0 or idx.max() >= len(self.fields)):
+            raise InputError(f"SignedDistanceFieldSet: field_index entries must be in [0, {len(self)})")
+        d = np.empty(n)
+        grad = np.empty((3, n)) if want_gradient else None
+        for start in range(0, n, _QUERY_CHUNK):
+            stop = min(start + _QUERY_CHUNK, n)
+            self._evaluate_chunk(
+                idx[start:stop], p[start:stop], d[start:stop],
+                None if grad is None else grad[:, start:stop],
+            )
+        return d, (None if grad is None else grad.T)
+
+    def _evaluate_chunk(
+        self, idx: np.ndarray, p: np.ndarray, d: np.ndarray, grad: np.ndarray | None
+    ) -> None:
+        """SignedDistanceField._evaluate_chunk with the field constants gathered per point
+        (the same operations on the same values, so the results are bitwise equal)."""
+        fc = self._float_constants[:, idx]  # (7, n)
+        ic = self._int_constants[:, idx]  # (13, n)
+        inv_h = fc[3]
+        u = p.T - fc[0:3]
+        u *= inv_h  # grid coordinates
+        uc = np.minimum(np.maximum(u, 0.0), fc[4:7])  # clamped to the grid box
+        base = uc.astype(np.int64)
+        np.minimum(base, ic[10:13], out=base)
+        f = uc - base
+        flat = base[0] * ic[8]
+        flat += base[1] * ic[9]
+        flat += base[2]
+        c = np.take(self.values, ic[0:8] + flat).astype(np.float64)  # (8, n)
+        fx, fy, fz = f
+        dz = c[1::2] - c[0::2]
+        cz = dz * fz
+        cz += c[0::2]
+        dy = cz[1::2] - cz[0::2]
+        cy = dy * fy
+        cy += cz[0::2]
+        dx = cy[1] - cy[0]
+        np.multiply(dx, fx, out=d)
+        d += cy[0]
+        if grad is not None:
+            grad[0] = dx
+            np.subtract(dy[1], dy[0], out=grad[1])
+            grad[1] *= fx
+            grad[1] += dy[0]
+            dzy = dz[1::2] - dz[0::2]
+            dzy *= fy
+            dzy += dz[0::2]
+            np.subtract(dzy[1], dzy[0], out=grad[2])
+            grad[2] *= fx
+            grad[2] += dzy[0]
+            grad *= inv_h
+        off_grid = u != uc
+        outside = np.flatnonzero(off_grid.any(axis=0))
+        if outside.size:
+            self._outside(idx[outside], p[outside], u[:, outside] - uc[:, outside],
+                          off_grid[:, outside], outside, d, grad)
+
+    def _outside(
+        self,
+        fields: np.ndarray,
+        po: np.ndarray,
+        du: np.ndarray,
+        off_grid: np.ndarray,
+        idx: np.ndarray,
+        d: np.ndarray,
+        grad: np.ndarray | None,
+    ) -> None:
+        """SignedDistanceField._outside (lower bounds off the grid) with per-point fields.
+
+        fields (k,), po (k, 3) the points off the grid; du (3, k) their grid coordinates
+        minus the clamped ones; off_grid (3, k) du != 0; idx (k,) their columns in d, grad.
+        """
+        oc = self._outside_constants[fields]  # (k, 7)
+        clamped = off_grid.T
+        e = np.where(clamped, (du * oc[:, 0]).T, 0.0)  # p - clamp(p), (k, 3) F order
+        dc = np.maximum(d[idx], 0.0)
+        d_clamp = np.sqrt(dc * dc + np.einsum("ij,ij->i", e, e))
+        eb = np.maximum(po - oc[:, 1:4], 0.0) + np.minimum(po - oc[:, 4:7], 0.0)
+        d_box = np.sqrt(np.einsum("ij,ij->i", eb, eb))
+        use_box = d_box > d_clamp
+        d[idx] = np.where(use_box, d_box, d_clamp)
+        if grad is not None:
+            g = grad[:, idx].T
+            g[clamped] = 0.0
+            g_clamp = (dc[:, None] * g + e) / np.maximum(d_clamp, 1e-300)[:, None]
+            g_box = eb / np.maximum(d_box, 1e-300)[:, None]
+            grad[:, idx] = np.where(use_box[:, None], g_box, g_clamp).T
