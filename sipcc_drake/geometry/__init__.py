@@ -10,6 +10,7 @@ from sipcc_drake.geometry.sdf import (
     default_margin,
     load_signed_distance_field,
 )
+from sipcc_drake.geometry.sdf_set import SignedDistanceFieldSet
 
 __all__ = [
     "SUPPORTED_SUFFIXES",
@@ -17,6 +18,7 @@ __all__ = [
     "ObjectPointCloud",
     "RobotObjectDistance",
     "SignedDistanceField",
+    "SignedDistanceFieldSet",
     "check_mesh",
     "collision_mesh_links",
     "default_cache_dir",

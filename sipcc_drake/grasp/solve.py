@@ -45,7 +45,7 @@ def default_grasp_solver_settings() -> SipccSettings:
         ),
         termination=TerminationSettings(force_support_distance=1e-3),
         exchange=ExchangeSettings(distance_threshold=2e-3, force_threshold=1e-3),
-        complementarity=ComplementaritySchedule(initial=1e-2, rate=0.5, minimum=1e-5),
+        complementarity=ComplementaritySchedule(initial=1e-2, rate=0.5, minimum=1e-7),
     )
 
 
