@@ -136,8 +136,11 @@ class RobotObjectDistance:
         self._link_body = np.array([body_ids[int(b.index())] for b in self.bodies], dtype=np.int64)
         self._body_index = list(body_ids)  # distinct body -> plant BodyIndex (int)
         self._body_frames = [plant.get_body(BodyIndex(i)).body_frame() for i in self._body_index]
-        self._R_BG = np.array([X.rotation().matrix() for X in self.X_BG])
-        self._p_BG = np.array([X.translation() for X in self.X_BG])
+        # links whose G is not their body frame: X_WG = X_WB X_BG through Drake (numpy's
+        # product rounds the translation differently, and values should not depend on the path)
+        self._posed_links = [
+            i for i, X in enumerate(self.X_BG) if not np.array_equal(X.GetAsMatrix4(), np.eye(4))
+        ]
         self._R_WG = np.zeros((len(links), 3, 3))
         self._p_WG = np.zeros((len(links), 3))
         self._R_WB = np.zeros((len(links), 3, 3))
@@ -164,9 +167,12 @@ class RobotObjectDistance:
         X_WB = np.array([poses[b].GetAsMatrix34() for b in self._body_index])[self._link_body]
         self._R_WB[:] = X_WB[:, :, :3]
         self._p_WB[:] = X_WB[:, :, 3]
-        # X_WG = X_WB X_BG
-        np.matmul(self._R_WB, self._R_BG, out=self._R_WG)
-        self._p_WG[:] = np.einsum("lij,lj->li", self._R_WB, self._p_BG) + self._p_WB
+        self._R_WG[:] = self._R_WB
+        self._p_WG[:] = self._p_WB
+        for i in self._posed_links:
+            X_WG = poses[self._body_index[self._link_body[i]]].multiply(self.X_BG[i]).GetAsMatrix34()
+            self._R_WG[i] = X_WG[:, :3]
+            self._p_WG[i] = X_WG[:, 3]
         self._J_valid[:] = False
         self._q = q.copy()
 

@@ -1,0 +1,147 @@
+"""RobotObjectDistance's batched path (packed SDFs, per-body Jacobians cached per q) equals the
+per-link reference: one SDF call and one CalcJacobianTranslationalVelocity per link."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+import trimesh
+from geometry_helpers import WINEGLASS_OBJ, gripper_plant, requires_gripper, toy_plant
+from pydrake.math import RigidTransform
+from pydrake.multibody.tree import JacobianWrtVariable
+
+from sipcc_drake.geometry import (
+    RobotObjectDistance,
+    SignedDistanceField,
+    load_point_cloud,
+    load_signed_distance_field,
+    sample_point_cloud,
+)
+from sipcc_drake.geometry.plant_links import collision_mesh_links
+
+
+def reference_distances(distance, q, links, points):
+    """d (N,) and d_dq (N, nq) computed link by link on a fresh context."""
+    plant = distance.plant
+    context = plant.CreateDefaultContext()
+    plant.SetPositions(context, q)
+    d = np.empty(links.size)
+    d_dq = np.zeros((links.size, q.size))
+    for link in np.unique(links):
+        sel = np.flatnonzero(links == link)
+        body = distance.bodies[link]
+        X_WB = plant.EvalBodyPoseInWorld(context, body)
+        X_WG = X_WB.multiply(distance.X_BG[link])
+        p_W = distance.cloud_W.points[points[sel]]
+        R_WG = X_WG.rotation().matrix()
+        dl, g_G = distance.sdfs[link].distance_and_gradient((p_W - X_WG.translation()) @ R_WG)
+        p_BP = (p_W - X_WB.translation()) @ X_WB.rotation().matrix()
+        J = plant.CalcJacobianTranslationalVelocity(
+            context, JacobianWrtVariable.kQDot, body.body_frame(), p_BP.T,
+            plant.world_frame(), plant.world_frame(),
+        ).reshape(sel.size, 3, q.size)
+        d[sel] = dl
+        d_dq[sel] = -np.einsum("mk,mkq->mq", g_G @ R_WG.T, J)
+    return d, d_dq
+
+
+def mixed_pairs(distance, q, rng, per_link=12):
+    """Pairs over all links: points near each link (inside and outside its grid) plus random ones."""
+    links, points = [], []
+    for link in range(distance.num_links):
+        near, _ = distance.points_within(q, link, 0.01)
+        pick = np.concatenate([rng.permutation(near)[:per_link], rng.integers(0, len(distance.cloud_W), 3)])
+        links.append(np.full(pick.size, link))
+        points.append(pick)
+    order = rng.permutation(sum(p.size for p in points))
+    return np.concatenate(links)[order], np.concatenate(points)[order]
+
+
+@pytest.fixture(scope="module")
+def toy(tmp_path_factory):
+    plant, _, links, meshes = toy_plant(tmp_path_factory.mktemp("toy_batched"))
+    sdfs = [SignedDistanceField.from_mesh(m, 1e-3) for m in meshes]
+    sphere = trimesh.creation.icosphere(subdivisions=3, radius=0.03)
+    cloud_W = sample_point_cloud(sphere, 1.5e-3).transformed(RigidTransform([0.0, 0.0, 0.05]))
+    return RobotObjectDistance(plant, links, sdfs, cloud_W)
+
+
+@pytest.fixture(scope="module")
+def gripper(tmp_path_factory):
+    cache = tmp_path_factory.mktemp("cache_batched")
+    plant, scene_graph = gripper_plant()
+    found = collision_mesh_links(plant, scene_graph)
+    sdfs = [load_signed_distance_field(f.load_mesh(), 2e-3, cache_dir=cache) for f in found]
+    cloud = load_point_cloud(WINEGLASS_OBJ, 2e-3, cache_dir=cache)
+    return RobotObjectDistance(plant, [(f.body, f.X_BG) for f in found], sdfs, cloud)
+
+
+def check_against_reference(distance, configurations, rng):
+    for q in configurations:
+        links, points = mixed_pairs(distance, q, rng)
+        d, d_dq = distance.distances(q, links, points)
+        d_ref, d_dq_ref = reference_distances(distance, q, links, points)
+        np.testing.assert_array_equal(d, d_ref)
+        np.testing.assert_array_equal(distance.distances_only(q, links, points), d_ref)
+        np.testing.assert_allclose(d_dq, d_dq_ref, rtol=0, atol=1e-13)
+        assert np.abs(d_dq_ref).max() > 0.1  # the check is not vacuous
+
+
+def test_toy_batched_equals_reference(toy):
+    """On the toy hand (RPY base, offset finger mesh), batched values are bitwise and gradients to 1e-13 the per-link ones."""
+    rng = np.random.default_rng(0)
+    qs = [np.r_[rng.uniform(-1.2, 1.2, 3), rng.uniform(-0.03, 0.03, 3) + [0, 0, 0.03], rng.uniform(-1, 1)]
+          for _ in range(5)]
+    check_against_reference(toy, qs, rng)
+
+
+def test_cached_jacobians_follow_q(toy):
+    """Alternating configurations (and the same q twice) give the values of a fresh evaluation each time."""
+    rng = np.random.default_rng(1)
+    q1 = np.r_[0.2, -0.3, 0.4, 0.01, -0.01, 0.03, 0.5]
+    q2 = q1 + 0.05
+    links, points = mixed_pairs(toy, q1, rng)
+    first = [reference_distances(toy, q, links, points) for q in (q1, q2)]
+    for q, (d_ref, d_dq_ref) in [(q1, first[0]), (q1, first[0]), (q2, first[1]), (q1, first[0])]:
+        toy.distances_only(q, links[:3], points[:3])  # a value-only call at q first
+        d, d_dq = toy.distances(q, links, points)
+        np.testing.assert_array_equal(d, d_ref)
+        np.testing.assert_allclose(d_dq, d_dq_ref, rtol=0, atol=1e-13)
+    # a subset of links at q2 first, then all links at q2: the other bodies' Jacobians are computed then
+    toy.distances(q2, np.zeros(2, int), points[:2])
+    d, d_dq = toy.distances(q2, links, points)
+    np.testing.assert_allclose(d_dq, first[1][1], rtol=0, atol=1e-13)
+
+
+def test_single_link_batch_equals_reference(toy):
+    """A large one-link batch (the LSO neighbourhood path) equals the per-link reference exactly."""
+    q = np.r_[0.1, 0.2, -0.3, 0.0, 0.0, 0.03, 0.3]
+    points = np.arange(len(toy.cloud_W))
+    links = np.ones(points.size, dtype=int)
+    np.testing.assert_array_equal(
+        toy.distances_only(q, links, points), reference_distances(toy, q, links, points)[0]
+    )
+
+
+def test_empty_batch(toy):
+    """No pairs gives empty arrays of the right shapes."""
+    q = np.r_[0.1, 0.2, -0.3, 0.0, 0.0, 0.03, 0.3]
+    d, d_dq = toy.distances(q, np.zeros(0, int), np.zeros(0, int))
+    assert d.shape == (0,) and d_dq.shape == (0, 7)
+    assert toy.distances_only(q, [], []).shape == (0,)
+
+
+@requires_gripper
+def test_gripper_batched_equals_reference(gripper):
+    """On the gripper (13 links, mimic joints), batched distances equal the per-link reference."""
+    rng = np.random.default_rng(2)
+    plant = gripper.plant
+    lower, upper = plant.GetPositionLowerLimits(), plant.GetPositionUpperLimits()
+    start = plant.GetJointByName("base").position_start()
+    qs = []
+    for _ in range(3):
+        q = rng.uniform(np.clip(lower, -1, 1), np.clip(upper, -1, 1))
+        q[start : start + 3] = [-np.pi / 2, 0.0, 0.0] + rng.normal(scale=[0.2, 0.2, 0.3])
+        q[start + 3 : start + 6] = [0.0, -0.22, 0.2] + rng.normal(scale=0.02, size=3)
+        qs.append(q)
+    check_against_reference(gripper, qs, rng)
