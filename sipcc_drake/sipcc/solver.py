@@ -38,7 +38,7 @@ from sipcc_drake.sipcc.result import (
     evaluate_success,
     metrics_from_evaluation,
 )
-from sipcc_drake.sipcc.settings import ExchangeSettings, LineSearchSettings, SipccSettings
+from sipcc_drake.sipcc.settings import ExchangeSettings, LineSearchSettings, SipccSettings, TerminationSettings
 
 logger = logging.getLogger(__name__)
 
@@ -141,6 +141,26 @@ class _LineSearch:
     backtracks: int
     #: the evaluation of the full step (alpha = 1), where the MPCC wanted to go.
     full_step: PointEvaluation | None = None
+
+
+def _supported(
+    problem: SipccProblem, extra: ExtraConstraints, term: TerminationSettings, ev: PointEvaluation
+) -> tuple[np.ndarray, PointEvaluation]:
+    """The forces of ev with those at points farther than force_support_distance zeroed.
+
+    The relaxed complementarity leaves small forces at points still apart; they are no contact
+    force, so accepted iterates (and with them the success test and the result) keep the forces
+    on contacts only.
+    """
+    Z = ev.Z
+    if not problem.force_dim or not math.isfinite(term.force_support_distance) or not len(Z):
+        return Z, ev
+    apart = ev.g > term.force_support_distance
+    if not np.any(apart & (Z[:, problem.normal_force_index] > 0)):
+        return Z, ev
+    Z = Z.copy()
+    Z[apart] = 0.0
+    return Z, evaluate_point(problem, ev.x, ev.Y, Z, extra, deepest=(ev.Y_star, ev.g_star))
 
 
 def _line_search(
@@ -285,14 +305,8 @@ def solve_sipcc(
                     queued = np.vstack([queued, search.full_step.Y_star[deep_full]])
             step_norm = search.alpha * float(np.linalg.norm(step.x_d - x))
             x, Y, Z, ev = search.x, Y_next, search.Z, search.ev
-            if r and math.isfinite(term.force_support_distance):
-                # Forces live only where there is contact: the relaxation leaves small forces at
-                # points still apart (g z <= tau), which are no contact force at all.
-                apart = ev.g > term.force_support_distance
-                if np.any(apart & (Z[:, problem.normal_force_index] > 0)):
-                    Z = Z.copy()
-                    Z[apart] = 0.0
-                    ev = evaluate_point(problem, x, Y, Z, extra, deepest=(ev.Y_star, ev.g_star))
+            Z, ev = _supported(problem, extra, term, ev)
+            Z_tested = Z
             metrics, passed = metrics_from_evaluation(problem, ev, term, step_norm)
             ls_time = clock.add("line_search", t0)
 
@@ -300,7 +314,7 @@ def solve_sipcc(
             t0 = time.perf_counter()
             score = (metrics.scaled_violation(term), metrics.objective)
             if score < best[:2]:
-                best = (score[0], score[1], x, Y, Z, k)
+                best = (score[0], score[1], x, Y, Z_tested, k)
             record = IterationRecord(
                 k=k,
                 n_index_before_exchange=n_before,
@@ -377,7 +391,7 @@ def solve_sipcc(
         reason = f"interrupted after {len(history)} outer iterations"
 
     if status is SipccStatus.CONVERGED:
-        x_out, Y_out, Z_out, returned = x, Y, Z, len(history) - 1
+        x_out, Y_out, Z_out, returned = x, Y, Z_tested, len(history) - 1
     else:
         _, _, x_out, Y_out, Z_out, returned = best
     step_norm = history[returned].step_norm if returned >= 0 else math.nan
