@@ -128,6 +128,7 @@ class RobotObjectDistance:
         self._radius = np.array([s.radius for s in self.sdfs])
         self._cell_half_diagonal = 0.5 * np.sqrt(3.0) * bucket_size
         self._last_deepest = np.zeros(len(links), dtype=np.int64)
+        self._knn_radius: dict[int, float] = {}  # k -> search radius that last sufficed, m
         self._q: np.ndarray | None = None
         # distinct bodies (several links may share one) and each link's body among them
         body_ids: dict[int, int] = {}
@@ -257,6 +258,18 @@ class RobotObjectDistance:
         idx = np.asarray(point_index, dtype=np.int64).reshape(-1)
         return self.sdfs[link].distance(self._to_G(link, self.cloud_W.points[idx]))
 
+    def link_box_distances(self, q: np.ndarray, link: int, point_index: np.ndarray) -> np.ndarray:
+        """Distances (M,) metres >= 0 of the given cloud points to one link's mesh bounding box
+        (in G): never above their signed distances (link_distances) by more than 1e-6 m (the
+        SDF is at least the box distance, up to float32 rounding of the grid), at a fraction
+        of the cost, for bounding a search."""
+        self._set_q(q)
+        idx = np.asarray(point_index, dtype=np.int64).reshape(-1)
+        p_G = self._to_G(link, self.cloud_W.points[idx])
+        excess = np.abs(p_G - self._box_center_G[link]) - self._box_half_G[link]
+        np.maximum(excess, 0.0, out=excess)
+        return np.sqrt(np.einsum("ij,ij->i", excess, excess))
+
     def _check_pairs(self, link_index: np.ndarray, point_index: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         li = np.asarray(link_index, dtype=np.int64).reshape(-1)
         pi = np.asarray(point_index, dtype=np.int64).reshape(-1)
@@ -336,6 +349,35 @@ class RobotObjectDistance:
         d = self.sdfs[link].distance(p_G)
         keep = d <= distance
         return idx[keep], d[keep]
+
+    def nearest_points(self, point_index: int, k: int) -> tuple[np.ndarray, np.ndarray]:
+        """The k cloud points nearest cloud point point_index, as a set: (indices (k,) in no
+        particular order, their squared distances (k,) m^2). The same set as
+        cloud_W.nearest(p, k) (up to exact distance ties at the k-th place), from the bucket
+        grid instead of a KD-tree walk (several times faster for k in the thousands)."""
+        n = len(self.cloud_W)
+        k = int(min(max(k, 1), n))
+        p = self.cloud_W.points[int(point_index)]
+        buckets = self._buckets
+        r = self._knn_radius.get(k, buckets.cell * max(1.0, np.sqrt(k) / 4.0))
+        while True:
+            ids, _ = buckets.cells_in_box(p - r, p + r)
+            pos = buckets.positions_of_cells(ids)
+            diff = buckets.points[pos] - p
+            d2 = np.einsum("ij,ij->i", diff, diff)
+            inside = np.flatnonzero(d2 <= r * r)
+            if inside.size >= k or pos.size == n:
+                break
+            r *= 1.5
+        if pos.size == n and inside.size < k:
+            inside = np.arange(n)
+        pos, d2 = pos[inside], d2[inside]
+        if pos.size > k:
+            keep = np.argpartition(d2, k - 1)[:k]
+            pos, d2 = pos[keep], d2[keep]
+        # next time start a little above the radius this query needed
+        self._knn_radius[k] = 1.15 * float(np.sqrt(d2.max())) + 1e-9
+        return buckets.order[pos], d2
 
     def neighbourhood(
         self, q: np.ndarray, link: int, point_index: int, k: int = 2000

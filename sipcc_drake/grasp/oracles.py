@@ -17,6 +17,11 @@ from sipcc_drake.grasp.problem import GraspProblem
 from sipcc_drake.grasp.settings import OracleSettings
 from sipcc_drake.sipcc.oracle import Oracle, OracleQuery
 
+#: m, allowance for float32 rounding of SDF grid values below the box distance.
+_BOX_SLACK = 1e-6
+#: Allowance on score comparisons for the rounding of the bound (scores are O(1)).
+_SCORE_SLACK = 1e-9
+
 
 class _GraspOracle(Oracle):
     def __init__(self, settings: OracleSettings = OracleSettings()) -> None:
@@ -46,14 +51,67 @@ class _GraspOracle(Oracle):
         s = self.settings
         links = np.full(len(candidates), link)
         g = problem.setup.distance.distances_only(query.x, links, candidates)
+        contact = np.exp(-np.maximum(g, 0.0) / s.distance_scale)
+        return s.balance_weight * self._balance(problem, query, candidates) + s.distance_weight * contact
+
+    def _balance(self, problem: GraspProblem, query: OracleQuery, candidates: np.ndarray) -> np.ndarray:
+        """-s0_hat . w_N(y) (N,) for the candidate cloud points (zeros when s0 = 0)."""
         residual = np.asarray(query.balance_residual, dtype=float)
         norm = np.linalg.norm(residual)
-        balance = np.zeros(len(candidates))
-        if norm > 0:
-            wrench = problem.unit_wrenches(problem.join(links, candidates))[
-                :, problem.normal_force_index, :
-            ]
-            balance = -(wrench @ (residual / norm))
+        if not norm > 0:
+            return np.zeros(len(candidates))
+        return -(self._normal_wrenches(problem)[candidates] @ (residual / norm))
+
+    def _normal_wrenches(self, problem: GraspProblem) -> np.ndarray:
+        """(P, 6) w_N(y) of every cloud point, computed once per problem (the object is fixed)."""
+        cached = getattr(self, "_wrench_cache", None)
+        if cached is None or cached[0] is not problem:
+            n_points = len(problem.setup.cloud_W.points)
+            wrenches = np.empty((n_points, 6))
+            for start in range(0, n_points, 8192):  # bounded temporaries
+                points = np.arange(start, min(start + 8192, n_points))
+                rows = problem.join(np.zeros(points.size, dtype=np.int64), points)
+                wrenches[start : start + points.size] = problem.unit_wrenches(rows)[
+                    :, problem.normal_force_index, :
+                ]
+            cached = self._wrench_cache = (problem, wrenches)
+        return cached[1]
+
+    def _best_of(
+        self,
+        problem: GraspProblem,
+        query: OracleQuery,
+        link: int,
+        candidates: np.ndarray,
+        tie_key: np.ndarray | None = None,
+    ) -> int:
+        """The candidate of highest _scores (ties: least tie_key, else first), computing signed
+        distances only where a score can still win: g >= the distance to the link's bounding
+        box, so w1 * balance + w2 * exp(-box distance / scale) bounds each candidate's score."""
+        s = self.settings
+        balance = self._balance(problem, query, candidates)
+        if s.distance_weight > 0 and np.isfinite(s.distance_weight) and len(candidates) > 8:
+            distance = problem.setup.distance
+            box = distance.link_box_distances(query.x, link, candidates)
+            bound = s.balance_weight * balance + s.distance_weight * np.exp(
+                -np.maximum(box - _BOX_SLACK, 0.0) / s.distance_scale
+            )
+            # a first score from the most promising candidates, then all that may beat it
+            top = np.argpartition(bound, len(bound) - 8)[-8:]
+            best = np.max(self._link_scores(problem, query, link, candidates[top], balance[top]))
+            keep = np.flatnonzero(bound >= best - _SCORE_SLACK)
+        else:
+            keep = np.arange(len(candidates))
+        scores = self._link_scores(problem, query, link, candidates[keep], balance[keep])
+        winners = keep[scores == np.max(scores)]
+        if tie_key is not None and winners.size > 1:
+            winners = winners[np.argsort(tie_key[winners], kind="stable")]
+        return int(candidates[winners[0]])
+
+    def _link_scores(self, problem, query, link, candidates, balance):
+        """_scores of candidates (M,) given their balance terms (M,)."""
+        s = self.settings
+        g = problem.setup.distance.link_distances(query.x, link, candidates)
         contact = np.exp(-np.maximum(g, 0.0) / s.distance_scale)
         return s.balance_weight * balance + s.distance_weight * contact
 
@@ -70,11 +128,10 @@ class LocalScoreOracle(_GraspOracle):
     name = "LSO"
 
     def _best_point(self, problem, query, link, mvo_point, g_mvo):
-        cloud = problem.setup.cloud_W
-        k = min(self.settings.lso_neighbourhood, len(cloud.points))
-        candidates = np.atleast_1d(cloud.nearest(cloud.points[mvo_point], k)).astype(np.int64)
-        scores = self._scores(problem, query, link, candidates)
-        return int(candidates[int(np.argmax(scores))])
+        k = min(self.settings.lso_neighbourhood, len(problem.setup.cloud_W.points))
+        # the k nearest as a set; equal scores go to the point nearest the MVO point
+        candidates, squared_distance = problem.setup.distance.nearest_points(mvo_point, k)
+        return self._best_of(problem, query, link, candidates, tie_key=squared_distance)
 
 
 class GlobalScoreOracle(_GraspOracle):
@@ -84,8 +141,7 @@ class GlobalScoreOracle(_GraspOracle):
 
     def _best_point(self, problem, query, link, mvo_point, g_mvo):
         candidates = np.arange(len(problem.setup.cloud_W.points))
-        scores = self._scores(problem, query, link, candidates)
-        return int(candidates[int(np.argmax(scores))])
+        return self._best_of(problem, query, link, candidates)
 
 
 ORACLES = {"MVO": MaximumViolationOracle, "LSO": LocalScoreOracle, "GSO": GlobalScoreOracle}

@@ -112,6 +112,28 @@ class GraspProblem(SipccProblem):
         links = np.arange(len(points))
         return self.join(links, points), np.asarray(values, dtype=float)
 
+    def violating_points(self, x: np.ndarray, threshold: float, max_per_group: int) -> np.ndarray:
+        """Per link, up to max_per_group cloud points at or below threshold, spread by farthest-point order."""
+        links, points = [], []
+        distance = self.setup.distance
+        cloud = self.setup.cloud_W.points
+        _, g_star = distance.deepest_points(x)
+        for link in np.flatnonzero(g_star <= threshold):
+            idx, d = distance.points_within(x, int(link), threshold)
+            if idx.size == 0:
+                continue
+            chosen = [int(np.argmin(d))]  # the deepest first, then the farthest from those chosen
+            gap = np.linalg.norm(cloud[idx] - cloud[idx[chosen[0]]], axis=1)
+            while len(chosen) < min(max_per_group, idx.size):
+                nxt = int(np.argmax(gap))
+                if gap[nxt] <= 0.0:
+                    break
+                chosen.append(nxt)
+                gap = np.minimum(gap, np.linalg.norm(cloud[idx] - cloud[idx[nxt]], axis=1))
+            links.extend([link] * len(chosen))
+            points.extend(idx[chosen].tolist())
+        return self.join(np.array(links, dtype=int), np.array(points, dtype=int))
+
     def index_distance(self, Y_a: np.ndarray, Y_b: np.ndarray) -> np.ndarray:
         links_a, points_a = self.split(Y_a)
         links_b, points_b = self.split(Y_b)

@@ -16,6 +16,7 @@ from sipcc_drake.grasp.setup import GraspSetup
 from sipcc_drake.sipcc.settings import (
     ComplementaritySchedule,
     ExchangeSettings,
+    ForcePolishSettings,
     LineSearchSettings,
     MeritWeights,
     MpccSettings,
@@ -40,10 +41,11 @@ def default_grasp_solver_settings() -> SipccSettings:
         line_search=LineSearchSettings(
             # metres of penetration weigh like newtons of imbalance at the millimetre scale
             weights=MeritWeights(constraint=1e3, max_violation=1e3, extra=1e3),
-            stay_on_failure=False,
+            stay_on_failure=True,
             queue_full_step_penetration=True,
         ),
         termination=TerminationSettings(force_support_distance=1e-3),
+        polish=ForcePolishSettings(enabled=True, support_distance=5e-4),
         exchange=ExchangeSettings(distance_threshold=2e-3, force_threshold=1e-3),
         complementarity=ComplementaritySchedule(initial=1e-2, rate=0.5, minimum=1e-7),
     )

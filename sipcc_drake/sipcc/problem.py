@@ -74,6 +74,16 @@ class SipccProblem(abc.ABC):
         and the penetration test ``sum(max(0, -g_star)) < eps_p``.
         """
 
+    def violating_points(self, x: np.ndarray, threshold: float, max_per_group: int) -> np.ndarray:
+        """(M, p) index points with g(x, y) <= threshold, at most max_per_group per group, spread out.
+
+        Queued for the next MPCC after a step went too deep: one deepest point per group does not
+        stop a link from passing a thin wall somewhere else. Default: the deepest points at or
+        below the threshold.
+        """
+        Y_star, g_star = self.deepest_points(x)
+        return Y_star[g_star <= threshold]
+
     def index_distance(self, Y_a: np.ndarray, Y_b: np.ndarray) -> np.ndarray:
         """(Na, Nb) distances between index points; inf where not comparable.
 

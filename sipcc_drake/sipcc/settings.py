@@ -197,6 +197,8 @@ class LineSearchSettings:
     #: also queue, for the next index set, the deepest points of the full step (alpha = 1) that
     #: reach g_min, not only those of the accepted point (ours; the paper: accepted point only).
     queue_full_step_penetration: bool = False
+    #: at most this many such points per group (problem.violating_points) (count).
+    max_queued_per_group: int = 8
     #: lower bound on mu_k (units of f per unit of weighted violation).
     mu_floor: float = 1.0
     #: ||v||_1 at or below this counts as zero in eq. (6).
@@ -298,6 +300,27 @@ class MpccSettings:
 
 
 @dataclass(frozen=True)
+class ForcePolishSettings:
+    """Re-solve the forces of an accepted iterate by a convex QP at its fixed x (ours, not the paper's).
+
+    Used only when the aggregate is linear, and adopted only when the polished iterate passes the
+    success test (see sipcc_drake.sipcc.polish).
+    """
+
+    #: polish at all.
+    enabled: bool = False
+    #: only points with g <= this may carry force (units of g; grasp: m).
+    support_distance: float = 1e-3
+    #: weight of the complementarity gap sum_i z_i[normal] |g_i| against ||s||^2 (units of s^2 per
+    #: unit of g*z).
+    gap_weight: float = 1e-2
+
+    def __post_init__(self) -> None:
+        _require(self.support_distance >= 0, "ForcePolishSettings.support_distance", "must be >= 0")
+        _require(self.gap_weight >= 0, "ForcePolishSettings.gap_weight", "must be >= 0")
+
+
+@dataclass(frozen=True)
 class SipccSettings:
     """Everything solve_sipcc needs, grouped by concern."""
 
@@ -306,3 +329,4 @@ class SipccSettings:
     exchange: ExchangeSettings = field(default_factory=ExchangeSettings)
     line_search: LineSearchSettings = field(default_factory=LineSearchSettings)
     mpcc: MpccSettings = field(default_factory=MpccSettings)
+    polish: ForcePolishSettings = field(default_factory=ForcePolishSettings)

@@ -28,6 +28,7 @@ from sipcc_drake.errors import InputError
 from sipcc_drake.sipcc.evaluation import ExtraConstraints, PointEvaluation, evaluate_point, violation_vector
 from sipcc_drake.sipcc.mpcc import build_mpcc, solve_mpcc
 from sipcc_drake.sipcc.oracle import Oracle, OracleQuery
+from sipcc_drake.sipcc.polish import polish_forces
 from sipcc_drake.sipcc.problem import SipccProblem
 from sipcc_drake.sipcc.result import (
     IterationRecord,
@@ -300,14 +301,24 @@ def solve_sipcc(
                 queued = search.ev.Y_star[deep]
             if ls.queue_full_step_penetration and search.full_step is not None:
                 # Where the full step went too deep is where the next MPCC needs index points.
-                deep_full = search.full_step.g_star <= ls.penetration_limit
-                if np.any(deep_full):
-                    queued = np.vstack([queued, search.full_step.Y_star[deep_full]])
+                if np.any(search.full_step.g_star <= ls.penetration_limit):
+                    deep_full = problem.violating_points(
+                        search.full_step.x, ls.penetration_limit, ls.max_queued_per_group
+                    )
+                    queued = np.vstack([queued, np.asarray(deep_full, float).reshape(-1, p)])
             step_norm = search.alpha * float(np.linalg.norm(step.x_d - x))
             x, Y, Z, ev = search.x, Y_next, search.Z, search.ev
             Z, ev = _supported(problem, extra, term, ev)
-            Z_tested = Z
             metrics, passed = metrics_from_evaluation(problem, ev, term, step_norm)
+            polish = settings.polish
+            if not passed and polish.enabled and r and metrics.penetration < term.penetration_tolerance:
+                polished = polish_forces(problem, Y, ev.g, Z, polish.support_distance, polish.gap_weight)
+                if polished.success and polished.balance_residual < metrics.balance_residual:
+                    ev_p = evaluate_point(problem, x, Y, polished.Z, extra, deepest=(ev.Y_star, ev.g_star))
+                    metrics_p, passed_p = metrics_from_evaluation(problem, ev_p, term, step_norm)
+                    if passed_p:
+                        Z, ev, metrics, passed = polished.Z, ev_p, metrics_p, True
+            Z_tested = Z
             ls_time = clock.add("line_search", t0)
 
             # ----- bookkeeping, callback, termination ------------------------------------------
