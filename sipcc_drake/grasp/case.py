@@ -99,7 +99,8 @@ def prepare_case(case: GraspCase, *, cache_dir: str | Path | None = None) -> Pre
     )
     settings = GraspSettings(discretization=disc, contact=ContactSettings(friction=case.friction))
     setup = build_grasp_setup(
-        robot, obj, object_pose(case.object_pose), settings, cache_dir=cache_dir, seed=case.seed
+        robot, obj, object_pose(case.object_pose), settings, cache_dir=cache_dir, seed=case.seed,
+        contact_link_names=defaults.get("contact_links"),
     )
     q_start = resolve_start(case.start, setup, palm, defaults)
     return PreparedCase(case=case, setup=setup, q_start=q_start, palm=palm, robot_defaults=defaults)
@@ -110,6 +111,9 @@ def resolve_start(start: str, setup: GraspSetup, palm: PalmSpec | None, defaults
     scene = setup.scene
     names = scene.q_names()
     text = str(start).strip()
+    named = defaults.get("starts", {})
+    if text in named:
+        return _named_start(scene, named[text], f"start {text!r} of {scene.robot.name}")
     if text in ("close", "far"):
         if palm is None:
             raise ModelError(
@@ -187,3 +191,18 @@ def back_off(setup: GraspSetup, q: np.ndarray, settings: StartSettings, max_step
             break
         q[base] -= (clearance - worst + 1e-3) * approach
     return q
+
+
+def _named_start(scene, spec: dict, where: str) -> np.ndarray:
+    """q of a start written as {"base": [roll, pitch, yaw, x, y, z], "joints": {name: value}}."""
+    names = scene.q_names()
+    q = scene.default_q().copy()
+    base = spec.get("base")
+    if base is not None:
+        base = _vector(base, 6, f"{where}: base")
+        q[: 6] = base
+    for name, value in spec.get("joints", {}).items():
+        if name not in names:
+            raise ModelError(f"{where}: unknown joint {name!r}")
+        q[names.index(name)] = float(value)
+    return _finite(q, where)

@@ -90,7 +90,9 @@ class _GraspOracle(Oracle):
         box, so w1 * balance + w2 * exp(-box distance / scale) bounds each candidate's score."""
         s = self.settings
         balance = self._balance(problem, query, candidates)
-        if s.distance_weight > 0 and np.isfinite(s.distance_weight) and len(candidates) > 8:
+        keep = np.arange(len(candidates))
+        prune = s.distance_weight > 0 and np.isfinite(s.distance_weight) and s.distance_scale > 0
+        if prune and len(candidates) > 8:
             distance = problem.setup.distance
             box = distance.link_box_distances(query.x, link, candidates)
             bound = s.balance_weight * balance + s.distance_weight * np.exp(
@@ -99,9 +101,8 @@ class _GraspOracle(Oracle):
             # a first score from the most promising candidates, then all that may beat it
             top = np.argpartition(bound, len(bound) - 8)[-8:]
             best = np.max(self._link_scores(problem, query, link, candidates[top], balance[top]))
-            keep = np.flatnonzero(bound >= best - _SCORE_SLACK)
-        else:
-            keep = np.arange(len(candidates))
+            if np.isfinite(best):
+                keep = np.flatnonzero(bound >= best - _SCORE_SLACK)
         scores = self._link_scores(problem, query, link, candidates[keep], balance[keep])
         winners = keep[scores == np.max(scores)]
         if tie_key is not None and winners.size > 1:

@@ -14,6 +14,7 @@ from sipcc_drake.geometry.mesh_io import load_mesh
 from sipcc_drake.geometry.point_cloud import ObjectPointCloud, load_point_cloud
 from sipcc_drake.geometry.robot_distance import RobotObjectDistance
 from sipcc_drake.geometry.sdf import SignedDistanceField, load_signed_distance_field
+from sipcc_drake.errors import ModelError
 from sipcc_drake.grasp.settings import GraspSettings
 from sipcc_drake.models import ObjectModel, RobotModel, Scene, build_scene
 
@@ -61,6 +62,7 @@ def build_grasp_setup(
     *,
     cache_dir: str | Path | None = None,
     seed: int = 0,
+    contact_link_names: list[str] | None = None,
 ) -> GraspSetup:
     """Load the models, sample the object, and build (or load cached) link SDFs."""
     times: dict[str, float] = {}
@@ -77,7 +79,17 @@ def build_grasp_setup(
 
     t0 = time.perf_counter()
     links, sdfs, names, meshes = [], [], [], []
-    for body, mesh_path, X_BG in scene.contact_links:
+    candidates = list(scene.contact_links)
+    if contact_link_names is not None:
+        known = {link.body.name() for link in candidates}
+        unknown = sorted(set(contact_link_names) - known)
+        if unknown:
+            raise ModelError(
+                f"contact links {unknown} are not collision-mesh links of {robot.name}; known: {sorted(known)}"
+            )
+        wanted = set(contact_link_names)
+        candidates = [link for link in candidates if link.body.name() in wanted]
+    for body, mesh_path, X_BG in candidates:
         sdfs.append(
             load_signed_distance_field(
                 Path(mesh_path), disc.sdf_resolution, cache_dir=cache_dir
