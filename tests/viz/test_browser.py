@@ -8,7 +8,9 @@ arrows render). `make test` installs Debian's chromium where it is missing.
 
 from __future__ import annotations
 
+import os
 import shutil
+import signal
 import subprocess
 from pathlib import Path
 
@@ -21,8 +23,14 @@ from viz_helpers import SCREENSHOTS, small_solve
 from sipcc_drake.viz import GraspFrame, GraspViewer, write_result_html
 
 WINDOW = (1024, 768)
+# --run-all-compositor-stages-before-draw: without it, chromium 156 hung in 3 of 10 runs of a
+# recorded page with --virtual-time-budget (0 of 16 with it).
 CHROMIUM_FLAGS = ["--headless", "--no-sandbox", "--disable-gpu", "--disable-quic", "--no-first-run",
-                  "--disable-background-networking", "--disable-component-update", "--disable-sync"]
+                  "--disable-background-networking", "--disable-component-update", "--disable-sync",
+                  "--run-all-compositor-stages-before-draw"]
+#: Seconds one chromium run may take (a run takes 2 to 12 s here), and runs tried before failing.
+CHROMIUM_TIMEOUT_S = 90
+CHROMIUM_ATTEMPTS = 2
 
 
 def find_chromium() -> str | None:
@@ -45,12 +53,25 @@ def chromium():
 def screenshot(chromium: str, html: Path, png: Path, tmp_path: Path, budget_ms: int) -> np.ndarray:
     """Open ``html`` in headless Chromium, let its scripts run for budget_ms of virtual time, save png."""
     png.parent.mkdir(parents=True, exist_ok=True)
-    png.unlink(missing_ok=True)
-    profile = tmp_path / f"profile-{png.stem}"
-    command = [chromium, *CHROMIUM_FLAGS, f"--user-data-dir={profile}", f"--screenshot={png}",
-               f"--window-size={WINDOW[0]},{WINDOW[1]}", f"--virtual-time-budget={budget_ms}", html.as_uri()]
-    run = subprocess.run(command, capture_output=True, text=True, timeout=180)
-    assert png.is_file(), f"chromium wrote no screenshot (exit {run.returncode}): {run.stderr[-2000:]}"
+    stderr = ""
+    for attempt in range(CHROMIUM_ATTEMPTS):
+        png.unlink(missing_ok=True)
+        profile = tmp_path / f"profile-{png.stem}-{attempt}"
+        command = [chromium, *CHROMIUM_FLAGS, f"--user-data-dir={profile}", f"--screenshot={png}",
+                   f"--window-size={WINDOW[0]},{WINDOW[1]}", f"--virtual-time-budget={budget_ms}",
+                   html.as_uri()]
+        process = subprocess.Popen(command, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True,
+                                   start_new_session=True)
+        try:
+            _, stderr = process.communicate(timeout=CHROMIUM_TIMEOUT_S)
+        except subprocess.TimeoutExpired:
+            os.killpg(process.pid, signal.SIGKILL)  # the chromium we started, with its helper processes
+            _, stderr = process.communicate()
+            stderr = f"timed out after {CHROMIUM_TIMEOUT_S} s; " + stderr
+            continue
+        if png.is_file():
+            break
+    assert png.is_file(), f"chromium wrote no screenshot in {CHROMIUM_ATTEMPTS} runs: {stderr[-2000:]}"
     print(f"screenshot: {png}")  # noqa: T201 (the path a person looks at)
     return np.asarray(Image.open(png).convert("RGB")).astype(int)
 
