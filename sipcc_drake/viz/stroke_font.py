@@ -118,10 +118,3 @@ def text_mesh(text: str, origin_W: np.ndarray, right_W: np.ndarray, up_W: np.nda
     faces = quad[None, :, :] + 4 * np.arange(len(segments))[:, None, None]
     return corners_W.reshape(-1, 3), faces.reshape(-1, 3).astype(np.int32)
 
-
-def text_size(text: str, height: float) -> tuple[float, float]:
-    """(width, depth below the first baseline) of ``text`` drawn at ``height``, m."""
-    lines = text.split("\n")
-    scale = height / 6.0
-    width = max((len(line) for line in lines), default=0) * CHARACTER_ADVANCE * scale
-    return width, (len(lines) - 1) * LINE_ADVANCE * scale
