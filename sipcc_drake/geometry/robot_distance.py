@@ -214,15 +214,15 @@ class RobotObjectDistance:
         """
         link_index, point_index = self._check_pairs(link_index, point_index)
         self._set_q(q)
-        p_W = self.cloud_W.points[point_index]
-        R_WG = self._R_WG[link_index]
+        p_W = self.cloud_W.points.take(point_index, axis=0)  # take: faster than fancy indexing
+        R_WG = self._R_WG.take(link_index, axis=0)
         p_G = self._pairs_to_G(link_index, p_W, R_WG)
         d, g_G = self.field_set.distance_and_gradient(link_index, p_G)
         n_W = np.matmul(g_G[:, None, :], R_WG.transpose(0, 2, 1))[:, 0]  # R_WG g_G
         body = self._link_body[link_index]
         J = self._body_jacobians(body)
         # -n.(v_Bo + w x r) = (n x r).w - n.v_Bo, r = p_W - p_WBo
-        r = p_W - self._p_WB[link_index]
+        r = p_W - self._p_WB.take(link_index, axis=0)
         n0, n1, n2 = n_W.T
         r0, r1, r2 = r.T
         a = np.empty((link_index.size, 6))
@@ -230,7 +230,7 @@ class RobotObjectDistance:
         np.subtract(n2 * r0, n0 * r2, out=a[:, 1])
         np.subtract(n0 * r1, n1 * r0, out=a[:, 2])
         np.negative(n_W, out=a[:, 3:])
-        d_dq = np.einsum("nk,nkq->nq", a, J[body])
+        d_dq = np.einsum("nk,nkq->nq", a, J.take(body, axis=0))
         return d, d_dq
 
     def distances_only(
@@ -239,24 +239,24 @@ class RobotObjectDistance:
         """Signed distances (N,) metres of cloud points to links, no gradient (see distances)."""
         link_index, point_index = self._check_pairs(link_index, point_index)
         self._set_q(q)
-        p_W = self.cloud_W.points[point_index]
+        p_W = self.cloud_W.points.take(point_index, axis=0)
         if link_index.size > 64 and np.all(link_index == link_index[0]):  # one link, e.g. LSO
             link = int(link_index[0])
             return self.sdfs[link].distance(self._to_G(link, p_W))
         return self.field_set.distance(
-            link_index, self._pairs_to_G(link_index, p_W, self._R_WG[link_index])
+            link_index, self._pairs_to_G(link_index, p_W, self._R_WG.take(link_index, axis=0))
         )
 
     def _pairs_to_G(self, link_index: np.ndarray, p_W: np.ndarray, R_WG: np.ndarray) -> np.ndarray:
         """(N, 3) p_G of points p_W (N, 3) in their links' G frames; R_WG (N, 3, 3) gathered.
         A stacked matmul rounds exactly as _to_G's per-link product."""
-        return np.matmul((p_W - self._p_WG[link_index])[:, None, :], R_WG)[:, 0]
+        return np.matmul((p_W - self._p_WG.take(link_index, axis=0))[:, None, :], R_WG)[:, 0]
 
     def link_distances(self, q: np.ndarray, link: int, point_index: np.ndarray) -> np.ndarray:
         """Signed distances (M,) metres of the given cloud points to one link."""
         self._set_q(q)
         idx = np.asarray(point_index, dtype=np.int64).reshape(-1)
-        return self.sdfs[link].distance(self._to_G(link, self.cloud_W.points[idx]))
+        return self.sdfs[link].distance(self._to_G(link, self.cloud_W.points.take(idx, axis=0)))
 
     def link_box_distances(self, q: np.ndarray, link: int, point_index: np.ndarray) -> np.ndarray:
         """Distances (M,) metres >= 0 of the given cloud points to one link's mesh bounding box
@@ -265,7 +265,7 @@ class RobotObjectDistance:
         of the cost, for bounding a search."""
         self._set_q(q)
         idx = np.asarray(point_index, dtype=np.int64).reshape(-1)
-        p_G = self._to_G(link, self.cloud_W.points[idx])
+        p_G = self._to_G(link, self.cloud_W.points.take(idx, axis=0))
         excess = np.abs(p_G - self._box_center_G[link]) - self._box_half_G[link]
         np.maximum(excess, 0.0, out=excess)
         return np.sqrt(np.einsum("ij,ij->i", excess, excess))
@@ -303,7 +303,7 @@ class RobotObjectDistance:
         pos = self._buckets.positions_of_cells(ids)
         if pos.size == 0:
             return pos, np.empty((0, 3))
-        p_G = (self._buckets.points[pos] - p_WG) @ R
+        p_G = (self._buckets.points.take(pos, axis=0) - p_WG) @ R
         excess = np.abs(p_G - c_G) - half_G
         np.maximum(excess, 0.0, out=excess)
         near = np.einsum("ij,ij->i", excess, excess) <= (delta + _BOX_SLACK) ** 2
@@ -361,9 +361,13 @@ class RobotObjectDistance:
         buckets = self._buckets
         r = self._knn_radius.get(k, buckets.cell * max(1.0, np.sqrt(k) / 4.0))
         while True:
-            ids, _ = buckets.cells_in_box(p - r, p + r)
+            ids, centres = buckets.cells_in_box(p - r, p + r)
+            # only cells that can hold a point within r (centre within r + half diagonal)
+            reach = r + self._cell_half_diagonal + _BOX_SLACK
+            offset = centres - p
+            ids = ids[np.einsum("ij,ij->i", offset, offset) <= reach * reach]
             pos = buckets.positions_of_cells(ids)
-            diff = buckets.points[pos] - p
+            diff = buckets.points.take(pos, axis=0) - p
             d2 = np.einsum("ij,ij->i", diff, diff)
             inside = np.flatnonzero(d2 <= r * r)
             if inside.size >= k or pos.size == n:

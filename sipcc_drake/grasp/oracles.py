@@ -60,7 +60,8 @@ class _GraspOracle(Oracle):
         norm = np.linalg.norm(residual)
         if not norm > 0:
             return np.zeros(len(candidates))
-        return -(self._normal_wrenches(problem)[candidates] @ (residual / norm))
+        # take: several times faster than fancy indexing for a (M, 6) gather
+        return -(self._normal_wrenches(problem).take(candidates, axis=0) @ (residual / norm))
 
     def _normal_wrenches(self, problem: GraspProblem) -> np.ndarray:
         """(P, 6) w_N(y) of every cloud point, computed once per problem (the object is fixed)."""
@@ -100,10 +101,19 @@ class _GraspOracle(Oracle):
             )
             # a first score from the most promising candidates, then all that may beat it
             top = np.argpartition(bound, len(bound) - 8)[-8:]
-            best = np.max(self._link_scores(problem, query, link, candidates[top], balance[top]))
+            scores = np.full(len(candidates), np.nan)
+            scores[top] = self._link_scores(problem, query, link, candidates[top], balance[top])
+            best = np.max(scores[top])
             if np.isfinite(best):
                 keep = np.flatnonzero(bound >= best - _SCORE_SLACK)
-        scores = self._link_scores(problem, query, link, candidates[keep], balance[keep])
+            missing = keep[np.isnan(scores[keep])]
+            if missing.size:
+                scores[missing] = self._link_scores(
+                    problem, query, link, candidates[missing], balance[missing]
+                )
+            scores = scores[keep]
+        else:
+            scores = self._link_scores(problem, query, link, candidates[keep], balance[keep])
         winners = keep[scores == np.max(scores)]
         if tie_key is not None and winners.size > 1:
             winners = winners[np.argsort(tie_key[winners], kind="stable")]
