@@ -44,8 +44,13 @@ def default_grasp_solver_settings() -> SipccSettings:
             stay_on_failure=True,
             queue_full_step_penetration=True,
         ),
-        termination=TerminationSettings(force_support_distance=1e-3),
-        polish=ForcePolishSettings(enabled=True, support_distance=5e-4),
+        # Penetration is tested at 0.5 mm, stricter than the paper's 1 mm: the solver sees the
+        # object at its cloud points through trilinear SDFs, the independent check sees exact
+        # mesh distances, and they differ by up to a few tenths of a millimetre.
+        termination=TerminationSettings(
+            max_outer_iterations=100, force_support_distance=1e-3, penetration_tolerance=5e-4
+        ),
+        polish=ForcePolishSettings(enabled=True, support_distance=1e-3),
         exchange=ExchangeSettings(distance_threshold=2e-3, force_threshold=1e-3),
         complementarity=ComplementaritySchedule(initial=1e-2, rate=0.5, minimum=1e-7),
     )

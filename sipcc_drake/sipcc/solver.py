@@ -311,7 +311,8 @@ def solve_sipcc(
             Z, ev = _supported(problem, extra, term, ev)
             metrics, passed = metrics_from_evaluation(problem, ev, term, step_norm)
             polish = settings.polish
-            if not passed and polish.enabled and r and metrics.penetration < term.penetration_tolerance:
+            if polish.enabled and r and metrics.penetration < term.penetration_tolerance:
+                # adopted only when it passes the test and balances better than the iterate
                 polished = polish_forces(problem, Y, ev.g, Z, polish.support_distance, polish.gap_weight)
                 if polished.success and polished.balance_residual < metrics.balance_residual:
                     ev_p = evaluate_point(problem, x, Y, polished.Z, extra, deepest=(ev.Y_star, ev.g_star))
