@@ -1,0 +1,261 @@
+"""table1: run the cases of paper Table I and print them beside the paper's figures.
+
+The cases live in apps/table1_cases.json (robot, object, start, oracle and the paper's
+row); adding a row there adds it here. Each case is solved in this process; its result
+JSON goes to OUT_DIR/<case>.json and is checked by the independent checker
+(tests/grasp_checker.py, which recomputes balance, friction cones, contact distances and
+penetration from the JSON alone). A summary goes to results/table1.json.
+
+Rows of the group "humanoid" run with --humanoid, or by themselves once the humanoid's
+grasp sidecar (models/humanoid/humanoid.grasp.json) names its starts.
+
+Exit status: 0 every row converged and passed the checker, 1 otherwise,
+2 bad input (cases file, --only), 130 interrupted (Ctrl-C: the finished rows are kept).
+"""
+
+from __future__ import annotations
+
+import argparse
+import datetime
+import json
+import logging
+import math
+import platform
+import sys
+import time
+from pathlib import Path
+
+from apps._common import write_json
+from sipcc_drake.errors import InputError, SipccError
+from sipcc_drake.grasp.case import GraspCase, grasp_sidecar_path, prepare_case
+from sipcc_drake.grasp.solve import solve_grasp
+
+REPO = Path(__file__).resolve().parents[1]
+CASES_FILE = Path(__file__).resolve().with_name("table1_cases.json")
+CHECKER_DIR = REPO / "tests"
+SUMMARY_VERSION = 1
+
+#: optional per-case keys and the GraspCase field each sets
+_CASE_FIELDS = {"object_pose": "object_pose", "cloud_res": "cloud_res", "sdf_res": "sdf_res", "seed": "seed",
+                "mass": "mass", "com": "com", "friction": "friction"}
+_REQUIRED = ("name", "robot", "object", "start", "oracle")
+
+logger = logging.getLogger("table1")
+
+
+def load_cases(path: Path = CASES_FILE) -> list[dict]:
+    """The case rows of a cases file; InputError naming the file and row when one is malformed."""
+    path = Path(path)
+    try:
+        rows = json.loads(path.read_text())["cases"]
+    except FileNotFoundError as e:
+        raise InputError(f"cases file {path} not found") from e
+    except (json.JSONDecodeError, KeyError, TypeError) as e:
+        raise InputError(f"cases file {path}: expected JSON {{'cases': [...]}} ({e})") from e
+    names = set()
+    for i, row in enumerate(rows):
+        missing = [k for k in _REQUIRED if k not in row]
+        if missing:
+            raise InputError(f"cases file {path}: row {i} lacks {missing}; each row needs {list(_REQUIRED)}")
+        if row["name"] in names:
+            raise InputError(f"cases file {path}: case name {row['name']!r} appears twice")
+        names.add(row["name"])
+    return rows
+
+
+def humanoid_ready() -> bool:
+    """True when the humanoid's grasp sidecar exists and names starts."""
+    try:
+        from sipcc_drake.models import resolve_robot
+
+        sidecar = grasp_sidecar_path(resolve_robot("humanoid").description_path)
+        return bool(json.loads(sidecar.read_text()).get("starts"))
+    except (SipccError, OSError, ValueError):
+        return False
+
+
+def select_cases(rows: list[dict], *, humanoid: bool, only: list[str] | None) -> list[dict]:
+    """Rows without a group, plus the humanoid group when asked; --only filters by name substring."""
+    chosen = [r for r in rows if not r.get("group") or (r.get("group") == "humanoid" and humanoid)]
+    if only:
+        chosen = [r for r in rows if any(o in r["name"] for o in only)]
+        if not chosen:
+            raise InputError(f"--only {only}: no case matches; cases: {[r['name'] for r in rows]}")
+    return chosen
+
+
+def _load_checker():
+    """check_grasp_result from tests/grasp_checker.py (None when the tests are not at hand)."""
+    if not (CHECKER_DIR / "grasp_checker.py").is_file():
+        return None
+    if str(CHECKER_DIR) not in sys.path:
+        sys.path.insert(0, str(CHECKER_DIR))
+    from grasp_checker import check_grasp_result
+
+    return check_grasp_result
+
+
+def run_case(row: dict, out_dir: Path, *, checker, solver: str, time_limit: float | None,
+             max_iters: int | None) -> dict:
+    """Solve one row, write its JSON, check it; the table row (error rows carry 'error')."""
+    started = time.perf_counter()
+    out = {"name": row["name"], "robot": row["robot"], "object": row["object"], "start": row["start"],
+           "oracle": row["oracle"], "paper": row.get("paper")}
+    try:
+        fields = {v: row[k] for k, v in _CASE_FIELDS.items() if row.get(k) is not None}
+        for key in ("object_pose", "com"):
+            if key in fields:
+                fields[key] = tuple(fields[key])
+        case = GraspCase(robot=row["robot"], object=row["object"], start=str(row["start"]), **fields)
+        inputs = prepare_case(case)
+        settings = inputs.solver_settings(
+            solver=solver,
+            max_iters=max_iters if max_iters is not None else row.get("max_iters"),
+            time_limit=time_limit if time_limit is not None else row.get("time_limit"),
+        )
+        result = solve_grasp(inputs.setup, inputs.q_start, oracle=row["oracle"], settings=settings)
+    except SipccError as e:
+        out.update(status="error", converged=False, error=str(e), check="n/a", check_failures=[])
+        out["wall_s"] = time.perf_counter() - started
+        return out
+    data = result.to_json()
+    data["settings"]["case"] = inputs.describe()
+    data["settings"]["table1_case"] = row["name"]
+    path = out_dir / f"{row['name']}.json"
+    write_json(data, path)
+    m = data["metrics"]
+    out.update(
+        status=data["status"],
+        converged=bool(result.converged),
+        json=str(path),
+        n_cloud_points=data["n_cloud_points"],
+        dof=len(data["q_vector"]),
+        iterations=data["iterations"],
+        time_s=data["time_s"],
+        complementarity_gap=m["complementarity_gap"],
+        balance_residual=m["balance_residual"],
+        penetration_m=m["penetration_m"],
+        n_contacts=len(data["contacts"]),
+        avg_index_points=data["avg_index_points"],
+        avg_active_index_points=data["avg_active_index_points"],
+        setup_s=sum(v for k, v in data["timings"].items() if k.startswith("setup_")),
+    )
+    if checker is None:
+        out.update(check="n/a", check_failures=["tests/grasp_checker.py not found"])
+    else:
+        report = checker(data)
+        out.update(check="pass" if report.passed else "FAIL", check_failures=list(report.failures))
+    out["wall_s"] = time.perf_counter() - started
+    return out
+
+
+def _num(value, fmt: str) -> str:
+    if value is None or (isinstance(value, float) and not math.isfinite(value)):
+        return "-"
+    return format(value, fmt)
+
+
+def format_table(rows: list[dict]) -> str:
+    """Table I's columns, ours beside the paper's time, plus status and checker verdict."""
+    header = ("case", "# in PC", "DoF", "start", "iters", "time (s)", "paper (s)", "comp gap", "bal res",
+              "pen (m)", "# contacts", "avg index", "avg active", "status", "check")
+    lines = []
+    for r in rows:
+        paper = r.get("paper") or {}
+        label = f"{r['robot']}, {r['object']}"
+        if r.get("status") == "error":
+            lines.append((label, "-", "-", r["start"], "-", "-", _num(paper.get("time_s"), ".1f"),
+                          "-", "-", "-", "-", "-", "-", "error", r["check"]))
+            continue
+        lines.append((
+            label, str(r["n_cloud_points"]), str(r["dof"]), r["start"], str(r["iterations"]),
+            _num(r["time_s"], ".2f"), _num(paper.get("time_s"), ".1f"), _num(r["complementarity_gap"], ".1e"),
+            _num(r["balance_residual"], ".1e"), _num(r["penetration_m"], ".1e"), str(r["n_contacts"]),
+            _num(r["avg_index_points"], ".1f"), _num(r["avg_active_index_points"], ".1f"),
+            r["status"], r["check"],
+        ))
+    widths = [max(len(x[i]) for x in [header, *lines]) for i in range(len(header))]
+    text = [header, tuple("-" * w for w in widths), *lines]
+    return "\n".join("  ".join(c.ljust(w) for c, w in zip(x, widths)).rstrip() for x in text)
+
+
+def _progress(i: int, n: int, r: dict) -> str:
+    if r["status"] == "error":
+        return f"[{i}/{n}] {r['name']}: error: {r['error']}"
+    line = (f"[{i}/{n}] {r['name']}: {r['status']} in {r['time_s']:.2f} s ({r['iterations']} iterations, "
+            f"{r['n_contacts']} contacts), checker {r['check']}  -> {r['json']}")
+    return line + "".join(f"\n        {f}" for f in r["check_failures"][:4])
+
+
+def build_parser() -> argparse.ArgumentParser:
+    parser = argparse.ArgumentParser(prog="table1", description=__doc__,
+                                     formatter_class=argparse.RawDescriptionHelpFormatter)
+    parser.add_argument("--cases", type=Path, default=CASES_FILE, help="cases file (default: %(default)s)")
+    parser.add_argument("--humanoid", action="store_true", help="also run the humanoid rows")
+    parser.add_argument("--only", nargs="+", metavar="NAME", help="run only the cases whose name contains NAME")
+    parser.add_argument("--out-dir", type=Path, default=Path("results/table1"), help="per-case result JSONs")
+    parser.add_argument("--summary", type=Path, default=Path("results/table1.json"), help="summary JSON")
+    parser.add_argument("--solver", default="snopt", choices=["snopt", "ipopt"])
+    parser.add_argument("--time-limit", type=float, default=None, help="per-case wall-clock limit, s")
+    parser.add_argument("--max-iters", type=int, default=None, help="per-case outer iterations at most")
+    parser.add_argument("--no-check", action="store_true", help="skip the independent checker (then exit 1)")
+    parser.add_argument("--list", action="store_true", help="list the selected cases and exit")
+    parser.add_argument("-v", "--verbose", action="count", default=0, help="-v: solver progress; -vv: debug")
+    return parser
+
+
+def main(argv: list[str] | None = None) -> int:
+    args = build_parser().parse_args(argv)
+    level = logging.WARNING if args.verbose == 0 else logging.INFO if args.verbose == 1 else logging.DEBUG
+    logging.basicConfig(level=level, format="%(levelname)s %(name)s: %(message)s")
+    try:
+        rows = select_cases(load_cases(args.cases), humanoid=args.humanoid or humanoid_ready(), only=args.only)
+    except InputError as e:
+        print(f"table1: error: {e}", file=sys.stderr)
+        return 2
+    if args.list:
+        for r in rows:
+            print(f"{r['name']}: {r['robot']} {r['object']} {r['start']} {r['oracle']}")
+        return 0
+    checker = None if args.no_check else _load_checker()
+    done: list[dict] = []
+    interrupted = False
+    print(f"table1: {len(rows)} cases: {', '.join(r['name'] for r in rows)}", flush=True)
+    try:
+        for i, row in enumerate(rows, 1):
+            r = run_case(row, args.out_dir, checker=checker, solver=args.solver,
+                         time_limit=args.time_limit, max_iters=args.max_iters)
+            done.append(r)
+            print(_progress(i, len(rows), r), flush=True)
+            if r["status"] == "interrupted":  # Ctrl-C inside the solver ends that solve, not the process
+                interrupted = True
+                break
+    except KeyboardInterrupt:
+        interrupted = True
+    if interrupted:
+        print(f"table1: interrupted after {len(done)} of {len(rows)} cases", flush=True)
+    print()
+    print(format_table(done))
+    passed = bool(done) and not interrupted and len(done) == len(rows) and all(
+        r["converged"] and r["check"] == "pass" for r in done
+    )
+    write_json({
+        "schema_version": SUMMARY_VERSION,
+        "time": datetime.datetime.now(datetime.timezone.utc).isoformat(timespec="seconds"),
+        "machine": {"python": platform.python_version(), "platform": platform.platform()},
+        "cases_file": str(args.cases),
+        "rows": done,
+        "interrupted": interrupted,
+        "all_converged_and_checked": passed,
+    }, args.summary)
+    print(f"\nsummary written to {args.summary}; "
+          + ("all rows converged and passed the checker" if passed else
+             f"{sum(r['converged'] and r['check'] == 'pass' for r in done)} of {len(rows)} rows converged "
+             "and passed the checker"))
+    if interrupted:
+        return 130
+    return 0 if passed else 1
+
+
+if __name__ == "__main__":
+    sys.exit(main())
