@@ -48,6 +48,10 @@ def build_parser() -> argparse.ArgumentParser:
     parser.add_argument("--time-limit", type=float, default=None, help="wall-clock limit of the solve, s")
     parser.add_argument("--seed", type=int, default=0, help="seed of the point-cloud sampling")
     parser.add_argument("--json", type=Path, help="write the JSON result here")
+    parser.add_argument("--meshcat", action="store_true",
+                        help="show the optimization live in Drake's Meshcat (prints its localhost URL)")
+    parser.add_argument("--html", type=Path,
+                        help="write a standalone HTML of the result (scrubbable iterations, final forces)")
     parser.add_argument("-v", "--verbose", action="count", default=0, help="-v: a line per iteration; -vv: debug")
     return parser
 
@@ -74,7 +78,20 @@ def main(argv: list[str] | None = None) -> int:
         settings = inputs.solver_settings(
             solver=args.solver, max_iters=args.max_iters, time_limit=args.time_limit
         )
-        result = solve_grasp(inputs.setup, inputs.q_start, oracle=args.oracle, settings=settings)
+        callback, viewer = None, None
+        if args.meshcat or args.html:
+            from sipcc_drake.viz import FrameRecorder, GraspViewer
+
+            if args.meshcat:
+                viewer = GraspViewer(inputs.setup)
+                print(f"Meshcat: {viewer.url}", flush=True)
+                viewer.draw_start(inputs.q_start)
+                callback = viewer.callback
+            else:
+                viewer = FrameRecorder(inputs.setup)
+                callback = viewer
+        result = solve_grasp(inputs.setup, inputs.q_start, oracle=args.oracle, settings=settings,
+                             callback=callback)
     except SipccError as e:
         print(f"sipcc-grasp: error: {e}", file=sys.stderr)
         return 2
@@ -84,6 +101,13 @@ def main(argv: list[str] | None = None) -> int:
     if args.json:
         write_json(data, args.json)
         print(f"result written to {args.json}")
+    if args.meshcat:
+        viewer.draw_result(result)
+    if args.html:
+        from sipcc_drake.viz import write_result_html
+
+        write_result_html(result, args.html, frames=viewer.frames)
+        print(f"HTML written to {args.html}")
     return 0 if result.converged else 1
 
 
