@@ -56,8 +56,12 @@ class PreparedCase:
 
     def solver_settings(self, *, solver: str = "snopt", max_iters: int | None = None,
                         time_limit: float | None = None) -> SipccSettings:
-        """The default solver settings with the given overrides."""
-        base = default_grasp_solver_settings()
+        """The default solver settings, then the robot's ``solver_overrides``, then the given arguments."""
+        base = apply_overrides(
+            default_grasp_solver_settings(),
+            self.robot_defaults.get("solver_overrides", {}),
+            f"solver_overrides of {self.case.robot!r}",
+        )
         termination = base.termination
         if max_iters is not None:
             if max_iters < 1:
@@ -69,6 +73,33 @@ class PreparedCase:
             termination = dataclasses.replace(termination, time_limit_s=float(time_limit))
         mpcc = dataclasses.replace(base.mpcc, solver=solver)
         return dataclasses.replace(base, termination=termination, mpcc=mpcc)
+
+
+def apply_overrides(settings, overrides: dict, where: str):
+    """A copy of the frozen settings dataclass with ``overrides`` replaced, nested by field name.
+
+    overrides: {field: value}, where a dataclass-valued field takes a dict of its own fields,
+    e.g. ``{"termination": {"penetration_tolerance": 5e-4}, "mpcc": {"major_step_limit": 0.05}}``
+    (the grasp sidecar's ``solver_overrides``: robot-specific tuning without touching the
+    defaults of other robots). Values go through the dataclasses' own checks; an unknown
+    field raises ModelError naming it and listing the known ones.
+    """
+    if not isinstance(overrides, dict):
+        raise ModelError(f"{where}: expected a JSON object of settings fields, got {overrides!r}")
+    fields = {f.name: f for f in dataclasses.fields(settings)}
+    changes = {}
+    for name, value in overrides.items():
+        if name not in fields:
+            raise ModelError(f"{where}: unknown field {name!r}; known: {sorted(fields)}")
+        current = getattr(settings, name)
+        if dataclasses.is_dataclass(current):
+            changes[name] = apply_overrides(current, value, f"{where}.{name}")
+        else:
+            changes[name] = value
+    try:
+        return dataclasses.replace(settings, **changes)
+    except (InputError, TypeError, ValueError) as e:
+        raise ModelError(f"{where}: {e}") from e
 
 
 def grasp_sidecar_path(description_path: Path) -> Path:
@@ -91,8 +122,9 @@ def prepare_case(case: GraspCase, *, cache_dir: str | Path | None = None) -> Pre
     robot = resolve_robot(case.robot)
     obj = resolve_object(case.object, mass=case.mass, com=case.com, friction=case.friction)
     sidecar = grasp_sidecar_path(robot.description_path)
-    palm = PalmSpec.load(sidecar) if sidecar.is_file() else None
-    defaults = json.loads(sidecar.read_text()) if sidecar.is_file() else {}
+    defaults = _read_sidecar(sidecar)
+    # Palm fields are optional: a robot with only named starts (the humanoid) has none.
+    palm = PalmSpec.load(sidecar) if "palm_normal_B" in defaults else None
     disc = DiscretizationSettings(
         cloud_spacing=case.cloud_res if case.cloud_res is not None else defaults.get("cloud_spacing", 1e-3),
         sdf_resolution=case.sdf_res if case.sdf_res is not None else defaults.get("sdf_resolution", 8e-4),
@@ -104,6 +136,19 @@ def prepare_case(case: GraspCase, *, cache_dir: str | Path | None = None) -> Pre
     )
     q_start = resolve_start(case.start, setup, palm, defaults)
     return PreparedCase(case=case, setup=setup, q_start=q_start, palm=palm, robot_defaults=defaults)
+
+
+def _read_sidecar(path: Path) -> dict:
+    """The grasp sidecar's fields ({} when the robot has none)."""
+    if not path.is_file():
+        return {}
+    try:
+        data = json.loads(path.read_text())
+    except json.JSONDecodeError as e:
+        raise ModelError(f"grasp sidecar {path} is not valid JSON: {e}") from e
+    if not isinstance(data, dict):
+        raise ModelError(f"grasp sidecar {path}: expected a JSON object, got {type(data).__name__}")
+    return data
 
 
 def resolve_start(start: str, setup: GraspSetup, palm: PalmSpec | None, defaults: dict) -> np.ndarray:

@@ -64,19 +64,7 @@ def grasp_metrics(problem: GraspProblem, q, Y, Z, tolerances) -> tuple[GraspMetr
         gap = float(np.sum(normal * np.abs(g)))
         s0, B = problem.aggregate_linear(Y)
         s = s0 + B @ Z.ravel()
-        links, points = problem.split(Y)
-        directions = problem.unit_wrenches(Y)[:, :, :3]
-        for i in np.flatnonzero(normal > 0.0):
-            contacts.append(
-                Contact(
-                    link=setup.link_names[links[i]],
-                    point_W=setup.cloud_W.points[points[i]].copy(),
-                    normal_W=setup.cloud_W.normals[points[i]].copy(),
-                    force_W=directions[i].T @ Z[i],
-                    normal_force=float(normal[i]),
-                    distance=float(g[i]),
-                )
-            )
+        contacts = [c for c in index_point_list(problem, q, Y, Z) if c.normal_force > 0.0]
     else:
         gap = 0.0
         s = np.concatenate([setup.mass * setup.gravity_W, np.zeros(3)])
@@ -97,6 +85,28 @@ def grasp_metrics(problem: GraspProblem, q, Y, Z, tolerances) -> tuple[GraspMetr
     return metrics, contacts
 
 
+def index_point_list(problem: GraspProblem, q, Y, Z) -> list[Contact]:
+    """Every index point with its force (zero or not) and distance at q, as Contact records."""
+    if not len(Y):
+        return []
+    Z = np.asarray(Z, dtype=float).reshape(len(Y), problem.force_dim)
+    g = problem.constraint_values(q, Y)
+    links, points = problem.split(Y)
+    directions = problem.unit_wrenches(Y)[:, :, :3]
+    cloud = problem.setup.cloud_W
+    return [
+        Contact(
+            link=problem.setup.link_names[links[i]],
+            point_W=cloud.points[points[i]].copy(),
+            normal_W=cloud.normals[points[i]].copy(),
+            force_W=directions[i].T @ Z[i],
+            normal_force=float(Z[i, problem.normal_force_index]),
+            distance=float(g[i]),
+        )
+        for i in range(len(Y))
+    ]
+
+
 @dataclass
 class GraspResult:
     """What solve_grasp returns: the SIPCC result plus the grasp's own view of it."""
@@ -107,6 +117,8 @@ class GraspResult:
     metrics: GraspMetrics
     contacts: list[Contact]
     settings: dict
+    #: (q, Y, Z) after each outer iteration, for animations.
+    iterates: list = dataclasses.field(default_factory=list)
 
     @property
     def status(self) -> str:
@@ -141,6 +153,9 @@ class GraspResult:
             links.append({"name": name, "mesh": str(mesh), "X_WL": X_WG.GetAsMatrix4().tolist()})
         sip = self.sipcc
         history = [_plain(dataclasses.asdict(r)) for r in sip.history]
+        for entry, (q_k, Y_k, Z_k) in zip(history, self.iterates):
+            entry["q_vector"] = [float(v) for v in q_k]
+            entry["index_points"] = [_plain(dataclasses.asdict(c)) for c in index_point_list(self.problem, q_k, Y_k, Z_k)]
         phases = sip.timings
         timings = {
             "oracle_s": phases.oracle,
@@ -165,6 +180,7 @@ class GraspResult:
                 "quaternion_wxyz": [quat.w(), quat.x(), quat.y(), quat.z()],
                 "rpy": RollPitchYaw(X_WB.rotation()).vector().tolist(),
             },
+            "q_start": [float(v) for v in self.problem.q_start],
             "q_names": list(names),
             "q_vector": [float(v) for v in self.q],
             "links": links,

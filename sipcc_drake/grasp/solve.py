@@ -82,11 +82,17 @@ def solve_grasp(
         )
         raise InputError(f"start configuration outside the joint limits: {detail}")
     chosen = make_oracle(oracle, setup.settings.oracle)
-    sipcc = solve_sipcc(problem, q_start, chosen, settings, callback=callback)
+    iterates: list[tuple[np.ndarray, np.ndarray, np.ndarray]] = []
+
+    def record(rec, state):
+        iterates.append((state.x.copy(), state.Y.copy(), state.Z.copy()))
+        return callback(rec, state) if callback is not None else None
+
+    sipcc = solve_sipcc(problem, q_start, chosen, settings, callback=record)
     metrics, contacts = grasp_metrics(
         problem, sipcc.x, sipcc.index_points, sipcc.forces, settings.termination
     )
-    record = {
+    record_settings = {
         "oracle": chosen.name,
         "grasp": dataclasses.asdict(setup.settings),
         "sipcc": dataclasses.asdict(settings),
@@ -97,5 +103,6 @@ def solve_grasp(
         q=np.asarray(sipcc.x, dtype=float),
         metrics=metrics,
         contacts=contacts,
-        settings=record,
+        settings=record_settings,
+        iterates=iterates,
     )
