@@ -134,7 +134,8 @@ def test_json_history_with_q_gives_one_frame_per_iteration():
     """History entries with q_vector and index_points, and q_start, each become a frame before the final."""
     pc, result, frames = small_solve()
     data = result.to_json()
-    assert len(viz.frames_from_result_json(data)) == 1  # today's schema: the final pose only
+    assert np.allclose(data["q_start"], pc.q_start)  # the result carries its own start and iterates
+    assert len(viz.frames_from_result_json(data)) == len(data["history"]) + 2
     data["q_start"] = [float(v) for v in pc.q_start]
     for entry, frame in zip(data["history"], frames):
         entry["q_vector"] = frame.q.tolist()
