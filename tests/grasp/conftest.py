@@ -1,0 +1,63 @@
+"""Shared, session-scoped grasp fixtures: coarse cases (3 mm cloud and SDFs, a temporary
+cache, quick to build) for the formulation tests, and one full solve at the paper's
+resolution (default cache, so warm after the first run) for the end-to-end checks."""
+
+from __future__ import annotations
+
+import sys
+from pathlib import Path
+
+import pytest
+
+from sipcc_drake.grasp.case import GraspCase, prepare_case
+from sipcc_drake.grasp.problem import GraspProblem
+
+TESTS_DIR = Path(__file__).resolve().parents[1]
+REPO = TESTS_DIR.parent
+COARSE = 3e-3
+
+
+def load_checker():
+    """check_grasp_result from tests/grasp_checker.py (independent of sipcc_drake)."""
+    if str(TESTS_DIR) not in sys.path:
+        sys.path.insert(0, str(TESTS_DIR))
+    from grasp_checker import check_grasp_result
+
+    return check_grasp_result
+
+
+@pytest.fixture(scope="session")
+def grasp_cache(tmp_path_factory):
+    """A temporary geometry cache shared by the coarse cases of this session."""
+    return tmp_path_factory.mktemp("grasp_cache")
+
+
+def _coarse(grasp_cache, obj: str, start: str):
+    prepared = prepare_case(
+        GraspCase(object=obj, start=start, cloud_res=COARSE, sdf_res=COARSE), cache_dir=grasp_cache
+    )
+    return prepared, GraspProblem(prepared.setup, prepared.q_start)
+
+
+@pytest.fixture(scope="session")
+def coarse_sphere(grasp_cache):
+    """(PreparedCase, GraspProblem): the gripper at its close start beside the sphere, 3 mm geometry."""
+    return _coarse(grasp_cache, "sphere", "close")
+
+
+@pytest.fixture(scope="session")
+def coarse_glass(grasp_cache):
+    """(PreparedCase, GraspProblem): the gripper at its close start beside the wine glass, 3 mm geometry."""
+    return _coarse(grasp_cache, "wineglass", "close")
+
+
+@pytest.fixture(scope="session")
+def glass_solve():
+    """(PreparedCase, GraspResult, JSON dict): the wine glass from the close start, paper resolution, LSO."""
+    from sipcc_drake.grasp.solve import solve_grasp
+
+    prepared = prepare_case(GraspCase(object="wineglass", start="close"))
+    result = solve_grasp(prepared.setup, prepared.q_start, oracle="LSO", settings=prepared.solver_settings())
+    data = result.to_json()
+    data["settings"]["case"] = prepared.describe()
+    return prepared, result, data
