@@ -156,6 +156,10 @@ class GraspResult:
         for entry, (q_k, Y_k, Z_k) in zip(history, self.iterates):
             entry["q_vector"] = [float(v) for v in q_k]
             entry["index_points"] = [_plain(dataclasses.asdict(c)) for c in index_point_list(self.problem, q_k, Y_k, Z_k)]
+        for entry in history:  # the documented names (docs/result_schema.md), in seconds
+            for name in ("mpcc_time", "oracle_time", "line_search_time"):
+                if name in entry:
+                    entry.setdefault(f"{name}_s", entry[name])
         phases = sip.timings
         timings = {
             "oracle_s": phases.oracle,
