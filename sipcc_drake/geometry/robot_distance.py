@@ -26,6 +26,12 @@ logger = logging.getLogger(__name__)
 #: Slack on box-prefilter comparisons, metres (covers float32 rounding of grid values).
 _BOX_SLACK = 1e-6
 
+#: Cells per block edge in the cloud's bucket grid (blocks prune searches of large boxes).
+_BLOCK = 4
+
+#: Boxes of more cells than this are searched block by block.
+_BLOCK_SEARCH_CELLS = 2048
+
 
 class _CloudBuckets:
     """The cloud's points bucketed on a regular world grid (CSR over all cells), for
@@ -43,18 +49,60 @@ class _CloudBuckets:
         self.start = np.zeros(n_cells + 1, dtype=np.int64)
         np.cumsum(counts, out=self.start[1:])
         self.points = np.ascontiguousarray(points[self.order])
+        # the non-empty cells (ascending ids) with their (i, j, k), grouped in blocks of
+        # _BLOCK^3 cells so that a large box is searched block by block
+        self._nonempty = np.flatnonzero(counts)
+        self._nonempty_ijk = np.column_stack(
+            [
+                self._nonempty // (self.dims[1] * self.dims[2]),
+                (self._nonempty // self.dims[2]) % self.dims[1],
+                self._nonempty % self.dims[2],
+            ]
+        )
+        bijk = self._nonempty_ijk // _BLOCK
+        bdims = bijk.max(axis=0) + 1
+        bkey = (bijk[:, 0] * bdims[1] + bijk[:, 1]) * bdims[2] + bijk[:, 2]
+        #: non-empty cells (indices into _nonempty) sorted by block, and each block's range
+        self._cells_by_block = np.argsort(bkey, kind="stable")
+        blocks, first = np.unique(bkey[self._cells_by_block], return_index=True)
+        self._block_start = np.append(first, bkey.size).astype(np.int64)
+        block_ijk = np.column_stack(
+            [blocks // (bdims[1] * bdims[2]), (blocks // bdims[2]) % bdims[1], blocks % bdims[2]]
+        )
+        #: (B, 3) world centres of the non-empty blocks; half diagonal of a block, m
+        self.block_centres = self.lower + (block_ijk * _BLOCK + 0.5 * _BLOCK) * self.cell
+        self.block_half_diagonal = 0.5 * np.sqrt(3.0) * _BLOCK * self.cell
 
-    def cells_in_box(self, lo: np.ndarray, hi: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-        """Non-empty cells meeting the world box [lo, hi]: (linear ids (C,), centres (C, 3))."""
+    def box_cell_count(self, lo: np.ndarray, hi: np.ndarray) -> int:
+        """Number of grid cells (empty or not) that cells_in_box(lo, hi) would scan."""
+        a = np.maximum(np.floor((lo - self.lower) / self.cell).astype(np.int64), 0)
+        b = np.minimum(np.floor((hi - self.lower) / self.cell).astype(np.int64), self.dims - 1)
+        return int(np.prod(np.maximum(b - a + 1, 0)))
+
+    def cells_in_box(
+        self, lo: np.ndarray, hi: np.ndarray, blocks: np.ndarray | None = None
+    ) -> tuple[np.ndarray, np.ndarray]:
+        """Non-empty cells meeting the world box [lo, hi]: (linear ids (C,), centres (C, 3)).
+
+        blocks: indices into block_centres; when given, only cells of those blocks are
+        returned (the caller has shown the others cannot matter), in the same ascending order.
+        """
         a = np.maximum(np.floor((lo - self.lower) / self.cell).astype(np.int64), 0)
         b = np.minimum(np.floor((hi - self.lower) / self.cell).astype(np.int64), self.dims - 1)
         if np.any(b < a):
             return np.empty(0, dtype=np.int64), np.empty((0, 3))
-        ix = np.arange(a[0], b[0] + 1)
-        iy = np.arange(a[1], b[1] + 1)
-        iz = np.arange(a[2], b[2] + 1)
-        ids = ((ix[:, None, None] * self.dims[1] + iy[None, :, None]) * self.dims[2] + iz).reshape(-1)
-        ids = ids[self.start[ids + 1] > self.start[ids]]
+        if blocks is not None:
+            starts, stops = self._block_start[blocks], self._block_start[blocks + 1]
+            cells = self._cells_by_block[_concatenated_ranges(starts, stops - starts)]
+            ijk = self._nonempty_ijk.take(cells, axis=0)
+            inside = np.all((ijk >= a) & (ijk <= b), axis=1)
+            ids = np.sort(self._nonempty.take(cells[inside]))
+        else:
+            ix = np.arange(a[0], b[0] + 1)
+            iy = np.arange(a[1], b[1] + 1)
+            iz = np.arange(a[2], b[2] + 1)
+            ids = ((ix[:, None, None] * self.dims[1] + iy[None, :, None]) * self.dims[2] + iz).reshape(-1)
+            ids = ids[self.start[ids + 1] > self.start[ids]]
         ijk = np.empty((ids.size, 3))
         ijk[:, 2] = ids % self.dims[2]
         rest = ids // self.dims[2]
@@ -65,16 +113,19 @@ class _CloudBuckets:
     def positions_of_cells(self, ids: np.ndarray) -> np.ndarray:
         """Positions (into self.points / self.order) of all points in the given cells."""
         s = self.start[ids]
-        lengths = self.start[ids + 1] - s
-        total = int(lengths.sum())
-        if total == 0:
-            return np.empty(0, dtype=np.int64)
-        # concatenated ranges s[i] .. s[i] + lengths[i] (all lengths > 0)
-        out = np.ones(total, dtype=np.int64)
-        out[0] = s[0]
-        ends = np.cumsum(lengths)[:-1]
-        out[ends] = s[1:] - (s[:-1] + lengths[:-1]) + 1
-        return np.cumsum(out)
+        return _concatenated_ranges(s, self.start[ids + 1] - s)
+
+
+def _concatenated_ranges(starts: np.ndarray, lengths: np.ndarray) -> np.ndarray:
+    """starts[i] .. starts[i] + lengths[i] - 1 for all i, concatenated (all lengths > 0)."""
+    total = int(lengths.sum())
+    if total == 0:
+        return np.empty(0, dtype=np.int64)
+    out = np.ones(total, dtype=np.int64)
+    out[0] = starts[0]
+    ends = np.cumsum(lengths)[:-1]
+    out[ends] = starts[1:] - (starts[:-1] + lengths[:-1]) + 1
+    return np.cumsum(out)
 
 
 class RobotObjectDistance:
@@ -292,7 +343,17 @@ class RobotObjectDistance:
         c_G, half_G = self._box_center_G[link], self._box_half_G[link]
         c_W = R @ c_G + p_WG
         half_W = np.abs(R) @ (half_G + delta)
-        ids, centres_W = self._buckets.cells_in_box(c_W - half_W, c_W + half_W)
+        lo, hi = c_W - half_W, c_W + half_W
+        buckets = self._buckets
+        blocks = None
+        if buckets.box_cell_count(lo, hi) > _BLOCK_SEARCH_CELLS:
+            # a block can hold a near cell only if its centre is within reach + the
+            # difference of the half diagonals (the box distance is 1-Lipschitz)
+            excess = np.abs((buckets.block_centres - p_WG) @ R - c_G) - half_G
+            np.maximum(excess, 0.0, out=excess)
+            reach = delta + buckets.block_half_diagonal + 2.0 * _BOX_SLACK
+            blocks = np.flatnonzero(np.einsum("ij,ij->i", excess, excess) <= reach * reach)
+        ids, centres_W = buckets.cells_in_box(lo, hi, blocks)
         if ids.size == 0:
             return ids, np.empty((0, 3))
         # a cell can hold a near point only if its centre is within delta + half diagonal
@@ -309,22 +370,6 @@ class RobotObjectDistance:
         near = np.einsum("ij,ij->i", excess, excess) <= (delta + _BOX_SLACK) ** 2
         return self._buckets.order[pos[near]], p_G[near]
 
-    def _deepest_of_link(self, link: int, nearest: int) -> tuple[int, float]:
-        # an upper bound of the minimum from seed points: the cloud point nearest the
-        # link's box centre and the link's previous deepest point
-        seeds = np.array([nearest, int(self._last_deepest[link])])
-        upper = self.sdfs[link].distance(self._to_G(link, self.cloud_W.points[seeds]))
-        k = int(np.argmin(upper))
-        best_index, best = int(seeds[k]), float(upper[k])
-        idx, p_G = self._points_near_link(link, max(best, 0.0))
-        if idx.size:
-            d = self.sdfs[link].distance(p_G)
-            k = int(np.argmin(d))
-            if d[k] < best:
-                best_index, best = int(idx[k]), float(d[k])
-        self._last_deepest[link] = best_index
-        return best_index, best
-
     def deepest_points(self, q: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """For every link, the cloud point of least signed distance over the whole cloud.
 
@@ -332,12 +377,35 @@ class RobotObjectDistance:
         to SDF interpolation: points are pruned by their distance to the link's box.
         """
         self._set_q(q)
-        out_i = np.empty(self.num_links, dtype=np.int64)
-        out_d = np.empty(self.num_links)
+        n_links = self.num_links
+        rows = np.arange(n_links)
         centres_W = np.einsum("lij,lj->li", self._R_WG, self._box_center_G) + self._p_WG
         _, nearest = self.cloud_W.tree.query(centres_W)
-        for link in range(self.num_links):
-            out_i[link], out_d[link] = self._deepest_of_link(link, int(nearest[link]))
+        # an upper bound of each minimum from two seeds: the cloud point nearest the link's
+        # box centre and the link's previous deepest point (one packed-SDF call for all)
+        seeds = np.column_stack([np.asarray(nearest, dtype=np.int64), self._last_deepest])
+        seed_links = np.repeat(rows, 2)
+        p_W = self.cloud_W.points.take(seeds.ravel(), axis=0)
+        upper = self.field_set.distance(
+            seed_links, self._pairs_to_G(seed_links, p_W, self._R_WG.take(seed_links, axis=0))
+        ).reshape(n_links, 2)
+        k = np.argmin(upper, axis=1)
+        out_i = seeds[rows, k]
+        out_d = upper[rows, k]
+        # every point that may beat the bound, all links in one packed-SDF call
+        found = [self._points_near_link(link, max(float(out_d[link]), 0.0)) for link in rows]
+        sizes = np.array([idx.size for idx, _ in found])
+        if sizes.sum():
+            d = self.field_set.distance(
+                np.repeat(rows, sizes), np.concatenate([p_G for _, p_G in found])
+            )
+            stops = np.cumsum(sizes)
+            for link in np.flatnonzero(sizes):
+                d_link = d[stops[link] - sizes[link] : stops[link]]
+                j = int(np.argmin(d_link))
+                if d_link[j] < out_d[link]:
+                    out_i[link], out_d[link] = found[link][0][j], d_link[j]
+        self._last_deepest[:] = out_i
         return out_i, out_d
 
     def points_within(self, q: np.ndarray, link: int, distance: float) -> tuple[np.ndarray, np.ndarray]:
