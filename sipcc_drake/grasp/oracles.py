@@ -67,14 +67,12 @@ class _GraspOracle(Oracle):
         """(P, 6) w_N(y) of every cloud point, computed once per problem (the object is fixed)."""
         cached = getattr(self, "_wrench_cache", None)
         if cached is None or cached[0] is not problem:
-            n_points = len(problem.setup.cloud_W.points)
-            wrenches = np.empty((n_points, 6))
-            for start in range(0, n_points, 8192):  # bounded temporaries
-                points = np.arange(start, min(start + 8192, n_points))
-                rows = problem.join(np.zeros(points.size, dtype=np.int64), points)
-                wrenches[start : start + points.size] = problem.unit_wrenches(rows)[
-                    :, problem.normal_force_index, :
-                ]
+            # what unit_wrenches gives for the normal column (force -n), for the whole cloud
+            cloud = problem.setup.cloud_W
+            force = -cloud.normals
+            wrenches = np.empty((len(cloud.points), 6))
+            wrenches[:, :3] = force
+            wrenches[:, 3:] = np.cross(cloud.points - problem.setup.com_W, force)
             cached = self._wrench_cache = (problem, wrenches)
         return cached[1]
 
