@@ -99,7 +99,12 @@ def main(argv: list[str] | None = None) -> int:
     data["settings"]["case"] = inputs.describe()
     print_summary(data)
     if args.json:
-        write_json(data, args.json)
+        try:
+            write_json(data, args.json)
+        except OSError as e:
+            print(f"sipcc-grasp: error: cannot write the JSON result to {args.json}: {e}",
+                  file=sys.stderr)
+            return 2
         print(f"result written to {args.json}")
     if args.meshcat:
         viewer.draw_result(result)

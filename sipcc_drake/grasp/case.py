@@ -190,7 +190,7 @@ def resolve_start(start: str, setup: GraspSetup, palm: PalmSpec | None, defaults
             for name, value in values.items():
                 if name not in names:
                     raise InputError(f"start file {path}: unknown position {name!r}; known: {names}")
-                q[names.index(name)] = float(value)
+                q[names.index(name)] = _number(value, f"start file {path}: position {name!r}")
             return _finite(q, f"start file {path}")
         return _finite(_vector(values, len(names), f"start file {path}"), f"start file {path}")
     try:
@@ -202,8 +202,20 @@ def resolve_start(start: str, setup: GraspSetup, palm: PalmSpec | None, defaults
     return _finite(_vector(values, len(names), "--start"), "--start")
 
 
+def _number(value, where: str) -> float:
+    if isinstance(value, bool):
+        raise InputError(f"{where}: expected a number, got {value!r}")
+    try:
+        return float(value)
+    except (TypeError, ValueError) as e:
+        raise InputError(f"{where}: expected a number, got {value!r}") from e
+
+
 def _vector(values, n: int, where: str) -> np.ndarray:
-    q = np.asarray(values, dtype=float).ravel()
+    try:
+        q = np.asarray(values, dtype=float).ravel()
+    except (TypeError, ValueError) as e:
+        raise InputError(f"{where}: expected {n} numbers, got {str(values)[:80]!r}") from e
     if q.shape != (n,):
         raise InputError(f"{where}: expected {n} configuration values, got {q.size}")
     return q
