@@ -1,0 +1,93 @@
+"""apps/table1.py (make table1): its cases file, case selection, table and summary."""
+
+from __future__ import annotations
+
+import json
+
+import pytest
+
+from apps import table1
+from sipcc_drake.errors import InputError
+
+
+def test_cases_file_has_the_gripper_rows_of_table_one():
+    """The committed cases are wine glass and bowl (close, far) and the sphere, with the paper's times."""
+    rows = table1.load_cases()
+    gripper = {(r["object"], r["start"]): r for r in rows if r["robot"] == "gripper" and not r.get("group")}
+    assert set(gripper) == {("wineglass", "close"), ("wineglass", "far"), ("bowl", "close"), ("bowl", "far"),
+                            ("sphere", "close")}
+    paper_times = {key: (r["paper"] or {}).get("time_s") for key, r in gripper.items()}
+    assert paper_times == {("wineglass", "close"): 33.6, ("wineglass", "far"): 53.1, ("bowl", "close"): 17.8,
+                           ("bowl", "far"): 9.9, ("sphere", "close"): None}
+    assert all(r["oracle"] == "LSO" for r in rows)
+    humanoid = [r for r in rows if r.get("group") == "humanoid"]
+    assert {r["start"] for r in humanoid} == {"close", "far"}
+    assert {r["paper"]["time_s"] for r in humanoid} == {199.3, 246.3}
+
+
+def test_humanoid_rows_run_only_when_asked():
+    """Without the humanoid flag only ungrouped rows are selected; with it the humanoid rows join."""
+    rows = table1.load_cases()
+    without = table1.select_cases(rows, humanoid=False, only=None)
+    with_ = table1.select_cases(rows, humanoid=True, only=None)
+    assert all(not r.get("group") for r in without)
+    assert {r["name"] for r in with_} - {r["name"] for r in without} == {
+        r["name"] for r in rows if r.get("group") == "humanoid"
+    }
+    assert [r["name"] for r in table1.select_cases(rows, humanoid=False, only=["bowl"])] == [
+        "gripper_bowl_close", "gripper_bowl_far"]
+    with pytest.raises(InputError, match="no case matches"):
+        table1.select_cases(rows, humanoid=False, only=["teapot"])
+
+
+@pytest.mark.parametrize(
+    "content, message",
+    [(None, "not found"), ("[1,", "expected JSON"), ('{"cases": [{"name": "a"}]}', "lacks"),
+     ('{"cases": [' + ",".join(['{"name": "a", "robot": "r", "object": "o", "start": "close", "oracle": "LSO"}'] * 2)
+      + "]}", "twice")],
+)
+def test_bad_cases_file_is_input_error(tmp_path, content, message):
+    """A missing, malformed or incomplete cases file raises InputError naming the file."""
+    path = tmp_path / "cases.json"
+    if content is not None:
+        path.write_text(content)
+    with pytest.raises(InputError, match=message) as info:
+        table1.load_cases(path)
+    assert str(path) in str(info.value)
+
+
+def test_format_table_has_table_one_columns():
+    """The table carries Table I's columns, the paper's time beside ours, and a row for a failed case."""
+    row = {"name": "x", "robot": "gripper", "object": "bowl", "start": "far", "oracle": "LSO",
+           "paper": {"time_s": 9.9}, "status": "converged", "converged": True, "n_cloud_points": 100, "dof": 17,
+           "iterations": 8, "time_s": 1.234, "complementarity_gap": 1e-4, "balance_residual": 2e-3,
+           "penetration_m": 5e-4, "n_contacts": 7, "avg_index_points": 50.0, "avg_active_index_points": 4.5,
+           "check": "pass"}
+    error = {"name": "y", "robot": "gripper", "object": "teapot", "start": "close", "oracle": "LSO", "paper": None,
+             "status": "error", "error": "unknown object", "check": "n/a"}
+    text = table1.format_table([row, error])
+    header = text.splitlines()[0]
+    for column in ("case", "# in PC", "DoF", "start", "iters", "time (s)", "paper (s)", "comp gap", "bal res",
+                   "pen (m)", "# contacts", "avg index", "avg active", "check"):
+        assert column in header
+    assert "1.23" in text and "9.9" in text and "error" in text.splitlines()[-1]
+
+
+def test_main_runs_a_case_writes_json_and_fails_unconverged(tmp_path, capsys):
+    """One sphere row limited to one iteration: a progress line, its JSON, a summary, and exit 1."""
+    code = table1.main(["--only", "gripper_sphere_close", "--max-iters", "1", "--out-dir", str(tmp_path / "t"),
+                        "--summary", str(tmp_path / "summary.json")])
+    out = capsys.readouterr().out
+    assert code == 1
+    assert "[1/1] gripper_sphere_close: max_iterations" in out and "checker FAIL" in out
+    data = json.loads((tmp_path / "t" / "gripper_sphere_close.json").read_text())
+    assert data["status"] == "max_iterations" and data["settings"]["table1_case"] == "gripper_sphere_close"
+    summary = json.loads((tmp_path / "summary.json").read_text())
+    assert summary["all_converged_and_checked"] is False and len(summary["rows"]) == 1
+    assert summary["rows"][0]["check_failures"]
+
+
+def test_main_rejects_unknown_case_with_exit_2(capsys):
+    """--only naming no case is bad input: exit 2 with one error line."""
+    assert table1.main(["--only", "teapot"]) == 2
+    assert capsys.readouterr().err.startswith("table1: error:")
