@@ -36,8 +36,15 @@ CHECKER_DIR = REPO / "tests"
 SUMMARY_VERSION = 1
 
 #: optional per-case keys and the GraspCase field each sets
-_CASE_FIELDS = {"object_pose": "object_pose", "cloud_res": "cloud_res", "sdf_res": "sdf_res", "seed": "seed",
-                "mass": "mass", "com": "com", "friction": "friction"}
+_CASE_FIELDS = {
+    "object_pose": "object_pose",
+    "cloud_res": "cloud_res",
+    "sdf_res": "sdf_res",
+    "seed": "seed",
+    "mass": "mass",
+    "com": "com",
+    "friction": "friction",
+}
 _REQUIRED = ("name", "robot", "object", "start", "oracle")
 
 logger = logging.getLogger("table1")
@@ -95,12 +102,19 @@ def _load_checker():
     return check_grasp_result
 
 
-def run_case(row: dict, out_dir: Path, *, checker, solver: str, time_limit: float | None,
-             max_iters: int | None) -> dict:
+def run_case(
+    row: dict, out_dir: Path, *, checker, solver: str, time_limit: float | None, max_iters: int | None
+) -> dict:
     """Solve one row, write its JSON, check it; the table row (error rows carry 'error')."""
     started = time.perf_counter()
-    out = {"name": row["name"], "robot": row["robot"], "object": row["object"], "start": row["start"],
-           "oracle": row["oracle"], "paper": row.get("paper")}
+    out = {
+        "name": row["name"],
+        "robot": row["robot"],
+        "object": row["object"],
+        "start": row["start"],
+        "oracle": row["oracle"],
+        "paper": row.get("paper"),
+    }
     try:
         fields = {v: row[k] for k, v in _CASE_FIELDS.items() if row.get(k) is not None}
         for key in ("object_pose", "com"):
@@ -157,23 +171,67 @@ def _num(value, fmt: str) -> str:
 
 def format_table(rows: list[dict]) -> str:
     """Table I's columns, ours beside the paper's time, plus status and checker verdict."""
-    header = ("case", "# in PC", "DoF", "start", "iters", "time (s)", "paper (s)", "comp gap", "bal res",
-              "pen (m)", "# contacts", "avg index", "avg active", "status", "check")
+    header = (
+        "case",
+        "# in PC",
+        "DoF",
+        "start",
+        "iters",
+        "time (s)",
+        "paper (s)",
+        "comp gap",
+        "bal res",
+        "pen (m)",
+        "# contacts",
+        "avg index",
+        "avg active",
+        "status",
+        "check",
+    )
     lines = []
     for r in rows:
         paper = r.get("paper") or {}
         label = f"{r['robot']}, {r['object']}"
         if r.get("status") == "error":
-            lines.append((label, "-", "-", r["start"], "-", "-", _num(paper.get("time_s"), ".1f"),
-                          "-", "-", "-", "-", "-", "-", "error", r["check"]))
+            lines.append(
+                (
+                    label,
+                    "-",
+                    "-",
+                    r["start"],
+                    "-",
+                    "-",
+                    _num(paper.get("time_s"), ".1f"),
+                    "-",
+                    "-",
+                    "-",
+                    "-",
+                    "-",
+                    "-",
+                    "error",
+                    r["check"],
+                )
+            )
             continue
-        lines.append((
-            label, str(r["n_cloud_points"]), str(r["dof"]), r["start"], str(r["iterations"]),
-            _num(r["time_s"], ".2f"), _num(paper.get("time_s"), ".1f"), _num(r["complementarity_gap"], ".1e"),
-            _num(r["balance_residual"], ".1e"), _num(r["penetration_m"], ".1e"), str(r["n_contacts"]),
-            _num(r["avg_index_points"], ".1f"), _num(r["avg_active_index_points"], ".1f"),
-            r["status"], r["check"],
-        ))
+        lines.append(
+            (
+                label,
+                str(r["n_cloud_points"]),
+                str(r["dof"]),
+                r["start"],
+                str(r["iterations"]),
+                _num(r["time_s"], ".2f"),
+                _num(paper.get("time_s"), ".1f"),
+                _num(r["complementarity_gap"], ".1e"),
+                _num(r["balance_residual"], ".1e"),
+                _num(r["penetration_m"], ".1e"),
+                str(r["n_contacts"]),
+                _num(r["avg_index_points"], ".1f"),
+                _num(r["avg_active_index_points"], ".1f"),
+                r["status"],
+                r["check"],
+            )
+        )
     widths = [max(len(x[i]) for x in [header, *lines]) for i in range(len(header))]
     text = [header, tuple("-" * w for w in widths), *lines]
     return "\n".join("  ".join(c.ljust(w) for c, w in zip(x, widths)).rstrip() for x in text)
@@ -182,17 +240,23 @@ def format_table(rows: list[dict]) -> str:
 def _progress(i: int, n: int, r: dict) -> str:
     if r["status"] == "error":
         return f"[{i}/{n}] {r['name']}: error: {r['error']}"
-    line = (f"[{i}/{n}] {r['name']}: {r['status']} in {r['time_s']:.2f} s ({r['iterations']} iterations, "
-            f"{r['n_contacts']} contacts), checker {r['check']}  -> {r['json']}")
+    line = (
+        f"[{i}/{n}] {r['name']}: {r['status']} in {r['time_s']:.2f} s ({r['iterations']} iterations, "
+        f"{r['n_contacts']} contacts), checker {r['check']}  -> {r['json']}"
+    )
     return line + "".join(f"\n        {f}" for f in r["check_failures"][:4])
 
 
 def build_parser() -> argparse.ArgumentParser:
-    parser = argparse.ArgumentParser(prog="table1", description=__doc__,
-                                     formatter_class=argparse.RawDescriptionHelpFormatter)
+    """The command line (defaults: every ungrouped case, results under results/)."""
+    parser = argparse.ArgumentParser(
+        prog="table1", description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter
+    )
     parser.add_argument("--cases", type=Path, default=CASES_FILE, help="cases file (default: %(default)s)")
     parser.add_argument("--humanoid", action="store_true", help="also run the humanoid rows")
-    parser.add_argument("--only", nargs="+", metavar="NAME", help="run only the cases whose name contains NAME")
+    parser.add_argument(
+        "--only", nargs="+", metavar="NAME", help="run only the cases whose name contains NAME"
+    )
     parser.add_argument("--out-dir", type=Path, default=Path("results/table1"), help="per-case result JSONs")
     parser.add_argument("--summary", type=Path, default=Path("results/table1.json"), help="summary JSON")
     parser.add_argument("--solver", default="snopt", choices=["snopt", "ipopt"])
@@ -205,11 +269,14 @@ def build_parser() -> argparse.ArgumentParser:
 
 
 def main(argv: list[str] | None = None) -> int:
+    """Run the selected cases; the process exit code (see the module docstring)."""
     args = build_parser().parse_args(argv)
     level = logging.WARNING if args.verbose == 0 else logging.INFO if args.verbose == 1 else logging.DEBUG
     logging.basicConfig(level=level, format="%(levelname)s %(name)s: %(message)s")
     try:
-        rows = select_cases(load_cases(args.cases), humanoid=args.humanoid or humanoid_ready(), only=args.only)
+        rows = select_cases(
+            load_cases(args.cases), humanoid=args.humanoid or humanoid_ready(), only=args.only
+        )
     except InputError as e:
         print(f"table1: error: {e}", file=sys.stderr)
         return 2
@@ -223,8 +290,14 @@ def main(argv: list[str] | None = None) -> int:
     print(f"table1: {len(rows)} cases: {', '.join(r['name'] for r in rows)}", flush=True)
     try:
         for i, row in enumerate(rows, 1):
-            r = run_case(row, args.out_dir, checker=checker, solver=args.solver,
-                         time_limit=args.time_limit, max_iters=args.max_iters)
+            r = run_case(
+                row,
+                args.out_dir,
+                checker=checker,
+                solver=args.solver,
+                time_limit=args.time_limit,
+                max_iters=args.max_iters,
+            )
             done.append(r)
             print(_progress(i, len(rows), r), flush=True)
             if r["status"] == "interrupted":  # Ctrl-C inside the solver ends that solve, not the process
@@ -236,22 +309,33 @@ def main(argv: list[str] | None = None) -> int:
         print(f"table1: interrupted after {len(done)} of {len(rows)} cases", flush=True)
     print()
     print(format_table(done))
-    passed = bool(done) and not interrupted and len(done) == len(rows) and all(
-        r["converged"] and r["check"] == "pass" for r in done
+    passed = (
+        bool(done)
+        and not interrupted
+        and len(done) == len(rows)
+        and all(r["converged"] and r["check"] == "pass" for r in done)
     )
-    write_json({
-        "schema_version": SUMMARY_VERSION,
-        "time": datetime.datetime.now(datetime.timezone.utc).isoformat(timespec="seconds"),
-        "machine": {"python": platform.python_version(), "platform": platform.platform()},
-        "cases_file": str(args.cases),
-        "rows": done,
-        "interrupted": interrupted,
-        "all_converged_and_checked": passed,
-    }, args.summary)
-    print(f"\nsummary written to {args.summary}; "
-          + ("all rows converged and passed the checker" if passed else
-             f"{sum(r['converged'] and r['check'] == 'pass' for r in done)} of {len(rows)} rows converged "
-             "and passed the checker"))
+    write_json(
+        {
+            "schema_version": SUMMARY_VERSION,
+            "time": datetime.datetime.now(datetime.timezone.utc).isoformat(timespec="seconds"),
+            "machine": {"python": platform.python_version(), "platform": platform.platform()},
+            "cases_file": str(args.cases),
+            "rows": done,
+            "interrupted": interrupted,
+            "all_converged_and_checked": passed,
+        },
+        args.summary,
+    )
+    print(
+        f"\nsummary written to {args.summary}; "
+        + (
+            "all rows converged and passed the checker"
+            if passed
+            else f"{sum(r['converged'] and r['check'] == 'pass' for r in done)} of {len(rows)} rows "
+            "converged and passed the checker"
+        )
+    )
     if interrupted:
         return 130
     return 0 if passed else 1

@@ -50,7 +50,9 @@ def one_run(row: dict) -> dict:
     case = GraspCase(robot=row["robot"], object=row["object"], start=str(row["start"]))
     inputs = prepare_case(case)
     t1 = time.perf_counter()
-    result = solve_grasp(inputs.setup, inputs.q_start, oracle=row["oracle"], settings=inputs.solver_settings())
+    result = solve_grasp(
+        inputs.setup, inputs.q_start, oracle=row["oracle"], settings=inputs.solver_settings()
+    )
     t2 = time.perf_counter()
     return {
         "prepare_s": t1 - t0,
@@ -112,32 +114,59 @@ def main() -> int:
         note = f"{args.repeats} warm runs, {runs[0]['n_cloud_points']} cloud points"
         metrics += [
             Metric(f"{name}_solve_s", entry["solve_median_s"], "s", "lower", f"median solve, {note}"),
-            Metric(f"{name}_wall_s", entry["wall_median_s"], "s", "lower", "median prepare (warm cache) + solve"),
+            Metric(
+                f"{name}_wall_s", entry["wall_median_s"], "s", "lower", "median prepare (warm cache) + solve"
+            ),
             Metric(f"{name}_iterations", float(np.median([r["iterations"] for r in runs])), "", None),
             Metric(f"{name}_converged", entry["converged_fraction"], "fraction", "higher"),
         ]
         if cold is not None:
-            metrics.append(Metric(f"{name}_cold_wall_s", cold["wall_s"], "s", "lower",
-                                  f"fresh cache: prepare {cold['prepare_s']:.2f} s + solve {cold['solve_s']:.2f} s"))
+            metrics.append(
+                Metric(
+                    f"{name}_cold_wall_s",
+                    cold["wall_s"],
+                    "s",
+                    "lower",
+                    f"fresh cache: prepare {cold['prepare_s']:.2f} s + solve {cold['solve_s']:.2f} s",
+                )
+            )
         cold_text = "" if cold is None else f", cold {cold['wall_s']:.2f} s"
-        print(f"{name}: solve median {entry['solve_median_s']:.2f} s (min {solve.min():.2f}, max {solve.max():.2f}), "
-              f"warm wall {entry['wall_median_s']:.2f} s{cold_text}, converged {entry['converged_fraction']:.0%}",
-              flush=True)
+        print(
+            f"{name}: solve median {entry['solve_median_s']:.2f} s "
+            f"(min {solve.min():.2f}, max {solve.max():.2f}), warm wall {entry['wall_median_s']:.2f} s"
+            f"{cold_text}, converged {entry['converged_fraction']:.0%}",
+            flush=True,
+        )
     metrics.append(Metric("peak_rss_mb", peak_rss_mb(), "MB", "lower"))
 
-    header = ("case", "converged", "iters", "solve median (s)", "solve min-max (s)", "warm wall (s)",
-              "cold wall (s)", "cold prepare (s)", f"<= {TARGET_S:g} s")
+    header = (
+        "case",
+        "converged",
+        "iters",
+        "solve median (s)",
+        "solve min-max (s)",
+        "warm wall (s)",
+        "cold wall (s)",
+        "cold prepare (s)",
+        f"<= {TARGET_S:g} s",
+    )
     lines = []
     for e in table:
         solve = [r["solve_s"] for r in e["runs"]]
         cold = e["cold"]
-        lines.append((
-            e["case"], f"{sum(r['converged'] for r in e['runs'])}/{len(e['runs'])}",
-            f"{np.median([r['iterations'] for r in e['runs']]):g}", f"{e['solve_median_s']:.2f}",
-            f"{min(solve):.2f}-{max(solve):.2f}", f"{e['wall_median_s']:.2f}",
-            "-" if cold is None else f"{cold['wall_s']:.2f}", "-" if cold is None else f"{cold['prepare_s']:.2f}",
-            "yes" if e["target_met"] else "NO",
-        ))
+        lines.append(
+            (
+                e["case"],
+                f"{sum(r['converged'] for r in e['runs'])}/{len(e['runs'])}",
+                f"{np.median([r['iterations'] for r in e['runs']]):g}",
+                f"{e['solve_median_s']:.2f}",
+                f"{min(solve):.2f}-{max(solve):.2f}",
+                f"{e['wall_median_s']:.2f}",
+                "-" if cold is None else f"{cold['wall_s']:.2f}",
+                "-" if cold is None else f"{cold['prepare_s']:.2f}",
+                "yes" if e["target_met"] else "NO",
+            )
+        )
     widths = [max(len(x[i]) for x in [header, *lines]) for i in range(len(header))]
     print()
     for x in [header, tuple("-" * w for w in widths), *lines]:

@@ -1,6 +1,9 @@
-"""Shared, session-scoped grasp fixtures: coarse cases (3 mm cloud and SDFs, a temporary
-cache, quick to build) for the formulation tests, and one full solve at the paper's
-resolution (default cache, so warm after the first run) for the end-to-end checks."""
+"""Shared, session-scoped grasp fixtures.
+
+Coarse cases (3 mm cloud and SDFs, a temporary cache, quick to build) for the formulation
+tests, and one full solve at the paper's resolution (default cache, so warm after the first
+run) for the end-to-end checks.
+"""
 
 from __future__ import annotations
 

@@ -49,9 +49,25 @@ def assert_clean_error(code, err, *words):
 
 def start_values(**changes):
     """A comma-separated q of the gripper: base at the origin, joints 0, with named entries changed."""
-    order = ["base_roll", "base_pitch", "base_yaw", "base_x", "base_y", "base_z", "a_proximal_joint",
-             "a_medial_joint", "a_distal_joint", "scissor_b", "b_proximal_joint", "b_medial_joint",
-             "b_distal_joint", "scissor_c", "c_proximal_joint", "c_medial_joint", "c_distal_joint"]
+    order = [
+        "base_roll",
+        "base_pitch",
+        "base_yaw",
+        "base_x",
+        "base_y",
+        "base_z",
+        "a_proximal_joint",
+        "a_medial_joint",
+        "a_distal_joint",
+        "scissor_b",
+        "b_proximal_joint",
+        "b_medial_joint",
+        "b_distal_joint",
+        "scissor_c",
+        "c_proximal_joint",
+        "c_medial_joint",
+        "c_distal_joint",
+    ]
     q = [changes.get(name, 0.0) for name in order]
     return ",".join(str(v) for v in q)
 
@@ -83,7 +99,9 @@ def test_bad_input_exits_2_with_one_line(cli, argv, words):
     assert_clean_error(code, err, *words)
 
 
-@pytest.mark.parametrize("content", ['{"q": {"a_medial_joint": "abc"}}', '{"q": ["a", 1]}', "[1, 2", '{"q": 5}'])
+@pytest.mark.parametrize(
+    "content", ['{"q": {"a_medial_joint": "abc"}}', '{"q": ["a", 1]}', "[1, 2", '{"q": 5}']
+)
 def test_bad_start_file_exits_2(cli, tmp_path, content):
     """A start file that is not JSON, or whose values are not numbers, is bad input (exit 2), not a crash."""
     path = tmp_path / "start.json"
@@ -110,7 +128,7 @@ def test_not_converged_exits_1_and_writes_the_best_iterate(cli, tmp_path):
 
 
 def test_converged_exits_0(cli, tmp_path, monkeypatch):
-    """The wine glass from the close start (paper resolution, default cache) converges: exit 0, status converged."""
+    """The wine glass from the close start (paper resolution, default cache) converges: exit 0."""
     monkeypatch.delenv("SIPCC_DRAKE_CACHE")
     out_json = tmp_path / "glass.json"
     code, out, _ = cli("--object", "wineglass", "--start", "close", "--json", out_json)
@@ -133,12 +151,28 @@ def test_time_limit_is_honoured(cli, tmp_path):
 
 
 def test_object_out_of_reach_is_not_converged(cli, tmp_path):
-    """An object 100 m from the start cannot be reached in 20 iterations: not converged, exit 1, nothing held."""
+    """An object 100 m from the start cannot be reached in 20 iterations: not converged, exit 1."""
     start = tmp_path / "start.json"
     code, _, _ = cli("--object", "sphere", "--max-iters", "1", "--json", start, *COARSE)
     out_json = tmp_path / "away.json"
-    code, _, _ = cli("--object", "sphere", "--start", start, "--object-pose", "100", "0", "0", "0", "0", "0",
-                     "--max-iters", "20", "--json", out_json, *COARSE)
+    code, _, _ = cli(
+        "--object",
+        "sphere",
+        "--start",
+        start,
+        "--object-pose",
+        "100",
+        "0",
+        "0",
+        "0",
+        "0",
+        "0",
+        "--max-iters",
+        "20",
+        "--json",
+        out_json,
+        *COARSE,
+    )
     data = json.loads(out_json.read_text())
     assert code == 1 and data["status"] == "max_iterations"
     assert not data["contacts"]
@@ -148,7 +182,9 @@ def test_object_out_of_reach_is_not_converged(cli, tmp_path):
 def test_frictionless_sphere_ends(cli, tmp_path):
     """With friction 0 the run ends by itself; if it claims success, every force is purely normal."""
     out_json = tmp_path / "mu0.json"
-    code, _, _ = cli("--object", "sphere", "--friction", "0", "--max-iters", "30", "--json", out_json, *COARSE)
+    code, _, _ = cli(
+        "--object", "sphere", "--friction", "0", "--max-iters", "30", "--json", out_json, *COARSE
+    )
     data = json.loads(out_json.read_text())
     assert data["friction"] == 0.0
     assert code == (0 if data["status"] == "converged" and data["metrics"]["success"] else 1)
@@ -160,8 +196,14 @@ def test_frictionless_sphere_ends(cli, tmp_path):
 def test_shell_sees_exit_2_and_no_traceback(grasp_cache):
     """Run as a program, a missing mesh exits 2 with one stderr line and no traceback."""
     env = {**os.environ, "SIPCC_DRAKE_CACHE": str(grasp_cache)}
-    proc = subprocess.run([sys.executable, "-m", "apps.sipcc_grasp", "--object", "/nonexistent/m.obj", "--mass", "1"],
-                          cwd=REPO, env=env, capture_output=True, text=True, timeout=120)
+    proc = subprocess.run(
+        [sys.executable, "-m", "apps.sipcc_grasp", "--object", "/nonexistent/m.obj", "--mass", "1"],
+        cwd=REPO,
+        env=env,
+        capture_output=True,
+        text=True,
+        timeout=120,
+    )
     assert proc.returncode == 2
     assert proc.stderr.strip().startswith("sipcc-grasp: error:") and "Traceback" not in proc.stderr
     assert len(proc.stderr.strip().splitlines()) == 1
@@ -171,7 +213,13 @@ def test_shell_sees_exit_1_when_not_converged(grasp_cache, tmp_path):
     """Run as a program, --max-iters 1 exits 1 and the JSON it writes is strict JSON."""
     env = {**os.environ, "SIPCC_DRAKE_CACHE": str(grasp_cache)}
     out_json = tmp_path / "r.json"
-    proc = subprocess.run([sys.executable, "-m", "apps.sipcc_grasp", "--max-iters", "1", "--json", str(out_json),
-                           *COARSE], cwd=REPO, env=env, capture_output=True, text=True, timeout=120)
+    proc = subprocess.run(
+        [sys.executable, "-m", "apps.sipcc_grasp", "--max-iters", "1", "--json", str(out_json), *COARSE],
+        cwd=REPO,
+        env=env,
+        capture_output=True,
+        text=True,
+        timeout=120,
+    )
     assert proc.returncode == 1, proc.stderr
     json.loads(out_json.read_text(), parse_constant=lambda c: pytest.fail(f"non-strict JSON constant {c}"))

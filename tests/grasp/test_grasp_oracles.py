@@ -107,20 +107,25 @@ def test_lso_keeps_the_mvo_point_and_picks_within_the_neighbourhood(coarse_glass
 
 
 def test_gso_scores_at_least_as_well_as_lso(coarse_glass):
-    """GSO searches the whole cloud, so its extra point per link scores no worse than LSO's, and best overall."""
+    """GSO searches the whole cloud: its extra point per link scores best overall, so no worse than LSO's."""
     prepared, problem = coarse_glass
     settings = OracleSettings()
     lso, gso = LocalScoreOracle(settings), GlobalScoreOracle(settings)
     all_points = np.arange(len(problem.setup.cloud_W.points))
     for query in queries(prepared, problem, n=2, seed=1):
-        local, global_ = by_link(problem, lso.propose(problem, query)), by_link(problem, gso.propose(problem, query))
+        local, global_ = (
+            by_link(problem, lso.propose(problem, query)),
+            by_link(problem, gso.propose(problem, query)),
+        )
         assert local.keys() == global_.keys()
         for link in list(global_)[:5]:
             assert global_[link][0] == local[link][0]  # the same deepest point first
             best = lambda pts: score(problem, settings, query.x, query.balance_residual, link, pts).max()  # noqa: E731
             assert best(global_[link]) >= best(local[link]) - 1e-9
-            assert best(global_[link]) >= score(problem, settings, query.x, query.balance_residual, link,
-                                                all_points).max() - 1e-9
+            assert (
+                best(global_[link])
+                >= score(problem, settings, query.x, query.balance_residual, link, all_points).max() - 1e-9
+            )
 
 
 def test_max_link_distance_skips_far_links(coarse_glass):

@@ -39,7 +39,9 @@ def test_aggregate_reproduces_the_wrench_sum(coarse_glass):
     p = setup.cloud_W.points[points]
     D = force_directions(setup.cloud_W.normals[points], problem.num_edges)
     f = np.einsum("nr,nrj->nj", Z, D)
-    expected = np.r_[setup.mass * np.array([0, 0, -G]) + f.sum(axis=0), np.cross(p - setup.com_W, f).sum(axis=0)]
+    expected = np.r_[
+        setup.mass * np.array([0, 0, -G]) + f.sum(axis=0), np.cross(p - setup.com_W, f).sum(axis=0)
+    ]
     np.testing.assert_allclose(s0 + B @ Z.ravel(), expected, atol=1e-12)
     s, ds_dx, ds_dz = problem.aggregate(prepared.q_start, Y, Z)
     np.testing.assert_allclose(s, expected, atol=1e-12)
@@ -85,7 +87,7 @@ def test_constraint_is_the_signed_distance_and_values_agree(coarse_glass):
 
 
 def test_constraint_jacobian_matches_finite_differences(coarse_glass):
-    """d g / d q from constraint() equals central differences of constraint_values() where g is smooth."""
+    """D g / d q from constraint() equals central differences of constraint_values() where g is smooth."""
     prepared, problem = coarse_glass
     rng = np.random.default_rng(4)
     lower, upper = problem.variable_bounds()
@@ -102,7 +104,9 @@ def test_constraint_jacobian_matches_finite_differences(coarse_glass):
             for k in range(q.size):
                 e = np.zeros_like(q)
                 e[k] = h
-                cols.append((problem.constraint_values(q + e, Y) - problem.constraint_values(q - e, Y)) / (2 * h))
+                cols.append(
+                    (problem.constraint_values(q + e, Y) - problem.constraint_values(q - e, Y)) / (2 * h)
+                )
             return np.column_stack(cols)
 
         fd_small, fd_large = fd(1e-7), fd(1e-6)
@@ -129,7 +133,9 @@ def test_constraint_sparsity_covers_the_jacobian(coarse_glass):
     link_names = prepared.setup.link_names
     palm = problem.constraint_sparsity(problem.join(np.array([link_names.index("palm")]), np.array([0])))[0]
     assert {names[i] for i in np.flatnonzero(palm)} == {n for n in names if n.startswith("base_")}
-    tip = problem.constraint_sparsity(problem.join(np.array([link_names.index("a_distal")]), np.array([0])))[0]
+    tip = problem.constraint_sparsity(problem.join(np.array([link_names.index("a_distal")]), np.array([0])))[
+        0
+    ]
     moving = {names[i] for i in np.flatnonzero(tip)}
     assert {"a_proximal_joint", "a_medial_joint", "a_distal_joint"} <= moving
     assert not any(n.startswith(("b_", "c_", "scissor")) for n in moving)
@@ -146,7 +152,7 @@ def test_bounds_are_the_joint_limits(coarse_glass):
 
 
 def test_objective_gradient_and_closed_form(coarse_glass):
-    """objective() has the gradient of its finite differences and equals its closed form 0.5 x'Qx + b'x + c + w'z."""
+    """objective() has its finite-difference gradient and equals 0.5 x'Qx + b'x + c + w'z (closed form)."""
     prepared, problem = coarse_glass
     rng = np.random.default_rng(6)
     Y = random_index_points(problem, 5, seed=7)
@@ -154,11 +160,19 @@ def test_objective_gradient_and_closed_form(coarse_glass):
     x = prepared.q_start + rng.normal(scale=0.1, size=prepared.q_start.size)
     f, grad_x, grad_z = problem.objective(x, Y, Z)
     h = 1e-6
-    fd_x = [(problem.objective(x + h * e, Y, Z)[0] - problem.objective(x - h * e, Y, Z)[0]) / (2 * h)
-            for e in np.eye(x.size)]
+    fd_x = [
+        (problem.objective(x + h * e, Y, Z)[0] - problem.objective(x - h * e, Y, Z)[0]) / (2 * h)
+        for e in np.eye(x.size)
+    ]
     np.testing.assert_allclose(grad_x, fd_x, atol=1e-7)
-    fd_z = [(problem.objective(x, Y, Z + h * e.reshape(Z.shape))[0]
-             - problem.objective(x, Y, Z - h * e.reshape(Z.shape))[0]) / (2 * h) for e in np.eye(Z.size)]
+    fd_z = [
+        (
+            problem.objective(x, Y, Z + h * e.reshape(Z.shape))[0]
+            - problem.objective(x, Y, Z - h * e.reshape(Z.shape))[0]
+        )
+        / (2 * h)
+        for e in np.eye(Z.size)
+    ]
     np.testing.assert_allclose(grad_z, fd_z, atol=1e-7)
     Q, b, c, w = problem.objective_closed_form(Y)
     np.testing.assert_allclose(f, 0.5 * x @ Q @ x + b @ x + c + w @ Z.ravel(), rtol=1e-10)

@@ -18,7 +18,7 @@ IDENT = re.compile(r"^[A-Za-z_][A-Za-z0-9_]*$")
 
 def _section(text: str, heading: str) -> str:
     start = text.index(heading)
-    rest = text[start + len(heading):]
+    rest = text[start + len(heading) :]
     end = re.search(r"^#{2,3} ", rest, flags=re.M)
     return rest[: end.start()] if end else rest
 
@@ -49,8 +49,14 @@ def documented_schema() -> dict:
     contacts = [_ticks(r[0])[0] for r in _table_rows(_section(text, "### `contacts[]`"))]
     metrics = [_ticks(r[0])[0] for r in _table_rows(_section(text, "### `metrics`"))]
     history = _ticks(_section(text, "### `history[]`").replace("\n", " "))
-    return {"top": top, "nested": nested, "values": values, "contacts": contacts, "metrics": metrics,
-            "history": history}
+    return {
+        "top": top,
+        "nested": nested,
+        "values": values,
+        "contacts": contacts,
+        "metrics": metrics,
+        "history": history,
+    }
 
 
 def assert_schema(data: dict) -> None:
@@ -61,7 +67,9 @@ def assert_schema(data: dict) -> None:
     for field, keys in schema["nested"].items():
         items = data[field] if isinstance(data[field], list) else [data[field]]
         for item in items:
-            assert not [k for k in keys if k not in item], f"{field}: missing {[k for k in keys if k not in item]}"
+            assert not [k for k in keys if k not in item], (
+                f"{field}: missing {[k for k in keys if k not in item]}"
+            )
     for field, allowed in schema["values"].items():
         if field == "status":
             assert data[field] in allowed
@@ -97,8 +105,9 @@ def assert_consistent(data: dict) -> None:
     assert data["n_cloud_points"] > 0
     assert data["avg_index_points"] >= data["avg_active_index_points"] >= 0
     m = data["metrics"]
-    assert m["success"] == (m["penetration_m"] < 1e-3 and m["complementarity_gap"] < 1e-2
-                            and m["balance_residual"] < 1e-2)
+    assert m["success"] == (
+        m["penetration_m"] < 1e-3 and m["complementarity_gap"] < 1e-2 and m["balance_residual"] < 1e-2
+    )
 
 
 def strict_json(data: dict) -> dict:
@@ -109,9 +118,24 @@ def strict_json(data: dict) -> dict:
 def test_schema_doc_parses():
     """The schema document yields the fields the issue requires (a guard on the parser itself)."""
     schema = documented_schema()
-    for field in ("status", "time_s", "iterations", "robot", "q", "links", "object", "gravity_W", "friction",
-                  "contacts", "metrics", "history", "settings", "n_cloud_points", "avg_index_points",
-                  "avg_active_index_points"):
+    for field in (
+        "status",
+        "time_s",
+        "iterations",
+        "robot",
+        "q",
+        "links",
+        "object",
+        "gravity_W",
+        "friction",
+        "contacts",
+        "metrics",
+        "history",
+        "settings",
+        "n_cloud_points",
+        "avg_index_points",
+        "avg_active_index_points",
+    ):
         assert field in schema["top"]
     assert schema["nested"]["links"] == ["name", "mesh", "X_WL"]
     assert {"point_W", "normal_W", "force_W", "distance", "link"} <= set(schema["contacts"])

@@ -12,8 +12,9 @@ COARSE = 3e-3
 
 
 def prepared(grasp_cache, obj, start, **kw):
-    return prepare_case(GraspCase(object=obj, start=start, cloud_res=COARSE, sdf_res=COARSE, **kw),
-                        cache_dir=grasp_cache)
+    return prepare_case(
+        GraspCase(object=obj, start=start, cloud_res=COARSE, sdf_res=COARSE, **kw), cache_dir=grasp_cache
+    )
 
 
 def palm_face(prep, q):
@@ -47,7 +48,7 @@ def test_starts_do_not_penetrate(starts):
 
 
 def test_far_start_is_further_than_close(starts):
-    """The far start's palm face and its nearest link are both further from the object than the close start's."""
+    """The far start's palm face and nearest link are both further from the object than the close start's."""
     close, far = starts
     com = close.setup.com_W
     d_close = np.linalg.norm(palm_face(close, close.q_start)[0] - com)

@@ -14,11 +14,21 @@ def test_cases_file_has_the_gripper_rows_of_table_one():
     """The committed cases are wine glass and bowl (close, far) and the sphere, with the paper's times."""
     rows = table1.load_cases()
     gripper = {(r["object"], r["start"]): r for r in rows if r["robot"] == "gripper" and not r.get("group")}
-    assert set(gripper) == {("wineglass", "close"), ("wineglass", "far"), ("bowl", "close"), ("bowl", "far"),
-                            ("sphere", "close")}
+    assert set(gripper) == {
+        ("wineglass", "close"),
+        ("wineglass", "far"),
+        ("bowl", "close"),
+        ("bowl", "far"),
+        ("sphere", "close"),
+    }
     paper_times = {key: (r["paper"] or {}).get("time_s") for key, r in gripper.items()}
-    assert paper_times == {("wineglass", "close"): 33.6, ("wineglass", "far"): 53.1, ("bowl", "close"): 17.8,
-                           ("bowl", "far"): 9.9, ("sphere", "close"): None}
+    assert paper_times == {
+        ("wineglass", "close"): 33.6,
+        ("wineglass", "far"): 53.1,
+        ("bowl", "close"): 17.8,
+        ("bowl", "far"): 9.9,
+        ("sphere", "close"): None,
+    }
     assert all(r["oracle"] == "LSO" for r in rows)
     humanoid = [r for r in rows if r.get("group") == "humanoid"]
     assert {r["start"] for r in humanoid} == {"close", "far"}
@@ -35,16 +45,26 @@ def test_humanoid_rows_run_only_when_asked():
         r["name"] for r in rows if r.get("group") == "humanoid"
     }
     assert [r["name"] for r in table1.select_cases(rows, humanoid=False, only=["bowl"])] == [
-        "gripper_bowl_close", "gripper_bowl_far"]
+        "gripper_bowl_close",
+        "gripper_bowl_far",
+    ]
     with pytest.raises(InputError, match="no case matches"):
         table1.select_cases(rows, humanoid=False, only=["teapot"])
 
 
 @pytest.mark.parametrize(
     "content, message",
-    [(None, "not found"), ("[1,", "expected JSON"), ('{"cases": [{"name": "a"}]}', "lacks"),
-     ('{"cases": [' + ",".join(['{"name": "a", "robot": "r", "object": "o", "start": "close", "oracle": "LSO"}'] * 2)
-      + "]}", "twice")],
+    [
+        (None, "not found"),
+        ("[1,", "expected JSON"),
+        ('{"cases": [{"name": "a"}]}', "lacks"),
+        (
+            '{"cases": ['
+            + ",".join(['{"name": "a", "robot": "r", "object": "o", "start": "close", "oracle": "LSO"}'] * 2)
+            + "]}",
+            "twice",
+        ),
+    ],
 )
 def test_bad_cases_file_is_input_error(tmp_path, content, message):
     """A missing, malformed or incomplete cases file raises InputError naming the file."""
@@ -58,25 +78,74 @@ def test_bad_cases_file_is_input_error(tmp_path, content, message):
 
 def test_format_table_has_table_one_columns():
     """The table carries Table I's columns, the paper's time beside ours, and a row for a failed case."""
-    row = {"name": "x", "robot": "gripper", "object": "bowl", "start": "far", "oracle": "LSO",
-           "paper": {"time_s": 9.9}, "status": "converged", "converged": True, "n_cloud_points": 100, "dof": 17,
-           "iterations": 8, "time_s": 1.234, "complementarity_gap": 1e-4, "balance_residual": 2e-3,
-           "penetration_m": 5e-4, "n_contacts": 7, "avg_index_points": 50.0, "avg_active_index_points": 4.5,
-           "check": "pass"}
-    error = {"name": "y", "robot": "gripper", "object": "teapot", "start": "close", "oracle": "LSO", "paper": None,
-             "status": "error", "error": "unknown object", "check": "n/a"}
+    row = {
+        "name": "x",
+        "robot": "gripper",
+        "object": "bowl",
+        "start": "far",
+        "oracle": "LSO",
+        "paper": {"time_s": 9.9},
+        "status": "converged",
+        "converged": True,
+        "n_cloud_points": 100,
+        "dof": 17,
+        "iterations": 8,
+        "time_s": 1.234,
+        "complementarity_gap": 1e-4,
+        "balance_residual": 2e-3,
+        "penetration_m": 5e-4,
+        "n_contacts": 7,
+        "avg_index_points": 50.0,
+        "avg_active_index_points": 4.5,
+        "check": "pass",
+    }
+    error = {
+        "name": "y",
+        "robot": "gripper",
+        "object": "teapot",
+        "start": "close",
+        "oracle": "LSO",
+        "paper": None,
+        "status": "error",
+        "error": "unknown object",
+        "check": "n/a",
+    }
     text = table1.format_table([row, error])
     header = text.splitlines()[0]
-    for column in ("case", "# in PC", "DoF", "start", "iters", "time (s)", "paper (s)", "comp gap", "bal res",
-                   "pen (m)", "# contacts", "avg index", "avg active", "check"):
+    for column in (
+        "case",
+        "# in PC",
+        "DoF",
+        "start",
+        "iters",
+        "time (s)",
+        "paper (s)",
+        "comp gap",
+        "bal res",
+        "pen (m)",
+        "# contacts",
+        "avg index",
+        "avg active",
+        "check",
+    ):
         assert column in header
     assert "1.23" in text and "9.9" in text and "error" in text.splitlines()[-1]
 
 
 def test_main_runs_a_case_writes_json_and_fails_unconverged(tmp_path, capsys):
     """One sphere row limited to one iteration: a progress line, its JSON, a summary, and exit 1."""
-    code = table1.main(["--only", "gripper_sphere_close", "--max-iters", "1", "--out-dir", str(tmp_path / "t"),
-                        "--summary", str(tmp_path / "summary.json")])
+    code = table1.main(
+        [
+            "--only",
+            "gripper_sphere_close",
+            "--max-iters",
+            "1",
+            "--out-dir",
+            str(tmp_path / "t"),
+            "--summary",
+            str(tmp_path / "summary.json"),
+        ]
+    )
     out = capsys.readouterr().out
     assert code == 1
     assert "[1/1] gripper_sphere_close: max_iterations" in out and "checker FAIL" in out
