@@ -49,11 +49,14 @@ RESOLUTION_NOTE = (
 )
 SOLVER_OVERRIDES = {
     "termination": {"penetration_tolerance": 5e-4, "complementarity_gap_tolerance": 5e-3},
+    "mpcc": {"major_step_limit": 0.05},
 }
 OVERRIDES_NOTE = (
     "the success test asks half the paper's penetration (0.5 mm) and gap (5e-3 N*m), leaving "
     "the other half for the difference between the sampled geometry and the exact meshes; "
-    "balance keeps the paper's 0.01."
+    "balance keeps the paper's 0.01. SNOPT's major step limit 0.05 (default 0.02, relative to "
+    "1 + ||q||): 6-9 outer iterations instead of 10-14 over three cloud seeds, both starts "
+    "(0.1 took up to 24)."
 )
 
 
