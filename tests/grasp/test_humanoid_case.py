@@ -118,3 +118,15 @@ def test_close_case_converges_and_passes_the_checker(close_solve):
     assert report.n_force_contacts >= 3
     assert len(report.self_penetration_m) > 500  # unfiltered link pairs were checked, not skipped
     assert report.max_self_penetration_m < 1e-3
+
+
+def test_close_solution_has_no_self_collision_anywhere(close_case, close_solve):
+    """At the solution no unfiltered pair of any robot links (legs and head too) interpenetrates."""
+    result, _ = close_solve
+    scene = close_case.setup.scene
+    context = scene.diagram.CreateDefaultContext()
+    scene.plant.SetPositions(scene.plant.GetMyMutableContextFromRoot(context), result.q)
+    query = scene.scene_graph.get_query_output_port().Eval(scene.scene_graph.GetMyContextFromRoot(context))
+    pairs = query.ComputeSignedDistancePairwiseClosestPoints(0.01)
+    assert pairs  # the hands are near each other and the torso: some pairs are within 1 cm
+    assert min(pair.distance for pair in pairs) > -1e-4
