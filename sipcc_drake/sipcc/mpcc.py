@@ -223,6 +223,7 @@ def build_mpcc(
     *,
     major_iterations: int | None = None,
     complementarity_weight: float | None = None,
+    trust_region: float | None = None,
 ) -> MpccProgram:
     """Instantiate problem (3) at the index set Y (N, p), warm-started from x_k (n,), Z_k (N, r).
 
@@ -244,10 +245,11 @@ def build_mpcc(
     bindings: dict[str, Any] = {}
 
     lb, ub = (np.asarray(b, dtype=float).ravel() for b in problem.variable_bounds())
-    if settings.trust_region is not None:
+    radius = settings.trust_region if trust_region is None else trust_region
+    if radius is not None:
         centre = np.clip(x_k, lb, ub)
-        lb = np.maximum(lb, centre - settings.trust_region)
-        ub = np.minimum(ub, centre + settings.trust_region)
+        lb = np.maximum(lb, centre - radius)
+        ub = np.minimum(ub, centre + radius)
     bindings["x_bounds"] = prog.AddBoundingBoxConstraint(lb, ub, x_vars)
 
     z_flat = Z_vars.ravel()

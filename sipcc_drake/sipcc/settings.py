@@ -197,6 +197,9 @@ class LineSearchSettings:
     #: also queue, for the next index set, the deepest points of the full step (alpha = 1) that
     #: reach g_min, not only those of the accepted point (ours; the paper: accepted point only).
     queue_full_step_penetration: bool = False
+    #: the full step's points at or below this g are queued (units of g); 0 = any violation, since
+    #: even a shallow one the MPCC cannot see makes the line search fail again and again.
+    full_step_queue_threshold: float = 0.0
     #: at most this many such points per group (problem.violating_points) (count).
     max_queued_per_group: int = 8
     #: lower bound on mu_k (units of f per unit of weighted violation).
@@ -236,6 +239,12 @@ class MpccSettings:
     #: half-width of a box on x around x_k intersected with the bounds (units of x, one value for
     #: every entry); None = no box.
     trust_region: float | None = None
+    #: with a trust region: its half-width is multiplied by this after an outer iteration whose
+    #: line search found no decrease (so the next MPCC proposes a shorter, different step), and
+    #: divided by it (up to trust_region) after a full step was accepted; 1 = fixed (ours).
+    trust_region_shrink: float = 1.0
+    #: the half-width never goes below this (units of x).
+    trust_region_min: float = 1e-4
     #: SNOPT "Major feasibility tolerance" / Ipopt constr_viol_tol; None = solver default.
     feasibility_tolerance: float | None = 1e-6
     #: SNOPT "Major optimality tolerance" / Ipopt tol; None = solver default.

@@ -233,6 +233,7 @@ def solve_sipcc(
 
     try:
         rho_stage, endpoint_balance = 0, math.inf
+        radius = settings.mpcc.trust_region
         for k in range(term.max_outer_iterations):
             # ----- exchange, then the g_min points queued by the last line search --------------
             clock.check()
@@ -274,6 +275,7 @@ def solve_sipcc(
             mpcc = build_mpcc(
                 problem, x, Y_next, Z_next, tau, settings.mpcc, major_iterations=major,
                 complementarity_weight=rho,
+                trust_region=radius,
             )
             clock.add("mpcc_build", t0)
             t0 = time.perf_counter()
@@ -295,15 +297,21 @@ def solve_sipcc(
             )
             search = _line_search(problem, extra, ls, start, step.x_d, step.Z_d, mu_prev)
             mu_prev = search.mu
+            if radius is not None and settings.mpcc.trust_region_shrink < 1.0:
+                if not search.accepted:
+                    radius = max(radius * settings.mpcc.trust_region_shrink, settings.mpcc.trust_region_min)
+                elif search.alpha == 1.0:
+                    radius = min(radius / settings.mpcc.trust_region_shrink, settings.mpcc.trust_region)
             # g_min rule (Alg. 1 lines 22-23): the point is taken either way, so guard whichever is.
             deep = search.ev.g_star <= ls.penetration_limit
             if np.any(deep):
                 queued = search.ev.Y_star[deep]
             if ls.queue_full_step_penetration and search.full_step is not None:
                 # Where the full step went too deep is where the next MPCC needs index points.
-                if np.any(search.full_step.g_star <= ls.penetration_limit):
+                threshold = ls.full_step_queue_threshold
+                if np.any(search.full_step.g_star <= threshold):
                     deep_full = problem.violating_points(
-                        search.full_step.x, ls.penetration_limit, ls.max_queued_per_group
+                        search.full_step.x, threshold, ls.max_queued_per_group
                     )
                     queued = np.vstack([queued, np.asarray(deep_full, float).reshape(-1, p)])
             step_norm = search.alpha * float(np.linalg.norm(step.x_d - x))
