@@ -88,7 +88,7 @@ def check_against_reference(distance, configurations, rng):
 
 
 def test_toy_batched_equals_reference(toy):
-    """On the toy hand (RPY base, offset finger mesh), batched values are bitwise and gradients to 1e-13 the per-link ones."""
+    """On the toy hand (RPY base, offset finger mesh), values equal the per-link ones bitwise, gradients to 1e-13."""
     rng = np.random.default_rng(0)
     qs = [np.r_[rng.uniform(-1.2, 1.2, 3), rng.uniform(-0.03, 0.03, 3) + [0, 0, 0.03], rng.uniform(-1, 1)]
           for _ in range(5)]
@@ -149,7 +149,7 @@ def test_gripper_batched_equals_reference(gripper):
 
 @pytest.mark.parametrize("fixture", ["toy", pytest.param("gripper", marks=requires_gripper)])
 def test_block_search_equals_cell_search(fixture, request, monkeypatch):
-    """Searching large boxes block by block finds exactly the points (and deepest points) of the cell-by-cell scan."""
+    """Searching large boxes block by block finds exactly the points and deepest points of the cell scan."""
     import sipcc_drake.geometry.robot_distance as robot_distance
 
     distance = request.getfixturevalue(fixture)

@@ -74,7 +74,9 @@ def configurations(prepared, n, seed):
         yield q, residual
 
 
-@pytest.mark.parametrize("settings", [OracleSettings(), OracleSettings(distance_scale=0.002, lso_neighbourhood=500)])
+@pytest.mark.parametrize(
+    "settings", [OracleSettings(), OracleSettings(distance_scale=0.002, lso_neighbourhood=500)]
+)
 def test_lso_chooses_the_reference_points(case, settings):
     """LocalScoreOracle.propose equals the plain per-link argmax over each neighbourhood."""
     prepared, problem = case
@@ -99,7 +101,7 @@ def test_gso_chooses_the_reference_points(case):
 
 
 def test_nearest_points_is_the_k_nearest_set(case):
-    """RobotObjectDistance.nearest_points returns the KD-tree's k nearest (as a set) with their squared distances."""
+    """nearest_points returns the KD-tree's k nearest (as a set) with their squared distances."""
     prepared, _ = case
     distance, cloud = prepared.setup.distance, prepared.setup.cloud_W
     rng = np.random.default_rng(2)
