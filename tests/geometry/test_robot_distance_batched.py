@@ -88,7 +88,7 @@ def check_against_reference(distance, configurations, rng):
 
 
 def test_toy_batched_equals_reference(toy):
-    """On the toy hand (RPY base, offset finger mesh), values equal the per-link ones bitwise, gradients to 1e-13."""
+    """On the toy hand (RPY base, offset mesh), values equal the per-link ones exactly, gradients to 1e-13."""
     rng = np.random.default_rng(0)
     qs = [np.r_[rng.uniform(-1.2, 1.2, 3), rng.uniform(-0.03, 0.03, 3) + [0, 0, 0.03], rng.uniform(-1, 1)]
           for _ in range(5)]
