@@ -20,7 +20,7 @@ from PIL import Image
 from pydrake.geometry import Meshcat
 from viz_helpers import SCREENSHOTS, small_solve
 
-from sipcc_drake.viz import GraspFrame, GraspViewer, write_result_html
+from sipcc_drake.viz import GraspFrame, GraspViewer, ViewerSettings, write_result_html
 
 WINDOW = (1024, 768)
 # --run-all-compositor-stages-before-draw: without it, chromium 156 hung in 3 of 10 runs of a
@@ -109,9 +109,12 @@ def empty_page(chromium, tmp_path_factory):
 
 
 def test_result_page_shows_robot_and_object(chromium, empty_page, tmp_path):
-    """The result page differs from an empty Meshcat page and shows the dark robot and the blue object."""
-    _, result, frames = small_solve()
-    html = write_result_html(result, SCREENSHOTS / "browser_result.html", frames=frames)
+    """A converged grasp's page shows the dark robot, the blue object, loaded points and force arrows."""
+    _, result, frames = small_solve(max_iters=100)
+    assert result.converged, result.sipcc.reason
+    # a fast animation, so the screenshot is taken on the final frame
+    html = write_result_html(result, SCREENSHOTS / "browser_result.html", frames=frames,
+                             settings=ViewerSettings(seconds_per_frame=0.1))
     image = screenshot(chromium, html, SCREENSHOTS / "browser_result.png", tmp_path, 5000)
     png = SCREENSHOTS / "browser_result.png"
     assert image.shape[:2] == (WINDOW[1], WINDOW[0])
@@ -121,9 +124,8 @@ def test_result_page_shows_robot_and_object(chromium, empty_page, tmp_path):
     assert dark_fraction(image) > 0.02, f"no robot (dark pixels {dark_fraction(image):.2%}): {png}"
     assert dark_fraction(empty_page) < 0.005
     assert bluish_fraction(image) > 0.005, f"no object (bluish pixels {bluish_fraction(image):.2%}): {png}"
-    final = frames[-1] if result.sipcc.returned_iteration == len(frames) - 1 else None
-    if final is not None and final.carrying.any():
-        assert count(image, "green") > 30, f"loaded index points not visible: {png}"
+    assert count(image, "green") > 30, f"loaded index points not visible: {png}"
+    assert count(image, "warm") > 30, f"force arrows not visible: {png}"
 
 
 def test_arrows_render_in_the_browser(chromium, tmp_path):
