@@ -44,6 +44,37 @@ def default_margin(resolution: float) -> float:
     return max(4.0 * resolution, 5e-3)
 
 
+
+def interpolate_corners(c: np.ndarray, f: np.ndarray, d: np.ndarray, grad: np.ndarray | None) -> None:
+    """Trilinear value and gradient from a cell's 8 corner values, written in place.
+
+    c: (8, n) corner values, corner index 4x + 2y + z. f: (3, n) fractions in the cell.
+    d: (n,) out, the value. grad: (3, n) out or None, the gradient in cell units (divide by the
+    voxel size for metres). Shared by SignedDistanceField and SignedDistanceFieldSet.
+    """
+    fx, fy, fz = f
+    # lerp along z, then y, then x
+    dz = c[1::2] - c[0::2]  # (4, n), rows 2x + y
+    cz = dz * fz
+    cz += c[0::2]
+    dy = cz[1::2] - cz[0::2]  # (2, n), rows x
+    cy = dy * fy
+    cy += cz[0::2]
+    dx = cy[1] - cy[0]
+    np.multiply(dx, fx, out=d)
+    d += cy[0]
+    if grad is not None:
+        grad[0] = dx
+        np.subtract(dy[1], dy[0], out=grad[1])
+        grad[1] *= fx
+        grad[1] += dy[0]
+        dzy = dz[1::2] - dz[0::2]
+        dzy *= fy
+        dzy += dz[0::2]
+        np.subtract(dzy[1], dzy[0], out=grad[2])
+        grad[2] *= fx
+        grad[2] += dzy[0]
+
 @dataclass(eq=False)
 class SignedDistanceField:
     """Signed distance to a closed mesh on a regular grid, in the mesh frame G.
@@ -169,28 +200,8 @@ class SignedDistanceField:
         flat += base[1] * self._strides[1]
         flat += base[2]
         c = np.take(self.values, self._offsets_col + flat).astype(np.float64)  # (8, n)
-        fx, fy, fz = f
-        # corner c = 4x + 2y + z; lerp along z, then y, then x
-        dz = c[1::2] - c[0::2]  # (4, n), rows 2x + y
-        cz = dz * fz
-        cz += c[0::2]
-        dy = cz[1::2] - cz[0::2]  # (2, n), rows x
-        cy = dy * fy
-        cy += cz[0::2]
-        dx = cy[1] - cy[0]
-        np.multiply(dx, fx, out=d)
-        d += cy[0]
+        interpolate_corners(c, f, d, grad)
         if grad is not None:
-            grad[0] = dx
-            np.subtract(dy[1], dy[0], out=grad[1])
-            grad[1] *= fx
-            grad[1] += dy[0]
-            dzy = dz[1::2] - dz[0::2]
-            dzy *= fy
-            dzy += dz[0::2]
-            np.subtract(dzy[1], dzy[0], out=grad[2])
-            grad[2] *= fx
-            grad[2] += dzy[0]
             grad *= self._inv_h
         outside = np.flatnonzero(np.any(u != uc, axis=0))
         if outside.size:

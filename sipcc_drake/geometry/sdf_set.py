@@ -16,7 +16,7 @@ from collections.abc import Sequence
 import numpy as np
 
 from sipcc_drake.errors import InputError
-from sipcc_drake.geometry.sdf import _CORNERS, _QUERY_CHUNK, SignedDistanceField
+from sipcc_drake.geometry.sdf import _CORNERS, _QUERY_CHUNK, SignedDistanceField, interpolate_corners
 
 
 class SignedDistanceFieldSet:
@@ -140,27 +140,8 @@ class SignedDistanceFieldSet:
         flat += base[1] * ic[9]
         flat += base[2]
         c = np.take(self.values, ic[0:8] + flat).astype(np.float64)  # (8, n)
-        fx, fy, fz = f
-        dz = c[1::2] - c[0::2]
-        cz = dz * fz
-        cz += c[0::2]
-        dy = cz[1::2] - cz[0::2]
-        cy = dy * fy
-        cy += cz[0::2]
-        dx = cy[1] - cy[0]
-        np.multiply(dx, fx, out=d)
-        d += cy[0]
+        interpolate_corners(c, f, d, grad)
         if grad is not None:
-            grad[0] = dx
-            np.subtract(dy[1], dy[0], out=grad[1])
-            grad[1] *= fx
-            grad[1] += dy[0]
-            dzy = dz[1::2] - dz[0::2]
-            dzy *= fy
-            dzy += dz[0::2]
-            np.subtract(dzy[1], dzy[0], out=grad[2])
-            grad[2] *= fx
-            grad[2] += dzy[0]
             grad *= inv_h
         off_grid = u != uc
         outside = np.flatnonzero(off_grid.any(axis=0))
