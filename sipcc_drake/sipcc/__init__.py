@@ -9,6 +9,7 @@ from sipcc_drake.sipcc.evaluation import (
 )
 from sipcc_drake.sipcc.mpcc import MpccProgram, MpccStep, build_mpcc, solve_mpcc
 from sipcc_drake.sipcc.oracle import DeepestPointOracle, Oracle, OracleQuery
+from sipcc_drake.sipcc.polish import PolishedForces, polish_forces
 from sipcc_drake.sipcc.problem import SipccProblem
 from sipcc_drake.sipcc.result import (
     IterationRecord,
@@ -22,6 +23,7 @@ from sipcc_drake.sipcc.result import (
 from sipcc_drake.sipcc.settings import (
     ComplementaritySchedule,
     ExchangeSettings,
+    ForcePolishSettings,
     LineSearchSettings,
     MeritWeights,
     MpccSettings,
@@ -35,6 +37,7 @@ __all__ = [
     "DeepestPointOracle",
     "ExchangeSettings",
     "ExtraConstraints",
+    "ForcePolishSettings",
     "IterationRecord",
     "LineSearchSettings",
     "MeritWeights",
@@ -43,6 +46,7 @@ __all__ = [
     "MpccStep",
     "Oracle",
     "OracleQuery",
+    "PolishedForces",
     "PhaseTimings",
     "PointEvaluation",
     "SipccMetrics",
@@ -57,6 +61,7 @@ __all__ = [
     "evaluate_success",
     "merit",
     "metrics_from_evaluation",
+    "polish_forces",
     "solve_mpcc",
     "solve_sipcc",
     "violation_vector",
