@@ -7,6 +7,7 @@ panel of the Meshcat controls scrubs it frame by frame (one frame per outer iter
 
 from __future__ import annotations
 
+import logging
 import os
 from pathlib import Path
 from typing import Any
@@ -18,6 +19,17 @@ from sipcc_drake.viz.frames import GraspFrame
 from sipcc_drake.viz.meshcat_view import GraspViewer
 from sipcc_drake.viz.result_json import check_result_json, frames_from_result_json, scene_from_result_json
 from sipcc_drake.viz.settings import ViewerSettings
+
+
+def _quiet_meshcat() -> Meshcat:
+    """A Meshcat only used to export HTML: its "listening at" notice would mislead, so it is muted."""
+    drake_logger = logging.getLogger("drake")
+    level = drake_logger.level
+    drake_logger.setLevel(logging.WARNING)
+    try:
+        return Meshcat()
+    finally:
+        drake_logger.setLevel(level)
 
 
 def record_frames(viewer: GraspViewer, frames: list[GraspFrame]) -> None:
@@ -63,7 +75,7 @@ def write_result_html(data_or_result: Any, path: str | os.PathLike, *, frames: l
     else:
         source = data_or_result
     own = meshcat is None
-    meshcat = Meshcat() if own else meshcat
+    meshcat = _quiet_meshcat() if own else meshcat
     try:
         viewer = GraspViewer(source, meshcat=meshcat, settings=settings)
         record_frames(viewer, result_frames(data_or_result, viewer, frames))
