@@ -136,9 +136,7 @@ class GraspResult:
         context = plant.CreateDefaultContext()
         plant.SetPositions(context, self.q)
         names = scene.q_names()
-        base = scene.plant.get_body(scene.root_body_index) if hasattr(scene, "root_body_index") else None
-        root = base if base is not None else _root_body(plant, scene.robot_instance)
-        X_WB = plant.EvalBodyPoseInWorld(context, root)
+        X_WB = plant.EvalBodyPoseInWorld(context, scene.base_body)
         quat = X_WB.rotation().ToQuaternion()
         joints = {}
         for index in plant.GetJointIndices(scene.robot_instance):
@@ -207,14 +205,6 @@ class GraspResult:
             "avg_index_points": float(sip.avg_index_before_exchange),
             "avg_active_index_points": float(sip.avg_index_after_exchange),
         }
-
-
-def _root_body(plant, instance):
-    for index in plant.GetJointIndices(instance):
-        joint = plant.get_joint(index)
-        if joint.parent_body().index() == plant.world_body().index():
-            return joint.child_body()
-    return plant.get_body(plant.GetBodyIndices(instance)[0])
 
 
 def _filtered_pairs(scene, link_names: list[str]) -> list[list[str]]:
