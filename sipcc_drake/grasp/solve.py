@@ -43,6 +43,9 @@ def default_grasp_solver_settings() -> SipccSettings:
             weights=MeritWeights(constraint=1e3, max_violation=1e3, extra=1e3),
             stay_on_failure=True,
             queue_full_step_penetration=True,
+            # down to alpha = 0.8**20 ~ 0.01: a stalled grasp (balance just above the test, the
+            # MPCC's full step rejected again and again) often still gains on a short step
+            max_backtracks=20,
         ),
         # Penetration is tested at 0.5 mm, stricter than the paper's 1 mm: the solver sees the
         # object at its cloud points through trilinear SDFs, the independent check sees exact
