@@ -37,6 +37,9 @@ def default_grasp_solver_settings() -> SipccSettings:
             complementarity_elastic_growth=2.0,
             complementarity_elastic_balance_gate=0.01,
             complementarity_elastic_relax=True,
+            # late MPCCs (high rho) need more than 50 majors to find a balanced set of real
+            # contacts; with 50 they stop unbalanced and rho cycles up and down
+            major_iterations_max=100,
         ),
         line_search=LineSearchSettings(
             # metres of penetration weigh like newtons of imbalance at the millimetre scale
