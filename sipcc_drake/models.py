@@ -176,23 +176,26 @@ def _unknown_name(kind: str, name: str, registry: dict[str, str], suffixes: tupl
                       f"or a path to a file ending in {', '.join(suffixes)}")
 
 
+def _name_or_path(kind: str, what: str, text: str, registry: dict[str, str],
+                  suffixes: tuple[str, ...]) -> tuple[Path, str]:
+    """(path, name) of a built-in name or a file path with an accepted suffix; ModelError otherwise."""
+    if text in registry:
+        return models_dir() / registry[text], text
+    path = Path(text)
+    if path.suffix == "":
+        raise _unknown_name(kind, text, registry, suffixes)
+    if path.suffix.lower() not in suffixes:
+        raise ModelError(f"{what} {text!r} has unsupported suffix {path.suffix!r}; "
+                         f"accepted: {', '.join(suffixes)}")
+    return path, path.stem
+
+
 def resolve_robot(name_or_path: str | os.PathLike, *, floating_base: bool = True) -> RobotModel:
     """A built-in robot by name (see ROBOTS) or a .urdf/.sdf file by path.
 
     Raises ModelError for an unknown name, an unsupported suffix or a missing file.
     """
-    text = str(name_or_path)
-    if text in ROBOTS:
-        path = models_dir() / ROBOTS[text]
-        name = text
-    else:
-        path = Path(text)
-        if path.suffix == "":
-            raise _unknown_name("robot", text, ROBOTS, ROBOT_SUFFIXES)
-        if path.suffix.lower() not in ROBOT_SUFFIXES:
-            raise ModelError(f"robot description {text!r} has unsupported suffix {path.suffix!r}; "
-                             f"accepted: {', '.join(ROBOT_SUFFIXES)}")
-        name = path.stem
+    path, name = _name_or_path("robot", "robot description", str(name_or_path), ROBOTS, ROBOT_SUFFIXES)
     _require_file(path, "robot description")
     return RobotModel(name=name, description_path=path.resolve(), floating_base=floating_base,
                       couplings=_couplings_of(path), base_frame_rpy=_base_frame_rpy(path))
@@ -337,16 +340,7 @@ def resolve_object(name_or_path: str | os.PathLike, mass: float | None = None,
     """
     text = str(name_or_path)
     accepted = OBJECT_DESCRIPTION_SUFFIXES + MESH_SUFFIXES
-    if text in OBJECTS:
-        path, name = models_dir() / OBJECTS[text], text
-    else:
-        path = Path(text)
-        if path.suffix == "":
-            raise _unknown_name("object", text, OBJECTS, accepted)
-        if path.suffix.lower() not in accepted:
-            raise ModelError(f"object file {text!r} has unsupported suffix {path.suffix!r}; "
-                             f"accepted: {', '.join(accepted)}")
-        name = path.stem
+    path, name = _name_or_path("object", "object file", text, OBJECTS, accepted)
     suffix = path.suffix.lower()
     description: Path | None = None
     data: dict = {}
