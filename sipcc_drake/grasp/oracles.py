@@ -28,7 +28,7 @@ class _GraspOracle(Oracle):
         self.settings = settings
 
     def propose(self, problem: GraspProblem, query: OracleQuery) -> np.ndarray:
-        Y_star, g_star = problem.deepest_points(query.x)
+        Y_star, g_star = query.deepest if query.deepest is not None else problem.deepest_points(query.x)
         links, points = problem.split(Y_star)
         chosen_links, chosen_points = [], []
         for link, point, g in zip(links, points, g_star):
