@@ -82,6 +82,10 @@ class PointEvaluation:
         return self.Z[:, problem.normal_force_index]
 
 
+#: ``deepest`` argument of evaluate_point that skips the whole-domain query (no groups).
+NO_DEEPEST = (np.zeros((0, 0)), np.zeros(0))
+
+
 def evaluate_point(
     problem: SipccProblem,
     x: np.ndarray,
@@ -94,14 +98,11 @@ def evaluate_point(
 ) -> PointEvaluation:
     """Evaluate g, the deepest points, h, s, the extra constraints and f afresh at (x, Y, Z).
 
-    deepest: ``problem.deepest_points(x)`` already computed at this same x (reused, not recomputed).
+    deepest: ``problem.deepest_points(x)`` already computed at this same x (reused, not recomputed);
+    pass ``NO_DEEPEST`` to leave the max-violation term out (a lower bound of the merit).
     """
     N = len(Y)
-    if N:
-        g, _ = problem.constraint(x, Y)
-        g = np.asarray(g, dtype=float).ravel()
-    else:
-        g = np.zeros(0)
+    g = np.asarray(problem.constraint_values(x, Y), dtype=float).ravel() if N else np.zeros(0)
     Y_star, g_star = deepest if deepest is not None else problem.deepest_points(x)
     g_star = np.asarray(g_star, dtype=float).ravel()
     if N and problem.force_dim:

@@ -60,6 +60,10 @@ class SipccProblem(abc.ABC):
         violated / penetrating).
         """
 
+    def constraint_values(self, x: np.ndarray, Y: np.ndarray) -> np.ndarray:
+        """(N,) g(x, y_i) without the Jacobian (merit and success tests need only values)."""
+        return np.asarray(self.constraint(x, Y)[0], dtype=float).ravel()
+
     def constraint_sparsity(self, Y: np.ndarray) -> np.ndarray:
         """(N, n) bool: which entries of x each g(x, y_i) may depend on (for any x)."""
         return np.ones((len(Y), self.num_variables), dtype=bool)

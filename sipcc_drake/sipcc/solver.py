@@ -25,7 +25,13 @@ from dataclasses import dataclass
 import numpy as np
 
 from sipcc_drake.errors import InputError
-from sipcc_drake.sipcc.evaluation import ExtraConstraints, PointEvaluation, evaluate_point, violation_vector
+from sipcc_drake.sipcc.evaluation import (
+    NO_DEEPEST,
+    ExtraConstraints,
+    PointEvaluation,
+    evaluate_point,
+    violation_vector,
+)
 from sipcc_drake.sipcc.mpcc import build_mpcc, solve_mpcc
 from sipcc_drake.sipcc.oracle import Oracle, OracleQuery
 from sipcc_drake.sipcc.polish import polish_forces
@@ -184,13 +190,23 @@ def _line_search(
         mu = max(ls.mu_floor, mu_prev)
     phi0 = start.f + mu * v_norm
     alpha, backtracks, full_step = 1.0, 0, None
+    tolerance = 1e-12 * max(1.0, abs(phi0))
     while True:
         x_t = x + alpha * dx
         Z_t = np.maximum(Z + alpha * dZ, 0.0)
+        if full_step is not None and backtracks < ls.max_backtracks:
+            # The max-violation term only adds to ||v||_1: a trial already worse without it is
+            # rejected before the whole-domain query.
+            cheap = evaluate_point(problem, x_t, Y, Z_t, extra, deepest=NO_DEEPEST)
+            phi_low = cheap.f + mu * float(np.abs(violation_vector(problem, cheap, ls.weights)).sum())
+            if phi_low > phi0 + tolerance:
+                alpha *= ls.shrink
+                backtracks += 1
+                continue
         ev = evaluate_point(problem, x_t, Y, Z_t, extra)
         full_step = ev if full_step is None else full_step
         phi = ev.f + mu * float(np.abs(violation_vector(problem, ev, ls.weights)).sum())
-        if phi <= phi0 + 1e-12 * max(1.0, abs(phi0)):
+        if phi <= phi0 + tolerance:
             return _LineSearch(x_t, Z_t, ev, phi, mu, alpha, True, backtracks, full_step)
         if backtracks >= ls.max_backtracks:
             if ls.stay_on_failure:  # no trial decreased the merit: keep the iterate
