@@ -177,3 +177,24 @@ def test_objective_gradient_and_closed_form(coarse_glass):
     Q, b, c, w = problem.objective_closed_form(Y)
     np.testing.assert_allclose(f, 0.5 * x @ Q @ x + b @ x + c + w @ Z.ravel(), rtol=1e-10)
     assert f > 0 and np.all(grad_z.reshape(Z.shape)[:, : problem.num_edges] == 0)
+
+
+def test_violating_points_are_penetrating_capped_per_link_and_spread(coarse_sphere):
+    """After pushing the gripper into the sphere, violating_points returns only penetrating points,
+    at most the cap per link, the deepest one of each link first, and no two alike."""
+    prepared, problem = coarse_sphere
+    q = prepared.q_start.copy()
+    names = prepared.setup.scene.q_names()
+    q[names.index("base_x")] += 0.04  # 4 cm towards the sphere: fingers and palm go in
+    _, g_star = problem.deepest_points(q)
+    assert np.sum(g_star < 0) >= 2
+    Y = problem.violating_points(q, 0.0, 5)
+    links, points = problem.split(Y)
+    g = problem.constraint_values(q, Y)
+    assert len(Y) > 0 and np.all(g <= 0.0)
+    for link in np.unique(links):
+        mine = links == link
+        assert mine.sum() <= 5
+        assert np.isclose(g[mine][0], g_star[link])  # the deepest first
+        assert len(np.unique(points[mine])) == mine.sum()
+    assert set(np.unique(links)) == set(np.flatnonzero(g_star <= 0.0))
