@@ -7,12 +7,10 @@ Exit status: 0 converged (the paper's success test holds), 1 not converged
 from __future__ import annotations
 
 import argparse
-import json
 import logging
 import sys
 from pathlib import Path
 
-import numpy as np
 
 from apps._common import print_summary, write_json
 from sipcc_drake.grasp.case import GraspCase, prepare_case

@@ -25,7 +25,7 @@ from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
-from pydrake.math import RigidTransform, RollPitchYaw, RotationMatrix
+from pydrake.math import RigidTransform, RotationMatrix
 
 from sipcc_drake.errors import InputError, ModelError
 
@@ -116,9 +116,7 @@ def start_configuration(
     X_WB = palm_pose(points_W, com_W, palm, settings.approach_W, standoff)
     if kind == "far":
         a = _unit(settings.approach_W)
-        turn = RotationMatrix.MakeZRotation(settings.far_yaw) @ RotationMatrix(
-            RollPitchYaw(0.0, 0.0, 0.0)
-        )
+        turn = RotationMatrix.MakeZRotation(settings.far_yaw)
         roll = RotationMatrix(_axis_angle(a, settings.far_roll))
         R = turn @ roll @ X_WB.rotation()
         # Turn about the object's centre of mass, so the palm still faces it.
