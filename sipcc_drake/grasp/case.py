@@ -124,10 +124,13 @@ def prepare_case(case: GraspCase, *, cache_dir: str | Path | None = None) -> Pre
     sidecar = grasp_sidecar_path(robot.description_path)
     defaults = _read_sidecar(sidecar)
     # Palm fields are optional: a robot with only named starts (the humanoid) has none.
-    palm = PalmSpec.load(sidecar) if "palm_normal_B" in defaults else None
+    palm = PalmSpec.from_dict(defaults, sidecar) if "palm_normal_B" in defaults else None
+    paper = DiscretizationSettings()
     disc = DiscretizationSettings(
-        cloud_spacing=case.cloud_res if case.cloud_res is not None else defaults.get("cloud_spacing", 1e-3),
-        sdf_resolution=case.sdf_res if case.sdf_res is not None else defaults.get("sdf_resolution", 8e-4),
+        cloud_spacing=case.cloud_res if case.cloud_res is not None
+        else defaults.get("cloud_spacing", paper.cloud_spacing),
+        sdf_resolution=case.sdf_res if case.sdf_res is not None
+        else defaults.get("sdf_resolution", paper.sdf_resolution),
     )
     settings = GraspSettings(discretization=disc, contact=ContactSettings(friction=case.friction))
     setup = build_grasp_setup(

@@ -63,7 +63,14 @@ class PalmSpec:
         if not path.is_file():
             raise ModelError(f"grasp sidecar {path} not found: it says where the palm is")
         try:
-            data = json.loads(path.read_text())
+            return PalmSpec.from_dict(json.loads(path.read_text()), path)
+        except json.JSONDecodeError as e:
+            raise ModelError(f"grasp sidecar {path}: not valid JSON ({e})") from e
+
+    @staticmethod
+    def from_dict(data: dict, path: Path) -> "PalmSpec":
+        """The palm fields of a parsed sidecar (path names it in errors)."""
+        try:
             return PalmSpec(
                 normal_B=_unit(data["palm_normal_B"]),
                 closing_B=_unit(data["palm_closing_B"]),
@@ -71,7 +78,7 @@ class PalmSpec:
                 half_extents=tuple(float(v) for v in data["palm_half_extents"]),
                 joints={k: dict(data[f"joints_{k}"]) for k in ("close", "far")},
             )
-        except (KeyError, TypeError, ValueError, json.JSONDecodeError) as e:
+        except (KeyError, TypeError, ValueError) as e:
             raise ModelError(f"grasp sidecar {path}: missing or bad field ({e})") from e
 
 
