@@ -7,7 +7,7 @@ result all go through :func:`evaluate_point`.
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 
 import numpy as np
 from pydrake.solvers import MathematicalProgram
@@ -129,6 +129,15 @@ def evaluate_point(
         f=float(f),
         df_dx=np.asarray(df_dx, dtype=float).ravel() if with_gradient else None,
         df_dZ=np.asarray(df_dZ, dtype=float).ravel() if with_gradient else None,
+    )
+
+
+def with_deepest(problem: SipccProblem, ev: PointEvaluation) -> PointEvaluation:
+    """ev (evaluated with NO_DEEPEST) completed by the whole-domain query at its x."""
+    Y_star, g_star = problem.deepest_points(ev.x)
+    g_star = np.asarray(g_star, dtype=float).ravel()
+    return replace(
+        ev, g_star=g_star, Y_star=np.asarray(Y_star, dtype=float).reshape(len(g_star), problem.index_dim)
     )
 
 

@@ -36,6 +36,9 @@ from sipcc_drake.sipcc.settings import MpccSettings
 
 logger = logging.getLogger(__name__)
 
+#: up to this many index points the conic rows are handed to Drake as a dense block diagonal.
+_DENSE_CONIC_MAX_POINTS = 8
+
 
 def _split(v: np.ndarray) -> tuple[np.ndarray, np.ndarray | None]:
     """Values and derivative seed of an evaluator input (seed None for floats)."""
@@ -44,9 +47,17 @@ def _split(v: np.ndarray) -> tuple[np.ndarray, np.ndarray | None]:
     return np.asarray(v, dtype=float), None
 
 
+_IDENTITIES: dict[int, np.ndarray] = {}
+
+
 def _is_identity(seed: np.ndarray) -> bool:
     n, m = seed.shape
-    return n == m and np.count_nonzero(seed) == n and bool(np.all(seed.diagonal() == 1.0))
+    if n != m:
+        return False
+    eye = _IDENTITIES.get(n)
+    if eye is None:
+        eye = _IDENTITIES[n] = np.eye(n)
+    return np.array_equal(seed, eye)
 
 
 def _pack(values: np.ndarray, jacobian: np.ndarray, seed: np.ndarray | None) -> np.ndarray:
@@ -259,13 +270,18 @@ def build_mpcc(
         m_h = A.shape[1] if A.ndim == 3 else 0
         if m_h:
             # Block diagonal, built column by column: column i*r + b holds A[i, :, b] in rows i*m_h + a.
-            rows = (np.arange(N)[:, None, None] * m_h + np.arange(m_h)[None, None, :]).repeat(r, axis=1)
-            A_sparse = sp.csc_matrix(
-                (A.transpose(0, 2, 1).ravel(), rows.ravel(), np.arange(0, N * r * m_h + 1, m_h)),
-                shape=(N * m_h, N * r),
-            )
+            if N <= _DENSE_CONIC_MAX_POINTS:  # scipy's sparse constructor costs more than it saves
+                A_block = np.zeros((N, m_h, N, r))
+                A_block[np.arange(N), :, np.arange(N), :] = A
+                A_block = A_block.reshape(N * m_h, N * r)
+            else:
+                rows = (np.arange(N)[:, None, None] * m_h + np.arange(m_h)[None, None, :]).repeat(r, axis=1)
+                A_block = sp.csc_matrix(
+                    (A.transpose(0, 2, 1).ravel(), rows.ravel(), np.arange(0, N * r * m_h + 1, m_h)),
+                    shape=(N * m_h, N * r),
+                )
             bindings["conic"] = prog.AddLinearConstraint(
-                A_sparse, np.zeros(N * m_h), np.full(N * m_h, np.inf), z_flat
+                A_block, np.zeros(N * m_h), np.full(N * m_h, np.inf), z_flat
             )
 
     aggregate_evaluator = None

@@ -162,9 +162,12 @@ class PhaseTimings:
     mpcc_solve: float = 0.0
     line_search: float = 0.0
     other: float = 0.0
+    #: of the phases above (exchange, line search, other), the time inside the problem's own
+    #: functions (g, the deepest points, s, f): the problem's work, not the loop's.
+    problem_evaluation: float = 0.0
 
     def total(self) -> float:
-        """Sum over the phases."""
+        """Sum over the (disjoint) phases; problem_evaluation is part of them."""
         return self.oracle + self.exchange + self.mpcc_build + self.mpcc_solve + self.line_search + self.other
 
 
@@ -206,6 +209,15 @@ class SipccResult:
             return 0.0
         return 1.0 - (self.timings.mpcc_solve + self.timings.oracle) / self.total_time_s
 
+    @property
+    def loop_fraction(self) -> float:
+        """Share of the total time in the loop's own code: outside the MPCC solves, the oracle and
+        the problem's functions (what an implementation of Algorithm 1 adds to the problem's work)."""
+        if self.total_time_s <= 0:
+            return 0.0
+        t = self.timings
+        return 1.0 - (t.mpcc_solve + t.oracle + t.problem_evaluation) / self.total_time_s
+
     def summary(self) -> dict[str, Any]:
         """A JSON-friendly digest (no arrays)."""
         return {
@@ -216,6 +228,7 @@ class SipccResult:
             "metrics": asdict(self.metrics),
             "timings": asdict(self.timings),
             "overhead_fraction": self.overhead_fraction,
+            "loop_fraction": self.loop_fraction,
             "avg_index_before_exchange": self.avg_index_before_exchange,
             "avg_index_after_exchange": self.avg_index_after_exchange,
             "avg_index_points": self.avg_index_points,

@@ -21,6 +21,7 @@ import math
 import time
 from collections.abc import Callable
 from dataclasses import dataclass
+from typing import Any
 
 import numpy as np
 
@@ -31,6 +32,7 @@ from sipcc_drake.sipcc.evaluation import (
     PointEvaluation,
     evaluate_point,
     violation_vector,
+    with_deepest,
 )
 from sipcc_drake.sipcc.mpcc import build_mpcc, solve_mpcc
 from sipcc_drake.sipcc.oracle import Oracle, OracleQuery
@@ -88,6 +90,14 @@ class _Clock:
         setattr(self.timings, phase, getattr(self.timings, phase) + dt)
         return dt
 
+    def problem_call(self, fn: Callable[..., Any], *args: Any, **kwargs: Any) -> Any:
+        """fn(*args, **kwargs), its time counted as problem evaluation (inside the current phase)."""
+        t0 = time.perf_counter()
+        try:
+            return fn(*args, **kwargs)
+        finally:
+            self.timings.problem_evaluation += time.perf_counter() - t0
+
 
 def _dedup(
     problem: SipccProblem, existing: np.ndarray, candidates: np.ndarray, separation: float, limit: int | None
@@ -95,15 +105,19 @@ def _dedup(
     """Candidates at least `separation` from existing points and from each other (in order)."""
     if len(candidates) == 0:
         return candidates
+    if separation <= 0:
+        return candidates if limit is None else candidates[:limit]
     chosen: list[int] = []
     far_from_existing = np.ones(len(candidates), dtype=bool)
-    if len(existing) and separation > 0:
+    if len(existing):
         far_from_existing = np.all(problem.index_distance(candidates, existing) >= separation, axis=1)
-    among = problem.index_distance(candidates, candidates) if separation > 0 else None
+    if len(candidates) == 1:
+        return candidates[far_from_existing][: limit if limit is not None else 1]
+    among = problem.index_distance(candidates, candidates)
     for j in np.flatnonzero(far_from_existing):
         if limit is not None and len(chosen) >= limit:
             break
-        if among is not None and chosen and np.any(among[j, chosen] < separation):
+        if chosen and np.any(among[j, chosen] < separation):
             continue
         chosen.append(int(j))
     return candidates[chosen]
@@ -151,7 +165,11 @@ class _LineSearch:
 
 
 def _supported(
-    problem: SipccProblem, extra: ExtraConstraints, term: TerminationSettings, ev: PointEvaluation
+    problem: SipccProblem,
+    extra: ExtraConstraints,
+    term: TerminationSettings,
+    ev: PointEvaluation,
+    evaluate: Callable[..., PointEvaluation] = evaluate_point,
 ) -> tuple[np.ndarray, PointEvaluation]:
     """The forces of ev with those at points farther than force_support_distance zeroed.
 
@@ -167,7 +185,7 @@ def _supported(
         return Z, ev
     Z = Z.copy()
     Z[apart] = 0.0
-    return Z, evaluate_point(problem, ev.x, ev.Y, Z, extra, deepest=(ev.Y_star, ev.g_star))
+    return Z, evaluate(problem, ev.x, ev.Y, Z, extra, deepest=(ev.Y_star, ev.g_star))
 
 
 def _line_search(
@@ -178,8 +196,17 @@ def _line_search(
     x_d: np.ndarray,
     Z_d: np.ndarray,
     mu_prev: float,
+    evaluate: Callable[..., PointEvaluation] = evaluate_point,
+    complete: Callable[[SipccProblem, PointEvaluation], PointEvaluation] = with_deepest,
+    evaluate_g: Callable[[np.ndarray, np.ndarray], np.ndarray] | None = None,
 ) -> _LineSearch:
-    """Backtrack from start = (x_k, Y, Z_k) (evaluated with its gradient) towards (x_d, Z_d)."""
+    """Backtrack from start = (x_k, Y, Z_k) (evaluated with its gradient) towards (x_d, Z_d).
+
+    evaluate / complete / evaluate_g: evaluate_point, with_deepest and problem.constraint_values
+    (the loop passes timed versions).
+    """
+    evaluate_g = evaluate_g or problem.constraint_values
+    probes = np.zeros((0, problem.index_dim))
     x, Y, Z = start.x, start.Y, start.Z
     dx, dZ = x_d - x, Z_d - Z
     v_norm = float(np.abs(violation_vector(problem, start, ls.weights)).sum())
@@ -194,20 +221,34 @@ def _line_search(
     while True:
         x_t = x + alpha * dx
         Z_t = np.maximum(Z + alpha * dZ, 0.0)
-        if full_step is not None and backtracks < ls.max_backtracks:
-            # The max-violation term only adds to ||v||_1: a trial already worse without it is
-            # rejected before the whole-domain query.
-            cheap = evaluate_point(problem, x_t, Y, Z_t, extra, deepest=NO_DEEPEST)
-            phi_low = cheap.f + mu * float(np.abs(violation_vector(problem, cheap, ls.weights)).sum())
+        if full_step is None:
+            ev = full_step = evaluate(problem, x_t, Y, Z_t, extra)
+            probes = np.vstack([start.Y_star, full_step.Y_star])
+        else:
+            # A lower bound of phi before the whole-domain query: the max-violation term is at least
+            # the deepest penetration among points already known (Y, the deepest points at x_k and
+            # at the full step), since g* <= g(x_t, y) for every y. A trial already worse is rejected.
+            cheap = evaluate(problem, x_t, Y, Z_t, extra, deepest=NO_DEEPEST)
+            deepest_known = min(0.0, float(cheap.g.min()) if cheap.g.size else 0.0)
+            if len(probes):
+                deepest_known = min(deepest_known, float(evaluate_g(x_t, probes).min()))
+            phi_low = (
+                cheap.f
+                + mu * float(np.abs(violation_vector(problem, cheap, ls.weights)).sum())
+                - mu * ls.weights.max_violation * deepest_known
+            )
             if phi_low > phi0 + tolerance:
-                alpha *= ls.shrink
-                backtracks += 1
-                continue
-        ev = evaluate_point(problem, x_t, Y, Z_t, extra)
-        full_step = ev if full_step is None else full_step
+                if backtracks < ls.max_backtracks:
+                    alpha *= ls.shrink
+                    backtracks += 1
+                    continue
+                if ls.stay_on_failure:  # the last trial fails too: keep the iterate
+                    return _LineSearch(x, Z, start, phi0, mu, 0.0, False, backtracks, full_step)
+            ev = complete(problem, cheap)
         phi = ev.f + mu * float(np.abs(violation_vector(problem, ev, ls.weights)).sum())
         if phi <= phi0 + tolerance:
             return _LineSearch(x_t, Z_t, ev, phi, mu, alpha, True, backtracks, full_step)
+        probes = np.vstack([probes, ev.Y_star[ev.g_star < 0.0]])  # where this trial penetrated
         if backtracks >= ls.max_backtracks:
             if ls.stay_on_failure:  # no trial decreased the merit: keep the iterate
                 return _LineSearch(x, Z, start, phi0, mu, 0.0, False, backtracks, full_step)
@@ -238,8 +279,14 @@ def solve_sipcc(
     extra = ExtraConstraints(problem)
     p, r = problem.index_dim, problem.force_dim
 
+    def evaluate(*args: Any, **kwargs: Any) -> PointEvaluation:
+        return clock.problem_call(evaluate_point, *args, **kwargs)
+
+    def complete(*args: Any) -> PointEvaluation:
+        return clock.problem_call(with_deepest, *args)
+
     Y, Z = np.zeros((0, p)), np.zeros((0, r))
-    ev = evaluate_point(problem, x, Y, Z, extra)
+    ev = evaluate(problem, x, Y, Z, extra)
     metrics, passed = metrics_from_evaluation(problem, ev, term)
     best = (metrics.scaled_violation(term), metrics.objective, x, Y, Z, -1)
     history: list[IterationRecord] = []
@@ -261,7 +308,7 @@ def solve_sipcc(
             Y_base = np.vstack([Y_kept, queued])
             s0 = np.zeros(0)
             if problem.num_aggregate:
-                s0 = np.asarray(problem.aggregate(x, Y_kept, Z_kept)[0], float).ravel()
+                s0 = np.asarray(clock.problem_call(problem.aggregate, x, Y_kept, Z_kept)[0], float).ravel()
             clock.add("exchange", t0)
             # ----- oracle (the deepest points at x are known from the last evaluation) ---------
             clock.check()
@@ -297,9 +344,6 @@ def solve_sipcc(
             t0 = time.perf_counter()
             step = solve_mpcc(mpcc, settings.mpcc)
             clock.add("mpcc_solve", t0)
-            if r and problem.num_aggregate:
-                # how well the MPCC's own endpoint balances (gates the complementarity penalty)
-                endpoint_balance = float(np.linalg.norm(problem.aggregate(step.x_d, Y_next, step.Z_d)[0]))
             last_mpcc = f"{step.status} ({step.solver} code {step.info})"
             infeasible = step.status == "infeasible"
             consecutive_infeasible = consecutive_infeasible + 1 if infeasible else 0
@@ -308,10 +352,17 @@ def solve_sipcc(
             # ----- line search on the merit ----------------------------------------------------
             clock.check()
             t0 = time.perf_counter()
-            start = evaluate_point(
+            if r and problem.num_aggregate:
+                # how well the MPCC's own endpoint balances (gates the complementarity penalty)
+                s_d = clock.problem_call(problem.aggregate, step.x_d, Y_next, step.Z_d)[0]
+                endpoint_balance = float(np.linalg.norm(s_d))
+            start = evaluate(
                 problem, x, Y_next, Z_next, extra, with_gradient=True, deepest=(ev.Y_star, ev.g_star)
             )
-            search = _line_search(problem, extra, ls, start, step.x_d, step.Z_d, mu_prev)
+            search = _line_search(
+                problem, extra, ls, start, step.x_d, step.Z_d, mu_prev, evaluate=evaluate, complete=complete,
+                evaluate_g=lambda x_t, Y_t: clock.problem_call(problem.constraint_values, x_t, Y_t),
+            )
             mu_prev = search.mu
             if radius is not None and settings.mpcc.trust_region_shrink < 1.0:
                 if not search.accepted:
@@ -326,20 +377,20 @@ def solve_sipcc(
                 # Where the full step went too deep is where the next MPCC needs index points.
                 threshold = ls.full_step_queue_threshold
                 if np.any(search.full_step.g_star <= threshold):
-                    deep_full = problem.violating_points(
-                        search.full_step.x, threshold, ls.max_queued_per_group
+                    deep_full = clock.problem_call(
+                        problem.violating_points, search.full_step.x, threshold, ls.max_queued_per_group
                     )
                     queued = np.vstack([queued, np.asarray(deep_full, float).reshape(-1, p)])
             step_norm = search.alpha * float(np.linalg.norm(step.x_d - x))
             x, Y, Z, ev = search.x, Y_next, search.Z, search.ev
-            Z, ev = _supported(problem, extra, term, ev)
+            Z, ev = _supported(problem, extra, term, ev, evaluate)
             metrics, passed = metrics_from_evaluation(problem, ev, term, step_norm)
             polish = settings.polish
             if polish.enabled and r and metrics.penetration < term.penetration_tolerance:
                 # adopted only when it passes the test and balances better than the iterate
                 polished = polish_forces(problem, Y, ev.g, Z, polish.support_distance, polish.gap_weight)
                 if polished.success and polished.balance_residual < metrics.balance_residual:
-                    ev_p = evaluate_point(problem, x, Y, polished.Z, extra, deepest=(ev.Y_star, ev.g_star))
+                    ev_p = evaluate(problem, x, Y, polished.Z, extra, deepest=(ev.Y_star, ev.g_star))
                     metrics_p, passed_p = metrics_from_evaluation(problem, ev_p, term, step_norm)
                     if passed_p:
                         Z, ev, metrics, passed = polished.Z, ev_p, metrics_p, True
@@ -431,8 +482,8 @@ def solve_sipcc(
     else:
         _, _, x_out, Y_out, Z_out, returned = best
     step_norm = history[returned].step_norm if returned >= 0 else math.nan
-    final_metrics, final_passed = evaluate_success(
-        problem, x_out, Y_out, Z_out, term, extra=extra, step_norm=step_norm
+    final_metrics, final_passed = clock.problem_call(
+        evaluate_success, problem, x_out, Y_out, Z_out, term, extra=extra, step_norm=step_norm
     )
     if status is not SipccStatus.CONVERGED and final_passed:
         logger.debug("best iterate passes the success test but the run ended with %s", status.value)
