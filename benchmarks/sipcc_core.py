@@ -1,8 +1,9 @@
 """Benchmark of the SIPCC solver core on the reference problems of tests/sipcc/problems.py.
 
-For each case: outer iterations, wall-clock time (median of --repeats runs), final metrics and the
-overhead (time outside the MPCC solves and the oracle: as a fraction of the total, and in ms per outer
-iteration; it includes the problem's own evaluations in the line search). Prints a table and
+For each case: outer iterations, wall-clock time (median of --repeats runs), final metrics and two
+shares of the total: "outside" (time outside the MPCC solves and the oracle, the problem's own
+evaluations in the line search included) and "loop" (the loop's own code: outside the MPCC solves,
+the oracle and the problem's functions), each also in ms per outer iteration. Prints a table and
 writes benchmarks/results/sipcc_core.json; with --gate, exits 1 when a case no longer converges,
 needs more iterations, or got more than --slack times slower than benchmarks/baselines/sipcc_core.json
 (--write-baseline stores the current figures as that baseline).
@@ -93,6 +94,9 @@ def run(repeats: int) -> dict:
             "oracle_time_s": r.timings.oracle,
             "overhead_fraction": r.overhead_fraction,
             "overhead_ms_per_iteration": 1e3 * r.overhead_fraction * r.total_time_s / max(r.iterations, 1),
+            "loop_fraction": r.loop_fraction,
+            "loop_ms_per_iteration": 1e3 * r.loop_fraction * r.total_time_s / max(r.iterations, 1),
+            "problem_evaluation_s": r.timings.problem_evaluation,
             "timings": dataclasses.asdict(r.timings),
             "metrics": dataclasses.asdict(r.metrics),
             "avg_index_points": r.avg_index_points,
@@ -102,15 +106,17 @@ def run(repeats: int) -> dict:
 
 
 def _table(rows: dict) -> str:
-    head = f"{'case':24s} {'status':14s} {'iter':>4s} {'time s':>8s} {'mpcc s':>8s} {'overhd':>6s} " \
-           f"{'ms/it':>6s} {'pen m':>8s} {'gap':>8s} {'bal':>8s} {'f':>9s}"
+    head = f"{'case':24s} {'status':14s} {'iter':>4s} {'time s':>8s} {'mpcc s':>8s} {'outside':>7s} " \
+           f"{'ms/it':>6s} {'loop':>6s} {'ms/it':>6s} {'pen m':>8s} {'gap':>8s} {'bal':>8s} {'f':>9s}"
     lines = [head, "-" * len(head)]
     for name, row in rows.items():
         m = row["metrics"]
         lines.append(
             f"{name:24s} {row['status']:14s} {row['iterations']:4d} {row['time_s']:8.4f} "
             f"{row['mpcc_time_s']:8.4f} "
-            f"{row['overhead_fraction']:6.1%} {row['overhead_ms_per_iteration']:6.2f} {m['penetration']:8.1e} {m['complementarity_gap']:8.1e} "
+            f"{row['overhead_fraction']:7.1%} {row['overhead_ms_per_iteration']:6.2f} "
+            f"{row['loop_fraction']:6.1%} {row['loop_ms_per_iteration']:6.2f} "
+            f"{m['penetration']:8.1e} {m['complementarity_gap']:8.1e} "
             f"{m['balance_residual']:8.1e} {m['objective']:9.4g}"
         )
     return "\n".join(lines)

@@ -119,9 +119,14 @@ class _ContactEvaluator:
         out, J = self.values_and_jacobian(values)
         return _pack(out, J, seed)
 
-    def sparsity_pattern(self) -> list[tuple[int, int]]:
-        """Row i depends on the x entries of constraint_sparsity; row N+i also on z_i."""
+    def sparsity_pattern(self) -> list[tuple[int, int]] | None:
+        """Row i depends on the x entries of constraint_sparsity; row N+i also on z_i.
+
+        None when the Jacobian is dense (Drake's default needs no pattern).
+        """
         S = np.asarray(self.problem.constraint_sparsity(self.Y), dtype=bool)
+        if not self.with_forces and S.all():
+            return None
         rows, cols = np.nonzero(S)
         pattern = list(zip(rows.tolist(), cols.tolist()))
         if self.with_forces:
@@ -339,7 +344,9 @@ def build_mpcc(
             contact_evaluator.elastic = True
             contact_vars = np.concatenate([contact_vars, sigma])
         binding = prog.AddConstraint(contact_evaluator, lower, upper, contact_vars, "contact")
-        binding.evaluator().SetGradientSparsityPattern(contact_evaluator.sparsity_pattern())
+        pattern = contact_evaluator.sparsity_pattern()
+        if pattern is not None:
+            binding.evaluator().SetGradientSparsityPattern(pattern)
         bindings["contact"] = binding
 
     closed_form = problem.objective_closed_form(Y)

@@ -31,7 +31,7 @@ from sipcc_drake.sipcc.evaluation import (
     ExtraConstraints,
     PointEvaluation,
     evaluate_point,
-    violation_vector,
+    violation_norm,
     with_deepest,
 )
 from sipcc_drake.sipcc.mpcc import build_mpcc, solve_mpcc
@@ -209,7 +209,7 @@ def _line_search(
     probes = np.zeros((0, problem.index_dim))
     x, Y, Z = start.x, start.Y, start.Z
     dx, dZ = x_d - x, Z_d - Z
-    v_norm = float(np.abs(violation_vector(problem, start, ls.weights)).sum())
+    v_norm = violation_norm(problem, start, ls.weights)
     slope = float(start.df_dx @ dx + (start.df_dZ @ dZ.ravel() if dZ.size else 0.0))
     if v_norm > ls.violation_zero:
         mu = max(ls.mu_floor, 2.0 * slope / v_norm)  # eq. (6), right-hand side doubled
@@ -234,7 +234,7 @@ def _line_search(
                 deepest_known = min(deepest_known, float(evaluate_g(x_t, probes).min()))
             phi_low = (
                 cheap.f
-                + mu * float(np.abs(violation_vector(problem, cheap, ls.weights)).sum())
+                + mu * violation_norm(problem, cheap, ls.weights)
                 - mu * ls.weights.max_violation * deepest_known
             )
             if phi_low > phi0 + tolerance:
@@ -245,7 +245,7 @@ def _line_search(
                 if ls.stay_on_failure:  # the last trial fails too: keep the iterate
                     return _LineSearch(x, Z, start, phi0, mu, 0.0, False, backtracks, full_step)
             ev = complete(problem, cheap)
-        phi = ev.f + mu * float(np.abs(violation_vector(problem, ev, ls.weights)).sum())
+        phi = ev.f + mu * violation_norm(problem, ev, ls.weights)
         if phi <= phi0 + tolerance:
             return _LineSearch(x_t, Z_t, ev, phi, mu, alpha, True, backtracks, full_step)
         probes = np.vstack([probes, ev.Y_star[ev.g_star < 0.0]])  # where this trial penetrated
