@@ -48,7 +48,6 @@ class GraspProblem(SipccProblem):
         self._pyramid = pyramid_matrix(setup.friction, self.num_edges)
         self._lower, self._upper = setup.scene.joint_limits()
         self._link_columns = self._link_dependencies()
-        self._directions_W = force_directions(setup.cloud_W.normals, self.num_edges)
         objective = setup.settings.objective
         self._start_weight = objective.start_weight
         self._force_weight = objective.force_weight
@@ -86,7 +85,8 @@ class GraspProblem(SipccProblem):
     def unit_wrenches(self, Y: np.ndarray) -> np.ndarray:
         """(N, r, 6): the wrench [force; torque about the CoM] of a unit z component at each point."""
         _, points = self.split(Y)
-        directions = self._directions_W[points]  # (N, r, 3)
+        # per call, not for the whole cloud up front (10^5 points: tens of ms at every setup)
+        directions = force_directions(self.setup.cloud_W.normals[points], self.num_edges)  # (N, r, 3)
         arms = self.setup.cloud_W.points[points] - self.setup.com_W  # (N, 3)
         torques = np.cross(arms[:, None, :], directions)
         return np.concatenate([directions, torques], axis=2)
