@@ -166,6 +166,7 @@ class GraspResult:
             "mpcc_s": phases.mpcc_solve,
             "line_search_s": phases.line_search,
             "other_s": phases.other,
+            "problem_evaluation_s": phases.problem_evaluation,
             "total_s": sip.total_time_s,
             **{f"setup_{k}": v for k, v in setup.setup_times.items()},
         }
