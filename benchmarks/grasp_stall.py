@@ -49,8 +49,8 @@ def main() -> int:
     log: list[dict] = []
     original = solver_module._line_search
 
-    def traced(problem, extra, ls, start, x_d, Z_d, mu_prev):
-        search = original(problem, extra, ls, start, x_d, Z_d, mu_prev)
+    def traced(problem, extra, ls, start, x_d, Z_d, mu_prev, **kwargs):
+        search = original(problem, extra, ls, start, x_d, Z_d, mu_prev, **kwargs)
         full = evaluate_point(problem, x_d, start.Y, np.maximum(Z_d, 0.0), extra)
         Z_clean = full.Z.copy()
         Z_clean[full.g > args.support] = 0.0
