@@ -23,6 +23,9 @@ def print_summary(data: dict) -> None:
     print(f"time        {data['time_s']:.2f} s  (oracle {t['oracle_s']:.2f}, MPCC {t['mpcc_s']:.2f},"
           f" line search {t['line_search_s']:.2f}); iterations {data['iterations']}")
     print(f"index pts   avg {data['avg_index_points']:.1f}, avg active {data['avg_active_index_points']:.1f}")
+    if data.get("attempts"):
+        print(f"attempts    {len(data['attempts'])}: " + ", ".join(a["status"] for a in data["attempts"])
+              + f"  (all attempts: {data['total_time_s']:.2f} s, {data['total_iterations']} iterations)")
     print(f"penetration {m['penetration_m']:.2e} m   comp gap {m['complementarity_gap']:.2e} N*m"
           f"   balance {m['balance_residual']:.2e}   success {m['success']}")
     per_link = collections.Counter(c["link"] for c in data["contacts"])

@@ -16,6 +16,7 @@ from apps._common import print_summary, write_json
 from sipcc_drake.grasp.case import GraspCase, prepare_case
 from sipcc_drake.errors import SipccError
 from sipcc_drake.grasp import DiscretizationSettings, solve_grasp
+from sipcc_drake.grasp.restarts import RestartSettings, solve_grasp_with_restarts
 from sipcc_drake.grasp.solve import default_grasp_solver_settings
 
 logger = logging.getLogger("sipcc-grasp")
@@ -45,6 +46,9 @@ def build_parser() -> argparse.ArgumentParser:
     parser.add_argument("--max-iters", type=int, default=solver.termination.max_outer_iterations, help="outer iterations at most")
     parser.add_argument("--time-limit", type=float, default=None, help="wall-clock limit of the solve, s")
     parser.add_argument("--seed", type=int, default=0, help="seed of the point-cloud sampling")
+    parser.add_argument("--restarts", type=int, default=0,
+                        help="fresh attempts from perturbed starts when a run stalls (default 0); "
+                             "--max-iters and --time-limit hold for all attempts together")
     parser.add_argument("--json", type=Path, help="write the JSON result here")
     parser.add_argument("--meshcat", action="store_true",
                         help="show the optimization live in Drake's Meshcat (prints its localhost URL)")
@@ -88,8 +92,14 @@ def main(argv: list[str] | None = None) -> int:
             else:
                 viewer = FrameRecorder(inputs.setup)
                 callback = viewer
-        result = solve_grasp(inputs.setup, inputs.q_start, oracle=args.oracle, settings=settings,
-                             callback=callback)
+        if args.restarts:
+            result = solve_grasp_with_restarts(
+                inputs.setup, inputs.q_start, restart=RestartSettings(max_restarts=args.restarts, seed=args.seed),
+                oracle=args.oracle, settings=settings, callback=callback,
+            )
+        else:
+            result = solve_grasp(inputs.setup, inputs.q_start, oracle=args.oracle, settings=settings,
+                                 callback=callback)
     except SipccError as e:
         print(f"sipcc-grasp: error: {e}", file=sys.stderr)
         return 2

@@ -21,20 +21,22 @@ CASES = [("wineglass", "close"), ("wineglass", "far"), ("bowl", "close"), ("bowl
 _ONE_RUN = """
 import json, sys, time
 from sipcc_drake.grasp.case import GraspCase, prepare_case
-from sipcc_drake.grasp.solve import solve_grasp
-obj, start, seed = sys.argv[1], sys.argv[2], int(sys.argv[3])
+from sipcc_drake.grasp.restarts import RestartSettings, solve_grasp_with_restarts
+obj, start, seed, restarts = sys.argv[1], sys.argv[2], int(sys.argv[3]), int(sys.argv[4])
 case = prepare_case(GraspCase(object=obj, start=start, seed=seed))
 t = time.perf_counter()
-r = solve_grasp(case.setup, case.q_start, settings=case.solver_settings())
+r = solve_grasp_with_restarts(case.setup, case.q_start, settings=case.solver_settings(),
+                              restart=RestartSettings(max_restarts=restarts, seed=seed))
 m = r.metrics
-print(json.dumps({"status": r.status, "iterations": r.sipcc.iterations, "time_s": time.perf_counter() - t,
+print(json.dumps({"status": r.status, "iterations": sum(a["iterations"] for a in r.attempts) if r.attempts
+                  else r.sipcc.iterations, "attempts": max(1, len(r.attempts)), "time_s": time.perf_counter() - t,
                   "penetration_m": m.penetration_m, "complementarity_gap": m.complementarity_gap,
                   "balance_residual": m.balance_residual}))
 """
 
 
-def _run(obj: str, start: str, seed: int) -> dict:
-    out = subprocess.run([sys.executable, "-c", _ONE_RUN, obj, start, str(seed)], cwd=ROOT,
+def _run(obj: str, start: str, seed: int, restarts: int) -> dict:
+    out = subprocess.run([sys.executable, "-c", _ONE_RUN, obj, start, str(seed), str(restarts)], cwd=ROOT,
                          capture_output=True, text=True, check=True)
     return {"object": obj, "start": start, "seed": seed, **json.loads(out.stdout.strip().splitlines()[-1])}
 
@@ -43,15 +45,19 @@ def main() -> int:
     parser = make_parser(__doc__)
     parser.add_argument("--seeds", type=int, nargs="+", default=[0, 1, 2], help="cloud seeds (0 1 2)")
     parser.add_argument("--jobs", type=int, default=2, help="runs at a time (2)")
+    parser.add_argument("--restarts", type=int, default=0,
+                        help="fresh attempts from perturbed starts after a stall (grasp/restarts.py; 0)")
+    parser.add_argument("--only", nargs="+", help="object:start pairs to run (default: all five rows)")
     args = parser.parse_args()
-    jobs = [(o, s, seed) for seed in args.seeds for o, s in CASES]
+    cases = [tuple(c.split(":")) for c in args.only] if args.only else CASES
+    jobs = [(o, s, seed, args.restarts) for seed in args.seeds for o, s in cases]
     t0 = time.perf_counter()
     with ThreadPoolExecutor(max_workers=args.jobs) as pool:
         runs = list(pool.map(lambda job: _run(*job), jobs))
-    print(f"{'object':10s} {'start':6s} {'seed':>4s}  {'status':15s} {'iters':>5s} {'time s':>7s}  "
+    print(f"{'object':10s} {'start':6s} {'seed':>4s}  {'status':15s} {'iters':>5s} {'tries':>5s} {'time s':>7s}  "
           f"{'pen m':>8s} {'gap':>8s} {'bal':>8s}")
     for r in runs:
-        print(f"{r['object']:10s} {r['start']:6s} {r['seed']:4d}  {r['status']:15s} {r['iterations']:5d} "
+        print(f"{r['object']:10s} {r['start']:6s} {r['seed']:4d}  {r['status']:15s} {r['iterations']:5d} {r['attempts']:5d} "
               f"{r['time_s']:7.2f}  {r['penetration_m']:8.1e} {r['complementarity_gap']:8.1e} "
               f"{r['balance_residual']:8.1e}")
     converged = [r for r in runs if r["status"] == "converged"]
@@ -63,7 +69,8 @@ def main() -> int:
                "s", "lower"),
         Metric("sweep_wall_s", time.perf_counter() - t0, "s", None),
     ]
-    return finish("grasp_seeds", metrics, args, extra={"runs": runs})
+    name = "grasp_seeds" if not args.restarts else f"grasp_seeds_restarts{args.restarts}"
+    return finish(name, metrics, args, extra={"runs": runs, "restarts": args.restarts})
 
 
 if __name__ == "__main__":

@@ -7,6 +7,7 @@ from sipcc_drake.grasp.oracles import (
     make_oracle,
 )
 from sipcc_drake.grasp.problem import GraspProblem
+from sipcc_drake.grasp.restarts import RestartSettings, solve_grasp_with_restarts
 from sipcc_drake.grasp.result import Contact, GraspMetrics, GraspResult, grasp_metrics
 from sipcc_drake.grasp.settings import (
     ContactSettings,
@@ -21,6 +22,8 @@ from sipcc_drake.grasp.solve import solve_grasp
 from sipcc_drake.grasp.starts import PalmSpec, StartSettings, start_configuration
 
 __all__ = [
+    "RestartSettings",
+    "solve_grasp_with_restarts",
     "Contact",
     "ContactSettings",
     "DiscretizationSettings",

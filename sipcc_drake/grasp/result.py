@@ -119,6 +119,8 @@ class GraspResult:
     settings: dict
     #: (q, Y, Z) after each outer iteration, for animations.
     iterates: list = dataclasses.field(default_factory=list)
+    #: one dict per attempt when restarts were allowed (grasp/restarts.py); empty otherwise.
+    attempts: list = dataclasses.field(default_factory=list)
 
     @property
     def status(self) -> str:
@@ -205,6 +207,11 @@ class GraspResult:
             "n_cloud_points": int(len(setup.cloud_W.points)),
             "avg_index_points": float(sip.avg_index_before_exchange),
             "avg_active_index_points": float(sip.avg_index_after_exchange),
+            "attempts": _plain(self.attempts),
+            "total_time_s": float(sum(a["time_s"] for a in self.attempts)) if self.attempts
+            else float(sip.total_time_s),
+            "total_iterations": int(sum(a["iterations"] for a in self.attempts)) if self.attempts
+            else int(sip.iterations),
         }
 
 

@@ -69,11 +69,14 @@ def solve_grasp(
     oracle: str = "LSO",
     settings: SipccSettings | None = None,
     callback: Callable | None = None,
+    x0: np.ndarray | None = None,
 ) -> GraspResult:
     """Find q holding the object of ``setup`` in balance, starting from ``q_start``.
 
-    Raises InputError for a start that is not finite, of the wrong size or
-    outside the joint limits; non-convergence is a status in the result.
+    x0: the first iterate when it is not q_start itself (restarts perturb it); q_start stays
+    the reference of the objective's distance term. Raises InputError for a start that is not
+    finite, of the wrong size or outside the joint limits; non-convergence is a status in the
+    result.
     """
     settings = settings or default_grasp_solver_settings()
     problem = GraspProblem(setup, q_start)
@@ -94,7 +97,8 @@ def solve_grasp(
         iterates.append((state.x.copy(), state.Y.copy(), state.Z.copy()))
         return callback(rec, state) if callback is not None else None
 
-    sipcc = solve_sipcc(problem, q_start, chosen, settings, callback=record)
+    first = q_start if x0 is None else np.clip(np.asarray(x0, dtype=float), lower, upper)
+    sipcc = solve_sipcc(problem, first, chosen, settings, callback=record)
     metrics, contacts = grasp_metrics(
         problem, sipcc.x, sipcc.index_points, sipcc.forces, settings.termination
     )

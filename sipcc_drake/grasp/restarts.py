@@ -1,0 +1,174 @@
+"""Fresh attempts from perturbed starts when a grasp run stalls (ours; the paper has none).
+
+A run that stalls is caught in a local minimum of the merit: typically the contacts lie
+nearly on a line and the residual is a torque no force at the current contacts can cancel
+(see the README, "How the solver departs from the paper"). No step of the local method leaves
+it; a slightly different start usually does not enter it. So an attempt is stopped once its
+best success-test score (the sum of the test's quantities over their tolerances) has not
+improved by the factor ``stall_gain`` within ``stall_window`` outer iterations, and the next one starts
+from the user's start turned and shifted at random. The user's start stays the reference of
+the objective. The outer-iteration and wall-clock limits are shared by all attempts; the last
+one is never cut short, so its status is the solver's own.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import logging
+import math
+import time
+from collections.abc import Callable
+from dataclasses import dataclass
+
+import numpy as np
+
+from sipcc_drake.errors import InputError
+from sipcc_drake.grasp.result import GraspResult
+from sipcc_drake.grasp.setup import GraspSetup
+from sipcc_drake.grasp.solve import default_grasp_solver_settings, solve_grasp
+from sipcc_drake.sipcc import SipccSettings
+
+logger = logging.getLogger(__name__)
+
+
+@dataclass(frozen=True)
+class RestartSettings:
+    """When an attempt counts as stalled, and how the next one's start is drawn.
+
+    max_restarts: attempts after the first (0: a single run, as without restarts).
+    stall_window: outer iterations in which the best score must improve by stall_gain.
+    stall_min_iterations: no attempt is stopped before this many outer iterations.
+    stall_gain: the best score must fall below stall_gain times its value stall_window
+        iterations ago (0.5: halved).
+    rpy_perturbation: rad, half-width of the uniform turn added to the base roll, pitch, yaw.
+    position_perturbation: m, half-width of the uniform shift added to the base x, y, z.
+    seed: of the perturbations (attempt i uses seed + i).
+    """
+
+    max_restarts: int = 0
+    stall_window: int = 15
+    stall_min_iterations: int = 20
+    stall_gain: float = 0.5
+    rpy_perturbation: float = 0.08
+    position_perturbation: float = 0.01
+    seed: int = 0
+
+    def __post_init__(self) -> None:
+        checks = [
+            (self.max_restarts >= 0, "max_restarts", "must be >= 0"),
+            (self.stall_window >= 1, "stall_window", "must be >= 1"),
+            (self.stall_min_iterations >= 1, "stall_min_iterations", "must be >= 1"),
+            (0.0 < self.stall_gain <= 1.0, "stall_gain", "must be in (0, 1]"),
+            (self.rpy_perturbation >= 0, "rpy_perturbation", "must be >= 0 (rad)"),
+            (self.position_perturbation >= 0, "position_perturbation", "must be >= 0 (m)"),
+        ]
+        for ok, field, expected in checks:
+            if not ok:
+                raise InputError(f"RestartSettings.{field} = {getattr(self, field)!r}: {expected}")
+
+
+class _StallDetector:
+    """Callback that asks the solver to stop once the best score stops improving."""
+
+    def __init__(self, restart: RestartSettings, termination, user: Callable | None) -> None:
+        self.restart, self.termination, self.user = restart, termination, user
+        self.best: list[float] = []  # best score after each outer iteration
+        self.stalled = self.user_stopped = False
+
+    def __call__(self, record, state) -> bool:
+        if self.user is not None and self.user(record, state) is True:
+            self.user_stopped = True
+            return True
+        score = state.metrics.scaled_violation(self.termination)
+        self.best.append(min(score, self.best[-1]) if self.best else score)
+        k, w = len(self.best), self.restart.stall_window
+        if k >= max(self.restart.stall_min_iterations, w + 1) and not record.passed:
+            if not self.best[-1] < self.restart.stall_gain * self.best[-1 - w]:
+                self.stalled = True
+                return True
+        return False
+
+
+def _perturbed(setup: GraspSetup, q_start: np.ndarray, restart: RestartSettings, attempt: int) -> np.ndarray:
+    """q_start with the floating base turned and shifted at random (attempt 0: q_start itself)."""
+    q = np.array(q_start, dtype=float)
+    if attempt == 0:
+        return q
+    rng = np.random.default_rng(restart.seed + attempt)
+    names = setup.scene.q_names()
+    for axes, width in ((("base_roll", "base_pitch", "base_yaw"), restart.rpy_perturbation),
+                        (("base_x", "base_y", "base_z"), restart.position_perturbation)):
+        for name in axes:
+            if name in names:
+                q[names.index(name)] += rng.uniform(-width, width)
+    lower, upper = setup.scene.joint_limits()
+    return np.clip(q, lower, upper)
+
+
+def solve_grasp_with_restarts(
+    setup: GraspSetup,
+    q_start: np.ndarray,
+    *,
+    restart: RestartSettings = RestartSettings(),
+    oracle: str = "LSO",
+    settings: SipccSettings | None = None,
+    callback: Callable | None = None,
+) -> GraspResult:
+    """solve_grasp, then up to restart.max_restarts fresh attempts from perturbed starts.
+
+    Returns the first converged attempt, else the attempt whose returned iterate has the
+    least success-test score; ``result.attempts`` lists every attempt. The limits of
+    settings.termination (outer iterations, wall clock) hold for all attempts together.
+    """
+    settings = settings or default_grasp_solver_settings()
+    term = settings.termination
+    if restart.max_restarts == 0:
+        return solve_grasp(setup, q_start, oracle=oracle, settings=settings, callback=callback)
+    t0 = time.perf_counter()
+    attempts: list[dict] = []
+    best: tuple[float, int, GraspResult] | None = None
+    iterations_left = term.max_outer_iterations
+    for attempt in range(restart.max_restarts + 1):
+        last = attempt == restart.max_restarts
+        time_left = term.time_limit_s - (time.perf_counter() - t0)
+        if attempt and (iterations_left < 1 or time_left <= 0):
+            break
+        budget = dataclasses.replace(
+            term, max_outer_iterations=iterations_left,
+            time_limit_s=time_left if math.isfinite(term.time_limit_s) else term.time_limit_s,
+        )
+        detector = _StallDetector(restart, term, callback)
+        x0 = _perturbed(setup, q_start, restart, attempt)
+        result = solve_grasp(
+            setup, q_start, oracle=oracle, settings=dataclasses.replace(settings, termination=budget),
+            callback=callback if last else detector, x0=x0,
+        )
+        sip = result.sipcc
+        score = sip.metrics.scaled_violation(term)
+        attempts.append({
+            "attempt": attempt,
+            "status": "stalled" if detector.stalled else result.status,
+            "iterations": int(sip.iterations),
+            "time_s": float(sip.total_time_s),
+            "score": float(score),
+            "converged": bool(result.converged),
+            "q_initial": [float(v) for v in x0],
+        })
+        logger.info("grasp attempt %d: %s after %d iterations (score %.3g)",
+                    attempt, attempts[-1]["status"], sip.iterations, score)
+        iterations_left -= sip.iterations
+        if best is None or result.converged or score < best[0]:
+            best = (score, attempt, result)
+        if result.converged or detector.user_stopped or result.status == "interrupted":
+            break
+    index, chosen = best[1], best[2]
+    if not chosen.converged and chosen is not result:
+        # the run ended with the last attempt; the iterate returned is an earlier attempt's best
+        chosen.sipcc = dataclasses.replace(
+            chosen.sipcc,
+            status=result.sipcc.status,
+            reason=(f"{len(attempts)} attempts, none converged; best iterate from attempt {index}; "
+                    f"last attempt: {result.sipcc.reason}"),
+        )
+    chosen.attempts = attempts
+    return chosen

@@ -1,0 +1,96 @@
+"""Restarts from perturbed starts (sipcc_drake/grasp/restarts.py)."""
+
+from __future__ import annotations
+
+from types import SimpleNamespace
+
+import numpy as np
+import pytest
+
+from sipcc_drake.errors import InputError
+from sipcc_drake.grasp.restarts import (
+    RestartSettings,
+    _perturbed,
+    _StallDetector,
+    solve_grasp_with_restarts,
+)
+from sipcc_drake.grasp.solve import default_grasp_solver_settings
+
+
+@pytest.mark.parametrize(
+    "field, value",
+    [("max_restarts", -1), ("stall_window", 0), ("stall_gain", 0.0), ("stall_gain", 1.5),
+     ("rpy_perturbation", -0.1), ("position_perturbation", -1.0)],
+)
+def test_bad_restart_settings_name_the_field(field, value):
+    """Each out-of-range setting raises InputError naming that field."""
+    with pytest.raises(InputError, match=field):
+        RestartSettings(**{field: value})
+
+
+class _Metrics:
+    def __init__(self, score):
+        self.score = score
+
+    def scaled_violation(self, termination):
+        return self.score
+
+
+def _feed(detector, scores):
+    """Feed scores as outer iterations; the iteration count at which it asked to stop (or None)."""
+    for k, score in enumerate(scores):
+        if detector(SimpleNamespace(passed=False), SimpleNamespace(metrics=_Metrics(score))):
+            return k + 1
+    return None
+
+
+def test_stall_detector_stops_a_flat_run_and_spares_an_improving_one():
+    """A flat score stops at stall_min_iterations; a score halving every 5 iterations never stops."""
+    restart = RestartSettings(max_restarts=1, stall_window=10, stall_min_iterations=20, stall_gain=0.5)
+    term = default_grasp_solver_settings().termination
+    flat = _StallDetector(restart, term, None)
+    assert _feed(flat, [100.0] * 50) == 20 and flat.stalled
+    improving = _StallDetector(restart, term, None)
+    assert _feed(improving, [100.0 * 0.5 ** (k / 5) for k in range(60)]) is None
+    assert not improving.stalled
+
+
+def test_stall_detector_passes_the_user_stop_through():
+    """A user callback returning True stops the attempt and is recorded as the user's stop."""
+    restart = RestartSettings(max_restarts=1)
+    detector = _StallDetector(restart, default_grasp_solver_settings().termination, lambda rec, st: True)
+    assert _feed(detector, [1.0]) == 1
+    assert detector.user_stopped and not detector.stalled
+
+
+def test_perturbed_start_moves_only_the_base_and_stays_in_limits(coarse_sphere):
+    """Attempt 0 is the start itself; later attempts differ in base entries only, within the joint limits."""
+    prepared, _ = coarse_sphere
+    setup, q = prepared.setup, prepared.q_start
+    restart = RestartSettings(max_restarts=2, rpy_perturbation=0.1, position_perturbation=0.02, seed=4)
+    assert np.array_equal(_perturbed(setup, q, restart, 0), q)
+    q1 = _perturbed(setup, q, restart, 1)
+    assert np.array_equal(q1, _perturbed(setup, q, restart, 1))  # deterministic
+    names = setup.scene.q_names()
+    changed = {names[i] for i in np.flatnonzero(q1 != q)}
+    assert changed and changed <= {"base_roll", "base_pitch", "base_yaw", "base_x", "base_y", "base_z"}
+    lower, upper = setup.scene.joint_limits()
+    assert np.all(q1 >= lower) and np.all(q1 <= upper)
+
+
+def test_attempts_share_the_iteration_budget_and_are_reported(coarse_sphere):
+    """Forced stalls give several attempts whose iterations add up within --max-iters, listed in the JSON."""
+    prepared, _ = coarse_sphere
+    settings = prepared.solver_settings(max_iters=6)
+    restart = RestartSettings(max_restarts=2, stall_window=1, stall_min_iterations=2, stall_gain=1e-12)
+    result = solve_grasp_with_restarts(prepared.setup, prepared.q_start, restart=restart, settings=settings)
+    attempts = result.attempts
+    assert 1 <= len(attempts) <= 3
+    assert sum(a["iterations"] for a in attempts) <= 6
+    assert all(a["status"] == "stalled" for a in attempts[:-1])
+    data = result.to_json()
+    assert data["total_iterations"] == sum(a["iterations"] for a in attempts)
+    assert data["attempts"][0]["q_initial"] == pytest.approx(list(prepared.q_start))
+    assert [a["status"] for a in attempts] == ["stalled", "stalled", "max_iterations"]
+    assert data["status"] == "max_iterations" and "3 attempts, none converged" in data["reason"]
+    assert data["attempts"][1]["q_initial"] != pytest.approx(list(prepared.q_start))
