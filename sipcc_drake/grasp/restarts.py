@@ -5,7 +5,9 @@ nearly on a line and the residual is a torque no force at the current contacts c
 (see the README, "How the solver departs from the paper"). No step of the local method leaves
 it; a slightly different start usually does not enter it. So an attempt is stopped once its
 best success-test score (the sum of the test's quantities over their tolerances) has not
-improved by the factor ``stall_gain`` within ``stall_window`` outer iterations, and the next one starts
+improved by the factor ``stall_gain`` within ``stall_window`` outer iterations, counted from
+the end of the approach (while no contact carries force the score does not move, however well
+the approach goes: bowl, close start, 20 such iterations before converging), and the next one starts
 from the user's start turned and shifted at random. The user's start stays the reference of
 the objective. The outer-iteration and wall-clock limits are shared by all attempts; the last
 one is never cut short, so its status is the solver's own.
@@ -26,7 +28,7 @@ from sipcc_drake.errors import InputError
 from sipcc_drake.grasp.result import GraspResult
 from sipcc_drake.grasp.setup import GraspSetup
 from sipcc_drake.grasp.solve import default_grasp_solver_settings, solve_grasp
-from sipcc_drake.sipcc import SipccSettings
+from sipcc_drake.sipcc import SipccSettings, SipccStatus
 
 logger = logging.getLogger(__name__)
 
@@ -73,6 +75,8 @@ class _StallDetector:
     def __init__(self, restart: RestartSettings, termination, user: Callable | None) -> None:
         self.restart, self.termination, self.user = restart, termination, user
         self.best: list[float] = []  # best score after each outer iteration
+        #: the first iteration whose best score is below the first one (None: still approaching)
+        self.since: int | None = None
         self.stalled = self.user_stopped = False
 
     def __call__(self, record, state) -> bool:
@@ -81,11 +85,18 @@ class _StallDetector:
             return True
         score = state.metrics.scaled_violation(self.termination)
         self.best.append(min(score, self.best[-1]) if self.best else score)
+        if self.since is None and self.best[-1] < self.best[0]:
+            self.since = len(self.best) - 1  # the approach is over: the score has begun to fall
         k, w = len(self.best), self.restart.stall_window
-        if k >= max(self.restart.stall_min_iterations, w + 1) and not record.passed:
-            if not self.best[-1] < self.restart.stall_gain * self.best[-1 - w]:
-                self.stalled = True
-                return True
+        if (
+            self.since is not None
+            and k - 1 - self.since >= w
+            and k >= self.restart.stall_min_iterations
+            and not record.passed
+            and not self.best[-1] < self.restart.stall_gain * self.best[-1 - w]
+        ):
+            self.stalled = True
+            return True
         return False
 
 
@@ -162,13 +173,20 @@ def solve_grasp_with_restarts(
         if result.converged or detector.user_stopped or result.status == "interrupted":
             break
     index, chosen = best[1], best[2]
-    if not chosen.converged and chosen is not result:
-        # the run ended with the last attempt; the iterate returned is an earlier attempt's best
+    last = attempts[-1]
+    if not chosen.converged and not detector.user_stopped and result.status != "interrupted":
+        if last["status"] == "stalled":  # the shared budget ran out with a stalled attempt
+            out_of_time = time.perf_counter() - t0 >= term.time_limit_s
+            status = SipccStatus.TIME_LIMIT if out_of_time else SipccStatus.MAX_ITERATIONS
+            how = "it stalled and the shared " + ("time limit" if out_of_time else "outer-iteration budget") \
+                + " was used up"
+        else:
+            status, how = result.sipcc.status, result.sipcc.reason
         chosen.sipcc = dataclasses.replace(
             chosen.sipcc,
-            status=result.sipcc.status,
-            reason=(f"{len(attempts)} attempts, none converged; best iterate from attempt {index}; "
-                    f"last attempt: {result.sipcc.reason}"),
+            status=status,
+            reason=(f"{len(attempts)} attempt(s), none converged; best iterate from attempt {index}; "
+                    f"last attempt: {how}"),
         )
     chosen.attempts = attempts
     return chosen

@@ -49,7 +49,11 @@ def test_stall_detector_stops_a_flat_run_and_spares_an_improving_one():
     restart = RestartSettings(max_restarts=1, stall_window=10, stall_min_iterations=20, stall_gain=0.5)
     term = default_grasp_solver_settings().termination
     flat = _StallDetector(restart, term, None)
-    assert _feed(flat, [100.0] * 50) == 20 and flat.stalled
+    assert _feed(flat, [100.0] * 50) is None  # never left the approach: no stall
+    stuck = _StallDetector(restart, term, None)
+    assert _feed(stuck, [100.0] * 25 + [50.0] * 30) == 36 and stuck.stalled  # window counted from k = 25
+    early = _StallDetector(restart, term, None)
+    assert _feed(early, [100.0, 50.0] + [40.0] * 40) == 20  # not before stall_min_iterations
     improving = _StallDetector(restart, term, None)
     assert _feed(improving, [100.0 * 0.5 ** (k / 5) for k in range(60)]) is None
     assert not improving.stalled
@@ -81,16 +85,19 @@ def test_perturbed_start_moves_only_the_base_and_stays_in_limits(coarse_sphere):
 def test_attempts_share_the_iteration_budget_and_are_reported(coarse_sphere):
     """Forced stalls give several attempts whose iterations add up within --max-iters, listed in the JSON."""
     prepared, _ = coarse_sphere
-    settings = prepared.solver_settings(max_iters=6)
+    settings = prepared.solver_settings(max_iters=30)
     restart = RestartSettings(max_restarts=2, stall_window=1, stall_min_iterations=2, stall_gain=1e-12)
     result = solve_grasp_with_restarts(prepared.setup, prepared.q_start, restart=restart, settings=settings)
     attempts = result.attempts
-    assert 1 <= len(attempts) <= 3
-    assert sum(a["iterations"] for a in attempts) <= 6
+    assert len(attempts) >= 2
+    assert sum(a["iterations"] for a in attempts) <= 30
     assert all(a["status"] == "stalled" for a in attempts[:-1])
     data = result.to_json()
     assert data["total_iterations"] == sum(a["iterations"] for a in attempts)
     assert data["attempts"][0]["q_initial"] == pytest.approx(list(prepared.q_start))
-    assert [a["status"] for a in attempts] == ["stalled", "stalled", "max_iterations"]
-    assert data["status"] == "max_iterations" and "3 attempts, none converged" in data["reason"]
     assert data["attempts"][1]["q_initial"] != pytest.approx(list(prepared.q_start))
+    if result.converged:
+        assert data["status"] == "converged"
+    else:  # never the detector's own "stopped": the budget or the last attempt decides
+        assert data["status"] in ("max_iterations", "time_limit")
+        assert "none converged" in data["reason"]
