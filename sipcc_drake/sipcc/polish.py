@@ -32,6 +32,30 @@ class PolishedForces:
     balance_residual: float
 
 
+def _into_cones(A: np.ndarray, Z: np.ndarray, normal: int) -> np.ndarray:
+    """Z with each point's non-normal components scaled just enough that A_i z_i >= 0 exactly.
+
+    The QP solver meets the conic rows to its tolerance only (1e-9 N of friction with mu = 0 is
+    still friction). A pure normal force is inside every cone, so along z(t) = normal part + t *
+    the rest each row is linear in t and nonnegative at t = 0; the largest feasible t <= 1 is kept.
+    """
+    if A.ndim != 3 or not A.shape[1]:
+        return Z
+    rows = np.einsum("iar,ir->ia", A, Z)  # (M, m_h) at t = 1
+    at_zero = A[:, :, normal] * Z[:, normal][:, None]  # at t = 0
+    bad = rows < 0.0
+    if not np.any(bad):
+        return Z
+    with np.errstate(divide="ignore", invalid="ignore"):
+        t = np.where(bad, np.maximum(at_zero, 0.0) / (np.maximum(at_zero, 0.0) - rows), 1.0)
+    # 1e-9 inside the boundary, so that rounding cannot leave a row at -1e-17
+    t = np.clip(t.min(axis=1), 0.0, 1.0)
+    t[np.any(bad, axis=1)] *= 1.0 - 1e-9
+    out = Z * t[:, None]
+    out[:, normal] = Z[:, normal]
+    return out
+
+
 def polish_forces(
     problem: SipccProblem,
     Y: np.ndarray,
@@ -53,7 +77,7 @@ def polish_forces(
     s0, B = problem.aggregate_linear(Ys)
     B = B.toarray() if sp.issparse(B) else np.asarray(B, dtype=float)
     s0 = np.asarray(s0, dtype=float).ravel()
-    M = len(support)
+    M, m = len(support), len(s0)
     prog = MathematicalProgram()
     z = prog.NewContinuousVariables(M * r, "z")
     prog.AddBoundingBoxConstraint(0.0, np.inf, z)
@@ -61,18 +85,24 @@ def polish_forces(
     if A.ndim == 3 and A.shape[1]:
         blocks = sp.block_diag([A[i] for i in range(M)], format="csc")
         prog.AddLinearConstraint(blocks, np.zeros(blocks.shape[0]), np.full(blocks.shape[0], np.inf), z)
-    # ||s0 + B z||^2 = z^T (B^T B) z + 2 s0^T B z + s0^T s0, as 0.5 z^T Q z + b^T z + c.
-    Q = 2.0 * B.T @ B + 1e-9 * np.eye(M * r)
-    b = 2.0 * B.T @ s0
+    # ||s||^2 with s = s0 + B z as m extra variables: the Hessian stays diagonal. Written as
+    # z^T (B^T B) z it is a dense (M r)^2 matrix, and the QP took 100-250 ms at 60 points
+    # instead of 7-11 ms.
+    s = prog.NewContinuousVariables(m, "s")
+    prog.AddLinearEqualityConstraint(np.hstack([B, -np.eye(m)]), -s0, np.concatenate([z, s]))
+    prog.AddQuadraticCost(2.0 * np.eye(m), np.zeros(m), 0.0, s, is_convex=True)
     normal = np.zeros((M, r))
     normal[:, problem.normal_force_index] = gap_weight * np.abs(np.asarray(g)[support])
-    prog.AddQuadraticCost(Q, b + normal.ravel(), float(s0 @ s0), z, is_convex=True)
+    # a 1e-9 ridge keeps the minimiser unique among the many balanced force fields
+    prog.AddQuadraticCost(1e-9 * np.eye(M * r), normal.ravel(), 0.0, z, is_convex=True)
     prog.SetInitialGuess(z, np.maximum(Z[support].ravel(), 0.0))
     result = Solve(prog)
     if not result.is_success():
         logger.debug("force polish QP failed: %s", result.get_solution_result())
         return PolishedForces(Z, False, float("nan"))
     Z_new = np.zeros_like(Z)
-    Z_new[support] = np.maximum(result.GetSolution(z).reshape(M, r), 0.0)
+    Z_new[support] = _into_cones(
+        A, np.maximum(result.GetSolution(z).reshape(M, r), 0.0), problem.normal_force_index
+    )
     residual = float(np.linalg.norm(s0 + B @ Z_new[support].ravel()))
     return PolishedForces(Z_new, True, residual)

@@ -147,3 +147,25 @@ def test_cradle_converges_to_the_closed_form_with_the_grasp_extensions():
     total = result.forces[loaded, 0].sum()
     fn, _ = problem.contact_forces()
     assert abs(total - 2 * fn) < 0.05 * 2 * fn
+
+
+def test_polished_forces_are_put_exactly_inside_the_cones():
+    """_into_cones leaves feasible points alone, keeps normal forces, and ends with A_i z_i >= 0 exactly."""
+    from sipcc_drake.sipcc.polish import _into_cones
+
+    rng = np.random.default_rng(7)
+    mu, edges = 0.5, 6
+    row = -np.ones((1, edges + 1))
+    row[0, edges] = mu
+    A = np.broadcast_to(row, (40, 1, edges + 1)).copy()
+    Z = np.abs(rng.normal(size=(40, edges + 1)))
+    Z[:20, :edges] *= 1e-3  # these are inside their cones already
+    out = _into_cones(A, Z, edges)
+    assert np.all(np.einsum("iar,ir->ia", A, out) >= 0.0)
+    np.testing.assert_array_equal(out[:, edges], Z[:, edges])
+    inside = np.einsum("iar,ir->ia", A, Z)[:, 0] >= 0
+    np.testing.assert_array_equal(out[inside], Z[inside])
+    assert np.all(out[~inside, :edges] <= Z[~inside, :edges])
+    zero_friction = _into_cones(np.broadcast_to(np.array([[-1.0, -1.0, 0.0]]), (3, 1, 3)).copy(),
+                                np.array([[1e-9, 2e-9, 1.0]] * 3), 2)
+    np.testing.assert_array_equal(zero_friction[:, :2], 0.0)
