@@ -62,6 +62,9 @@ def one_run(row: dict) -> dict:
         "converged": bool(result.converged),
         "status": result.status,
         "n_cloud_points": int(len(inputs.setup.cloud_W.points)),
+        # shares of the solve: outside the MPCC solves and the oracle; the loop's own code
+        "outside_fraction": float(result.sipcc.overhead_fraction),
+        "loop_fraction": float(result.sipcc.loop_fraction),
     }
 
 
@@ -119,6 +122,10 @@ def main() -> int:
             ),
             Metric(f"{name}_iterations", float(np.median([r["iterations"] for r in runs])), "", None),
             Metric(f"{name}_converged", entry["converged_fraction"], "fraction", "higher"),
+            Metric(f"{name}_outside_fraction", float(np.median([r["outside_fraction"] for r in runs])),
+                   "fraction", "lower", "solve time outside the MPCC solves and the oracle"),
+            Metric(f"{name}_loop_fraction", float(np.median([r["loop_fraction"] for r in runs])),
+                   "fraction", "lower", "the loop's own code (the problem's functions excluded too)"),
         ]
         if cold is not None:
             metrics.append(
