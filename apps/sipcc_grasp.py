@@ -14,7 +14,7 @@ from pathlib import Path
 
 from apps._common import print_summary, write_json
 from sipcc_drake.grasp.case import GraspCase, prepare_case
-from sipcc_drake.errors import SipccError
+from sipcc_drake.errors import InputError, SipccError
 from sipcc_drake.grasp import DiscretizationSettings, solve_grasp
 from sipcc_drake.grasp.restarts import RestartSettings, solve_grasp_with_restarts
 from sipcc_drake.grasp.solve import default_grasp_solver_settings
@@ -92,6 +92,8 @@ def main(argv: list[str] | None = None) -> int:
             else:
                 viewer = FrameRecorder(inputs.setup)
                 callback = viewer
+        if args.restarts < 0:
+            raise InputError(f"--restarts must be >= 0, got {args.restarts}")
         if args.restarts:
             result = solve_grasp_with_restarts(
                 inputs.setup, inputs.q_start, restart=RestartSettings(max_restarts=args.restarts, seed=args.seed),

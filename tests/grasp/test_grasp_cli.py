@@ -91,6 +91,7 @@ def start_values(**changes):
         (["--time-limit", "-1"], ["--time-limit"]),
         (["--cloud-res", "0"], ["cloud_spacing"]),
         (["--oracle", "XYZ"], ["--oracle", "XYZ"]),
+        (["--restarts", "-1"], ["--restarts", "-1"]),
     ],
 )
 def test_bad_input_exits_2_with_one_line(cli, argv, words):
