@@ -200,6 +200,9 @@ class RobotObjectDistance:
         # per distinct body at self._q: [J_w; J_v] of the body origin (kQDot, world), filled lazily
         self._J_body = np.zeros((len(self._body_index), 6, self.nq))
         self._J_valid = np.zeros(len(self._body_index), dtype=bool)
+        #: (q, indices, distances) of the last deepest_points call: the line search asks again at
+        #: the full step for its violating points after evaluating other trials
+        self._deepest_memo: tuple[np.ndarray, np.ndarray, np.ndarray] | None = None
         self._origin_G = np.zeros(3)
 
     @property
@@ -377,6 +380,8 @@ class RobotObjectDistance:
         to SDF interpolation: points are pruned by their distance to the link's box.
         """
         self._set_q(q)
+        if self._deepest_memo is not None and np.array_equal(self._deepest_memo[0], self._q):
+            return self._deepest_memo[1].copy(), self._deepest_memo[2].copy()  # same q as last call
         n_links = self.num_links
         rows = np.arange(n_links)
         centres_W = np.einsum("lij,lj->li", self._R_WG, self._box_center_G) + self._p_WG
@@ -406,6 +411,7 @@ class RobotObjectDistance:
                 if d_link[j] < out_d[link]:
                     out_i[link], out_d[link] = found[link][0][j], d_link[j]
         self._last_deepest[:] = out_i
+        self._deepest_memo = (self._q, out_i.copy(), out_d.copy())
         return out_i, out_d
 
     def points_within(self, q: np.ndarray, link: int, distance: float) -> tuple[np.ndarray, np.ndarray]:

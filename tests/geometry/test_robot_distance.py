@@ -101,6 +101,19 @@ def test_toy_deepest_points_match_brute_force(toy):
             assert brute[index[link]] == pytest.approx(brute.min(), abs=1e-12)
 
 
+def test_toy_deepest_points_repeated_and_alternating_q(toy):
+    """Repeated calls at one q (served from the last result) and alternating q give the exact minima."""
+    distance, _ = toy
+    all_points = np.arange(len(distance.cloud_W))
+    q1, q2 = toy_configurations(2, seed=5)
+    for q in (q1, q1, q2, q1, q2.copy(), q2):
+        index, d = distance.deepest_points(q)
+        brute = np.array([distance.link_distances(q, link, all_points).min() for link in range(distance.num_links)])
+        np.testing.assert_allclose(d, brute, atol=1e-12)
+        index[:] = -1  # the caller owns what it got: the next call is not affected
+        d[:] = np.nan
+
+
 def test_toy_deepest_far_away(toy):
     """A hand far from the object still gets the exact minimum (a positive lower bound)."""
     distance, _ = toy
