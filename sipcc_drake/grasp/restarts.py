@@ -48,8 +48,8 @@ class RestartSettings:
     """
 
     max_restarts: int = 0
-    stall_window: int = 15
-    stall_min_iterations: int = 20
+    stall_window: int = 10
+    stall_min_iterations: int = 15
     stall_gain: float = 0.5
     rpy_perturbation: float = 0.08
     position_perturbation: float = 0.01
