@@ -5,7 +5,6 @@ from sipcc_drake.sipcc.evaluation import (
     PointEvaluation,
     evaluate_point,
     merit,
-    violation_norm,
     violation_vector,
 )
 from sipcc_drake.sipcc.mpcc import MpccProgram, MpccStep, build_mpcc, solve_mpcc
@@ -65,6 +64,5 @@ __all__ = [
     "polish_forces",
     "solve_mpcc",
     "solve_sipcc",
-    "violation_norm",
     "violation_vector",
 ]

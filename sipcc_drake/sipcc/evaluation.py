@@ -158,26 +158,6 @@ def violation_vector(problem: SipccProblem, ev: PointEvaluation, weights: MeritW
     return np.concatenate(parts)
 
 
-def violation_norm(problem: SipccProblem, ev: PointEvaluation, weights: MeritWeights) -> float:
-    """||v||_1 of :func:`violation_vector`, summed family by family (the line search's hot path)."""
-    w = weights
-    total = 0.0
-    if ev.g.size:
-        total += abs(w.constraint) * -float(np.minimum(ev.g, 0.0).sum())
-        if problem.force_dim:
-            normal = ev.Z[:, problem.normal_force_index]
-            total += abs(w.complementarity) * float(np.abs(ev.g * normal).sum())
-    if ev.conic.size:
-        total += abs(w.conic) * -float(np.minimum(ev.conic, 0.0).sum())
-    if ev.s.size:
-        total += abs(w.balance) * float(np.abs(ev.s).sum())
-    if ev.extra.size:
-        total += abs(w.extra) * float(np.abs(ev.extra).sum())
-    if ev.g_star.size:
-        total += abs(w.max_violation) * -float(np.minimum(ev.g_star, 0.0).sum())
-    return total
-
-
 def merit(problem: SipccProblem, ev: PointEvaluation, weights: MeritWeights, mu: float) -> float:
     """phi = f + mu * ||v||_1 (paper eq. (5))."""
-    return ev.f + mu * violation_norm(problem, ev, weights)
+    return ev.f + mu * float(np.abs(violation_vector(problem, ev, weights)).sum())

@@ -47,17 +47,9 @@ def _split(v: np.ndarray) -> tuple[np.ndarray, np.ndarray | None]:
     return np.asarray(v, dtype=float), None
 
 
-_IDENTITIES: dict[int, np.ndarray] = {}
-
-
 def _is_identity(seed: np.ndarray) -> bool:
     n, m = seed.shape
-    if n != m:
-        return False
-    eye = _IDENTITIES.get(n)
-    if eye is None:
-        eye = _IDENTITIES[n] = np.eye(n)
-    return np.array_equal(seed, eye)
+    return n == m and np.count_nonzero(seed) == n and bool(np.all(seed.diagonal() == 1.0))
 
 
 def _pack(values: np.ndarray, jacobian: np.ndarray, seed: np.ndarray | None) -> np.ndarray:

@@ -66,22 +66,17 @@ def metrics_from_evaluation(
 ) -> tuple[SipccMetrics, bool]:
     """Success-test metrics of a fresh evaluation and whether the test passes."""
     penetration_per_group = np.maximum(-ev.g_star, 0.0)
-    max_violation = 0.0
-    if ev.g_star.size:
-        max_violation = float(penetration_per_group.max())
-    if ev.conic.size:
-        max_violation = max(max_violation, -float(ev.conic.min()))
-    if ev.s.size:
-        max_violation = max(max_violation, float(np.abs(ev.s).max()))
-    if ev.extra.size:
-        max_violation = max(max_violation, float(ev.extra.max()))
-    gap = 0.0
-    if ev.g.size and problem.force_dim:
-        gap = float(np.dot(ev.Z[:, problem.normal_force_index], np.abs(ev.g)))
+    candidates = [
+        penetration_per_group,
+        np.maximum(-ev.conic, 0.0),
+        np.abs(ev.s),
+        ev.extra,
+    ]
+    max_violation = float(max((c.max() for c in candidates if c.size), default=0.0))
     metrics = SipccMetrics(
         penetration=float(penetration_per_group.sum()),
-        complementarity_gap=gap,
-        balance_residual=float(np.sqrt(np.dot(ev.s, ev.s))),
+        complementarity_gap=float(np.sum(ev.normal_forces(problem) * np.abs(ev.g))),
+        balance_residual=float(np.linalg.norm(ev.s)),
         max_violation=max_violation,
         extra_violation=float(ev.extra.sum()),
         min_constraint=float(ev.g_star.min()) if ev.g_star.size else math.inf,

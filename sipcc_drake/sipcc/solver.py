@@ -31,7 +31,8 @@ from sipcc_drake.sipcc.evaluation import (
     ExtraConstraints,
     PointEvaluation,
     evaluate_point,
-    violation_norm,
+    merit,
+    violation_vector,
     with_deepest,
 )
 from sipcc_drake.sipcc.mpcc import build_mpcc, solve_mpcc
@@ -111,8 +112,6 @@ def _dedup(
     far_from_existing = np.ones(len(candidates), dtype=bool)
     if len(existing):
         far_from_existing = np.all(problem.index_distance(candidates, existing) >= separation, axis=1)
-    if len(candidates) == 1:
-        return candidates[far_from_existing][: limit if limit is not None else 1]
     among = problem.index_distance(candidates, candidates)
     for j in np.flatnonzero(far_from_existing):
         if limit is not None and len(chosen) >= limit:
@@ -209,7 +208,7 @@ def _line_search(
     probes = np.zeros((0, problem.index_dim))
     x, Y, Z = start.x, start.Y, start.Z
     dx, dZ = x_d - x, Z_d - Z
-    v_norm = violation_norm(problem, start, ls.weights)
+    v_norm = float(np.abs(violation_vector(problem, start, ls.weights)).sum())
     slope = float(start.df_dx @ dx + (start.df_dZ @ dZ.ravel() if dZ.size else 0.0))
     if v_norm > ls.violation_zero:
         mu = max(ls.mu_floor, 2.0 * slope / v_norm)  # eq. (6), right-hand side doubled
@@ -232,11 +231,7 @@ def _line_search(
             deepest_known = min(0.0, float(cheap.g.min()) if cheap.g.size else 0.0)
             if len(probes):
                 deepest_known = min(deepest_known, float(evaluate_g(x_t, probes).min()))
-            phi_low = (
-                cheap.f
-                + mu * violation_norm(problem, cheap, ls.weights)
-                - mu * ls.weights.max_violation * deepest_known
-            )
+            phi_low = merit(problem, cheap, ls.weights, mu) - mu * ls.weights.max_violation * deepest_known
             if phi_low > phi0 + tolerance:
                 if backtracks < ls.max_backtracks:
                     alpha *= ls.shrink
@@ -245,7 +240,7 @@ def _line_search(
                 if ls.stay_on_failure:  # the last trial fails too: keep the iterate
                     return _LineSearch(x, Z, start, phi0, mu, 0.0, False, backtracks, full_step)
             ev = complete(problem, cheap)
-        phi = ev.f + mu * violation_norm(problem, ev, ls.weights)
+        phi = merit(problem, ev, ls.weights, mu)
         if phi <= phi0 + tolerance:
             return _LineSearch(x_t, Z_t, ev, phi, mu, alpha, True, backtracks, full_step)
         probes = np.vstack([probes, ev.Y_star[ev.g_star < 0.0]])  # where this trial penetrated
@@ -284,6 +279,9 @@ def solve_sipcc(
 
     def complete(*args: Any) -> PointEvaluation:
         return clock.problem_call(with_deepest, *args)
+
+    def constraint_values(x_t: np.ndarray, Y_t: np.ndarray) -> np.ndarray:
+        return clock.problem_call(problem.constraint_values, x_t, Y_t)
 
     Y, Z = np.zeros((0, p)), np.zeros((0, r))
     ev = evaluate(problem, x, Y, Z, extra)
@@ -361,7 +359,7 @@ def solve_sipcc(
             )
             search = _line_search(
                 problem, extra, ls, start, step.x_d, step.Z_d, mu_prev, evaluate=evaluate, complete=complete,
-                evaluate_g=lambda x_t, Y_t: clock.problem_call(problem.constraint_values, x_t, Y_t),
+                evaluate_g=constraint_values,
             )
             mu_prev = search.mu
             if radius is not None and settings.mpcc.trust_region_shrink < 1.0:

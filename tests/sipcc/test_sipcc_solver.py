@@ -251,27 +251,3 @@ def test_bad_start_raises_input_error():
     with pytest.raises(InputError, match="x0"):
         solve_sipcc(problem, np.array([np.nan, 0.0]), DeepestPointOracle())
 
-
-def test_violation_norm_is_the_one_norm_of_the_violation_vector():
-    """The line search's fused ||v||_1 equals the 1-norm of violation_vector at random iterates."""
-    from sipcc_drake.sipcc import MeritWeights, PointEvaluation, violation_norm, violation_vector
-
-    rng = np.random.default_rng(3)
-    problem = DiskInBowlProblem()
-    weights = MeritWeights(constraint=2.0, conic=3.0, complementarity=5.0, balance=7.0, max_violation=11.0, extra=13.0)
-    for N in (0, 1, 6):
-        r = problem.force_dim
-        ev = PointEvaluation(
-            x=rng.normal(size=problem.num_variables),
-            Y=rng.normal(size=(N, problem.index_dim)),
-            Z=np.abs(rng.normal(size=(N, r))),
-            g=rng.normal(size=N),
-            g_star=rng.normal(size=2),
-            Y_star=rng.normal(size=(2, problem.index_dim)),
-            conic=rng.normal(size=2 * N),
-            s=rng.normal(size=problem.num_aggregate),
-            extra=np.abs(rng.normal(size=3)),
-            f=float(rng.normal()),
-        )
-        expected = float(np.abs(violation_vector(problem, ev, weights)).sum())
-        assert violation_norm(problem, ev, weights) == pytest.approx(expected, rel=1e-12, abs=1e-15)
