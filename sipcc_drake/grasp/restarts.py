@@ -17,7 +17,6 @@ from __future__ import annotations
 
 import dataclasses
 import logging
-import math
 import time
 from collections.abc import Callable
 from dataclasses import dataclass
@@ -72,8 +71,9 @@ class RestartSettings:
 class _StallDetector:
     """Callback that asks the solver to stop once the best score stops improving."""
 
-    def __init__(self, restart: RestartSettings, termination, user: Callable | None) -> None:
+    def __init__(self, restart: RestartSettings, termination, user: Callable | None, can_stall: bool = True) -> None:
         self.restart, self.termination, self.user = restart, termination, user
+        self.can_stall = can_stall  # False for the last attempt: it runs to the limits
         self.best: list[float] = []  # best score after each outer iteration
         #: the first iteration whose best score is below the first one (None: still approaching)
         self.since: int | None = None
@@ -89,7 +89,8 @@ class _StallDetector:
             self.since = len(self.best) - 1  # the approach is over: the score has begun to fall
         k, w = len(self.best), self.restart.stall_window
         if (
-            self.since is not None
+            self.can_stall
+            and self.since is not None
             and k - 1 - self.since >= w
             and k >= self.restart.stall_min_iterations
             and not record.passed
@@ -140,19 +141,15 @@ def solve_grasp_with_restarts(
     best: tuple[float, int, GraspResult] | None = None
     iterations_left = term.max_outer_iterations
     for attempt in range(restart.max_restarts + 1):
-        last = attempt == restart.max_restarts
-        time_left = term.time_limit_s - (time.perf_counter() - t0)
+        time_left = term.time_limit_s - (time.perf_counter() - t0)  # inf without a limit
         if attempt and (iterations_left < 1 or time_left <= 0):
             break
-        budget = dataclasses.replace(
-            term, max_outer_iterations=iterations_left,
-            time_limit_s=time_left if math.isfinite(term.time_limit_s) else term.time_limit_s,
-        )
-        detector = _StallDetector(restart, term, callback)
+        budget = dataclasses.replace(term, max_outer_iterations=iterations_left, time_limit_s=time_left)
+        detector = _StallDetector(restart, term, callback, can_stall=attempt < restart.max_restarts)
         x0 = _perturbed(setup, q_start, restart, attempt)
         result = solve_grasp(
             setup, q_start, oracle=oracle, settings=dataclasses.replace(settings, termination=budget),
-            callback=callback if last else detector, x0=x0,
+            callback=detector, x0=x0,
         )
         sip = result.sipcc
         score = sip.metrics.scaled_violation(term)
@@ -173,9 +170,8 @@ def solve_grasp_with_restarts(
         if result.converged or detector.user_stopped or result.status == "interrupted":
             break
     index, chosen = best[1], best[2]
-    last = attempts[-1]
     if not chosen.converged and not detector.user_stopped and result.status != "interrupted":
-        if last["status"] == "stalled":  # the shared budget ran out with a stalled attempt
+        if detector.stalled:  # the shared budget ran out with a stalled attempt
             out_of_time = time.perf_counter() - t0 >= term.time_limit_s
             status = SipccStatus.TIME_LIMIT if out_of_time else SipccStatus.MAX_ITERATIONS
             how = "it stalled and the shared " + ("time limit" if out_of_time else "outer-iteration budget") \
