@@ -7,7 +7,7 @@ from sipcc_drake.sipcc.evaluation import (
     merit,
     violation_vector,
 )
-from sipcc_drake.sipcc.mpcc import MpccProgram, MpccStep, build_mpcc, solve_mpcc
+from sipcc_drake.sipcc.mpcc import MpccProgram, MpccStep, build_mpcc, rewarm_mpcc, solve_mpcc
 from sipcc_drake.sipcc.oracle import DeepestPointOracle, Oracle, OracleQuery
 from sipcc_drake.sipcc.polish import PolishedForces, polish_forces
 from sipcc_drake.sipcc.problem import SipccProblem
@@ -62,6 +62,7 @@ __all__ = [
     "merit",
     "metrics_from_evaluation",
     "polish_forces",
+    "rewarm_mpcc",
     "solve_mpcc",
     "solve_sipcc",
     "violation_vector",

@@ -221,6 +221,19 @@ class MpccStep:
     solver: str
 
 
+def _x_box(
+    problem: SipccProblem, x_k: np.ndarray, settings: MpccSettings, trust_region: float | None
+) -> tuple[np.ndarray, np.ndarray]:
+    """Bounds of x in the MPCC: the problem's, intersected with the trust box around x_k."""
+    lb, ub = (np.asarray(b, dtype=float).ravel() for b in problem.variable_bounds())
+    radius = settings.trust_region if trust_region is None else trust_region
+    if radius is not None:
+        centre = np.clip(x_k, lb, ub)
+        lb = np.maximum(lb, centre - radius)
+        ub = np.minimum(ub, centre + radius)
+    return lb, ub
+
+
 def build_mpcc(
     problem: SipccProblem,
     x_k: np.ndarray,
@@ -252,12 +265,7 @@ def build_mpcc(
     counter = _Counter()
     bindings: dict[str, Any] = {}
 
-    lb, ub = (np.asarray(b, dtype=float).ravel() for b in problem.variable_bounds())
-    radius = settings.trust_region if trust_region is None else trust_region
-    if radius is not None:
-        centre = np.clip(x_k, lb, ub)
-        lb = np.maximum(lb, centre - radius)
-        ub = np.minimum(ub, centre + radius)
+    lb, ub = _x_box(problem, x_k, settings, trust_region)
     bindings["x_bounds"] = prog.AddBoundingBoxConstraint(lb, ub, x_vars)
 
     z_flat = Z_vars.ravel()
@@ -375,6 +383,51 @@ def build_mpcc(
         aggregate_evaluator=aggregate_evaluator,
         counter=counter,
     )
+
+
+def rewarm_mpcc(
+    mpcc: MpccProgram,
+    x_k: np.ndarray,
+    Z_k: np.ndarray,
+    tau: float,
+    settings: MpccSettings,
+    *,
+    major_iterations: int | None = None,
+    complementarity_weight: float | None = None,
+    trust_region: float | None = None,
+) -> bool:
+    """Re-centre mpcc in place on a new iterate (x_k, Z_k) over the same index set.
+
+    What build_mpcc derives from Y alone (the conic rows, the aggregate, the evaluators, the
+    objective) stays; the x box, tau, the complementarity weight, the major-iteration limit and
+    the warm start are set as a fresh build with these arguments would set them, so the solve
+    is the same. Returns False (mpcc untouched) when the program's structure would differ: the
+    elastic complementarity switched on or off.
+    """
+    elastic = "complementarity_slack_cost" in mpcc.bindings
+    if elastic != (complementarity_weight is not None and mpcc.contact_evaluator is not None
+                   and mpcc.contact_evaluator.with_forces):
+        return False
+    problem = mpcc.problem
+    x_k = np.asarray(x_k, dtype=float).ravel()
+    Z_k = np.asarray(Z_k, dtype=float).reshape(mpcc.Z_vars.shape)
+    lb, ub = _x_box(problem, x_k, settings, trust_region)
+    mpcc.bindings["x_bounds"].evaluator().set_bounds(lb, ub)
+    N = len(mpcc.Y)
+    if mpcc.contact_evaluator is not None and mpcc.contact_evaluator.with_forces:
+        mpcc.bindings["contact"].evaluator().UpdateUpperBound(
+            np.concatenate([np.full(N, np.inf), np.full(N, float(tau))])
+        )
+    if elastic:
+        mpcc.bindings["complementarity_slack_cost"].evaluator().UpdateCoefficients(
+            np.full(N, float(complementarity_weight))
+        )
+    mpcc.prog.SetInitialGuess(mpcc.x_vars, x_k)
+    if Z_k.size:
+        mpcc.prog.SetInitialGuess(mpcc.Z_vars.ravel(), np.maximum(Z_k.ravel(), 0.0))
+    mpcc.x_k, mpcc.Z_k, mpcc.tau = x_k, Z_k, float(tau)
+    mpcc.major_iterations = int(major_iterations or settings.major_iterations_initial)
+    return True
 
 
 def _status_of(result: Any) -> str:

@@ -35,7 +35,7 @@ from sipcc_drake.sipcc.evaluation import (
     violation_vector,
     with_deepest,
 )
-from sipcc_drake.sipcc.mpcc import build_mpcc, solve_mpcc
+from sipcc_drake.sipcc.mpcc import MpccProgram, build_mpcc, rewarm_mpcc, solve_mpcc
 from sipcc_drake.sipcc.oracle import Oracle, OracleQuery
 from sipcc_drake.sipcc.polish import polish_forces
 from sipcc_drake.sipcc.problem import SipccProblem
@@ -108,18 +108,18 @@ def _dedup(
         return candidates
     if separation <= 0:
         return candidates if limit is None else candidates[:limit]
-    chosen: list[int] = []
-    far_from_existing = np.ones(len(candidates), dtype=bool)
+    survivors = np.arange(len(candidates))
     if len(existing):
-        far_from_existing = np.all(problem.index_distance(candidates, existing) >= separation, axis=1)
-    among = problem.index_distance(candidates, candidates)
-    for j in np.flatnonzero(far_from_existing):
-        if limit is not None and len(chosen) >= limit:
-            break
-        if chosen and np.any(among[j, chosen] < separation):
-            continue
-        chosen.append(int(j))
-    return candidates[chosen]
+        far = problem.index_distance(candidates, existing).min(axis=1) >= separation
+        survivors = np.flatnonzero(far)
+    if len(survivors) > 1:  # then greedily, in order, apart from each other
+        among = problem.index_distance(candidates[survivors], candidates[survivors])
+        chosen: list[int] = []
+        for j in range(len(survivors)):
+            if not chosen or np.all(among[j, chosen] >= separation):
+                chosen.append(j)
+        survivors = survivors[chosen]
+    return candidates[survivors[:limit]]
 
 
 def _validate(
@@ -294,6 +294,7 @@ def solve_sipcc(
 
     try:
         rho_stage, endpoint_balance = 0, math.inf
+        mpcc: MpccProgram | None = None
         radius = settings.mpcc.trust_region
         for k in range(term.max_outer_iterations):
             # ----- exchange, then the g_min points queued by the last line search --------------
@@ -333,11 +334,16 @@ def solve_sipcc(
             major = settings.mpcc.major_iterations(k)
             clock.check()
             t0 = time.perf_counter()
-            mpcc = build_mpcc(
-                problem, x, Y_next, Z_next, tau, settings.mpcc, major_iterations=major,
-                complementarity_weight=rho,
+            # Over an unchanged index set the last program is re-centred rather than rebuilt.
+            same_set = mpcc is not None and np.array_equal(mpcc.Y, Y_next)
+            if not (same_set and rewarm_mpcc(
+                mpcc, x, Z_next, tau, settings.mpcc, major_iterations=major, complementarity_weight=rho,
                 trust_region=radius,
-            )
+            )):
+                mpcc = build_mpcc(
+                    problem, x, Y_next, Z_next, tau, settings.mpcc, major_iterations=major,
+                    complementarity_weight=rho, trust_region=radius,
+                )
             clock.add("mpcc_build", t0)
             t0 = time.perf_counter()
             step = solve_mpcc(mpcc, settings.mpcc)

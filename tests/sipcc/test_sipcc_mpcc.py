@@ -6,7 +6,7 @@ from pydrake.autodiffutils import ExtractGradient, ExtractValue, InitializeAutoD
 from pydrake.solvers import LinearConstraint, LinearEqualityConstraint
 from problems import ChebyshevProblem, DiskInBowlProblem, DiskInCradleProblem
 
-from sipcc_drake.sipcc import MpccSettings, build_mpcc, solve_mpcc
+from sipcc_drake.sipcc import MpccSettings, build_mpcc, rewarm_mpcc, solve_mpcc
 
 
 def _bowl_setup(N=6, seed=0):
@@ -139,6 +139,41 @@ def test_trust_region_box_intersects_the_bounds():
     box = mpcc.bindings["x_bounds"].evaluator()
     np.testing.assert_allclose(box.lower_bound(), np.maximum(x - 0.01, -0.2))
     np.testing.assert_allclose(box.upper_bound(), np.minimum(x + 0.01, 0.2))
+
+
+@pytest.mark.parametrize("solver", ["snopt", "ipopt"])
+def test_rewarmed_program_solves_like_a_fresh_build(solver):
+    """Re-centred on a new iterate, tau, weight and limit, a program has the fresh build's bounds and endpoint."""
+    problem, x1, Y, Z1 = _bowl_setup()
+    x2, Z2 = problem.centre_at_angle(0.25, 0.004), 0.5 * Z1[::-1]
+    settings = MpccSettings(solver=solver, trust_region=0.01)
+    mpcc = build_mpcc(problem, x1, Y, Z1, 1e-2, settings, major_iterations=3, complementarity_weight=10.0)
+    solve_mpcc(mpcc, settings)
+    assert rewarm_mpcc(mpcc, x2, Z2, 1e-3, settings, major_iterations=5, complementarity_weight=100.0)
+    fresh = build_mpcc(problem, x2, Y, Z2, 1e-3, settings, major_iterations=5, complementarity_weight=100.0)
+    for name in ("x_bounds", "contact", "complementarity_slack_cost"):
+        a, b = mpcc.bindings[name].evaluator(), fresh.bindings[name].evaluator()
+        if name.endswith("cost"):
+            np.testing.assert_array_equal(a.a(), b.a())
+        else:
+            np.testing.assert_array_equal(a.lower_bound(), b.lower_bound())
+            np.testing.assert_array_equal(a.upper_bound(), b.upper_bound())
+    np.testing.assert_array_equal(mpcc.prog.GetInitialGuess(mpcc.Z_vars.ravel()), Z2.ravel())
+    step, step_fresh = solve_mpcc(mpcc, settings), solve_mpcc(fresh, settings)
+    assert step.status == step_fresh.status
+    np.testing.assert_allclose(step.x_d, step_fresh.x_d, rtol=0, atol=1e-12)
+    np.testing.assert_allclose(step.Z_d, step_fresh.Z_d, rtol=0, atol=1e-12)
+
+
+def test_rewarm_refuses_a_change_of_structure():
+    """Switching the elastic complementarity on or off needs a new program: rewarm says no and changes nothing."""
+    problem, x, Y, Z = _bowl_setup()
+    settings = MpccSettings()
+    plain = build_mpcc(problem, x, Y, Z, 1e-2, settings)
+    assert not rewarm_mpcc(plain, x + 0.001, Z, 1e-3, settings, complementarity_weight=10.0)
+    np.testing.assert_array_equal(plain.prog.GetInitialGuess(plain.x_vars), x)
+    elastic = build_mpcc(problem, x, Y, Z, 1e-2, settings, complementarity_weight=10.0)
+    assert not rewarm_mpcc(elastic, x, Z, 1e-3, settings)
 
 
 @pytest.mark.parametrize("solver", ["snopt", "ipopt"])
