@@ -9,6 +9,7 @@ rigidly attached to body B_l at X_BG. Signed distances are metres, negative insi
 from __future__ import annotations
 
 import logging
+from collections import OrderedDict
 from collections.abc import Sequence
 
 import numpy as np
@@ -29,8 +30,13 @@ _BOX_SLACK = 1e-6
 #: Cells per block edge in the cloud's bucket grid (blocks prune searches of large boxes).
 _BLOCK = 4
 
-#: Boxes of more cells than this are searched block by block.
-_BLOCK_SEARCH_CELLS = 2048
+#: deepest_points results kept for repeated q (a few line-search trials back).
+_DEEPEST_MEMO = 8
+
+#: deepest_points tightens its bounds with one point of each candidate cell whose centre is
+#: within this many cell half diagonals of the link box's nearest candidate cell (0.5 left
+#: 66k SDF evaluations in the bowl close solve's searches, 4: 111k, the exact bounds: 47k).
+_TIGHTEN_REACH = 0.5
 
 
 class _CloudBuckets:
@@ -72,37 +78,25 @@ class _CloudBuckets:
         #: (B, 3) world centres of the non-empty blocks; half diagonal of a block, m
         self.block_centres = self.lower + (block_ijk * _BLOCK + 0.5 * _BLOCK) * self.cell
         self.block_half_diagonal = 0.5 * np.sqrt(3.0) * _BLOCK * self.cell
+        #: per non-empty cell (in _nonempty order): world centre (C, 3), first position in
+        #: self.points and point count (C,)
+        self.cell_centres = self.lower + (self._nonempty_ijk + 0.5) * self.cell
+        self.cell_start = self.start[self._nonempty]
+        self.cell_count = counts[self._nonempty]
+        #: (B,) cloud index of one point of each block (the first of its first cell)
+        self.block_seed = self.order[self.cell_start[self._cells_by_block[self._block_start[:-1]]]]
 
-    def box_cell_count(self, lo: np.ndarray, hi: np.ndarray) -> int:
-        """Number of grid cells (empty or not) that cells_in_box(lo, hi) would scan."""
-        a = np.maximum(np.floor((lo - self.lower) / self.cell).astype(np.int64), 0)
-        b = np.minimum(np.floor((hi - self.lower) / self.cell).astype(np.int64), self.dims - 1)
-        return int(np.prod(np.maximum(b - a + 1, 0)))
-
-    def cells_in_box(
-        self, lo: np.ndarray, hi: np.ndarray, blocks: np.ndarray | None = None
-    ) -> tuple[np.ndarray, np.ndarray]:
-        """Non-empty cells meeting the world box [lo, hi]: (linear ids (C,), centres (C, 3)).
-
-        blocks: indices into block_centres; when given, only cells of those blocks are
-        returned (the caller has shown the others cannot matter), in the same ascending order.
-        """
+    def cells_in_box(self, lo: np.ndarray, hi: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """Non-empty cells meeting the world box [lo, hi]: (linear ids (C,), centres (C, 3))."""
         a = np.maximum(np.floor((lo - self.lower) / self.cell).astype(np.int64), 0)
         b = np.minimum(np.floor((hi - self.lower) / self.cell).astype(np.int64), self.dims - 1)
         if np.any(b < a):
             return np.empty(0, dtype=np.int64), np.empty((0, 3))
-        if blocks is not None:
-            starts, stops = self._block_start[blocks], self._block_start[blocks + 1]
-            cells = self._cells_by_block[_concatenated_ranges(starts, stops - starts)]
-            ijk = self._nonempty_ijk.take(cells, axis=0)
-            inside = np.all((ijk >= a) & (ijk <= b), axis=1)
-            ids = np.sort(self._nonempty.take(cells[inside]))
-        else:
-            ix = np.arange(a[0], b[0] + 1)
-            iy = np.arange(a[1], b[1] + 1)
-            iz = np.arange(a[2], b[2] + 1)
-            ids = ((ix[:, None, None] * self.dims[1] + iy[None, :, None]) * self.dims[2] + iz).reshape(-1)
-            ids = ids[self.start[ids + 1] > self.start[ids]]
+        ix = np.arange(a[0], b[0] + 1)
+        iy = np.arange(a[1], b[1] + 1)
+        iz = np.arange(a[2], b[2] + 1)
+        ids = ((ix[:, None, None] * self.dims[1] + iy[None, :, None]) * self.dims[2] + iz).reshape(-1)
+        ids = ids[self.start[ids + 1] > self.start[ids]]
         ijk = np.empty((ids.size, 3))
         ijk[:, 2] = ids % self.dims[2]
         rest = ids // self.dims[2]
@@ -200,9 +194,10 @@ class RobotObjectDistance:
         # per distinct body at self._q: [J_w; J_v] of the body origin (kQDot, world), filled lazily
         self._J_body = np.zeros((len(self._body_index), 6, self.nq))
         self._J_valid = np.zeros(len(self._body_index), dtype=bool)
-        #: (q, indices, distances) of the last deepest_points call: the line search asks again at
-        #: the full step for its violating points after evaluating other trials
-        self._deepest_memo: tuple[np.ndarray, np.ndarray, np.ndarray] | None = None
+        #: q bytes -> (indices, distances) of the last _DEEPEST_MEMO deepest_points calls: the
+        #: line search asks again at the full step for its violating points after evaluating
+        #: other trials (up to 3 calls later in the bowl close solve)
+        self._deepest_memo: OrderedDict[bytes, tuple[np.ndarray, np.ndarray]] = OrderedDict()
         self._origin_G = np.zeros(3)
 
     @property
@@ -338,40 +333,103 @@ class RobotObjectDistance:
         return li, pi
 
     # ------------------------------------------------------------------ search
-    def _points_near_link(self, link: int, delta: float) -> tuple[np.ndarray, np.ndarray]:
-        """Cloud indices and p_G of every point whose distance to link's mesh box (in G)
-        is <= delta: a superset of the points with signed distance <= delta (the SDF is
-        never below the distance to the mesh box)."""
-        R, p_WG = self._R_WG[link], self._p_WG[link]
-        c_G, half_G = self._box_center_G[link], self._box_half_G[link]
-        c_W = R @ c_G + p_WG
-        half_W = np.abs(R) @ (half_G + delta)
-        lo, hi = c_W - half_W, c_W + half_W
+    def _block_box_distance2(self, links: np.ndarray) -> np.ndarray:
+        """(K, B) squared distance from each non-empty block centre of the bucket grid to each
+        given link's mesh box (in G), m^2, at self._q."""
+        R, p_WG = self._R_WG[links], self._p_WG[links]
+        local = np.matmul(self._buckets.block_centres[None, :, :] - p_WG[:, None, :], R)  # (K, B, 3)
+        local -= self._box_center_G[links][:, None, :]
+        excess = np.abs(local, out=local)
+        excess -= self._box_half_G[links][:, None, :]
+        np.maximum(excess, 0.0, out=excess)
+        return np.einsum("kbi,kbi->kb", excess, excess)
+
+    def _cells_near_links(
+        self, links: np.ndarray, deltas: np.ndarray, block_d2: np.ndarray | None = None
+    ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """The non-empty bucket cells that may hold a point within delta_k (metres) of the mesh
+        box (in G) of link k, for K links at once: (owner (C,) int in [0, K), cells (C,) indices
+        into the non-empty cells, d2 (C,) squared distance of each cell centre to the owner's
+        box, m^2), in ascending (owner, cell) order, the order of a cell-by-cell scan. Blocks,
+        then cells, are pruned by their centre's distance to the box (1-Lipschitz).
+        block_d2: _block_box_distance2(links) when already computed."""
         buckets = self._buckets
-        blocks = None
-        if buckets.box_cell_count(lo, hi) > _BLOCK_SEARCH_CELLS:
-            # a block can hold a near cell only if its centre is within reach + the
-            # difference of the half diagonals (the box distance is 1-Lipschitz)
-            excess = np.abs((buckets.block_centres - p_WG) @ R - c_G) - half_G
-            np.maximum(excess, 0.0, out=excess)
-            reach = delta + buckets.block_half_diagonal + 2.0 * _BOX_SLACK
-            blocks = np.flatnonzero(np.einsum("ij,ij->i", excess, excess) <= reach * reach)
-        ids, centres_W = buckets.cells_in_box(lo, hi, blocks)
-        if ids.size == 0:
-            return ids, np.empty((0, 3))
-        # a cell can hold a near point only if its centre is within delta + half diagonal
-        excess = np.abs((centres_W - p_WG) @ R - c_G) - half_G
+        if block_d2 is None:
+            block_d2 = self._block_box_distance2(links)
+        reach = deltas + buckets.block_half_diagonal + 2.0 * _BOX_SLACK
+        owner, blocks = np.nonzero(block_d2 <= (reach * reach)[:, None])  # owner-major
+        starts = buckets._block_start[blocks]
+        counts = buckets._block_start[blocks + 1] - starts
+        cells = buckets._cells_by_block[_concatenated_ranges(starts, counts)]
+        owner = np.repeat(owner, counts)
+        # ascending (owner, cell)
+        n_cells = buckets.cell_start.size
+        owner, cells = np.divmod(np.sort(owner * n_cells + cells), n_cells)
+        local = np.einsum(
+            "ki,kij->kj",
+            buckets.cell_centres.take(cells, axis=0) - self._p_WG[links].take(owner, axis=0),
+            self._R_WG[links].take(owner, axis=0),
+        )
+        local -= self._box_center_G[links].take(owner, axis=0)
+        excess = np.abs(local, out=local)
+        excess -= self._box_half_G[links].take(owner, axis=0)
         np.maximum(excess, 0.0, out=excess)
-        reach = delta + self._cell_half_diagonal + _BOX_SLACK
-        ids = ids[np.einsum("ij,ij->i", excess, excess) <= reach * reach]
-        pos = self._buckets.positions_of_cells(ids)
-        if pos.size == 0:
-            return pos, np.empty((0, 3))
-        p_G = (self._buckets.points.take(pos, axis=0) - p_WG) @ R
-        excess = np.abs(p_G - c_G) - half_G
+        d2 = np.einsum("ij,ij->i", excess, excess)
+        reach = deltas + self._cell_half_diagonal + _BOX_SLACK
+        keep = d2 <= (reach * reach).take(owner)
+        return owner[keep], cells[keep], d2[keep]
+
+    def _link_frames(self, links: np.ndarray, owner: np.ndarray, p_W: np.ndarray) -> np.ndarray:
+        """(P, 3) p_G of world points p_W (P, 3) in the frame of links[owner], owner sorted:
+        one (M, 3) @ (3, 3) product per link, so a point's p_G never depends on the batch."""
+        p_G = np.empty_like(p_W)
+        bounds = np.searchsorted(owner, np.arange(links.size + 1))
+        for k in np.flatnonzero(bounds[1:] > bounds[:-1]):
+            a, b = bounds[k], bounds[k + 1]
+            link = links[k]
+            p_G[a:b] = (p_W[a:b] - self._p_WG[link]) @ self._R_WG[link]
+        return p_G
+
+    def _points_of_cells(
+        self, links: np.ndarray, deltas: np.ndarray, owner: np.ndarray, cells: np.ndarray
+    ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """The points of the given cells (owner sorted) within delta of their owner link's mesh
+        box: (owner (P,), cloud indices (P,), p_G (P, 3)), in cell then bucket order."""
+        buckets = self._buckets
+        counts = buckets.cell_count[cells]
+        pos = _concatenated_ranges(buckets.cell_start[cells], counts)
+        owner = np.repeat(owner, counts)
+        p_G = self._link_frames(links, owner, buckets.points.take(pos, axis=0))
+        excess = np.abs(p_G - self._box_center_G[links].take(owner, axis=0))
+        excess -= self._box_half_G[links].take(owner, axis=0)
         np.maximum(excess, 0.0, out=excess)
-        near = np.einsum("ij,ij->i", excess, excess) <= (delta + _BOX_SLACK) ** 2
-        return self._buckets.order[pos[near]], p_G[near]
+        bound = deltas + _BOX_SLACK
+        near = np.einsum("ij,ij->i", excess, excess) <= (bound * bound).take(owner)
+        return owner[near], buckets.order[pos[near]], p_G[near]
+
+    def _points_near_links(
+        self, links: np.ndarray, deltas: np.ndarray
+    ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """For each given link k (K links, each with its own delta_k, metres), every cloud point
+        whose distance to the link's mesh box (in G) is <= delta_k: a superset of the points
+        with signed distance <= delta_k (the SDF is never below the distance to the mesh box).
+        Returns (owner (P,) int in [0, K), cloud indices (P,), p_G (P, 3) in the owner link's
+        frame), grouped by owner in ascending order, each group in bucket-cell scan order."""
+        links = np.asarray(links, dtype=np.int64)
+        deltas = np.asarray(deltas, dtype=np.float64)
+        owner, cells, _ = self._cells_near_links(links, deltas)
+        return self._points_of_cells(links, deltas, owner, cells)
+
+    @staticmethod
+    def _group_minima(values: np.ndarray, owner: np.ndarray, n_groups: int):
+        """Per group of sorted owner: (groups present (G,), their minima (G,), position of the
+        first value reaching each minimum (G,))."""
+        sizes = np.bincount(owner, minlength=n_groups)
+        present = np.flatnonzero(sizes)
+        starts = (np.cumsum(sizes) - sizes)[present]
+        least = np.minimum.reduceat(values, starts)
+        hits = np.flatnonzero(values == np.repeat(least, sizes[present]))
+        return present, least, hits[np.searchsorted(hits, starts)]
 
     def deepest_points(self, q: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """For every link, the cloud point of least signed distance over the whole cloud.
@@ -380,15 +438,18 @@ class RobotObjectDistance:
         to SDF interpolation: points are pruned by their distance to the link's box.
         """
         self._set_q(q)
-        if self._deepest_memo is not None and np.array_equal(self._deepest_memo[0], self._q):
-            return self._deepest_memo[1].copy(), self._deepest_memo[2].copy()  # same q as last call
+        key = self._q.tobytes()
+        memo = self._deepest_memo.get(key)
+        if memo is not None:  # a q of a recent call
+            self._deepest_memo.move_to_end(key)
+            return memo[0].copy(), memo[1].copy()
         n_links = self.num_links
         rows = np.arange(n_links)
-        centres_W = np.einsum("lij,lj->li", self._R_WG, self._box_center_G) + self._p_WG
-        _, nearest = self.cloud_W.tree.query(centres_W)
-        # an upper bound of each minimum from two seeds: the cloud point nearest the link's
-        # box centre and the link's previous deepest point (one packed-SDF call for all)
-        seeds = np.column_stack([np.asarray(nearest, dtype=np.int64), self._last_deepest])
+        buckets = self._buckets
+        block_d2 = self._block_box_distance2(rows)
+        # an upper bound of each minimum from two seeds: a point of the block nearest the
+        # link's box and the link's previous deepest point (one packed-SDF call for all)
+        seeds = np.column_stack([buckets.block_seed[np.argmin(block_d2, axis=1)], self._last_deepest])
         seed_links = np.repeat(rows, 2)
         p_W = self.cloud_W.points.take(seeds.ravel(), axis=0)
         upper = self.field_set.distance(
@@ -397,32 +458,57 @@ class RobotObjectDistance:
         k = np.argmin(upper, axis=1)
         out_i = seeds[rows, k]
         out_d = upper[rows, k]
-        # every point that may beat the bound, all links in one packed-SDF call
-        found = [self._points_near_link(link, max(float(out_d[link]), 0.0)) for link in rows]
-        sizes = np.array([idx.size for idx, _ in found])
-        if sizes.sum():
-            d = self.field_set.distance(
-                np.repeat(rows, sizes), np.concatenate([p_G for _, p_G in found])
+        owner, cells, cell_d2 = self._cells_near_links(rows, np.maximum(out_d, 0.0), block_d2)
+        if owner.size:
+            # tighter bounds from one point of each candidate cell nearest the link's box:
+            # the seeds' bounds left four times the points of the exact bounds to evaluate
+            present, nearest_d2, _ = self._group_minima(cell_d2, owner, n_links)
+            sizes = np.bincount(owner, minlength=n_links)[present]
+            reach = np.sqrt(nearest_d2) + _TIGHTEN_REACH * self._cell_half_diagonal
+            probe = np.flatnonzero(cell_d2 <= np.repeat(reach * reach, sizes))
+            pos = buckets.cell_start[cells[probe]]
+            probe_owner = owner[probe]
+            p_G = self._link_frames(rows, probe_owner, buckets.points.take(pos, axis=0))
+            found, least, first = self._group_minima(
+                self.field_set.distance(probe_owner, p_G), probe_owner, n_links
             )
-            stops = np.cumsum(sizes)
-            for link in np.flatnonzero(sizes):
-                d_link = d[stops[link] - sizes[link] : stops[link]]
-                j = int(np.argmin(d_link))
-                if d_link[j] < out_d[link]:
-                    out_i[link], out_d[link] = found[link][0][j], d_link[j]
+            better = least < out_d[found]
+            out_i[found[better]] = buckets.order[pos[first[better]]]
+            out_d[found[better]] = least[better]
+            deltas = np.maximum(out_d, 0.0)
+            reach = deltas + self._cell_half_diagonal + _BOX_SLACK
+            keep = cell_d2 <= (reach * reach).take(owner)
+            # every point that may beat the bound, all links in one packed-SDF call
+            owner, idx, p_G = self._points_of_cells(rows, deltas, owner[keep], cells[keep])
+            if owner.size:
+                d = self.field_set.distance(owner, p_G)
+                found, least, first = self._group_minima(d, owner, n_links)
+                better = least < out_d[found]
+                out_i[found[better]] = idx[first[better]]
+                out_d[found[better]] = least[better]
         self._last_deepest[:] = out_i
-        self._deepest_memo = (self._q, out_i.copy(), out_d.copy())
+        self._deepest_memo[key] = (out_i.copy(), out_d.copy())
+        if len(self._deepest_memo) > _DEEPEST_MEMO:
+            self._deepest_memo.popitem(last=False)
         return out_i, out_d
 
     def points_within(self, q: np.ndarray, link: int, distance: float) -> tuple[np.ndarray, np.ndarray]:
         """Cloud points with signed distance <= distance (metres) to link: (indices (M,), d (M,))."""
+        return self.points_within_links(q, [link], distance)[0]
+
+    def points_within_links(
+        self, q: np.ndarray, links: Sequence[int], distance: float
+    ) -> list[tuple[np.ndarray, np.ndarray]]:
+        """points_within for several links in one search: [(indices (M_k,), d (M_k,))] per link."""
         self._set_q(q)
-        idx, p_G = self._points_near_link(link, float(distance))
-        if idx.size == 0:
-            return idx, np.empty(0)
-        d = self.sdfs[link].distance(p_G)
+        links = np.asarray(links, dtype=np.int64).reshape(-1)
+        distance = float(distance)
+        owner, idx, p_G = self._points_near_links(links, np.full(links.size, distance))
+        d = self.field_set.distance(links[owner], p_G) if owner.size else np.empty(0)
         keep = d <= distance
-        return idx[keep], d[keep]
+        owner, idx, d = owner[keep], idx[keep], d[keep]
+        bounds = np.searchsorted(owner, np.arange(links.size + 1))
+        return [(idx[a:b], d[a:b]) for a, b in zip(bounds[:-1], bounds[1:])]
 
     def nearest_points(self, point_index: int, k: int) -> tuple[np.ndarray, np.ndarray]:
         """The k cloud points nearest cloud point point_index, as a set: (indices (k,) in no

@@ -118,18 +118,19 @@ class GraspProblem(SipccProblem):
         distance = self.setup.distance
         cloud = self.setup.cloud_W.points
         _, g_star = distance.deepest_points(x)
-        for link in np.flatnonzero(g_star <= threshold):
-            idx, d = distance.points_within(x, int(link), threshold)
+        violating = np.flatnonzero(g_star <= threshold)
+        for link, (idx, d) in zip(violating, distance.points_within_links(x, violating, threshold)):
             if idx.size == 0:
                 continue
+            near = cloud.take(idx, axis=0)
             chosen = [int(np.argmin(d))]  # the deepest first, then the farthest from those chosen
-            gap = np.linalg.norm(cloud[idx] - cloud[idx[chosen[0]]], axis=1)
+            gap = np.linalg.norm(near - near[chosen[0]], axis=1)
             while len(chosen) < min(max_per_group, idx.size):
                 nxt = int(np.argmax(gap))
                 if gap[nxt] <= 0.0:
                     break
                 chosen.append(nxt)
-                gap = np.minimum(gap, np.linalg.norm(cloud[idx] - cloud[idx[nxt]], axis=1))
+                gap = np.minimum(gap, np.linalg.norm(near - near[nxt], axis=1))
             links.extend([link] * len(chosen))
             points.extend(idx[chosen].tolist())
         return self.join(np.array(links, dtype=int), np.array(points, dtype=int))

@@ -148,31 +148,31 @@ def test_gripper_batched_equals_reference(gripper):
 
 
 @pytest.mark.parametrize("fixture", ["toy", pytest.param("gripper", marks=requires_gripper)])
-def test_block_search_equals_cell_search(fixture, request, monkeypatch):
-    """Searching large boxes block by block finds exactly the points and deepest points of the cell scan."""
-    import sipcc_drake.geometry.robot_distance as robot_distance
-
+def test_all_link_search_equals_brute_force(fixture, request):
+    """The all-links search (blocks, cells, points pruned by box distance) finds exactly the
+    brute-force points within a distance and the brute-force deepest points, near and far."""
     distance = request.getfixturevalue(fixture)
     rng = np.random.default_rng(5)
     q0 = np.zeros(distance.nq) if fixture == "gripper" else np.r_[0.2, -0.3, 0.4, 0.01, -0.01, 0.03, 0.5]
     if fixture == "gripper":
         start = distance.plant.GetJointByName("base").position_start()
         q0[start : start + 6] = [-np.pi / 2, 0.0, 0.0, 0.0, -0.22, 0.2]
+    all_points = np.arange(len(distance.cloud_W))
+    links = np.arange(distance.num_links)
     near = 0
     for trial in range(4):
         q = q0 + rng.normal(scale=0.01 + 0.1 * trial, size=q0.size)  # near, then farther away
-        results = {}
-        for threshold in (10**9, 0):  # never, always by blocks
-            monkeypatch.setattr(robot_distance, "_BLOCK_SEARCH_CELLS", threshold)
-            distance._last_deepest[:] = 0
-            within = [distance.points_within(q, link, 0.02) for link in range(distance.num_links)]
-            results[threshold] = (distance.deepest_points(q), within)
-        (i_cells, d_cells), within_cells = results[10**9]
-        (i_blocks, d_blocks), within_blocks = results[0]
-        np.testing.assert_array_equal(i_cells, i_blocks)
-        np.testing.assert_array_equal(d_cells, d_blocks)
-        for (a, da), (b, db) in zip(within_cells, within_blocks):
-            np.testing.assert_array_equal(a, b)
-            np.testing.assert_array_equal(da, db)
-        near += sum(a.size for a, _ in within_cells)
+        distance._last_deepest[:] = 0  # poor seeds
+        index, d = distance.deepest_points(q)
+        within = distance.points_within_links(q, links[::-1], 0.02)[::-1]
+        for link in links:
+            brute = distance.link_distances(q, link, all_points)
+            assert d[link] == brute.min() and brute[index[link]] == d[link]
+            idx, d_within = within[link]
+            np.testing.assert_array_equal(np.sort(idx), np.flatnonzero(brute <= 0.02))
+            np.testing.assert_array_equal(d_within, brute[idx])
+            single = distance.points_within(q, link, 0.02)
+            np.testing.assert_array_equal(single[0], idx)
+            np.testing.assert_array_equal(single[1], d_within)
+            near += idx.size
     assert near > 0  # some links were near the object
