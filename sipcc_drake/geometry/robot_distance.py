@@ -11,6 +11,7 @@ from __future__ import annotations
 import logging
 from collections import OrderedDict
 from collections.abc import Sequence
+from dataclasses import dataclass
 
 import numpy as np
 from pydrake.math import RigidTransform, RotationMatrix
@@ -20,7 +21,7 @@ from pydrake.multibody.tree import BodyIndex, JacobianWrtVariable
 from sipcc_drake.errors import InputError
 from sipcc_drake.geometry.point_cloud import ObjectPointCloud
 from sipcc_drake.geometry.sdf import SignedDistanceField
-from sipcc_drake.geometry.sdf_set import SignedDistanceFieldSet
+from sipcc_drake.geometry.sdf_set import QueryConstants, SignedDistanceFieldSet
 
 logger = logging.getLogger(__name__)
 
@@ -122,6 +123,22 @@ def _concatenated_ranges(starts: np.ndarray, lengths: np.ndarray) -> np.ndarray:
     return np.cumsum(out)
 
 
+@dataclass(frozen=True)
+class _Pairs:
+    """A checked set of (link, cloud point) pairs and what distances needs of it besides q."""
+
+    link_index: np.ndarray  # (N,) int64
+    p_W: np.ndarray  # (N, 3) the cloud points, m
+    body: np.ndarray  # (N,) each pair's distinct-body index
+    bodies: list[int]  # the distinct bodies present
+    single_link: bool  # every pair on one link
+    sdf_constants: QueryConstants  # field_set.query_constants(link_index)
+
+
+#: Pair sets whose checks and gathers distances keeps (the MPCC's, the line search's, ...).
+_PAIR_MEMO = 4
+
+
 class RobotObjectDistance:
     """Signed distances from a world-fixed object cloud to the links of a robot.
 
@@ -199,6 +216,9 @@ class RobotObjectDistance:
         #: other trials (up to 3 calls later in the bowl close solve)
         self._deepest_memo: OrderedDict[bytes, tuple[np.ndarray, np.ndarray]] = OrderedDict()
         self._origin_G = np.zeros(3)
+        self._body_poses_port = plant.get_body_poses_output_port()
+        #: (link bytes, point bytes) -> _Pairs of the last _PAIR_MEMO pair sets
+        self._pair_memo: OrderedDict[tuple[bytes, bytes], _Pairs] = OrderedDict()
 
     @property
     def num_links(self) -> int:
@@ -213,7 +233,7 @@ class RobotObjectDistance:
         if self._q is not None and np.array_equal(q, self._q):
             return
         self.plant.SetPositions(self.context, q)
-        poses = self.plant.get_body_poses_output_port().Eval(self.context)
+        poses = self._body_poses_port.Eval(self.context)
         X_WB = np.array([poses[b].GetAsMatrix34() for b in self._body_index])[self._link_body]
         self._R_WB[:] = X_WB[:, :, :3]
         self._p_WB[:] = X_WB[:, :, 3]
@@ -226,19 +246,18 @@ class RobotObjectDistance:
         self._J_valid[:] = False
         self._q = q.copy()
 
-    def _body_jacobians(self, bodies: np.ndarray) -> np.ndarray:
+    def _body_jacobians(self, bodies: list[int]) -> np.ndarray:
         """(B, 6, nq) [J_w; J_v] (kQDot, in world) of the distinct bodies' origins at self._q,
         computed once per q and body (SNOPT evaluates one q for several constraints).
-        bodies: (M,) distinct-body indices needed (repeats allowed)."""
-        missing = np.zeros(self._J_valid.size, dtype=bool)
-        missing[bodies] = True
-        missing &= ~self._J_valid
-        for b in np.flatnonzero(missing):
-            self._J_body[b] = self.plant.CalcJacobianSpatialVelocity(
-                self.context, JacobianWrtVariable.kQDot, self._body_frames[b], self._origin_G,
-                self._world, self._world,
-            )  # rows 0-2 angular, 3-5 translational
-            self._J_valid[b] = True
+        bodies: the distinct-body indices needed (no repeats)."""
+        valid = self._J_valid
+        for b in bodies:
+            if not valid[b]:
+                self._J_body[b] = self.plant.CalcJacobianSpatialVelocity(
+                    self.context, JacobianWrtVariable.kQDot, self._body_frames[b], self._origin_G,
+                    self._world, self._world,
+                )  # rows 0-2 angular, 3-5 translational
+                valid[b] = True
         return self._J_body
 
     def pose_of_link(self, q: np.ndarray, link: int) -> RigidTransform:
@@ -261,15 +280,14 @@ class RobotObjectDistance:
         All pairs go through one packed-SDF evaluation; J_q(P) = J_v(Bo) - [p_BoP]x J_w
         from one spatial Jacobian per body and q.
         """
-        link_index, point_index = self._check_pairs(link_index, point_index)
+        pairs = self._pairs(link_index, point_index)
         self._set_q(q)
-        p_W = self.cloud_W.points.take(point_index, axis=0)  # take: faster than fancy indexing
+        link_index, p_W = pairs.link_index, pairs.p_W
         R_WG = self._R_WG.take(link_index, axis=0)
         p_G = self._pairs_to_G(link_index, p_W, R_WG)
-        d, g_G = self.field_set.distance_and_gradient(link_index, p_G)
+        d, g_G = self.field_set.distance_and_gradient(link_index, p_G, constants=pairs.sdf_constants)
         n_W = np.matmul(g_G[:, None, :], R_WG.transpose(0, 2, 1))[:, 0]  # R_WG g_G
-        body = self._link_body[link_index]
-        J = self._body_jacobians(body)
+        J = self._body_jacobians(pairs.bodies)
         # -n.(v_Bo + w x r) = (n x r).w - n.v_Bo, r = p_W - p_WBo
         r = p_W - self._p_WB.take(link_index, axis=0)
         n0, n1, n2 = n_W.T
@@ -279,22 +297,48 @@ class RobotObjectDistance:
         np.subtract(n2 * r0, n0 * r2, out=a[:, 1])
         np.subtract(n0 * r1, n1 * r0, out=a[:, 2])
         np.negative(n_W, out=a[:, 3:])
-        d_dq = np.einsum("nk,nkq->nq", a, J.take(body, axis=0))
+        d_dq = np.einsum("nk,nkq->nq", a, J.take(pairs.body, axis=0))
         return d, d_dq
 
     def distances_only(
         self, q: np.ndarray, link_index: np.ndarray, point_index: np.ndarray
     ) -> np.ndarray:
         """Signed distances (N,) metres of cloud points to links, no gradient (see distances)."""
-        link_index, point_index = self._check_pairs(link_index, point_index)
+        pairs = self._pairs(link_index, point_index)
         self._set_q(q)
-        p_W = self.cloud_W.points.take(point_index, axis=0)
-        if link_index.size > 64 and np.all(link_index == link_index[0]):  # one link, e.g. LSO
+        link_index, p_W = pairs.link_index, pairs.p_W
+        if link_index.size > 64 and pairs.single_link:  # one link, e.g. LSO
             link = int(link_index[0])
             return self.sdfs[link].distance(self._to_G(link, p_W))
         return self.field_set.distance(
-            link_index, self._pairs_to_G(link_index, p_W, self._R_WG.take(link_index, axis=0))
+            link_index, self._pairs_to_G(link_index, p_W, self._R_WG.take(link_index, axis=0)),
+            constants=pairs.sdf_constants,
         )
+
+    def _pairs(self, link_index: np.ndarray, point_index: np.ndarray) -> _Pairs:
+        """The checked pairs and what distances needs of them besides q, kept for the last
+        few pair sets (the solver queries one index set at many configurations)."""
+        li = np.asarray(link_index, dtype=np.int64).reshape(-1)
+        pi = np.asarray(point_index, dtype=np.int64).reshape(-1)
+        key = (li.tobytes(), pi.tobytes())
+        pairs = self._pair_memo.get(key)
+        if pairs is not None:
+            self._pair_memo.move_to_end(key)
+            return pairs
+        li, pi = self._check_pairs(li, pi)
+        body = self._link_body[li]
+        pairs = _Pairs(
+            link_index=li,
+            p_W=self.cloud_W.points.take(pi, axis=0),  # take: faster than fancy indexing
+            body=body,
+            bodies=np.unique(body).tolist(),
+            single_link=bool(li.size and np.all(li == li[0])),
+            sdf_constants=self.field_set.query_constants(li),
+        )
+        self._pair_memo[key] = pairs
+        if len(self._pair_memo) > _PAIR_MEMO:
+            self._pair_memo.popitem(last=False)
+        return pairs
 
     def _pairs_to_G(self, link_index: np.ndarray, p_W: np.ndarray, R_WG: np.ndarray) -> np.ndarray:
         """(N, 3) p_G of points p_W (N, 3) in their links' G frames; R_WG (N, 3, 3) gathered.
@@ -312,9 +356,18 @@ class RobotObjectDistance:
         (in G): never above their signed distances (link_distances) by more than 1e-6 m (the
         SDF is at least the box distance, up to float32 rounding of the grid), at a fraction
         of the cost, for bounding a search."""
+        return self.box_distances_in_link_frame(link, self.points_in_link_frame(q, link, point_index))
+
+    def points_in_link_frame(self, q: np.ndarray, link: int, point_index: np.ndarray) -> np.ndarray:
+        """(M, 3) p_G of the given cloud points in link's geometry frame G, metres: each row
+        bit-identical whatever the other rows (link_distances(q, link, idx) equals
+        sdfs[link].distance of these rows, and field_set.distance with link)."""
         self._set_q(q)
         idx = np.asarray(point_index, dtype=np.int64).reshape(-1)
-        p_G = self._to_G(link, self.cloud_W.points.take(idx, axis=0))
+        return self._to_G(link, self.cloud_W.points.take(idx, axis=0))
+
+    def box_distances_in_link_frame(self, link: int, p_G: np.ndarray) -> np.ndarray:
+        """link_box_distances of points given in link's frame G, (M, 3) -> (M,) metres."""
         excess = np.abs(p_G - self._box_center_G[link]) - self._box_half_G[link]
         np.maximum(excess, 0.0, out=excess)
         return np.sqrt(np.einsum("ij,ij->i", excess, excess))

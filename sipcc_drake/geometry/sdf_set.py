@@ -12,6 +12,7 @@ Signed distances are in metres, negative inside.
 from __future__ import annotations
 
 from collections.abc import Sequence
+from dataclasses import dataclass
 
 import numpy as np
 
@@ -79,56 +80,86 @@ class SignedDistanceFieldSet:
         return int(self.values.nbytes)
 
     # ------------------------------------------------------------------ queries
-    def distance(self, field_index: np.ndarray, p_GQ: np.ndarray) -> np.ndarray:
+    def distance(
+        self, field_index: np.ndarray, p_GQ: np.ndarray, *, constants: QueryConstants | None = None
+    ) -> np.ndarray:
         """Signed distance (N,) metres of points p_GQ (N, 3) to their fields, negative inside.
 
-        Equal to ``fields[field_index[i]].distance(p_GQ[i])`` for every i.
+        Equal to ``fields[field_index[i]].distance(p_GQ[i])`` for every i. constants:
+        query_constants(field_index), for a field_index queried again and again.
         """
-        return self._evaluate(field_index, p_GQ, want_gradient=False)[0]
+        return self._evaluate(field_index, p_GQ, False, constants)[0]
 
     def distance_and_gradient(
-        self, field_index: np.ndarray, p_GQ: np.ndarray
+        self, field_index: np.ndarray, p_GQ: np.ndarray, *, constants: QueryConstants | None = None
     ) -> tuple[np.ndarray, np.ndarray]:
         """Signed distance (N,) and its gradient (N, 3) w.r.t. p_GQ, each in its field's G.
 
         Equal to SignedDistanceField.distance_and_gradient per point (see there for the
         outside-the-grid bound). The gradient is a transposed (3, N) buffer, as there.
+        constants: as for distance.
         """
-        return self._evaluate(field_index, p_GQ, want_gradient=True)  # type: ignore[return-value]
+        return self._evaluate(field_index, p_GQ, True, constants)  # type: ignore[return-value]
+
+    def query_constants(self, field_index: np.ndarray) -> QueryConstants:
+        """The per-point field constants of a field_index (N,), checked and gathered once:
+        pass them to distance / distance_and_gradient with the same field_index (the
+        solver queries one index set at many configurations)."""
+        idx = np.asarray(field_index, dtype=np.int64).reshape(-1)
+        if idx.size and (idx.min() < 0 or idx.max() >= len(self.fields)):
+            raise InputError(f"SignedDistanceFieldSet: field_index entries must be in [0, {len(self)})")
+        return QueryConstants(
+            idx,
+            self._float_constants.take(idx, axis=1),
+            self._int_constants.take(idx, axis=1),
+            self._outside_constants.take(idx, axis=0),
+        )
 
     def _evaluate(
-        self, field_index: np.ndarray, p_GQ: np.ndarray, want_gradient: bool
+        self,
+        field_index: np.ndarray,
+        p_GQ: np.ndarray,
+        want_gradient: bool,
+        constants: QueryConstants | None = None,
     ) -> tuple[np.ndarray, np.ndarray | None]:
         p = np.asarray(p_GQ, dtype=np.float64)
         if p.ndim != 2 or p.shape[1] != 3:
             p = p.reshape(-1, 3)
         n = p.shape[0]
-        idx = np.asarray(field_index, dtype=np.int64).reshape(-1)
-        if idx.size == 1 and n != 1:
-            idx = np.full(n, int(idx[0]), dtype=np.int64)
-        if idx.size != n:
+        if constants is None:
+            idx = np.asarray(field_index, dtype=np.int64).reshape(-1)
+            if idx.size == 1 and n != 1:
+                idx = np.full(n, int(idx[0]), dtype=np.int64)
+            if idx.size != n:
+                raise InputError(
+                    f"SignedDistanceFieldSet: field_index has {idx.size} entries for {n} points"
+                )
+            constants = self.query_constants(idx)
+        elif constants.field_index.size != n:
             raise InputError(
-                f"SignedDistanceFieldSet: field_index has {idx.size} entries for {n} points"
+                f"SignedDistanceFieldSet: constants are for {constants.field_index.size} points, got {n}"
             )
-        if n and (idx.min() < 0 or idx.max() >= len(self.fields)):
-            raise InputError(f"SignedDistanceFieldSet: field_index entries must be in [0, {len(self)})")
         d = np.empty(n)
         grad = np.empty((3, n)) if want_gradient else None
-        for start in range(0, n, _QUERY_CHUNK):
-            stop = min(start + _QUERY_CHUNK, n)
-            self._evaluate_chunk(
-                idx[start:stop], p[start:stop], d[start:stop],
-                None if grad is None else grad[:, start:stop],
-            )
+        if n <= _QUERY_CHUNK:
+            self._evaluate_chunk(constants.float_rows, constants.int_rows, constants.outside_rows, p, d, grad)
+        else:
+            for start in range(0, n, _QUERY_CHUNK):
+                stop = min(start + _QUERY_CHUNK, n)
+                self._evaluate_chunk(
+                    constants.float_rows[:, start:stop], constants.int_rows[:, start:stop],
+                    constants.outside_rows[start:stop], p[start:stop], d[start:stop],
+                    None if grad is None else grad[:, start:stop],
+                )
         return d, (None if grad is None else grad.T)
 
     def _evaluate_chunk(
-        self, idx: np.ndarray, p: np.ndarray, d: np.ndarray, grad: np.ndarray | None
+        self, fc: np.ndarray, ic: np.ndarray, oc: np.ndarray, p: np.ndarray, d: np.ndarray,
+        grad: np.ndarray | None,
     ) -> None:
-        """SignedDistanceField._evaluate_chunk with the field constants gathered per point
-        (the same operations on the same values, so the results are bitwise equal)."""
-        fc = self._float_constants[:, idx]  # (7, n)
-        ic = self._int_constants[:, idx]  # (13, n)
+        """SignedDistanceField._evaluate_chunk with the field constants gathered per point:
+        fc (7, n), ic (13, n), oc (n, 7) (the same operations on the same values, so the
+        results are bitwise equal)."""
         inv_h = fc[3]
         u = p.T - fc[0:3]
         u *= inv_h  # grid coordinates
@@ -144,14 +175,14 @@ class SignedDistanceFieldSet:
         if grad is not None:
             grad *= inv_h
         off_grid = u != uc
-        outside = np.flatnonzero(off_grid.any(axis=0))
+        outside = np.flatnonzero(off_grid[0] | off_grid[1] | off_grid[2])
         if outside.size:
-            self._outside(idx[outside], p[outside], u[:, outside] - uc[:, outside],
+            self._outside(oc[outside], p[outside], u[:, outside] - uc[:, outside],
                           off_grid[:, outside], outside, d, grad)
 
     def _outside(
         self,
-        fields: np.ndarray,
+        oc: np.ndarray,
         po: np.ndarray,
         du: np.ndarray,
         off_grid: np.ndarray,
@@ -161,12 +192,12 @@ class SignedDistanceFieldSet:
     ) -> None:
         """SignedDistanceField._outside (lower bounds off the grid) with per-point fields.
 
-        fields (k,), po (k, 3) the points off the grid; du (3, k) their grid coordinates
-        minus the clamped ones; off_grid (3, k) du != 0; idx (k,) their columns in d, grad.
+        oc (k, 7) the fields' outside constants, po (k, 3) the points off the grid; du (3, k)
+        their grid coordinates minus the clamped ones (exactly 0 where not clamped, so e
+        needs no mask); off_grid (3, k) du != 0; idx (k,) their columns in d, grad.
         """
-        oc = self._outside_constants[fields]  # (k, 7)
         clamped = off_grid.T
-        e = np.where(clamped, (du * oc[:, 0]).T, 0.0)  # p - clamp(p), (k, 3) F order
+        e = (du * oc[:, 0]).T  # p - clamp(p), (k, 3) F order
         dc = np.maximum(d[idx], 0.0)
         d_clamp = np.sqrt(dc * dc + np.einsum("ij,ij->i", e, e))
         eb = np.maximum(po - oc[:, 1:4], 0.0) + np.minimum(po - oc[:, 4:7], 0.0)
@@ -179,3 +210,14 @@ class SignedDistanceFieldSet:
             g_clamp = (dc[:, None] * g + e) / np.maximum(d_clamp, 1e-300)[:, None]
             g_box = eb / np.maximum(d_box, 1e-300)[:, None]
             grad[:, idx] = np.where(use_box[:, None], g_box, g_clamp).T
+
+
+@dataclass(frozen=True)
+class QueryConstants:
+    """SignedDistanceFieldSet.query_constants: a field_index (N,) and its gathered per-point
+    constants (float rows (7, N), int rows (13, N), off-grid rows (N, 7))."""
+
+    field_index: np.ndarray
+    float_rows: np.ndarray
+    int_rows: np.ndarray
+    outside_rows: np.ndarray

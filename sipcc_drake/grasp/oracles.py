@@ -30,29 +30,21 @@ class _GraspOracle(Oracle):
     def propose(self, problem: GraspProblem, query: OracleQuery) -> np.ndarray:
         Y_star, g_star = query.deepest if query.deepest is not None else problem.deepest_points(query.x)
         links, points = problem.split(Y_star)
+        g_star = np.asarray(g_star, dtype=float)
+        active = np.flatnonzero(~(g_star > self.settings.max_link_distance))
+        best = self._best_points(problem, query, links[active], points[active])
         chosen_links, chosen_points = [], []
-        for link, point, g in zip(links, points, g_star):
-            if g > self.settings.max_link_distance:
-                continue
+        for link, point, extra in zip(links[active], points[active], best):
             chosen_links.append(link)
             chosen_points.append(point)
-            best = self._best_point(problem, query, int(link), int(point), float(g))
-            if best is not None and best != point:
+            if extra is not None and extra != point:
                 chosen_links.append(link)
-                chosen_points.append(best)
+                chosen_points.append(extra)
         return problem.join(np.array(chosen_links, dtype=int), np.array(chosen_points, dtype=int))
 
-    def _best_point(self, problem, query, link, mvo_point, g_mvo):
-        """The non-MVO point this oracle adds for one link (None: MVO only)."""
-        return None
-
-    def _scores(self, problem: GraspProblem, query: OracleQuery, link: int, candidates: np.ndarray):
-        """Score of every candidate cloud point for one link (higher is better)."""
-        s = self.settings
-        links = np.full(len(candidates), link)
-        g = problem.setup.distance.distances_only(query.x, links, candidates)
-        contact = np.exp(-np.maximum(g, 0.0) / s.distance_scale)
-        return s.balance_weight * self._balance(problem, query, candidates) + s.distance_weight * contact
+    def _best_points(self, problem, query, links, mvo_points) -> list[int | None]:
+        """The non-MVO point this oracle adds for each link (None: MVO only)."""
+        return [None] * len(links)
 
     def _balance(self, problem: GraspProblem, query: OracleQuery, candidates: np.ndarray) -> np.ndarray:
         """-s0_hat . w_N(y) (N,) for the candidate cloud points (zeros when s0 = 0)."""
@@ -60,7 +52,8 @@ class _GraspOracle(Oracle):
         norm = np.linalg.norm(residual)
         if not norm > 0:
             return np.zeros(len(candidates))
-        # take: several times faster than fancy indexing for a (M, 6) gather
+        # take: several times faster than fancy indexing for a (M, 6) gather; a product over
+        # the whole cloud costs more than 13 over 2000 candidates
         return -(self._normal_wrenches(problem).take(candidates, axis=0) @ (residual / norm))
 
     def _normal_wrenches(self, problem: GraspProblem) -> np.ndarray:
@@ -76,53 +69,78 @@ class _GraspOracle(Oracle):
             cached = self._wrench_cache = (problem, wrenches)
         return cached[1]
 
-    def _best_of(
+    def _best_of_links(
         self,
         problem: GraspProblem,
         query: OracleQuery,
-        link: int,
-        candidates: np.ndarray,
-        tie_key: np.ndarray | None = None,
-    ) -> int:
-        """The candidate of highest _scores (ties: least tie_key, else first), computing signed
-        distances only where a score can still win: g >= the distance to the link's bounding
-        box, so w1 * balance + w2 * exp(-box distance / scale) bounds each candidate's score."""
+        links: np.ndarray,
+        candidates: list[np.ndarray],
+        tie_keys: list[np.ndarray] | None = None,
+    ) -> list[int]:
+        """Per link, the candidate of highest score w1 * balance + w2 * exp(-max(g, 0) / scale)
+        (ties: least tie_key, else first), computing signed distances only where a score can
+        still win: g >= the distance to the link's bounding box, so w1 * balance + w2 *
+        exp(-box distance / scale) bounds each candidate's score. The signed distances of all
+        links go through one packed-SDF call per round (the 8 best bounds, then all that may
+        beat the best score of those)."""
         s = self.settings
-        balance = self._balance(problem, query, candidates)
-        keep = np.arange(len(candidates))
+        distance = problem.setup.distance
+        x = query.x
+        balances = [self._balance(problem, query, c) for c in candidates]
         prune = s.distance_weight > 0 and np.isfinite(s.distance_weight) and s.distance_scale > 0
-        if prune and len(candidates) > 8:
-            distance = problem.setup.distance
-            box = distance.link_box_distances(query.x, link, candidates)
-            bound = s.balance_weight * balance + s.distance_weight * np.exp(
-                -np.maximum(box - _BOX_SLACK, 0.0) / s.distance_scale
-            )
-            # a first score from the most promising candidates, then all that may beat it
-            top = np.argpartition(bound, len(bound) - 8)[-8:]
-            scores = np.full(len(candidates), np.nan)
-            scores[top] = self._link_scores(problem, query, link, candidates[top], balance[top])
-            best = np.max(scores[top])
-            if np.isfinite(best):
-                keep = np.flatnonzero(bound >= best - _SCORE_SLACK)
-            missing = keep[np.isnan(scores[keep])]
-            if missing.size:
-                scores[missing] = self._link_scores(
-                    problem, query, link, candidates[missing], balance[missing]
+        bounds: list[np.ndarray | None] = []
+        scores: list[np.ndarray] = []
+        first = []  # per link: the candidate positions scored in the first round
+        for link, c, balance in zip(links, candidates, balances):
+            if prune and len(c) > 8:
+                p_G = distance.points_in_link_frame(x, int(link), c)
+                box = distance.box_distances_in_link_frame(int(link), p_G)
+                bound = s.balance_weight * balance + s.distance_weight * np.exp(
+                    -np.maximum(box - _BOX_SLACK, 0.0) / s.distance_scale
                 )
-            scores = scores[keep]
-        else:
-            scores = self._link_scores(problem, query, link, candidates[keep], balance[keep])
-        winners = keep[scores == np.max(scores)]
-        if tie_key is not None and winners.size > 1:
-            winners = winners[np.argsort(tie_key[winners], kind="stable")]
-        return int(candidates[winners[0]])
+                top = np.argpartition(bound, len(bound) - 8)[-8:]
+                bounds.append(bound)
+                first.append((top, p_G[top]))
+            else:
+                bounds.append(None)
+                first.append((np.arange(len(c)), distance.points_in_link_frame(x, int(link), c)))
+            scores.append(np.full(len(c), np.nan))
+        self._score_rounds(problem, links, first, balances, scores)
+        keeps, second = [], []
+        for link, c, bound, score, (top, _) in zip(links, candidates, bounds, scores, first):
+            keep = np.arange(len(c))
+            if bound is not None:
+                best = np.max(score[top])
+                if np.isfinite(best):
+                    keep = np.flatnonzero(bound >= best - _SCORE_SLACK)
+            missing = keep[np.isnan(score[keep])]
+            second.append((missing, distance.points_in_link_frame(x, int(link), c[missing])))
+            keeps.append(keep)
+        self._score_rounds(problem, links, second, balances, scores)
+        out = []
+        for i, (c, keep, score) in enumerate(zip(candidates, keeps, scores)):
+            score = score[keep]
+            winners = keep[score == np.max(score)]
+            if tie_keys is not None and winners.size > 1:
+                winners = winners[np.argsort(tie_keys[i][winners], kind="stable")]
+            out.append(int(c[winners[0]]))
+        return out
 
-    def _link_scores(self, problem, query, link, candidates, balance):
-        """_scores of candidates (M,) given their balance terms (M,)."""
+    def _score_rounds(self, problem, links, rounds, balances, scores) -> None:
+        """Fill scores[i][positions] for rounds[i] = (positions, their p_G (M, 3)), the signed
+        distances of all links in one packed-SDF call."""
         s = self.settings
-        g = problem.setup.distance.link_distances(query.x, link, candidates)
+        sizes = [len(pos) for pos, _ in rounds]
+        if not sum(sizes):
+            return
+        g = problem.setup.distance.field_set.distance(
+            np.repeat(np.asarray(links, dtype=np.int64), sizes), np.concatenate([p for _, p in rounds])
+        )
         contact = np.exp(-np.maximum(g, 0.0) / s.distance_scale)
-        return s.balance_weight * balance + s.distance_weight * contact
+        stop = 0
+        for (pos, _), balance, score, size in zip(rounds, balances, scores, sizes):
+            start, stop = stop, stop + size
+            score[pos] = s.balance_weight * balance[pos] + s.distance_weight * contact[start:stop]
 
 
 class MaximumViolationOracle(_GraspOracle):
@@ -136,11 +154,13 @@ class LocalScoreOracle(_GraspOracle):
 
     name = "LSO"
 
-    def _best_point(self, problem, query, link, mvo_point, g_mvo):
+    def _best_points(self, problem, query, links, mvo_points):
         k = min(self.settings.lso_neighbourhood, len(problem.setup.cloud_W.points))
         # the k nearest as a set; equal scores go to the point nearest the MVO point
-        candidates, squared_distance = problem.setup.distance.nearest_points(mvo_point, k)
-        return self._best_of(problem, query, link, candidates, tie_key=squared_distance)
+        near = [problem.setup.distance.nearest_points(int(p), k) for p in mvo_points]
+        return self._best_of_links(
+            problem, query, links, [c for c, _ in near], tie_keys=[d2 for _, d2 in near]
+        )
 
 
 class GlobalScoreOracle(_GraspOracle):
@@ -148,9 +168,9 @@ class GlobalScoreOracle(_GraspOracle):
 
     name = "GSO"
 
-    def _best_point(self, problem, query, link, mvo_point, g_mvo):
+    def _best_points(self, problem, query, links, mvo_points):
         candidates = np.arange(len(problem.setup.cloud_W.points))
-        return self._best_of(problem, query, link, candidates)
+        return self._best_of_links(problem, query, links, [candidates] * len(links))
 
 
 ORACLES = {"MVO": MaximumViolationOracle, "LSO": LocalScoreOracle, "GSO": GlobalScoreOracle}

@@ -11,6 +11,7 @@ balance are linear in z and independent of q.
 from __future__ import annotations
 
 import logging
+from collections import OrderedDict
 
 import numpy as np
 from pydrake.multibody.inverse_kinematics import MinimumDistanceLowerBoundConstraint
@@ -51,6 +52,7 @@ class GraspProblem(SipccProblem):
         objective = setup.settings.objective
         self._start_weight = objective.start_weight
         self._force_weight = objective.force_weight
+        self._aggregate_memo: OrderedDict[tuple, tuple[np.ndarray, np.ndarray]] = OrderedDict()
 
     # ----- helpers ----------------------------------------------------------
     def _link_dependencies(self) -> np.ndarray:
@@ -148,15 +150,30 @@ class GraspProblem(SipccProblem):
         return np.broadcast_to(self._pyramid, (len(Y),) + self._pyramid.shape).copy()
 
     def aggregate_linear(self, Y: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        s0, B = self._aggregate_matrices(Y)
+        return s0.copy(), B.copy(order="K")  # the layout of B (a transposed view) kept
+
+    def _aggregate_matrices(self, Y: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """(s0, B) of aggregate_linear, kept for the last few index sets (the line search
+        evaluates s at several trials with one Y): not to be modified by the caller."""
+        Y = np.asarray(Y)
+        key = (Y.shape, Y.dtype.str, Y.tobytes())
+        memo = self._aggregate_memo.get(key)
+        if memo is not None:
+            self._aggregate_memo.move_to_end(key)
+            return memo
         s0 = np.concatenate([self.setup.mass * self.setup.gravity_W, np.zeros(3)])
         wrenches = self.unit_wrenches(Y)  # (N, r, 6)
         B = wrenches.reshape(-1, 6).T  # column i*r + j
+        self._aggregate_memo[key] = (s0, B)
+        if len(self._aggregate_memo) > 4:
+            self._aggregate_memo.popitem(last=False)
         return s0, B
 
     def aggregate(self, x, Y, Z):
-        s0, B = self.aggregate_linear(Y)
+        s0, B = self._aggregate_matrices(Y)
         s = s0 + B @ np.asarray(Z, dtype=float).ravel()
-        return s, np.zeros((6, self.num_variables)), B
+        return s, np.zeros((6, self.num_variables)), B.copy(order="K")
 
     def objective(self, x, Y, Z):
         dq = np.asarray(x, dtype=float) - self.q_start

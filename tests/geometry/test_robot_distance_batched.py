@@ -10,6 +10,8 @@ from geometry_helpers import WINEGLASS_OBJ, gripper_plant, requires_gripper, toy
 from pydrake.math import RigidTransform
 from pydrake.multibody.tree import JacobianWrtVariable
 
+from sipcc_drake.errors import InputError
+
 from sipcc_drake.geometry import (
     RobotObjectDistance,
     SignedDistanceField,
@@ -111,6 +113,31 @@ def test_cached_jacobians_follow_q(toy):
     toy.distances(q2, np.zeros(2, int), points[:2])
     d, d_dq = toy.distances(q2, links, points)
     np.testing.assert_allclose(d_dq, first[1][1], rtol=0, atol=1e-13)
+
+
+def test_remembered_pair_sets_follow_their_contents(toy):
+    """Cycling through more pair sets than are remembered, and reusing a caller's arrays with
+    new contents, gives the fresh reference values each time; bad pairs still raise."""
+    import sipcc_drake.geometry.robot_distance as robot_distance
+
+    rng = np.random.default_rng(4)
+    q1 = np.r_[0.2, -0.3, 0.4, 0.01, -0.01, 0.03, 0.5]
+    sets = [mixed_pairs(toy, q1, rng, per_link=4 + i) for i in range(robot_distance._PAIR_MEMO + 2)]
+    for trial in range(2):
+        for i, (links, points) in enumerate(sets):
+            q = q1 + 0.01 * (trial + i)
+            d_ref, d_dq_ref = reference_distances(toy, q, links, points)
+            d, d_dq = toy.distances(q, links, points)
+            np.testing.assert_array_equal(d, d_ref)
+            np.testing.assert_allclose(d_dq, d_dq_ref, rtol=0, atol=1e-13)
+            np.testing.assert_array_equal(toy.distances_only(q, links, points), d_ref)
+    links, points = sets[0][0].copy(), sets[0][1].copy()
+    toy.distances(q1, links, points)
+    points[:] = rng.permutation(points)  # same array objects, new contents
+    links[:] = 1 - links
+    np.testing.assert_array_equal(toy.distances(q1, links, points)[0], reference_distances(toy, q1, links, points)[0])
+    with pytest.raises(InputError):
+        toy.distances(q1, links, points + len(toy.cloud_W))
 
 
 def test_single_link_batch_equals_reference(toy):

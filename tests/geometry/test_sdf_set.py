@@ -82,3 +82,20 @@ def test_bad_inputs(fields):
         field_set.distance([0, 1], np.zeros((3, 3)))
     with pytest.raises(InputError, match="\\[0, 3\\)"):
         field_set.distance([0, 3], np.zeros((2, 3)))
+
+
+def test_query_constants_give_the_same_values(fields):
+    """Values and gradients with precomputed query constants equal those without, in and past one block."""
+    field_set = SignedDistanceFieldSet(fields)
+    for n, seed in ((40, 2), (9000, 3)):
+        index, p = mixed_points(fields, n, seed=seed)
+        constants = field_set.query_constants(index)
+        d, g = field_set.distance_and_gradient(index, p)
+        d_c, g_c = field_set.distance_and_gradient(index, p, constants=constants)
+        np.testing.assert_array_equal(d_c, d)
+        np.testing.assert_array_equal(g_c, g)
+        np.testing.assert_array_equal(field_set.distance(index, p, constants=constants), d)
+    with pytest.raises(InputError, match="constants are for 9000 points"):
+        field_set.distance(index[:3], p[:3], constants=constants)
+    with pytest.raises(InputError, match="\\[0, 3\\)"):
+        field_set.query_constants([0, 3])

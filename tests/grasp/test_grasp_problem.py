@@ -49,6 +49,30 @@ def test_aggregate_reproduces_the_wrench_sum(coarse_glass):
     np.testing.assert_array_equal(ds_dz, B)
 
 
+def test_remembered_aggregates_are_the_callers_own(coarse_glass):
+    """aggregate and aggregate_linear over more index sets than are remembered, with their
+    results modified by the caller in between, equal a fresh problem's each time."""
+    from sipcc_drake.grasp.problem import GraspProblem
+
+    prepared, problem = coarse_glass
+    fresh = lambda: GraspProblem(prepared.setup, prepared.q_start)  # noqa: E731
+    sets = [random_index_points(problem, 5 + i, seed=10 + i) for i in range(6)]
+    rng = np.random.default_rng(3)
+    for Y in sets + sets[::-1]:
+        Z = rng.uniform(0, 1, size=(len(Y), problem.force_dim))
+        s0, B = problem.aggregate_linear(Y)
+        s0_ref, B_ref = fresh().aggregate_linear(Y)
+        np.testing.assert_array_equal(s0, s0_ref)
+        np.testing.assert_array_equal(B, B_ref)
+        s0[:] = np.nan  # the caller owns what it got
+        B[:] = np.nan
+        s, _, B_s = problem.aggregate(prepared.q_start, Y, Z)
+        np.testing.assert_array_equal(s, fresh().aggregate(prepared.q_start, Y, Z)[0])
+        assert B_s.flags.f_contiguous == B_ref.flags.f_contiguous  # same layout, same products
+        B_s[:] = np.nan
+        np.testing.assert_array_equal(problem.aggregate(prepared.q_start, Y, Z)[0], s)
+
+
 def test_sphere_resting_on_its_bottom_point_is_balanced(coarse_sphere):
     """A normal force m g at the sphere's lowest cloud point balances it, up to the tilt of its normal."""
     _, problem = coarse_sphere
