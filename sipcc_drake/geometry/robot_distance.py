@@ -135,6 +135,9 @@ class _Pairs:
     sdf_constants: QueryConstants  # field_set.query_constants(link_index)
 
 
+#: nearest_points answers kept (2000 points each: 32 kB).
+_NEAREST_MEMO = 128
+
 #: Pair sets whose checks and gathers distances keeps (the MPCC's, the line search's, ...).
 _PAIR_MEMO = 4
 
@@ -191,6 +194,8 @@ class RobotObjectDistance:
         self._cell_half_diagonal = 0.5 * np.sqrt(3.0) * bucket_size
         self._last_deepest = np.zeros(len(links), dtype=np.int64)
         self._knn_radius: dict[int, float] = {}  # k -> search radius that last sufficed, m
+        #: (point, k) -> (indices, squared distances) of the last nearest_points answers
+        self._nearest_memo: OrderedDict[tuple[int, int], tuple[np.ndarray, np.ndarray]] = OrderedDict()
         self._q: np.ndarray | None = None
         # distinct bodies (several links may share one) and each link's body among them
         body_ids: dict[int, int] = {}
@@ -567,10 +572,26 @@ class RobotObjectDistance:
         """The k cloud points nearest cloud point point_index, as a set: (indices (k,) in no
         particular order, their squared distances (k,) m^2). The same set as
         cloud_W.nearest(p, k) (up to exact distance ties at the k-th place), from the bucket
-        grid instead of a KD-tree walk (several times faster for k in the thousands)."""
+        grid instead of a KD-tree walk (several times faster for k in the thousands). The
+        last _NEAREST_MEMO answers are kept (LSO asks again for a link's unchanged deepest
+        point: 40-60 % of its calls in the Table I solves)."""
         n = len(self.cloud_W)
         k = int(min(max(k, 1), n))
-        p = self.cloud_W.points[int(point_index)]
+        key = (int(point_index), k)
+        memo = self._nearest_memo.get(key)
+        if memo is not None:
+            self._nearest_memo.move_to_end(key)
+            return memo[0].copy(), memo[1].copy()
+        idx, d2 = self._nearest_points(int(point_index), k)
+        self._nearest_memo[key] = (idx.copy(), d2.copy())
+        if len(self._nearest_memo) > _NEAREST_MEMO:
+            self._nearest_memo.popitem(last=False)
+        return idx, d2
+
+    def _nearest_points(self, point_index: int, k: int) -> tuple[np.ndarray, np.ndarray]:
+        """nearest_points without its memo, 1 <= k <= cloud size."""
+        n = len(self.cloud_W)
+        p = self.cloud_W.points[point_index]
         buckets = self._buckets
         r = self._knn_radius.get(k, buckets.cell * max(1.0, np.sqrt(k) / 4.0))
         while True:

@@ -274,3 +274,21 @@ def test_wineglass_cloud_normals_outward(gripper):
     inside = igl.signed_distance(p - 2e-4 * n, V, F, sign_type=winding)[0]
     assert np.all(outside > 0)
     assert np.mean(inside < 0) > 0.98
+
+
+def test_nearest_points_remembered_answers(toy, monkeypatch):
+    """Repeated nearest_points queries (served from memory, also past its capacity) give the
+    k nearest set of a fresh query, whatever the caller did to an earlier answer."""
+    import sipcc_drake.geometry.robot_distance as robot_distance
+
+    distance, _ = toy
+    monkeypatch.setattr(robot_distance, "_NEAREST_MEMO", 3)
+    p = distance.cloud_W.points
+    for point in [5, 9, 5, 12, 40, 77, 5, 9, 9]:
+        idx, d2 = distance.nearest_points(point, 50)
+        expected = np.argsort(np.einsum("ij,ij->i", p - p[point], p - p[point]), kind="stable")[:50]
+        np.testing.assert_array_equal(np.sort(idx), np.sort(expected))
+        np.testing.assert_allclose(d2, np.einsum("ij,ij->i", p[idx] - p[point], p[idx] - p[point]), rtol=0, atol=1e-15)
+        idx[:] = -1  # the caller owns what it got
+        d2[:] = np.nan
+    assert len(distance._nearest_memo) == 3
