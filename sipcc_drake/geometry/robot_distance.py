@@ -391,16 +391,27 @@ class RobotObjectDistance:
         return li, pi
 
     # ------------------------------------------------------------------ search
+    def _box_frames(self, links: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """For pruning: world points x map to box coordinates x @ R_k - o_k of links[k] (the
+        offset from the box centre, in G): (R (K, 3, 3), o (K, 3)), at self._q."""
+        R = self._R_WG[links]
+        return R, np.einsum("ki,kij->kj", self._p_WG[links], R) + self._box_center_G[links]
+
     def _block_box_distance2(self, links: np.ndarray) -> np.ndarray:
         """(K, B) squared distance from each non-empty block centre of the bucket grid to each
-        given link's mesh box (in G), m^2, at self._q."""
-        R, p_WG = self._R_WG[links], self._p_WG[links]
-        local = np.matmul(self._buckets.block_centres[None, :, :] - p_WG[:, None, :], R)  # (K, B, 3)
-        local -= self._box_center_G[links][:, None, :]
-        excess = np.abs(local, out=local)
-        excess -= self._box_half_G[links][:, None, :]
+        given link's mesh box (in G), m^2, at self._q (for pruning: rounded otherwise than
+        the points' p_G). One (B, 3) @ (3, 3K) product for all links."""
+        R, offset = self._box_frames(links)
+        k = links.size
+        excess = self._buckets.block_centres @ R.transpose(1, 0, 2).reshape(3, 3 * k)  # (B, 3K)
+        excess -= offset.reshape(-1)
+        np.abs(excess, out=excess)
+        excess -= self._box_half_G[links].reshape(-1)
         np.maximum(excess, 0.0, out=excess)
-        return np.einsum("kbi,kbi->kb", excess, excess)
+        excess *= excess
+        d2 = excess[:, 0::3] + excess[:, 1::3]
+        d2 += excess[:, 2::3]
+        return d2.T
 
     def _cells_near_links(
         self, links: np.ndarray, deltas: np.ndarray, block_d2: np.ndarray | None = None
@@ -423,13 +434,15 @@ class RobotObjectDistance:
         # ascending (owner, cell)
         n_cells = buckets.cell_start.size
         owner, cells = np.divmod(np.sort(owner * n_cells + cells), n_cells)
-        local = np.einsum(
-            "ki,kij->kj",
-            buckets.cell_centres.take(cells, axis=0) - self._p_WG[links].take(owner, axis=0),
-            self._R_WG[links].take(owner, axis=0),
-        )
-        local -= self._box_center_G[links].take(owner, axis=0)
-        excess = np.abs(local, out=local)
+        centres = buckets.cell_centres.take(cells, axis=0)
+        R, offset = self._box_frames(links)
+        excess = np.empty_like(centres)
+        bounds = np.searchsorted(owner, np.arange(links.size + 1))
+        for k in np.flatnonzero(bounds[1:] > bounds[:-1]):
+            lo, hi = bounds[k], bounds[k + 1]
+            np.matmul(centres[lo:hi], R[k], out=excess[lo:hi])
+        excess -= offset.take(owner, axis=0)
+        np.abs(excess, out=excess)
         excess -= self._box_half_G[links].take(owner, axis=0)
         np.maximum(excess, 0.0, out=excess)
         d2 = np.einsum("ij,ij->i", excess, excess)
@@ -516,6 +529,20 @@ class RobotObjectDistance:
         k = np.argmin(upper, axis=1)
         out_i = seeds[rows, k]
         out_d = upper[rows, k]
+        # tighter bounds from one point of each block nearest the link's box, before the
+        # blocks are opened (far links' seeds left ten times the cells of the final search)
+        reach = np.sqrt(block_d2.min(axis=1)) + _TIGHTEN_REACH * buckets.block_half_diagonal
+        probe_owner, probe_block = np.nonzero(block_d2 <= (reach * reach)[:, None])
+        probe = buckets.block_seed[probe_block]
+        d = self.field_set.distance(
+            probe_owner,
+            self._pairs_to_G(probe_owner, self.cloud_W.points.take(probe, axis=0),
+                             self._R_WG.take(probe_owner, axis=0)),
+        )
+        found, least, first = self._group_minima(d, probe_owner, n_links)
+        better = least < out_d[found]
+        out_i[found[better]] = probe[first[better]]
+        out_d[found[better]] = least[better]
         owner, cells, cell_d2 = self._cells_near_links(rows, np.maximum(out_d, 0.0), block_d2)
         if owner.size:
             # tighter bounds from one point of each candidate cell nearest the link's box:
