@@ -363,13 +363,20 @@ class RobotObjectDistance:
         of the cost, for bounding a search."""
         return self.box_distances_in_link_frame(link, self.points_in_link_frame(q, link, point_index))
 
-    def points_in_link_frame(self, q: np.ndarray, link: int, point_index: np.ndarray) -> np.ndarray:
+    def points_in_link_frame(
+        self, q: np.ndarray, link: int, point_index: np.ndarray | None = None, *,
+        positions: np.ndarray | None = None,
+    ) -> np.ndarray:
         """(M, 3) p_G of the given cloud points in link's geometry frame G, metres: each row
         bit-identical whatever the other rows (link_distances(q, link, idx) equals
-        sdfs[link].distance of these rows, and field_set.distance with link)."""
+        sdfs[link].distance of these rows, and field_set.distance with link). The points are
+        point_index (cloud indices) or positions (in cloud_order: cloud_order[positions])."""
         self._set_q(q)
-        idx = np.asarray(point_index, dtype=np.int64).reshape(-1)
-        return self._to_G(link, self.cloud_W.points.take(idx, axis=0))
+        if positions is not None:
+            p_W = self._buckets.points.take(np.asarray(positions, dtype=np.int64).reshape(-1), axis=0)
+        else:
+            p_W = self.cloud_W.points.take(np.asarray(point_index, dtype=np.int64).reshape(-1), axis=0)
+        return self._to_G(link, p_W)
 
     def box_distances_in_link_frame(self, link: int, p_G: np.ndarray) -> np.ndarray:
         """link_box_distances of points given in link's frame G, (M, 3) -> (M,) metres."""
@@ -602,6 +609,12 @@ class RobotObjectDistance:
         grid instead of a KD-tree walk (several times faster for k in the thousands). The
         last _NEAREST_MEMO answers are kept (LSO asks again for a link's unchanged deepest
         point: 40-60 % of its calls in the Table I solves)."""
+        pos, d2 = self.nearest_positions(point_index, k)
+        return self._buckets.order[pos], d2
+
+    def nearest_positions(self, point_index: int, k: int) -> tuple[np.ndarray, np.ndarray]:
+        """nearest_points as positions in cloud_order (cloud_order[positions] are its indices,
+        in the same order): gathers by position read neighbouring memory."""
         n = len(self.cloud_W)
         k = int(min(max(k, 1), n))
         key = (int(point_index), k)
@@ -609,14 +622,20 @@ class RobotObjectDistance:
         if memo is not None:
             self._nearest_memo.move_to_end(key)
             return memo[0].copy(), memo[1].copy()
-        idx, d2 = self._nearest_points(int(point_index), k)
-        self._nearest_memo[key] = (idx.copy(), d2.copy())
+        pos, d2 = self._nearest_points(int(point_index), k)
+        self._nearest_memo[key] = (pos.copy(), d2.copy())
         if len(self._nearest_memo) > _NEAREST_MEMO:
             self._nearest_memo.popitem(last=False)
-        return idx, d2
+        return pos, d2
+
+    @property
+    def cloud_order(self) -> np.ndarray:
+        """(P,) the cloud index at each position of the bucket grid's point order (points of
+        one bucket cell are neighbours in memory there)."""
+        return self._buckets.order
 
     def _nearest_points(self, point_index: int, k: int) -> tuple[np.ndarray, np.ndarray]:
-        """nearest_points without its memo, 1 <= k <= cloud size."""
+        """nearest_positions without its memo, 1 <= k <= cloud size."""
         n = len(self.cloud_W)
         p = self.cloud_W.points[point_index]
         buckets = self._buckets
@@ -642,7 +661,7 @@ class RobotObjectDistance:
             pos, d2 = pos[keep], d2[keep]
         # next time start a little above the radius this query needed
         self._knn_radius[k] = 1.15 * float(np.sqrt(d2.max())) + 1e-9
-        return buckets.order[pos], d2
+        return pos, d2
 
     def neighbourhood(
         self, q: np.ndarray, link: int, point_index: int, k: int = 2000

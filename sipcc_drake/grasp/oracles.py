@@ -46,18 +46,28 @@ class _GraspOracle(Oracle):
         """The non-MVO point this oracle adds for each link (None: MVO only)."""
         return [None] * len(links)
 
-    def _balance(self, problem: GraspProblem, query: OracleQuery, candidates: np.ndarray) -> np.ndarray:
-        """-s0_hat . w_N(y) (N,) for the candidate cloud points (zeros when s0 = 0)."""
+    def _balance(
+        self, problem: GraspProblem, query: OracleQuery, candidates: np.ndarray,
+        positions: np.ndarray | None = None,
+    ) -> np.ndarray:
+        """-s0_hat . w_N(y) (N,) for the candidate cloud points (zeros when s0 = 0); positions:
+        the candidates' positions in the distance's cloud_order, when known (a gather of
+        neighbouring rows)."""
         residual = np.asarray(query.balance_residual, dtype=float)
         norm = np.linalg.norm(residual)
         if not norm > 0:
             return np.zeros(len(candidates))
         # take: several times faster than fancy indexing for a (M, 6) gather; a product over
         # the whole cloud costs more than 13 over 2000 candidates
-        return -(self._normal_wrenches(problem).take(candidates, axis=0) @ (residual / norm))
+        if positions is not None:
+            wrenches = self._normal_wrenches(problem, in_cloud_order=True).take(positions, axis=0)
+        else:
+            wrenches = self._normal_wrenches(problem).take(candidates, axis=0)
+        return -(wrenches @ (residual / norm))
 
-    def _normal_wrenches(self, problem: GraspProblem) -> np.ndarray:
-        """(P, 6) w_N(y) of every cloud point, computed once per problem (the object is fixed)."""
+    def _normal_wrenches(self, problem: GraspProblem, in_cloud_order: bool = False) -> np.ndarray:
+        """(P, 6) w_N(y) of every cloud point, computed once per problem (the object is fixed):
+        in cloud index order, or in the distance's cloud_order."""
         cached = getattr(self, "_wrench_cache", None)
         if cached is None or cached[0] is not problem:
             # what unit_wrenches gives for the normal column (force -n), for the whole cloud
@@ -66,7 +76,11 @@ class _GraspOracle(Oracle):
             wrenches = np.empty((len(cloud.points), 6))
             wrenches[:, :3] = force
             wrenches[:, 3:] = np.cross(cloud.points - problem.setup.com_W, force)
-            cached = self._wrench_cache = (problem, wrenches)
+            cached = self._wrench_cache = [problem, wrenches, None]
+        if in_cloud_order:
+            if cached[2] is None:
+                cached[2] = cached[1].take(problem.setup.distance.cloud_order, axis=0)
+            return cached[2]
         return cached[1]
 
     def _best_of_links(
@@ -76,24 +90,28 @@ class _GraspOracle(Oracle):
         links: np.ndarray,
         candidates: list[np.ndarray],
         tie_keys: list[np.ndarray] | None = None,
+        positions: list[np.ndarray] | None = None,
     ) -> list[int]:
         """Per link, the candidate of highest score w1 * balance + w2 * exp(-max(g, 0) / scale)
         (ties: least tie_key, else first), computing signed distances only where a score can
         still win: g >= the distance to the link's bounding box, so w1 * balance + w2 *
         exp(-box distance / scale) bounds each candidate's score. The signed distances of all
         links go through one packed-SDF call per round (the 8 best bounds, then all that may
-        beat the best score of those)."""
+        beat the best score of those). positions: the candidates' positions in the distance's
+        cloud_order, when known."""
         s = self.settings
         distance = problem.setup.distance
         x = query.x
-        balances = [self._balance(problem, query, c) for c in candidates]
+        if positions is None:
+            positions = [None] * len(candidates)
+        balances = [self._balance(problem, query, c, pos) for c, pos in zip(candidates, positions)]
         prune = s.distance_weight > 0 and np.isfinite(s.distance_weight) and s.distance_scale > 0
         bounds: list[np.ndarray | None] = []
         scores: list[np.ndarray] = []
         first = []  # per link: the candidate positions scored in the first round
-        for link, c, balance in zip(links, candidates, balances):
+        for link, c, pos, balance in zip(links, candidates, positions, balances):
             if prune and len(c) > 8:
-                p_G = distance.points_in_link_frame(x, int(link), c)
+                p_G = distance.points_in_link_frame(x, int(link), c, positions=pos)
                 box = distance.box_distances_in_link_frame(int(link), p_G)
                 bound = s.balance_weight * balance + s.distance_weight * np.exp(
                     -np.maximum(box - _BOX_SLACK, 0.0) / s.distance_scale
@@ -103,7 +121,7 @@ class _GraspOracle(Oracle):
                 first.append((top, p_G[top]))
             else:
                 bounds.append(None)
-                first.append((np.arange(len(c)), distance.points_in_link_frame(x, int(link), c)))
+                first.append((np.arange(len(c)), distance.points_in_link_frame(x, int(link), c, positions=pos)))
             scores.append(np.full(len(c), np.nan))
         self._score_rounds(problem, links, first, balances, scores)
         keeps, second = [], []
@@ -157,9 +175,12 @@ class LocalScoreOracle(_GraspOracle):
     def _best_points(self, problem, query, links, mvo_points):
         k = min(self.settings.lso_neighbourhood, len(problem.setup.cloud_W.points))
         # the k nearest as a set; equal scores go to the point nearest the MVO point
-        near = [problem.setup.distance.nearest_points(int(p), k) for p in mvo_points]
+        distance = problem.setup.distance
+        near = [distance.nearest_positions(int(p), k) for p in mvo_points]
+        order = distance.cloud_order
         return self._best_of_links(
-            problem, query, links, [c for c, _ in near], tie_keys=[d2 for _, d2 in near]
+            problem, query, links, [order[pos] for pos, _ in near], tie_keys=[d2 for _, d2 in near],
+            positions=[pos for pos, _ in near],
         )
 
 

@@ -292,3 +292,19 @@ def test_nearest_points_remembered_answers(toy, monkeypatch):
         idx[:] = -1  # the caller owns what it got
         d2[:] = np.nan
     assert len(distance._nearest_memo) == 3
+
+
+def test_positions_in_cloud_order_name_the_same_points(toy):
+    """nearest_positions are nearest_points through cloud_order, and points_in_link_frame by
+    position equals it by cloud index, row for row."""
+    distance, _ = toy
+    q = next(toy_configurations(1, seed=7))
+    pos, d2 = distance.nearest_positions(21, 60)
+    idx, d2_idx = distance.nearest_points(21, 60)
+    np.testing.assert_array_equal(distance.cloud_order[pos], idx)
+    np.testing.assert_array_equal(d2, d2_idx)
+    assert np.array_equal(np.sort(distance.cloud_order), np.arange(len(distance.cloud_W)))
+    for link in range(distance.num_links):
+        np.testing.assert_array_equal(
+            distance.points_in_link_frame(q, link, positions=pos), distance.points_in_link_frame(q, link, idx)
+        )
