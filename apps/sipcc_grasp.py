@@ -46,9 +46,9 @@ def build_parser() -> argparse.ArgumentParser:
     parser.add_argument("--max-iters", type=int, default=solver.termination.max_outer_iterations, help="outer iterations at most")
     parser.add_argument("--time-limit", type=float, default=None, help="wall-clock limit of the solve, s")
     parser.add_argument("--seed", type=int, default=0, help="seed of the point-cloud sampling")
-    parser.add_argument("--restarts", type=int, default=0,
-                        help="fresh attempts from perturbed starts when a run stalls (default 0); "
-                             "--max-iters and --time-limit hold for all attempts together")
+    parser.add_argument("--restarts", type=int, default=RestartSettings().max_restarts,
+                        help="fresh attempts from perturbed starts when a run stalls (default %(default)s; "
+                             "0: one run); --max-iters and --time-limit hold for all attempts together")
     parser.add_argument("--json", type=Path, help="write the JSON result here")
     parser.add_argument("--meshcat", action="store_true",
                         help="show the optimization live in Drake's Meshcat (prints its localhost URL)")

@@ -1,8 +1,9 @@
 """table1: run the cases of paper Table I and print them beside the paper's figures.
 
 The cases live in apps/table1_cases.json (robot, object, start, oracle and the paper's
-row); adding a row there adds it here. Each case is solved in this process; its result
-JSON goes to OUT_DIR/<case>.json and is checked by the independent checker
+row); adding a row there adds it here. Each case is solved in this process, as sipcc-grasp
+solves it (up to --restarts fresh attempts after a stall; iterations and time count them
+all); its result JSON goes to OUT_DIR/<case>.json and is checked by the independent checker
 (tests/grasp_checker.py, which recomputes balance, friction cones, contact distances and
 penetration from the JSON alone). A summary goes to results/table1.json.
 
@@ -10,7 +11,7 @@ Rows of the group "humanoid" run with --humanoid, or by themselves once the huma
 grasp sidecar (models/humanoid/humanoid.grasp.json) names its starts.
 
 Exit status: 0 every row converged and passed the checker, 1 otherwise,
-2 bad input (cases file, --only), 130 interrupted (Ctrl-C: the finished rows are kept).
+2 bad input (cases file, --only, --restarts), 130 interrupted (Ctrl-C: the finished rows are kept).
 """
 
 from __future__ import annotations
@@ -28,7 +29,7 @@ from pathlib import Path
 from apps._common import write_json
 from sipcc_drake.errors import InputError, SipccError
 from sipcc_drake.grasp.case import GraspCase, grasp_sidecar_path, prepare_case
-from sipcc_drake.grasp.solve import solve_grasp
+from sipcc_drake.grasp.restarts import RestartSettings, solve_grasp_with_restarts
 
 REPO = Path(__file__).resolve().parents[1]
 CASES_FILE = Path(__file__).resolve().with_name("table1_cases.json")
@@ -103,9 +104,19 @@ def _load_checker():
 
 
 def run_case(
-    row: dict, out_dir: Path, *, checker, solver: str, time_limit: float | None, max_iters: int | None
+    row: dict,
+    out_dir: Path,
+    *,
+    checker,
+    solver: str,
+    time_limit: float | None,
+    max_iters: int | None,
+    restarts: int = RestartSettings().max_restarts,
 ) -> dict:
-    """Solve one row, write its JSON, check it; the table row (error rows carry 'error')."""
+    """Solve one row (with up to `restarts` fresh attempts after a stall), write its JSON, check it.
+
+    The table row's iterations and time are those of all attempts together (error rows carry 'error').
+    """
     started = time.perf_counter()
     out = {
         "name": row["name"],
@@ -127,7 +138,10 @@ def run_case(
             max_iters=max_iters if max_iters is not None else row.get("max_iters"),
             time_limit=time_limit if time_limit is not None else row.get("time_limit"),
         )
-        result = solve_grasp(inputs.setup, inputs.q_start, oracle=row["oracle"], settings=settings)
+        restart = RestartSettings(max_restarts=restarts, seed=case.seed)
+        result = solve_grasp_with_restarts(
+            inputs.setup, inputs.q_start, restart=restart, oracle=row["oracle"], settings=settings
+        )
     except SipccError as e:
         out.update(status="error", converged=False, error=str(e), check="n/a", check_failures=[])
         out["wall_s"] = time.perf_counter() - started
@@ -144,8 +158,9 @@ def run_case(
         json=str(path),
         n_cloud_points=data["n_cloud_points"],
         dof=len(data["q_vector"]),
-        iterations=data["iterations"],
-        time_s=data["time_s"],
+        iterations=data["total_iterations"],
+        time_s=data["total_time_s"],
+        attempts=max(1, len(data["attempts"])),
         complementarity_gap=m["complementarity_gap"],
         balance_residual=m["balance_residual"],
         penetration_m=m["penetration_m"],
@@ -177,6 +192,7 @@ def format_table(rows: list[dict]) -> str:
         "DoF",
         "start",
         "iters",
+        "tries",
         "time (s)",
         "paper (s)",
         "comp gap",
@@ -201,6 +217,7 @@ def format_table(rows: list[dict]) -> str:
                     r["start"],
                     "-",
                     "-",
+                    "-",
                     _num(paper.get("time_s"), ".1f"),
                     "-",
                     "-",
@@ -220,6 +237,7 @@ def format_table(rows: list[dict]) -> str:
                 str(r["dof"]),
                 r["start"],
                 str(r["iterations"]),
+                str(r["attempts"]),
                 _num(r["time_s"], ".2f"),
                 _num(paper.get("time_s"), ".1f"),
                 _num(r["complementarity_gap"], ".1e"),
@@ -262,6 +280,8 @@ def build_parser() -> argparse.ArgumentParser:
     parser.add_argument("--solver", default="snopt", choices=["snopt", "ipopt"])
     parser.add_argument("--time-limit", type=float, default=None, help="per-case wall-clock limit, s")
     parser.add_argument("--max-iters", type=int, default=None, help="per-case outer iterations at most")
+    parser.add_argument("--restarts", type=int, default=RestartSettings().max_restarts,
+                        help="fresh attempts after a stall, as sipcc-grasp (default %(default)s; 0: one run)")
     parser.add_argument("--no-check", action="store_true", help="skip the independent checker (then exit 1)")
     parser.add_argument("--list", action="store_true", help="list the selected cases and exit")
     parser.add_argument("-v", "--verbose", action="count", default=0, help="-v: solver progress; -vv: debug")
@@ -274,6 +294,8 @@ def main(argv: list[str] | None = None) -> int:
     level = logging.WARNING if args.verbose == 0 else logging.INFO if args.verbose == 1 else logging.DEBUG
     logging.basicConfig(level=level, format="%(levelname)s %(name)s: %(message)s")
     try:
+        if args.restarts < 0:
+            raise InputError(f"--restarts must be >= 0, got {args.restarts}")
         rows = select_cases(
             load_cases(args.cases), humanoid=args.humanoid or humanoid_ready(), only=args.only
         )
@@ -297,6 +319,7 @@ def main(argv: list[str] | None = None) -> int:
                 solver=args.solver,
                 time_limit=args.time_limit,
                 max_iters=args.max_iters,
+                restarts=args.restarts,
             )
             done.append(r)
             print(_progress(i, len(rows), r), flush=True)

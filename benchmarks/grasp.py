@@ -3,8 +3,10 @@
 For each gripper case of apps/table1_cases.json (robot "gripper", no group), in this one
 process with BLAS on one thread: one untimed preparation fills the default geometry cache,
 then --repeats runs each time prepare_case (models, cloud and SDFs loaded from the warm
-cache) and solve_grasp; the medians of the solve time (the solver's own wall clock, the
-figure the paper's Table I gives) and of the whole run (preparation + solve) are reported.
+cache) and solves as sipcc-grasp does (solve_grasp_with_restarts, --restarts as its default);
+the medians of the solve time (the solver's own wall clock over all attempts, the figure the
+paper's Table I gives) and of the whole run (preparation + solve) are reported. The target is
+met on the whole run.
 One more run per case in a fresh temporary SIPCC_DRAKE_CACHE gives the cold-cache time
 (every SDF and the cloud built), reported apart. Target (issue 4): each case <= 3 s warm.
 
@@ -32,7 +34,7 @@ from _report import Metric, finish, make_parser, peak_rss_mb  # noqa: E402
 
 from apps.table1 import load_cases  # noqa: E402
 from sipcc_drake.grasp.case import GraspCase, prepare_case  # noqa: E402
-from sipcc_drake.grasp.solve import solve_grasp  # noqa: E402
+from sipcc_drake.grasp.restarts import RestartSettings, solve_grasp_with_restarts  # noqa: E402
 
 TARGET_S = 3.0
 
@@ -44,21 +46,24 @@ def gripper_cases(only: list[str] | None) -> list[dict]:
     return rows
 
 
-def one_run(row: dict) -> dict:
-    """prepare_case + solve_grasp of one row (default cache), with the times of each."""
+def one_run(row: dict, restarts: int = RestartSettings().max_restarts) -> dict:
+    """prepare_case + solve (with restarts, as sipcc-grasp) of one row (default cache), timed."""
     t0 = time.perf_counter()
     case = GraspCase(robot=row["robot"], object=row["object"], start=str(row["start"]))
     inputs = prepare_case(case)
     t1 = time.perf_counter()
-    result = solve_grasp(
-        inputs.setup, inputs.q_start, oracle=row["oracle"], settings=inputs.solver_settings()
+    result = solve_grasp_with_restarts(
+        inputs.setup, inputs.q_start, restart=RestartSettings(max_restarts=restarts, seed=case.seed),
+        oracle=row["oracle"], settings=inputs.solver_settings(),
     )
     t2 = time.perf_counter()
+    attempts = result.attempts or [{"time_s": result.sipcc.total_time_s, "iterations": result.sipcc.iterations}]
     return {
         "prepare_s": t1 - t0,
-        "solve_s": float(result.sipcc.total_time_s),
+        "solve_s": float(sum(a["time_s"] for a in attempts)),
         "wall_s": t2 - t0,
-        "iterations": int(result.sipcc.iterations),
+        "iterations": int(sum(a["iterations"] for a in attempts)),
+        "attempts": len(attempts),
         "converged": bool(result.converged),
         "status": result.status,
         "n_cloud_points": int(len(inputs.setup.cloud_W.points)),
@@ -68,13 +73,13 @@ def one_run(row: dict) -> dict:
     }
 
 
-def cold_run(row: dict) -> dict:
+def cold_run(row: dict, restarts: int) -> dict:
     """one_run with SIPCC_DRAKE_CACHE pointing at a fresh temporary directory."""
     previous = os.environ.get("SIPCC_DRAKE_CACHE")
     with tempfile.TemporaryDirectory(prefix="sipcc_grasp_bench_") as tmp:
         os.environ["SIPCC_DRAKE_CACHE"] = tmp
         try:
-            return one_run(row)
+            return one_run(row, restarts)
         finally:
             if previous is None:
                 os.environ.pop("SIPCC_DRAKE_CACHE", None)
@@ -87,6 +92,8 @@ def main() -> int:
     parser.add_argument("--repeats", type=int, default=3, help="warm runs per case (median reported)")
     parser.add_argument("--only", nargs="+", metavar="NAME", help="cases whose name contains NAME")
     parser.add_argument("--no-cold", action="store_true", help="skip the cold-cache run")
+    parser.add_argument("--restarts", type=int, default=RestartSettings().max_restarts,
+                        help="fresh attempts after a stall, as sipcc-grasp (default %(default)s; 0: one run)")
     args = parser.parse_args()
     logging.basicConfig(level=logging.WARNING)
     rows = gripper_cases(args.only)
@@ -99,8 +106,8 @@ def main() -> int:
     for row in rows:
         name = row["name"]
         prepare_case(GraspCase(robot=row["robot"], object=row["object"], start=str(row["start"])))  # warm
-        runs = [one_run(row) for _ in range(args.repeats)]
-        cold = None if args.no_cold else cold_run(row)
+        runs = [one_run(row, args.restarts) for _ in range(args.repeats)]
+        cold = None if args.no_cold else cold_run(row, args.restarts)
         solve = np.array([r["solve_s"] for r in runs])
         wall = np.array([r["wall_s"] for r in runs])
         entry = {
@@ -111,7 +118,7 @@ def main() -> int:
             "wall_median_s": float(np.median(wall)),
             "converged_fraction": float(np.mean([r["converged"] for r in runs])),
             "target_s": TARGET_S,
-            "target_met": bool(np.median(solve) <= TARGET_S),
+            "target_met": bool(np.median(wall) <= TARGET_S),
         }
         table.append(entry)
         note = f"{args.repeats} warm runs, {runs[0]['n_cloud_points']} cloud points"
@@ -150,6 +157,7 @@ def main() -> int:
         "case",
         "converged",
         "iters",
+        "tries",
         "solve median (s)",
         "solve min-max (s)",
         "warm wall (s)",
@@ -166,6 +174,7 @@ def main() -> int:
                 e["case"],
                 f"{sum(r['converged'] for r in e['runs'])}/{len(e['runs'])}",
                 f"{np.median([r['iterations'] for r in e['runs']]):g}",
+                f"{np.median([r['attempts'] for r in e['runs']]):g}",
                 f"{e['solve_median_s']:.2f}",
                 f"{min(solve):.2f}-{max(solve):.2f}",
                 f"{e['wall_median_s']:.2f}",

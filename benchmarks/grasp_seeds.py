@@ -16,6 +16,9 @@ from pathlib import Path
 from _report import Metric, finish, make_parser
 
 ROOT = Path(__file__).resolve().parents[1]
+sys.path.insert(0, str(ROOT))
+
+from sipcc_drake.grasp.restarts import RestartSettings  # noqa: E402
 CASES = [("wineglass", "close"), ("wineglass", "far"), ("bowl", "close"), ("bowl", "far"), ("sphere", "close")]
 
 _ONE_RUN = """
@@ -45,8 +48,9 @@ def main() -> int:
     parser = make_parser(__doc__)
     parser.add_argument("--seeds", type=int, nargs="+", default=[0, 1, 2], help="cloud seeds (0 1 2)")
     parser.add_argument("--jobs", type=int, default=2, help="runs at a time (2)")
-    parser.add_argument("--restarts", type=int, default=0,
-                        help="fresh attempts from perturbed starts after a stall (grasp/restarts.py; 0)")
+    parser.add_argument("--restarts", type=int, default=RestartSettings().max_restarts,
+                        help="fresh attempts from perturbed starts after a stall, as sipcc-grasp "
+                             "(grasp/restarts.py; default %(default)s; 0: one run)")
     parser.add_argument("--only", nargs="+", help="object:start pairs to run (default: all five rows)")
     args = parser.parse_args()
     cases = [tuple(c.split(":")) for c in args.only] if args.only else CASES

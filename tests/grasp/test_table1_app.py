@@ -90,6 +90,7 @@ def test_format_table_has_table_one_columns():
         "n_cloud_points": 100,
         "dof": 17,
         "iterations": 8,
+        "attempts": 2,
         "time_s": 1.234,
         "complementarity_gap": 1e-4,
         "balance_residual": 2e-3,
@@ -118,6 +119,7 @@ def test_format_table_has_table_one_columns():
         "DoF",
         "start",
         "iters",
+        "tries",
         "time (s)",
         "paper (s)",
         "comp gap",
@@ -160,3 +162,10 @@ def test_main_rejects_unknown_case_with_exit_2(capsys):
     """--only naming no case is bad input: exit 2 with one error line."""
     assert table1.main(["--only", "teapot"]) == 2
     assert capsys.readouterr().err.startswith("table1: error:")
+
+
+def test_main_rejects_negative_restarts_with_exit_2(capsys):
+    """--restarts -1 is bad input: exit 2 with one error line naming the flag."""
+    assert table1.main(["--restarts", "-1", "--only", "gripper_sphere_close"]) == 2
+    err = capsys.readouterr().err
+    assert err.startswith("table1: error:") and "--restarts" in err
