@@ -89,12 +89,13 @@ def build_grasp_setup(
             )
         wanted = set(contact_link_names)
         candidates = [link for link in candidates if link.body.name() in wanted]
+    # Links sharing a mesh file (the gripper's 13 links use 5) share one field: it is only read.
+    fields: dict[Path, SignedDistanceField] = {}
     for body, mesh_path, X_BG in candidates:
-        sdfs.append(
-            load_signed_distance_field(
-                Path(mesh_path), disc.sdf_resolution, cache_dir=cache_dir
-            )
-        )
+        key = Path(mesh_path)
+        if key not in fields:
+            fields[key] = load_signed_distance_field(key, disc.sdf_resolution, cache_dir=cache_dir)
+        sdfs.append(fields[key])
         links.append((body, X_BG))
         names.append(body.name())
         meshes.append(Path(mesh_path))
