@@ -37,6 +37,7 @@ from pydrake.multibody.tree import (
 from pydrake.systems.framework import Diagram, DiagramBuilder
 
 from sipcc_drake.errors import InputError, MeshError, ModelError
+from sipcc_drake.geometry.mesh_io import load_mesh
 
 logger = logging.getLogger(__name__)
 
@@ -220,24 +221,15 @@ def _base_frame_rpy(path: Path) -> tuple[float, float, float]:
 
 
 def _closed_mesh(path: Path) -> trimesh.Trimesh:
-    """Load a mesh and insist it is closed and outward-wound (positive volume)."""
+    """Load a mesh and insist it is closed and outward-wound (positive volume).
+
+    Through mesh_io.load_mesh, so the parse is cached and the checks' facts with it.
+    """
     _require_file(path, "mesh", MeshError)
     if path.suffix.lower() not in MESH_SUFFIXES:
         raise MeshError(f"mesh {str(path)!r} has unsupported suffix {path.suffix!r}; "
                         f"accepted: {', '.join(MESH_SUFFIXES)}")
-    try:
-        mesh = trimesh.load(str(path), force="mesh")
-    except Exception as e:  # trimesh raises many types on bad files
-        raise MeshError(f"mesh {str(path)!r} could not be read: {e}") from e
-    if not isinstance(mesh, trimesh.Trimesh) or len(mesh.faces) == 0:
-        raise MeshError(f"mesh {str(path)!r} contains no triangles")
-    if not mesh.is_watertight or not mesh.is_winding_consistent:
-        raise MeshError(f"mesh {str(path)!r} is not watertight (every edge must be shared by exactly two "
-                        "consistently wound faces): an object mesh must be closed")
-    if mesh.volume <= 0:
-        raise MeshError(f"mesh {str(path)!r} is wound inward (volume {mesh.volume:.3g} m^3): "
-                        "faces must be wound counter-clockwise seen from outside")
-    return mesh
+    return load_mesh(path, require_watertight=True, flip_inward=False)
 
 
 def _as_obj(path: Path) -> Path:
@@ -503,7 +495,7 @@ def build_scene(robot: RobotModel, obj: ObjectModel, X_WO: RigidTransform | None
         base = plant.get_body(plant.GetBodyIndices(robot_instance)[0])
     instance_name = obj.name if not plant.HasModelInstanceNamed(obj.name) else f"{obj.name}_object"
     object_instance = plant.AddModelInstance(instance_name)
-    mesh = trimesh.load(str(obj.mesh_path), force="mesh")
+    mesh = load_mesh(obj.mesh_path, require_watertight=False)
     object_body = plant.AddRigidBody(obj.name, object_instance, _spatial_inertia(obj, mesh))
     plant.WeldFrames(plant.world_frame(), object_body.body_frame(), X_WO)
     plant.RegisterVisualGeometry(object_body, RigidTransform(), Mesh(str(obj.mesh_path)), f"{obj.name}_visual",

@@ -2,6 +2,11 @@
 
 Everything downstream (the SDF sign, outward normals, the point cloud) relies on a
 closed, outward-wound mesh, so this module checks that once, at load time.
+
+Parsing a file (trimesh's OBJ reader: ~30 ms for the 15k-face bowl) and checking it
+(watertightness and volume: ~17 ms) cost more than the rest of a warm grasp setup, so
+load_mesh keeps the parsed vertices and faces and the check's facts in the cache directory
+(see _cache.py), keyed by the file's bytes: editing the file makes a new entry.
 """
 
 from __future__ import annotations
@@ -14,20 +19,35 @@ import numpy as np
 import trimesh
 
 from sipcc_drake.errors import MeshError
+from sipcc_drake.geometry import _cache
 
 logger = logging.getLogger(__name__)
 
 #: File suffixes load_mesh accepts (lower case).
 SUPPORTED_SUFFIXES = (".obj", ".stl", ".ply")
 
+#: Bump when what a mesh cache entry holds (or how it is parsed) changes.
+MESH_CACHE_VERSION = 1
 
-def load_mesh(path: str | Path, *, require_watertight: bool = True) -> trimesh.Trimesh:
+#: metadata key of a mesh that passed the closed-mesh checks: the mesh_digest it had then
+#: (a copy keeps it; any edit of vertices or faces changes the digest, so it is checked again).
+_CHECKED = "sipcc_drake_checked_digest"
+
+
+def load_mesh(
+    path: str | Path,
+    *,
+    require_watertight: bool = True,
+    flip_inward: bool = True,
+    cache_dir: str | Path | None = None,
+) -> trimesh.Trimesh:
     """Load one triangle mesh, in the file's own frame and units (metres expected).
 
     Multi-part files are concatenated. Faces wound inward (negative enclosed volume) are
-    flipped with a warning. Raises MeshError for a missing file, an unsupported suffix,
-    an unreadable or empty file, a mesh that is not watertight (if require_watertight),
-    or a mesh of zero volume.
+    flipped with a warning, or raise MeshError if not flip_inward. Raises MeshError for a
+    missing file, an unsupported suffix, an unreadable or empty file, a mesh that is not
+    watertight (if require_watertight), or a mesh of zero volume. The parse is cached in
+    cache_dir (default: _cache.default_cache_dir()) under the sha256 of the file's bytes.
     """
     path = Path(path)
     if not path.is_file():
@@ -39,12 +59,27 @@ def load_mesh(path: str | Path, *, require_watertight: bool = True) -> trimesh.T
             f"accepted: {', '.join(SUPPORTED_SUFFIXES)}"
         )
     try:
-        loaded = trimesh.load(str(path), force="mesh", process=True)
-    except Exception as e:  # trimesh raises many types on bad files
+        content = hashlib.sha256(path.read_bytes()).hexdigest()
+    except OSError as e:
         raise MeshError(f"mesh file {str(path)!r} could not be read: {e}") from e
-    if not isinstance(loaded, trimesh.Trimesh) or len(loaded.faces) == 0:
-        raise MeshError(f"mesh file {str(path)!r} contains no triangles")
-    return check_mesh(loaded, name=str(path), require_watertight=require_watertight)
+    key = _cache.cache_key("mesh", content, suffix, trimesh.__version__, MESH_CACHE_VERSION)
+    entry = _cache.resolve_cache_dir(cache_dir) / f"mesh_{key}.npz"
+    cached = _from_entry(_cache.try_load_npz(entry), entry)
+    if cached is not None:
+        mesh, facts = cached
+    else:
+        mesh = _parse(path)
+        facts = _facts(mesh)
+        if _unchanged(path, content):  # else the file changed while parsed: keep no entry
+            try:
+                _cache.save_npz_atomic(
+                    entry, vertices=np.asarray(mesh.vertices, dtype=np.float64),
+                    faces=np.asarray(mesh.faces, dtype=np.int64), digest=np.array(mesh_digest(mesh)),
+                    **{k: np.array(v) for k, v in facts.items()},
+                )
+            except OSError as e:  # a read-only cache only costs the parse next time
+                logger.warning("mesh cache %s not written (%s)", entry, e)
+    return _checked(mesh, facts, str(path), require_watertight, flip_inward)
 
 
 def check_mesh(
@@ -52,29 +87,13 @@ def check_mesh(
 ) -> trimesh.Trimesh:
     """Check (and if needed, re-orient) an in-memory mesh the way load_mesh does.
 
-    Returns the mesh itself, or a copy with flipped faces when it was wound inward.
+    Returns the mesh itself, or a copy with flipped faces when it was wound inward. A mesh
+    load_mesh (or this) already found closed and outward-wound, unchanged since, is not
+    checked again.
     """
-    if len(mesh.faces) == 0:
-        raise MeshError(f"{name}: mesh has no triangles")
-    if require_watertight and not mesh.is_watertight:
-        raise MeshError(
-            f"{name}: mesh is not watertight (closed, every edge shared by exactly two faces); "
-            "a signed distance needs a closed surface: repair it or pass require_watertight=False"
-        )
-    if not mesh.is_watertight:
+    if len(mesh.faces) and mesh.metadata.get(_CHECKED) == mesh_digest(mesh):
         return mesh
-    if not mesh.is_winding_consistent:
-        raise MeshError(f"{name}: mesh faces are not consistently wound; fix the winding")
-    with np.errstate(invalid="ignore", divide="ignore"):  # trimesh divides by the volume
-        volume = float(mesh.volume)
-    scale = float(np.max(mesh.extents)) if len(mesh.vertices) else 0.0
-    if scale == 0.0 or abs(volume) <= 1e-9 * scale**3:
-        raise MeshError(f"{name}: mesh encloses zero volume ({volume:g} m^3)")
-    if volume < 0.0:
-        logger.warning("%s: faces wound inward (volume %.3g m^3); flipping them", name, volume)
-        mesh = mesh.copy()
-        mesh.invert()
-    return mesh
+    return _checked(mesh, _facts(mesh), name, require_watertight, True)
 
 
 def mesh_digest(mesh: trimesh.Trimesh) -> str:
@@ -83,3 +102,86 @@ def mesh_digest(mesh: trimesh.Trimesh) -> str:
     h.update(np.ascontiguousarray(mesh.vertices, dtype=np.float64).tobytes())
     h.update(np.ascontiguousarray(mesh.faces, dtype=np.int64).tobytes())
     return h.hexdigest()
+
+
+def _parse(path: Path) -> trimesh.Trimesh:
+    try:
+        loaded = trimesh.load(str(path), force="mesh", process=True)
+    except Exception as e:  # trimesh raises many types on bad files
+        raise MeshError(f"mesh file {str(path)!r} could not be read: {e}") from e
+    if not isinstance(loaded, trimesh.Trimesh) or len(loaded.faces) == 0:
+        raise MeshError(f"mesh file {str(path)!r} contains no triangles")
+    return loaded
+
+
+def _unchanged(path: Path, content: str) -> bool:
+    try:
+        return hashlib.sha256(path.read_bytes()).hexdigest() == content
+    except OSError:
+        return False
+
+
+def _facts(mesh: trimesh.Trimesh) -> dict[str, object]:
+    """What the checks look at, computed only as far as they need (as check_mesh always did)."""
+    facts: dict[str, object] = {"n_faces": int(len(mesh.faces))}
+    if facts["n_faces"] == 0:
+        return facts
+    facts["watertight"] = bool(mesh.is_watertight)
+    if not facts["watertight"]:
+        return facts
+    facts["winding_consistent"] = bool(mesh.is_winding_consistent)
+    if not facts["winding_consistent"]:
+        return facts
+    with np.errstate(invalid="ignore", divide="ignore"):  # trimesh divides by the volume
+        facts["volume"] = float(mesh.volume)
+    facts["scale"] = float(np.max(mesh.extents)) if len(mesh.vertices) else 0.0
+    return facts
+
+
+def _from_entry(arrays: dict[str, np.ndarray] | None, entry: Path):
+    """(mesh, facts) of a cache entry, or None when absent or unusable."""
+    if arrays is None:
+        return None
+    try:
+        mesh = trimesh.Trimesh(arrays["vertices"], arrays["faces"], process=False)
+        if mesh_digest(mesh) != str(arrays["digest"]):
+            raise ValueError("digest does not match the arrays")
+        facts: dict[str, object] = {"n_faces": int(arrays["n_faces"])}
+        for name, kind in (("watertight", bool), ("winding_consistent", bool), ("volume", float), ("scale", float)):
+            if name in arrays:
+                facts[name] = kind(arrays[name])
+    except (KeyError, ValueError, TypeError, IndexError) as e:
+        logger.warning("mesh cache %s unusable (%s); parsing the file", entry, e)
+        return None
+    return mesh, facts
+
+
+def _checked(
+    mesh: trimesh.Trimesh, facts: dict, name: str, require_watertight: bool, flip_inward: bool
+) -> trimesh.Trimesh:
+    """The closed-mesh checks on precomputed facts; marks a mesh that passes them."""
+    if facts["n_faces"] == 0:
+        raise MeshError(f"{name}: mesh has no triangles")
+    if require_watertight and not facts["watertight"]:
+        raise MeshError(
+            f"{name}: mesh is not watertight (closed, every edge shared by exactly two faces); "
+            "a signed distance needs a closed surface: repair it or pass require_watertight=False"
+        )
+    if not facts["watertight"]:
+        return mesh
+    if not facts["winding_consistent"]:
+        raise MeshError(f"{name}: mesh faces are not consistently wound; fix the winding")
+    volume, scale = facts["volume"], facts["scale"]
+    if scale == 0.0 or abs(volume) <= 1e-9 * scale**3:
+        raise MeshError(f"{name}: mesh encloses zero volume ({volume:g} m^3)")
+    if volume < 0.0:
+        if not flip_inward:
+            raise MeshError(
+                f"{name}: mesh is wound inward (volume {volume:.3g} m^3): "
+                "faces must be wound counter-clockwise seen from outside"
+            )
+        logger.warning("%s: faces wound inward (volume %.3g m^3); flipping them", name, volume)
+        mesh = mesh.copy()
+        mesh.invert()
+    mesh.metadata[_CHECKED] = mesh_digest(mesh)
+    return mesh

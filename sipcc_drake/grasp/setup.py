@@ -72,7 +72,7 @@ def build_grasp_setup(
 
     t0 = time.perf_counter()
     disc = settings.discretization
-    object_mesh = load_mesh(obj.mesh_path, require_watertight=True)
+    object_mesh = load_mesh(obj.mesh_path, require_watertight=True, cache_dir=cache_dir)
     cloud_O = load_point_cloud(object_mesh, disc.cloud_spacing, seed=seed, cache_dir=cache_dir)
     cloud_W = cloud_O.transformed(X_WO)
     times["cloud_s"] = time.perf_counter() - t0
