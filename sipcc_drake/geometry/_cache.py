@@ -4,8 +4,11 @@ from __future__ import annotations
 
 import hashlib
 import logging
+import math
 import os
+import struct
 import tempfile
+import zipfile
 from pathlib import Path
 
 import numpy as np
@@ -49,12 +52,69 @@ def save_npz_atomic(path: Path, **arrays: np.ndarray) -> None:
 
 
 def try_load_npz(path: Path) -> dict[str, np.ndarray] | None:
-    """The arrays of a cached .npz, or None if absent or unreadable (then it is rebuilt)."""
+    """The arrays of a cached .npz, or None if absent or unreadable (then it is rebuilt).
+
+    Arrays of MMAP_MIN_BYTES or more are memory-mapped copy-on-write (writable, private)
+    rather than read: a warm setup reads ~30 MB of SDF grids and clouds, and np.load copies
+    each one out of the zip member and checks its CRC (about 4x slower than mapping it and
+    copying it once where it is used). Entries are only ever replaced whole
+    (save_npz_atomic), so a mapping never sees a file change under it. Compressed or
+    unusual members fall back to np.load.
+    """
     if not path.is_file():
         return None
     try:
-        with np.load(path, allow_pickle=False) as data:
-            return {k: data[k] for k in data.files}
+        arrays = _map_npz(path)
+        if arrays is None:
+            with np.load(path, allow_pickle=False) as data:
+                arrays = {k: data[k] for k in data.files}
+        return arrays
     except Exception as e:  # a corrupt cache entry is rebuilt, not fatal
         logger.warning("cache file %s unreadable (%s); rebuilding", path, e)
         return None
+
+
+#: Arrays at least this large (bytes) are memory-mapped by try_load_npz.
+MMAP_MIN_BYTES = 1 << 16
+
+_LOCAL_HEADER = struct.Struct("<4s22xHH")  # signature, then file name and extra field lengths
+
+
+def _map_npz(path: Path) -> dict[str, np.ndarray] | None:
+    """The arrays of an uncompressed .npz (np.savez), large ones mapped; None if not that."""
+    out: dict[str, np.ndarray] = {}
+    with open(path, "rb") as f:
+        size = os.fstat(f.fileno()).st_size
+        with zipfile.ZipFile(f) as archive:
+            members = archive.infolist()
+        for info in members:
+            if info.compress_type != zipfile.ZIP_STORED or not info.filename.endswith(".npy"):
+                return None
+            f.seek(info.header_offset)
+            signature, name_len, extra_len = _LOCAL_HEADER.unpack(f.read(_LOCAL_HEADER.size))
+            if signature != b"PK\x03\x04":
+                raise ValueError(f"member {info.filename} has no local header")
+            start = info.header_offset + _LOCAL_HEADER.size + name_len + extra_len
+            f.seek(start)
+            version = np.lib.format.read_magic(f)
+            if version == (1, 0):
+                shape, fortran, dtype = np.lib.format.read_array_header_1_0(f)
+            elif version == (2, 0):
+                shape, fortran, dtype = np.lib.format.read_array_header_2_0(f)
+            else:
+                return None
+            if dtype.hasobject:
+                raise ValueError(f"member {info.filename} holds Python objects")
+            offset = f.tell()
+            count = math.prod(shape)
+            nbytes = count * dtype.itemsize
+            if offset + nbytes > min(start + info.file_size, size):
+                raise ValueError(f"member {info.filename} is truncated")
+            order = "F" if fortran else "C"
+            if nbytes >= MMAP_MIN_BYTES:
+                array = np.memmap(f, dtype=dtype, mode="c", offset=offset, shape=shape, order=order)
+                array = np.asarray(array)  # a plain ndarray view; the mapping lives as long as it
+            else:
+                array = np.fromfile(f, dtype=dtype, count=count).reshape(shape, order=order)
+            out[info.filename[: -len(".npy")]] = array
+    return out
