@@ -37,7 +37,8 @@ from pydrake.multibody.tree import (
 from pydrake.systems.framework import Diagram, DiagramBuilder
 
 from sipcc_drake.errors import InputError, MeshError, ModelError
-from sipcc_drake.geometry.mesh_io import load_mesh
+from sipcc_drake.geometry import _cache
+from sipcc_drake.geometry.mesh_io import load_mesh, mesh_digest
 
 logger = logging.getLogger(__name__)
 
@@ -220,7 +221,7 @@ def _base_frame_rpy(path: Path) -> tuple[float, float, float]:
 # Objects
 
 
-def _closed_mesh(path: Path) -> trimesh.Trimesh:
+def _closed_mesh(path: Path, cache_dir: str | Path | None = None) -> trimesh.Trimesh:
     """Load a mesh and insist it is closed and outward-wound (positive volume).
 
     Through mesh_io.load_mesh, so the parse is cached and the checks' facts with it.
@@ -229,7 +230,7 @@ def _closed_mesh(path: Path) -> trimesh.Trimesh:
     if path.suffix.lower() not in MESH_SUFFIXES:
         raise MeshError(f"mesh {str(path)!r} has unsupported suffix {path.suffix!r}; "
                         f"accepted: {', '.join(MESH_SUFFIXES)}")
-    return load_mesh(path, require_watertight=True, flip_inward=False)
+    return load_mesh(path, require_watertight=True, flip_inward=False, cache_dir=cache_dir)
 
 
 def _as_obj(path: Path) -> Path:
@@ -321,12 +322,14 @@ def _read_xml_object(path: Path) -> dict:
 
 
 def resolve_object(name_or_path: str | os.PathLike, mass: float | None = None,
-                   com: np.ndarray | None = None, friction: float | None = None) -> ObjectModel:
+                   com: np.ndarray | None = None, friction: float | None = None, *,
+                   cache_dir: str | Path | None = None) -> ObjectModel:
     """A built-in object by name (see OBJECTS) or a file: .sdf/.urdf/.json description or bare mesh.
 
     A description supplies mesh, mass and centre of mass; a bare mesh (OBJ, STL, PLY) needs
     mass, and com defaults to its volume centroid. Arguments given here override the file.
-    friction defaults to 0.7. STL/PLY meshes are converted to OBJ in the cache directory.
+    friction defaults to 0.7. STL/PLY meshes are converted to OBJ in the cache directory; the
+    mesh's parse is cached in cache_dir (default _cache.default_cache_dir()).
     Raises ModelError / MeshError (unknown name, missing file, unsupported suffix, mesh not
     watertight) and InputError (mass <= 0, friction < 0, com not 3 finite numbers).
     """
@@ -354,7 +357,7 @@ def resolve_object(name_or_path: str | os.PathLike, mass: float | None = None,
         else:
             data = _read_xml_object(path)
         mesh_file = data["mesh"]
-    mesh = _closed_mesh(Path(mesh_file))
+    mesh = _closed_mesh(Path(mesh_file), cache_dir)
     source = str(path)
     if mass is None and "mass" not in data:
         raise InputError(f"{source}: mass is required (kg, > 0) for an object without an inertial")
@@ -434,16 +437,41 @@ class Scene:
         return np.clip(self.plant.GetDefaultPositions(), lower, upper)
 
 
-def _spatial_inertia(obj: ObjectModel, mesh: trimesh.Trimesh) -> SpatialInertia:
+#: Bump when _central_inertia's arithmetic changes: cached inertias are then recomputed.
+INERTIA_CACHE_VERSION = 1
+
+
+def _spatial_inertia(obj: ObjectModel, mesh: trimesh.Trimesh,
+                     cache_dir: str | Path | None = None) -> SpatialInertia:
     """Uniform-density inertia of the object's mesh scaled to its mass, about obj.com_O."""
+    I_com = _central_inertia(obj, mesh, cache_dir)
+    inertia = RotationalInertia(I_com[0, 0], I_com[1, 1], I_com[2, 2], I_com[0, 1], I_com[0, 2], I_com[1, 2])
+    return SpatialInertia.MakeFromCentralInertia(obj.mass, obj.com_O, inertia)
+
+
+def _central_inertia(obj: ObjectModel, mesh: trimesh.Trimesh, cache_dir: str | Path | None) -> np.ndarray:
+    """(3, 3) kg m^2 about obj.com_O, cached as npz keyed by (mesh digest, mass, com, versions).
+
+    trimesh's mass properties of the 15k-face bowl cost ~15 ms (twice: volume, then at the
+    scaled density), a third of building the scene.
+    """
+    key = _cache.cache_key("inertia", mesh_digest(mesh), float(obj.mass), tuple(float(c) for c in obj.com_O),
+                           trimesh.__version__, INERTIA_CACHE_VERSION)
+    path = _cache.resolve_cache_dir(cache_dir) / f"inertia_{key}.npz"
+    arrays = _cache.try_load_npz(path)
+    if arrays is not None and arrays.get("I_com", np.empty(0)).shape == (3, 3):
+        return np.array(arrays["I_com"], dtype=float)
     m = mesh.copy()
     m.density = obj.mass / m.volume
     I_centroid = np.array(m.moment_inertia)
     d = obj.com_O - np.array(m.center_mass)
     I_com = I_centroid + obj.mass * (d @ d * np.eye(3) - np.outer(d, d))  # parallel axis, still valid
     I_com = 0.5 * (I_com + I_com.T)
-    inertia = RotationalInertia(I_com[0, 0], I_com[1, 1], I_com[2, 2], I_com[0, 1], I_com[0, 2], I_com[1, 2])
-    return SpatialInertia.MakeFromCentralInertia(obj.mass, obj.com_O, inertia)
+    try:
+        _cache.save_npz_atomic(path, I_com=I_com)
+    except OSError as e:  # a read-only cache only costs the computation next time
+        logger.warning("inertia cache %s not written (%s)", path, e)
+    return I_com
 
 
 def _base_body(plant: MultibodyPlant, instance: ModelInstanceIndex, path: Path) -> RigidBody | None:
@@ -457,12 +485,15 @@ def _base_body(plant: MultibodyPlant, instance: ModelInstanceIndex, path: Path) 
 
 
 def build_scene(robot: RobotModel, obj: ObjectModel, X_WO: RigidTransform | None = None, *,
-                time_step: float = 0.0, register_object_collision: bool = False) -> Scene:
+                time_step: float = 0.0, register_object_collision: bool = False,
+                cache_dir: str | Path | None = None) -> Scene:
     """Build plant + scene graph with the robot (floating if asked) and the object welded at X_WO.
 
     The object's mesh is always visual geometry and is collision geometry only when
     register_object_collision (so robot self-collision queries do not see it by default).
     Gravity is -9.8 m/s^2 along world z. The plant is finalized and the diagram built.
+    cache_dir: where the object's parsed mesh and inertia are cached (default as for
+    _cache.default_cache_dir()).
     """
     X_WO = RigidTransform() if X_WO is None else X_WO
     builder = DiagramBuilder()
@@ -495,8 +526,8 @@ def build_scene(robot: RobotModel, obj: ObjectModel, X_WO: RigidTransform | None
         base = plant.get_body(plant.GetBodyIndices(robot_instance)[0])
     instance_name = obj.name if not plant.HasModelInstanceNamed(obj.name) else f"{obj.name}_object"
     object_instance = plant.AddModelInstance(instance_name)
-    mesh = load_mesh(obj.mesh_path, require_watertight=False)
-    object_body = plant.AddRigidBody(obj.name, object_instance, _spatial_inertia(obj, mesh))
+    mesh = load_mesh(obj.mesh_path, require_watertight=False, cache_dir=cache_dir)
+    object_body = plant.AddRigidBody(obj.name, object_instance, _spatial_inertia(obj, mesh, cache_dir))
     plant.WeldFrames(plant.world_frame(), object_body.body_frame(), X_WO)
     plant.RegisterVisualGeometry(object_body, RigidTransform(), Mesh(str(obj.mesh_path)), f"{obj.name}_visual",
                                  np.array([0.75, 0.8, 0.9, 0.6]))

@@ -120,7 +120,7 @@ def object_pose(values) -> RigidTransform:
 def prepare_case(case: GraspCase, *, cache_dir: str | Path | None = None) -> PreparedCase:
     """Load the models, build the geometry and resolve the start of ``case``."""
     robot = resolve_robot(case.robot)
-    obj = resolve_object(case.object, mass=case.mass, com=case.com, friction=case.friction)
+    obj = resolve_object(case.object, mass=case.mass, com=case.com, friction=case.friction, cache_dir=cache_dir)
     sidecar = grasp_sidecar_path(robot.description_path)
     defaults = _read_sidecar(sidecar)
     # Palm fields are optional: a robot with only named starts (the humanoid) has none.

@@ -67,7 +67,7 @@ def build_grasp_setup(
     """Load the models, sample the object, and build (or load cached) link SDFs."""
     times: dict[str, float] = {}
     t0 = time.perf_counter()
-    scene = build_scene(robot, obj, X_WO)
+    scene = build_scene(robot, obj, X_WO, cache_dir=cache_dir)
     times["scene_s"] = time.perf_counter() - t0
 
     t0 = time.perf_counter()
