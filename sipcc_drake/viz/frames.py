@@ -144,7 +144,9 @@ class FrameRecorder:
     """A solve_grasp callback that keeps one GraspFrame per outer iteration, and never raises.
 
     ``frames`` can be drawn afterwards (write_result_html(result, path, frames=recorder.frames)).
-    Each call copies q, Y and Z and does a few numpy operations on the index points.
+    Each call copies q, Y and Z and does a few numpy operations on the index points. Under
+    restarts the iterations count from 0 again in every attempt: from the second attempt on,
+    the labels say which one ("TRY 2  K 0").
     """
 
     def __init__(self, setup, threshold: float = CARRYING_THRESHOLD) -> None:
@@ -152,12 +154,17 @@ class FrameRecorder:
         self.threshold = threshold
         self.frames: list[GraspFrame] = []
         self.errors = 0
+        self.attempt = 1
+        self._last_k: int | None = None
 
     def frame(self, record, state) -> GraspFrame:
         """The frame of one outer iteration (record: IterationRecord, state: SipccState)."""
-        frame = frame_from_forces(self.setup, state.x, state.Y, state.Z, k=int(state.k),
-                                  threshold=self.threshold)
-        frame.label = iteration_label(int(state.k), {
+        k = int(state.k)
+        if self._last_k is not None and k <= self._last_k:
+            self.attempt += 1  # a fresh attempt has begun
+        self._last_k = k
+        frame = frame_from_forces(self.setup, state.x, state.Y, state.Z, k=k, threshold=self.threshold)
+        frame.label = iteration_label(k if self.attempt == 1 else f"TRY {self.attempt}  K {k}", {
             "merit": record.merit, "penetration": record.penetration, "gap": record.gap,
             "balance": record.balance_residual, "carrying": int(frame.carrying.sum()),
             "index": len(frame.points_W)})

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import copy
+import dataclasses
 
 import numpy as np
 import pytest
@@ -10,6 +11,7 @@ from viz_helpers import small_solve
 
 import sipcc_drake.viz as viz
 from sipcc_drake.errors import InputError
+from sipcc_drake.sipcc.solver import SipccState
 from sipcc_drake.viz.shapes import ARROW_SIDES, arrows, merge, spheres
 from sipcc_drake.viz.stroke_font import GLYPHS, text_mesh, text_segments
 
@@ -93,6 +95,20 @@ def test_recorder_keeps_one_frame_per_outer_iteration():
     _, result, frames = small_solve()
     assert [f.k for f in frames] == list(range(result.sipcc.iterations))
     assert all(f.label.startswith(f"K {f.k}") for f in frames)
+
+
+def test_recorder_labels_the_attempts_of_a_restarted_solve():
+    """When k starts again from 0 (a fresh attempt), the frames from then on say which attempt they show."""
+    pc, result, _ = small_solve(max_iters=2)
+    (record,) = result.sipcc.history[-1:]
+    recorder = viz.FrameRecorder(pc.setup)
+    for k in (0, 1, 2, 0, 1, 0):
+        recorder(dataclasses.replace(record, k=k), SipccState(k=k, x=pc.q_start, Y=np.zeros((0, 2)),
+                                                              Z=np.zeros((0, 7)), metrics=result.sipcc.metrics))
+    labels = [f.label.splitlines()[0] for f in recorder.frames]
+    assert [lab.split("  MERIT")[0] for lab in labels] == [
+        "K 0", "K 1", "K 2", "TRY 2  K 0", "TRY 2  K 1", "TRY 3  K 0"]
+    assert recorder.errors == 0
 
 
 def test_frame_from_json_contacts_splits_normal_and_friction():
