@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import hashlib
+import io
 import logging
 import math
 import os
@@ -38,13 +39,35 @@ def cache_key(*parts: object) -> str:
     return h.hexdigest()[:32]
 
 
+#: Each array's data starts at a multiple of this many bytes in a file save_npz_atomic writes
+#: (the .npy header is already padded to it), so try_load_npz can map it aligned.
+ALIGN = 64
+
+_PAD_ID = 0xD935  # zip extra-field id of alignment padding (the one Android's zipalign uses)
+_PAD_MARK = struct.pack("<H", _PAD_ID)
+
+
 def save_npz_atomic(path: Path, **arrays: np.ndarray) -> None:
-    """Write an .npz next to its final name, then rename: readers never see half a file."""
+    """Write an .npz next to its final name, then rename: readers never see half a file.
+
+    A plain uncompressed .npz (np.load reads it), but with each member's data ALIGN-aligned
+    in the file through a padding extra field.
+    """
     path.parent.mkdir(parents=True, exist_ok=True)
     fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=path.stem, suffix=".tmp.npz")
     os.close(fd)
     try:
-        np.savez(tmp, **arrays)
+        with open(tmp, "wb") as f, zipfile.ZipFile(f, "w", zipfile.ZIP_STORED) as archive:
+            for name, value in arrays.items():
+                buffer = io.BytesIO()
+                np.lib.format.write_array(buffer, np.asanyarray(value), allow_pickle=True)  # as np.savez
+                data = buffer.getbuffer()
+                info = zipfile.ZipInfo(f"{name}.npy", date_time=(1980, 1, 1, 0, 0, 0))
+                info.compress_type = zipfile.ZIP_STORED
+                start = f.tell() + _LOCAL_HEADER.size + len(info.filename.encode())
+                pad = -(start + 4) % ALIGN  # 4: the padding field's own id and length
+                info.extra = struct.pack("<HH", _PAD_ID, pad) + bytes(pad)
+                archive.writestr(info, data)
         os.replace(tmp, path)
     except BaseException:
         Path(tmp).unlink(missing_ok=True)
@@ -58,8 +81,9 @@ def try_load_npz(path: Path) -> dict[str, np.ndarray] | None:
     rather than read: a warm setup reads ~30 MB of SDF grids and clouds, and np.load copies
     each one out of the zip member and checks its CRC (about 4x slower than mapping it and
     copying it once where it is used). Entries are only ever replaced whole
-    (save_npz_atomic), so a mapping never sees a file change under it. Compressed or
-    unusual members fall back to np.load.
+    (save_npz_atomic), so a mapping never sees a file change under it. An entry whose large
+    arrays are not aligned (written by np.savez before) is read with np.load and rewritten
+    aligned; compressed or unusual members also fall back to np.load.
     """
     if not path.is_file():
         return None
@@ -68,6 +92,14 @@ def try_load_npz(path: Path) -> dict[str, np.ndarray] | None:
         if arrays is None:
             with np.load(path, allow_pickle=False) as data:
                 arrays = {k: data[k] for k in data.files}
+                members = data.zip.infolist()
+                upgrade = all(m.compress_type == zipfile.ZIP_STORED and not m.extra.startswith(_PAD_MARK)
+                              for m in members)  # np.savez-written, not ours: rewrite once
+            if upgrade:
+                try:
+                    save_npz_atomic(path, **arrays)
+                except OSError as e:  # read-only cache: it stays readable, only slower
+                    logger.debug("cache file %s not rewritten aligned (%s)", path, e)
         return arrays
     except Exception as e:  # a corrupt cache entry is rebuilt, not fatal
         logger.warning("cache file %s unreadable (%s); rebuilding", path, e)
@@ -111,6 +143,8 @@ def _map_npz(path: Path) -> dict[str, np.ndarray] | None:
             if offset + nbytes > min(start + info.file_size, size):
                 raise ValueError(f"member {info.filename} is truncated")
             order = "F" if fortran else "C"
+            if nbytes >= MMAP_MIN_BYTES and offset % max(ALIGN, dtype.alignment) != 0:
+                return None  # not written by save_npz_atomic: a mapping would be misaligned
             if nbytes >= MMAP_MIN_BYTES:
                 array = np.memmap(f, dtype=dtype, mode="c", offset=offset, shape=shape, order=order)
                 array = np.asarray(array)  # a plain ndarray view; the mapping lives as long as it

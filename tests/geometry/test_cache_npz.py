@@ -86,3 +86,25 @@ def test_truncated_or_garbage_entry_is_none(tmp_path, caplog):
         assert _cache.try_load_npz(garbage) is None
         assert _cache.try_load_npz(tmp_path / "absent.npz") is None
     assert "unreadable" in caplog.text
+
+
+def test_written_arrays_are_aligned(tmp_path):
+    """save_npz_atomic places every array's data ALIGN-aligned, so the mapped arrays are aligned."""
+    path = tmp_path / "entry.npz"
+    _cache.save_npz_atomic(path, **_sample_arrays())
+    loaded = _cache.try_load_npz(path)
+    for name, array in loaded.items():
+        assert array.flags.aligned, name
+        if array.nbytes >= _cache.MMAP_MIN_BYTES:
+            assert array.ctypes.data % _cache.ALIGN == 0, name
+
+
+def test_np_savez_entry_is_read_then_rewritten_aligned(tmp_path):
+    """An entry written by plain np.savez (unaligned) loads exactly, and is rewritten aligned once."""
+    path = tmp_path / "entry.npz"
+    arrays = _sample_arrays()
+    np.savez(path, **arrays)
+    assert _cache._map_npz(path) is None  # its large members are not aligned
+    _assert_same(_cache.try_load_npz(path), arrays)
+    assert _cache._map_npz(path) is not None  # rewritten in the aligned layout
+    _assert_same(_cache.try_load_npz(path), arrays)
