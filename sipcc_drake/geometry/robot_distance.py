@@ -9,7 +9,6 @@ rigidly attached to body B_l at X_BG. Signed distances are metres, negative insi
 from __future__ import annotations
 
 import logging
-from collections import OrderedDict
 from collections.abc import Sequence
 from dataclasses import dataclass
 
@@ -19,6 +18,7 @@ from pydrake.multibody.plant import MultibodyPlant
 from pydrake.multibody.tree import BodyIndex, JacobianWrtVariable
 
 from sipcc_drake.errors import InputError
+from sipcc_drake.geometry._recent import RecentResults
 from sipcc_drake.geometry.point_cloud import ObjectPointCloud
 from sipcc_drake.geometry.sdf import SignedDistanceField
 from sipcc_drake.geometry.sdf_set import QueryConstants, SignedDistanceFieldSet
@@ -195,7 +195,7 @@ class RobotObjectDistance:
         self._last_deepest = np.zeros(len(links), dtype=np.int64)
         self._knn_radius: dict[int, float] = {}  # k -> search radius that last sufficed, m
         #: (point, k) -> (indices, squared distances) of the last nearest_points answers
-        self._nearest_memo: OrderedDict[tuple[int, int], tuple[np.ndarray, np.ndarray]] = OrderedDict()
+        self._nearest_memo: RecentResults[tuple[np.ndarray, np.ndarray]] = RecentResults(_NEAREST_MEMO)
         self._q: np.ndarray | None = None
         # distinct bodies (several links may share one) and each link's body among them
         body_ids: dict[int, int] = {}
@@ -219,11 +219,11 @@ class RobotObjectDistance:
         #: q bytes -> (indices, distances) of the last _DEEPEST_MEMO deepest_points calls: the
         #: line search asks again at the full step for its violating points after evaluating
         #: other trials (up to 3 calls later in the bowl close solve)
-        self._deepest_memo: OrderedDict[bytes, tuple[np.ndarray, np.ndarray]] = OrderedDict()
+        self._deepest_memo: RecentResults[tuple[np.ndarray, np.ndarray]] = RecentResults(_DEEPEST_MEMO)
         self._origin_G = np.zeros(3)
         self._body_poses_port = plant.get_body_poses_output_port()
         #: (link bytes, point bytes) -> _Pairs of the last _PAIR_MEMO pair sets
-        self._pair_memo: OrderedDict[tuple[bytes, bytes], _Pairs] = OrderedDict()
+        self._pair_memo: RecentResults[_Pairs] = RecentResults(_PAIR_MEMO)
 
     @property
     def num_links(self) -> int:
@@ -328,7 +328,6 @@ class RobotObjectDistance:
         key = (li.tobytes(), pi.tobytes())
         pairs = self._pair_memo.get(key)
         if pairs is not None:
-            self._pair_memo.move_to_end(key)
             return pairs
         li, pi = self._check_pairs(li, pi)
         body = self._link_body[li]
@@ -340,9 +339,7 @@ class RobotObjectDistance:
             single_link=bool(li.size and np.all(li == li[0])),
             sdf_constants=self.field_set.query_constants(li),
         )
-        self._pair_memo[key] = pairs
-        if len(self._pair_memo) > _PAIR_MEMO:
-            self._pair_memo.popitem(last=False)
+        self._pair_memo.put(key, pairs)
         return pairs
 
     def _pairs_to_G(self, link_index: np.ndarray, p_W: np.ndarray, R_WG: np.ndarray) -> np.ndarray:
@@ -519,7 +516,6 @@ class RobotObjectDistance:
         key = self._q.tobytes()
         memo = self._deepest_memo.get(key)
         if memo is not None:  # a q of a recent call
-            self._deepest_memo.move_to_end(key)
             return memo[0].copy(), memo[1].copy()
         n_links = self.num_links
         rows = np.arange(n_links)
@@ -579,9 +575,7 @@ class RobotObjectDistance:
                 out_i[found[better]] = idx[first[better]]
                 out_d[found[better]] = least[better]
         self._last_deepest[:] = out_i
-        self._deepest_memo[key] = (out_i.copy(), out_d.copy())
-        if len(self._deepest_memo) > _DEEPEST_MEMO:
-            self._deepest_memo.popitem(last=False)
+        self._deepest_memo.put(key, (out_i.copy(), out_d.copy()))
         return out_i, out_d
 
     def points_within(self, q: np.ndarray, link: int, distance: float) -> tuple[np.ndarray, np.ndarray]:
@@ -620,12 +614,9 @@ class RobotObjectDistance:
         key = (int(point_index), k)
         memo = self._nearest_memo.get(key)
         if memo is not None:
-            self._nearest_memo.move_to_end(key)
             return memo[0].copy(), memo[1].copy()
         pos, d2 = self._nearest_points(int(point_index), k)
-        self._nearest_memo[key] = (pos.copy(), d2.copy())
-        if len(self._nearest_memo) > _NEAREST_MEMO:
-            self._nearest_memo.popitem(last=False)
+        self._nearest_memo.put(key, (pos.copy(), d2.copy()))
         return pos, d2
 
     @property

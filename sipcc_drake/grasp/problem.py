@@ -11,12 +11,12 @@ balance are linear in z and independent of q.
 from __future__ import annotations
 
 import logging
-from collections import OrderedDict
 
 import numpy as np
 from pydrake.multibody.inverse_kinematics import MinimumDistanceLowerBoundConstraint
 
 from sipcc_drake.errors import InputError
+from sipcc_drake.geometry._recent import RecentResults
 from sipcc_drake.grasp.friction import force_directions, pyramid_matrix
 from sipcc_drake.grasp.setup import GraspSetup
 from sipcc_drake.sipcc.problem import SipccProblem
@@ -52,7 +52,7 @@ class GraspProblem(SipccProblem):
         objective = setup.settings.objective
         self._start_weight = objective.start_weight
         self._force_weight = objective.force_weight
-        self._aggregate_memo: OrderedDict[tuple, tuple[np.ndarray, np.ndarray]] = OrderedDict()
+        self._aggregate_memo: RecentResults[tuple[np.ndarray, np.ndarray]] = RecentResults(4)
 
     # ----- helpers ----------------------------------------------------------
     def _link_dependencies(self) -> np.ndarray:
@@ -160,14 +160,11 @@ class GraspProblem(SipccProblem):
         key = (Y.shape, Y.dtype.str, Y.tobytes())
         memo = self._aggregate_memo.get(key)
         if memo is not None:
-            self._aggregate_memo.move_to_end(key)
             return memo
         s0 = np.concatenate([self.setup.mass * self.setup.gravity_W, np.zeros(3)])
         wrenches = self.unit_wrenches(Y)  # (N, r, 6)
         B = wrenches.reshape(-1, 6).T  # column i*r + j
-        self._aggregate_memo[key] = (s0, B)
-        if len(self._aggregate_memo) > 4:
-            self._aggregate_memo.popitem(last=False)
+        self._aggregate_memo.put(key, (s0, B))
         return s0, B
 
     def aggregate(self, x, Y, Z):

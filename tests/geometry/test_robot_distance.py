@@ -279,10 +279,10 @@ def test_wineglass_cloud_normals_outward(gripper):
 def test_nearest_points_remembered_answers(toy, monkeypatch):
     """Repeated nearest_points queries (served from memory, also past its capacity) give the
     k nearest set of a fresh query, whatever the caller did to an earlier answer."""
-    import sipcc_drake.geometry.robot_distance as robot_distance
+    from sipcc_drake.geometry._recent import RecentResults
 
     distance, _ = toy
-    monkeypatch.setattr(robot_distance, "_NEAREST_MEMO", 3)
+    monkeypatch.setattr(distance, "_nearest_memo", RecentResults(3))
     p = distance.cloud_W.points
     for point in [5, 9, 5, 12, 40, 77, 5, 9, 9]:
         idx, d2 = distance.nearest_points(point, 50)
