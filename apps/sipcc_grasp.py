@@ -8,6 +8,7 @@ from __future__ import annotations
 
 import argparse
 import logging
+import os
 import sys
 from pathlib import Path
 
@@ -107,22 +108,32 @@ def main(argv: list[str] | None = None) -> int:
         return 2
     data = result.to_json()
     data["settings"]["case"] = inputs.describe()
-    print_summary(data)
+    # the files first, so that a reader of stdout that goes away (`| head`) loses no result
+    json_error = None
     if args.json:
         try:
             write_json(data, args.json)
         except OSError as e:
-            print(f"sipcc-grasp: error: cannot write the JSON result to {args.json}: {e}",
-                  file=sys.stderr)
-            return 2
-        print(f"result written to {args.json}")
-    if args.meshcat:
-        viewer.draw_result(result)
+            json_error = f"sipcc-grasp: error: cannot write the JSON result to {args.json}: {e}"
     if args.html:
         from sipcc_drake.viz import write_result_html
 
         write_result_html(result, args.html, frames=viewer.frames)
-        print(f"HTML written to {args.html}")
+    try:
+        print_summary(data)
+        if args.json and json_error is None:
+            print(f"result written to {args.json}")
+        if args.html:
+            print(f"HTML written to {args.html}")
+        sys.stdout.flush()
+    except BrokenPipeError:
+        # stdout was closed by its reader: the files are written; end quietly (no traceback at exit)
+        sys.stdout = open(os.devnull, "w")
+    if json_error is not None:
+        print(json_error, file=sys.stderr)
+        return 2
+    if args.meshcat:
+        viewer.draw_result(result)
     return 0 if result.converged else 1
 
 

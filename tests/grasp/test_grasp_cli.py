@@ -224,3 +224,19 @@ def test_shell_sees_exit_1_when_not_converged(grasp_cache, tmp_path):
     )
     assert proc.returncode == 1, proc.stderr
     json.loads(out_json.read_text(), parse_constant=lambda c: pytest.fail(f"non-strict JSON constant {c}"))
+
+
+def test_reader_closing_stdout_loses_no_result(grasp_cache, tmp_path):
+    """Piped into a reader that stops after one line (`| head -1`), the run still writes its JSON,
+    keeps its exit code and prints no traceback."""
+    env = {**os.environ, "SIPCC_DRAKE_CACHE": str(grasp_cache)}
+    out_json = tmp_path / "piped.json"
+    proc = subprocess.Popen(
+        [sys.executable, "-m", "apps.sipcc_grasp", "--max-iters", "1", "--json", str(out_json), *COARSE],
+        cwd=REPO, env=env, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
+    )
+    proc.stdout.readline()
+    proc.stdout.close()  # the reader goes away before the summary is through
+    _, err = proc.communicate(timeout=120)
+    assert proc.returncode == 1 and "Traceback" not in err, err
+    assert json.loads(out_json.read_text())["status"] == "max_iterations"
