@@ -4,7 +4,28 @@ from __future__ import annotations
 
 import collections
 import json
+import os
+import sys
 from pathlib import Path
+
+
+def drop_stdout() -> None:
+    """Send the rest of stdout to the null device: its reader has gone away (`| head`).
+
+    The results still go to their files; without this the next print, or the flush at exit,
+    raises BrokenPipeError.
+    """
+    devnull = os.open(os.devnull, os.O_WRONLY)
+    os.dup2(devnull, sys.stdout.fileno())
+    os.close(devnull)
+
+
+def emit(*args, **kwargs) -> None:
+    """print(..., flush=True) to stdout, going quiet once stdout's reader has gone away."""
+    try:
+        print(*args, **kwargs, flush=True)
+    except BrokenPipeError:
+        drop_stdout()
 
 
 def write_json(data: dict, path: Path) -> None:

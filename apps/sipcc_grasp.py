@@ -8,12 +8,11 @@ from __future__ import annotations
 
 import argparse
 import logging
-import os
 import sys
 from pathlib import Path
 
 
-from apps._common import print_summary, write_json
+from apps._common import drop_stdout, print_summary, write_json
 from sipcc_drake.grasp.case import GraspCase, prepare_case
 from sipcc_drake.errors import InputError, SipccError
 from sipcc_drake.grasp import DiscretizationSettings, solve_grasp
@@ -126,9 +125,8 @@ def main(argv: list[str] | None = None) -> int:
         if args.html:
             print(f"HTML written to {args.html}")
         sys.stdout.flush()
-    except BrokenPipeError:
-        # stdout was closed by its reader: the files are written; end quietly (no traceback at exit)
-        sys.stdout = open(os.devnull, "w")
+    except BrokenPipeError:  # stdout's reader went away: the files are written
+        drop_stdout()
     if json_error is not None:
         print(json_error, file=sys.stderr)
         return 2

@@ -26,7 +26,7 @@ import sys
 import time
 from pathlib import Path
 
-from apps._common import write_json
+from apps._common import emit, write_json
 from sipcc_drake.errors import InputError, SipccError
 from sipcc_drake.grasp.case import GraspCase, grasp_sidecar_path, prepare_case
 from sipcc_drake.grasp.restarts import RestartSettings, solve_grasp_with_restarts
@@ -304,12 +304,12 @@ def main(argv: list[str] | None = None) -> int:
         return 2
     if args.list:
         for r in rows:
-            print(f"{r['name']}: {r['robot']} {r['object']} {r['start']} {r['oracle']}")
+            emit(f"{r['name']}: {r['robot']} {r['object']} {r['start']} {r['oracle']}")
         return 0
     checker = None if args.no_check else _load_checker()
     done: list[dict] = []
     interrupted = False
-    print(f"table1: {len(rows)} cases: {', '.join(r['name'] for r in rows)}", flush=True)
+    emit(f"table1: {len(rows)} cases: {', '.join(r['name'] for r in rows)}")
     try:
         for i, row in enumerate(rows, 1):
             r = run_case(
@@ -322,16 +322,16 @@ def main(argv: list[str] | None = None) -> int:
                 restarts=args.restarts,
             )
             done.append(r)
-            print(_progress(i, len(rows), r), flush=True)
+            emit(_progress(i, len(rows), r))
             if r["status"] == "interrupted":  # Ctrl-C inside the solver ends that solve, not the process
                 interrupted = True
                 break
     except KeyboardInterrupt:
         interrupted = True
     if interrupted:
-        print(f"table1: interrupted after {len(done)} of {len(rows)} cases", flush=True)
-    print()
-    print(format_table(done))
+        emit(f"table1: interrupted after {len(done)} of {len(rows)} cases")
+    emit()
+    emit(format_table(done))
     passed = (
         bool(done)
         and not interrupted
@@ -350,7 +350,7 @@ def main(argv: list[str] | None = None) -> int:
         },
         args.summary,
     )
-    print(
+    emit(
         f"\nsummary written to {args.summary}; "
         + (
             "all rows converged and passed the checker"
