@@ -3,8 +3,11 @@
 from __future__ import annotations
 
 import json
+import subprocess
+import sys
 
 import pytest
+from conftest import REPO
 
 from apps import table1
 from sipcc_drake.errors import InputError
@@ -169,3 +172,20 @@ def test_main_rejects_negative_restarts_with_exit_2(capsys):
     assert table1.main(["--restarts", "-1", "--only", "gripper_sphere_close"]) == 2
     err = capsys.readouterr().err
     assert err.startswith("table1: error:") and "--restarts" in err
+
+
+def test_reader_closing_stdout_keeps_every_case(tmp_path):
+    """Piped into a reader that stops after one line (`| head -1`), table1 still runs every case,
+    writes their JSONs and the summary, keeps its exit code and prints no traceback."""
+    summary = tmp_path / "summary.json"
+    proc = subprocess.Popen(
+        [sys.executable, "-m", "apps.table1", "--only", "gripper_sphere_close", "gripper_wineglass_far",
+         "--max-iters", "1", "--out-dir", str(tmp_path / "t"), "--summary", str(summary)],
+        cwd=REPO, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
+    )
+    proc.stdout.readline()
+    proc.stdout.close()
+    _, err = proc.communicate(timeout=300)
+    assert proc.returncode == 1 and "Traceback" not in err, err
+    assert len(json.loads(summary.read_text())["rows"]) == 2
+    assert {p.name for p in (tmp_path / "t").iterdir()} == {"gripper_sphere_close.json", "gripper_wineglass_far.json"}
