@@ -7,19 +7,29 @@ Parsing a file (trimesh's OBJ reader: ~30 ms for the 15k-face bowl) and checking
 (watertightness and volume: ~17 ms) cost more than the rest of a warm grasp setup, so
 load_mesh keeps the parsed vertices and faces and the check's facts in the cache directory
 (see _cache.py), keyed by the file's bytes: editing the file makes a new entry.
+
+Importing trimesh costs ~0.5 s (it pulls in much of scipy), more than a whole warm grasp
+setup, so this module imports it only where a trimesh.Trimesh is really built: load_mesh,
+and the parse of an uncached file. load_mesh_digest answers a warm caller's question (which
+mesh is it, for the next cache key) from the cache entry alone.
 """
 
 from __future__ import annotations
 
+import functools
 import hashlib
+import importlib.metadata
 import logging
 from pathlib import Path
+from typing import TYPE_CHECKING
 
 import numpy as np
-import trimesh
 
 from sipcc_drake.errors import MeshError
 from sipcc_drake.geometry import _cache
+
+if TYPE_CHECKING:
+    import trimesh
 
 logger = logging.getLogger(__name__)
 
@@ -49,37 +59,43 @@ def load_mesh(
     watertight (if require_watertight), or a mesh of zero volume. The parse is cached in
     cache_dir (default: _cache.default_cache_dir()) under the sha256 of the file's bytes.
     """
+    import trimesh  # the caller wants a Trimesh; see the module docstring for why not above
+
     path = Path(path)
-    if not path.is_file():
-        raise MeshError(f"mesh file {str(path)!r} does not exist (or is not a file)")
-    suffix = path.suffix.lower()
-    if suffix not in SUPPORTED_SUFFIXES:
-        raise MeshError(
-            f"mesh file {str(path)!r} has unsupported suffix {path.suffix!r}; "
-            f"accepted: {', '.join(SUPPORTED_SUFFIXES)}"
-        )
-    try:
-        content = hashlib.sha256(path.read_bytes()).hexdigest()
-    except OSError as e:
-        raise MeshError(f"mesh file {str(path)!r} could not be read: {e}") from e
-    key = _cache.cache_key("mesh", content, suffix, trimesh.__version__, MESH_CACHE_VERSION)
-    entry = _cache.resolve_cache_dir(cache_dir) / f"mesh_{key}.npz"
+    content, entry = _entry_of(path, cache_dir)
     cached = _from_entry(_cache.try_load_npz(entry), entry)
     if cached is not None:
-        mesh, facts = cached
+        vertices, faces, digest, facts = cached
+        mesh = trimesh.Trimesh(vertices, faces, process=False)
     else:
-        mesh = _parse(path)
-        facts = _facts(mesh)
-        if _unchanged(path, content):  # else the file changed while parsed: keep no entry
-            try:
-                _cache.save_npz_atomic(
-                    entry, vertices=np.asarray(mesh.vertices, dtype=np.float64),
-                    faces=np.asarray(mesh.faces, dtype=np.int64), digest=np.array(mesh_digest(mesh)),
-                    **{k: np.array(v) for k, v in facts.items()},
-                )
-            except OSError as e:  # a read-only cache only costs the parse next time
-                logger.warning("mesh cache %s not written (%s)", entry, e)
+        mesh, facts = _parse_and_store(path, content, entry)
     return _checked(mesh, facts, str(path), require_watertight, flip_inward)
+
+
+def load_mesh_digest(
+    path: str | Path,
+    *,
+    require_watertight: bool = True,
+    flip_inward: bool = True,
+    cache_dir: str | Path | None = None,
+) -> str:
+    """mesh_digest(load_mesh(path, ...)) with the same checks and errors, without building a
+    trimesh.Trimesh (or importing trimesh) when the file's cache entry exists.
+
+    For callers that only key their own cache on the mesh (SDFs, point clouds, inertia) and
+    load the mesh itself only when that cache misses. A mesh that must be flipped, or a file
+    without a usable entry, goes through load_mesh.
+    """
+    path = Path(path)
+    _, entry = _entry_of(path, cache_dir)
+    cached = _from_entry(_cache.try_load_npz(entry), entry)
+    if cached is not None:
+        _, _, digest, facts = cached
+        if not _check_facts(facts, str(path), require_watertight, flip_inward):
+            return digest
+    return mesh_digest(
+        load_mesh(path, require_watertight=require_watertight, flip_inward=flip_inward, cache_dir=cache_dir)
+    )
 
 
 def check_mesh(
@@ -98,13 +114,65 @@ def check_mesh(
 
 def mesh_digest(mesh: trimesh.Trimesh) -> str:
     """Return the sha256 hex digest of the float64 vertices and int64 faces (a cache key)."""
+    return _arrays_digest(mesh.vertices, mesh.faces)
+
+
+@functools.cache
+def trimesh_version() -> str:
+    """trimesh.__version__ (a part of cache keys: entries made by another trimesh are not
+    reused), read from the package metadata as trimesh itself does, so without importing it."""
+    try:
+        return importlib.metadata.version("trimesh")
+    except importlib.metadata.PackageNotFoundError:  # not installed as a distribution: ask it
+        import trimesh
+
+        return trimesh.__version__
+
+
+def _arrays_digest(vertices: np.ndarray, faces: np.ndarray) -> str:
     h = hashlib.sha256()
-    h.update(np.ascontiguousarray(mesh.vertices, dtype=np.float64).tobytes())
-    h.update(np.ascontiguousarray(mesh.faces, dtype=np.int64).tobytes())
+    h.update(np.ascontiguousarray(vertices, dtype=np.float64).tobytes())
+    h.update(np.ascontiguousarray(faces, dtype=np.int64).tobytes())
     return h.hexdigest()
 
 
+def _entry_of(path: Path, cache_dir: str | Path | None) -> tuple[str, Path]:
+    """(sha256 of the file's bytes, its cache entry path); MeshError for a bad path or suffix."""
+    if not path.is_file():
+        raise MeshError(f"mesh file {str(path)!r} does not exist (or is not a file)")
+    suffix = path.suffix.lower()
+    if suffix not in SUPPORTED_SUFFIXES:
+        raise MeshError(
+            f"mesh file {str(path)!r} has unsupported suffix {path.suffix!r}; "
+            f"accepted: {', '.join(SUPPORTED_SUFFIXES)}"
+        )
+    try:
+        content = hashlib.sha256(path.read_bytes()).hexdigest()
+    except OSError as e:
+        raise MeshError(f"mesh file {str(path)!r} could not be read: {e}") from e
+    key = _cache.cache_key("mesh", content, suffix, trimesh_version(), MESH_CACHE_VERSION)
+    return content, _cache.resolve_cache_dir(cache_dir) / f"mesh_{key}.npz"
+
+
+def _parse_and_store(path: Path, content: str, entry: Path) -> tuple[trimesh.Trimesh, dict[str, object]]:
+    """Parse the file and check it; keep the arrays and facts in its cache entry."""
+    mesh = _parse(path)
+    facts = _facts(mesh)
+    if _unchanged(path, content):  # else the file changed while parsed: keep no entry
+        try:
+            _cache.save_npz_atomic(
+                entry, vertices=np.asarray(mesh.vertices, dtype=np.float64),
+                faces=np.asarray(mesh.faces, dtype=np.int64), digest=np.array(mesh_digest(mesh)),
+                **{k: np.array(v) for k, v in facts.items()},
+            )
+        except OSError as e:  # a read-only cache only costs the parse next time
+            logger.warning("mesh cache %s not written (%s)", entry, e)
+    return mesh, facts
+
+
 def _parse(path: Path) -> trimesh.Trimesh:
+    import trimesh  # only an uncached file is parsed
+
     try:
         loaded = trimesh.load(str(path), force="mesh", process=True)
     except Exception as e:  # trimesh raises many types on bad files
@@ -139,12 +207,15 @@ def _facts(mesh: trimesh.Trimesh) -> dict[str, object]:
 
 
 def _from_entry(arrays: dict[str, np.ndarray] | None, entry: Path):
-    """(mesh, facts) of a cache entry, or None when absent or unusable."""
+    """(vertices, faces, digest, facts) of a cache entry, or None when absent or unusable."""
     if arrays is None:
         return None
     try:
-        mesh = trimesh.Trimesh(arrays["vertices"], arrays["faces"], process=False)
-        if mesh_digest(mesh) != str(arrays["digest"]):
+        vertices, faces = arrays["vertices"], arrays["faces"]
+        if vertices.ndim != 2 or vertices.shape[1] != 3 or faces.ndim != 2 or faces.shape[1] != 3:
+            raise ValueError(f"vertices {vertices.shape} and faces {faces.shape} must be (n, 3)")
+        digest = _arrays_digest(vertices, faces)
+        if digest != str(arrays["digest"]):
             raise ValueError("digest does not match the arrays")
         facts: dict[str, object] = {"n_faces": int(arrays["n_faces"])}
         for name, kind in (("watertight", bool), ("winding_consistent", bool), ("volume", float), ("scale", float)):
@@ -153,13 +224,12 @@ def _from_entry(arrays: dict[str, np.ndarray] | None, entry: Path):
     except (KeyError, ValueError, TypeError, IndexError) as e:
         logger.warning("mesh cache %s unusable (%s); parsing the file", entry, e)
         return None
-    return mesh, facts
+    return vertices, faces, digest, facts
 
 
-def _checked(
-    mesh: trimesh.Trimesh, facts: dict, name: str, require_watertight: bool, flip_inward: bool
-) -> trimesh.Trimesh:
-    """The closed-mesh checks on precomputed facts; marks a mesh that passes them."""
+def _check_facts(facts: dict, name: str, require_watertight: bool, flip_inward: bool) -> bool:
+    """The closed-mesh checks on precomputed facts (MeshError on failure); True when the
+    faces are wound inward and are to be flipped."""
     if facts["n_faces"] == 0:
         raise MeshError(f"{name}: mesh has no triangles")
     if require_watertight and not facts["watertight"]:
@@ -168,19 +238,29 @@ def _checked(
             "a signed distance needs a closed surface: repair it or pass require_watertight=False"
         )
     if not facts["watertight"]:
-        return mesh
+        return False
     if not facts["winding_consistent"]:
         raise MeshError(f"{name}: mesh faces are not consistently wound; fix the winding")
     volume, scale = facts["volume"], facts["scale"]
     if scale == 0.0 or abs(volume) <= 1e-9 * scale**3:
         raise MeshError(f"{name}: mesh encloses zero volume ({volume:g} m^3)")
-    if volume < 0.0:
-        if not flip_inward:
-            raise MeshError(
-                f"{name}: mesh is wound inward (volume {volume:.3g} m^3): "
-                "faces must be wound counter-clockwise seen from outside"
-            )
-        logger.warning("%s: faces wound inward (volume %.3g m^3); flipping them", name, volume)
+    if volume < 0.0 and not flip_inward:
+        raise MeshError(
+            f"{name}: mesh is wound inward (volume {volume:.3g} m^3): "
+            "faces must be wound counter-clockwise seen from outside"
+        )
+    return volume < 0.0
+
+
+def _checked(
+    mesh: trimesh.Trimesh, facts: dict, name: str, require_watertight: bool, flip_inward: bool
+) -> trimesh.Trimesh:
+    """The closed-mesh checks on precomputed facts; marks a mesh that passes them."""
+    flip = _check_facts(facts, name, require_watertight, flip_inward)
+    if not facts["watertight"]:
+        return mesh
+    if flip:
+        logger.warning("%s: faces wound inward (volume %.3g m^3); flipping them", name, facts["volume"])
         mesh = mesh.copy()
         mesh.invert()
     mesh.metadata[_CHECKED] = mesh_digest(mesh)

@@ -9,9 +9,9 @@ from __future__ import annotations
 from collections.abc import Iterable
 from dataclasses import dataclass
 from pathlib import Path
+from typing import TYPE_CHECKING
 
 import numpy as np
-import trimesh
 from pydrake.geometry import Convex, Mesh, SceneGraph
 from pydrake.math import RigidTransform
 from pydrake.multibody.plant import MultibodyPlant
@@ -19,6 +19,9 @@ from pydrake.multibody.tree import BodyIndex
 
 from sipcc_drake.errors import ModelError
 from sipcc_drake.geometry.mesh_io import load_mesh
+
+if TYPE_CHECKING:
+    import trimesh
 
 
 @dataclass(frozen=True)

@@ -9,19 +9,21 @@ keeps nearest-neighbour distances within about 0.85..1.2 spacing (median ~0.95).
 from __future__ import annotations
 
 import logging
+import os
 import time
 from dataclasses import dataclass, field
 from pathlib import Path
+from typing import TYPE_CHECKING
 
 import numpy as np
-import trimesh
-from scipy.sparse import coo_matrix
-from scipy.sparse.csgraph import connected_components
-from scipy.spatial import cKDTree
 
 from sipcc_drake.errors import InputError
 from sipcc_drake.geometry import _cache
-from sipcc_drake.geometry.mesh_io import check_mesh, load_mesh, mesh_digest
+from sipcc_drake.geometry.mesh_io import check_mesh, load_mesh, load_mesh_digest, mesh_digest
+
+if TYPE_CHECKING:
+    import trimesh
+    from scipy.spatial import cKDTree
 
 logger = logging.getLogger(__name__)
 
@@ -69,6 +71,8 @@ class ObjectPointCloud:
     def tree(self) -> cKDTree:
         """KD-tree over the points (built on first use, then kept)."""
         if self._tree is None:
+            from scipy.spatial import cKDTree  # ~0.25 s to import; a warm grasp solve never asks
+
             self._tree = cKDTree(self.points)
         return self._tree
 
@@ -94,6 +98,9 @@ class ObjectPointCloud:
 def _corner_normals(mesh: trimesh.Trimesh) -> np.ndarray:
     """(F, 3, 3) normal at each face corner: the area-weighted mean normal of the faces
     around that vertex reachable without crossing a crease sharper than 30 degrees."""
+    from scipy.sparse import coo_matrix  # only sampling (a cold cache) needs these
+    from scipy.sparse.csgraph import connected_components
+
     faces = np.asarray(mesh.faces)
     n_faces = len(faces)
     fn = np.asarray(mesh.face_normals)
@@ -126,6 +133,8 @@ def _corner_normals(mesh: trimesh.Trimesh) -> np.ndarray:
 
 def _thin(points: np.ndarray, normals: np.ndarray, radius: float, rng: np.random.Generator) -> np.ndarray:
     """Mask of a maximal set of points no two closer than radius (same-side pairs only)."""
+    from scipy.spatial import cKDTree  # only sampling (a cold cache) needs it
+
     n = points.shape[0]
     tree = cKDTree(points, balanced_tree=False, compact_nodes=False)
     pairs = tree.query_pairs(radius, output_type="ndarray")
@@ -198,22 +207,29 @@ def load_point_cloud(
 ) -> ObjectPointCloud:
     """sample_point_cloud, cached as .npz keyed by (mesh digest, spacing, seed, version).
 
-    cache_dir defaults as for load_signed_distance_field. Logs at INFO built or loaded.
+    A path is loaded as by load_mesh (its parse cached in cache_dir too). cache_dir defaults
+    as for load_signed_distance_field. Logs at INFO built or loaded.
     """
     global build_count
     spacing = float(spacing)
     if not np.isfinite(spacing) or spacing <= 0.0:
         raise InputError(f"point cloud spacing must be a positive number of metres, got {spacing!r}")
-    if isinstance(mesh_or_path, trimesh.Trimesh):
-        mesh, name = check_mesh(mesh_or_path), "mesh"
+    # a path is keyed by its digest from the mesh cache: its Trimesh is built only to sample
+    mesh = None
+    if isinstance(mesh_or_path, (str, os.PathLike)):
+        name = str(mesh_or_path)
+        digest = load_mesh_digest(mesh_or_path, cache_dir=cache_dir)
     else:
-        mesh, name = load_mesh(mesh_or_path), str(mesh_or_path)
-    key = _cache.cache_key("cloud", mesh_digest(mesh), spacing, int(seed), CLOUD_FORMAT_VERSION)
+        mesh, name = check_mesh(mesh_or_path), "mesh"
+        digest = mesh_digest(mesh)
+    key = _cache.cache_key("cloud", digest, spacing, int(seed), CLOUD_FORMAT_VERSION)
     path = _cache.resolve_cache_dir(cache_dir) / f"cloud_{key}.npz"
     arrays = _cache.try_load_npz(path)
     if arrays is not None and {"points", "normals", "spacing"} <= arrays.keys():
         logger.info("point cloud of %s loaded from %s", name, path)
         return ObjectPointCloud(arrays["points"], arrays["normals"], float(arrays["spacing"]))
+    if mesh is None:
+        mesh = load_mesh(mesh_or_path, cache_dir=cache_dir)
     t0 = time.perf_counter()
     cloud = sample_point_cloud(mesh, spacing, seed=seed)
     build_count += 1

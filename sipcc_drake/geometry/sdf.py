@@ -9,17 +9,20 @@ Signed distances are in metres, negative inside the mesh.
 from __future__ import annotations
 
 import logging
+import os
 import time
 from dataclasses import dataclass
 from pathlib import Path
+from typing import TYPE_CHECKING
 
-import igl
 import numpy as np
-import trimesh
 
 from sipcc_drake.errors import InputError, MeshError
 from sipcc_drake.geometry import _cache
-from sipcc_drake.geometry.mesh_io import check_mesh, load_mesh, mesh_digest
+from sipcc_drake.geometry.mesh_io import check_mesh, load_mesh, load_mesh_digest, mesh_digest
+
+if TYPE_CHECKING:
+    import trimesh
 
 logger = logging.getLogger(__name__)
 
@@ -251,6 +254,8 @@ class SignedDistanceField:
         bounding box on every side, metres (default max(4 voxels, 5 mm)). The sign uses
         libigl's pseudonormal test, which needs a closed, consistently wound mesh.
         """
+        import igl  # only a build needs libigl (it imports scipy.sparse)
+
         resolution, margin = _check_resolution(resolution, margin)
         mesh = check_mesh(mesh, name="SignedDistanceField.from_mesh")
         lo, hi = np.asarray(mesh.bounds[0], float), np.asarray(mesh.bounds[1], float)
@@ -337,17 +342,21 @@ def load_signed_distance_field(
 ) -> SignedDistanceField:
     """The SDF of a mesh, built once and cached as .npz keyed by mesh content.
 
-    Key: (mesh digest, resolution, margin, SDF_FORMAT_VERSION). cache_dir defaults to
+    Key: (mesh digest, resolution, margin, SDF_FORMAT_VERSION). A path is loaded as by
+    load_mesh (its parse cached in cache_dir too). cache_dir defaults to
     $SIPCC_DRAKE_CACHE, else $XDG_CACHE_HOME/sipcc_drake, else ~/.cache/sipcc_drake.
     Logs at INFO whether the field was built or loaded.
     """
     global build_count
     resolution, margin = _check_resolution(resolution, margin)
-    if isinstance(mesh_or_path, trimesh.Trimesh):
-        mesh, name = check_mesh(mesh_or_path), "mesh"
+    # a path is keyed by its digest from the mesh cache: its Trimesh is built only to build
+    mesh = None
+    if isinstance(mesh_or_path, (str, os.PathLike)):
+        name = str(mesh_or_path)
+        digest = load_mesh_digest(mesh_or_path, cache_dir=cache_dir)
     else:
-        mesh, name = load_mesh(mesh_or_path), str(mesh_or_path)
-    digest = mesh_digest(mesh)
+        mesh, name = check_mesh(mesh_or_path), "mesh"
+        digest = mesh_digest(mesh)
     key = _cache.cache_key("sdf", digest, resolution, margin, SDF_FORMAT_VERSION)
     path = _cache.resolve_cache_dir(cache_dir) / f"sdf_{key}.npz"
     arrays = _cache.try_load_npz(path)
@@ -359,6 +368,8 @@ def load_signed_distance_field(
                 return sdf
         except (InputError, KeyError, ValueError) as e:
             logger.warning("cached SDF %s unusable (%s); rebuilding", path, e)
+    if mesh is None:
+        mesh = load_mesh(mesh_or_path, cache_dir=cache_dir)
     t0 = time.perf_counter()
     sdf = SignedDistanceField.from_mesh(mesh, resolution, margin)
     build_count += 1

@@ -134,3 +134,48 @@ def test_check_mesh_rechecks_an_edited_mesh(tmp_path):
     copy.faces = copy.faces[:-1]
     with pytest.raises(MeshError, match="watertight"):
         check_mesh(copy)
+
+
+def test_mesh_digest_from_cache_matches_load_mesh(tmp_path, monkeypatch):
+    """load_mesh_digest equals mesh_digest(load_mesh(...)) cold and warm (closed, open, inward),
+    raises the same errors, and a warm one builds no mesh for a mesh needing no flip."""
+    cache = tmp_path / "cache"
+    box = box_mesh()
+    paths = {"closed": tmp_path / "closed.obj", "open": tmp_path / "open.obj", "inward": tmp_path / "in.obj"}
+    box.export(paths["closed"])
+    trimesh.Trimesh(box.vertices, box.faces[:-1], process=False).export(paths["open"])
+    trimesh.Trimesh(box.vertices, box.faces[:, ::-1], process=False).export(paths["inward"])
+    cases = [("closed", {}), ("open", {"require_watertight": False}), ("inward", {})]
+    cold = {name: mesh_io.load_mesh_digest(paths[name], cache_dir=cache, **kw) for name, kw in cases}
+    for name, kw in cases:
+        assert cold[name] == mesh_digest(load_mesh(paths[name], cache_dir=cache, **kw))
+    assert cold["inward"] != mesh_digest(trimesh.load(str(paths["inward"]), force="mesh"))  # the flipped one
+    _no_parse(monkeypatch)
+    monkeypatch.setattr(mesh_io, "load_mesh", lambda *a, **k: pytest.fail("built a mesh"))
+    for name, kw in cases[:2]:
+        assert mesh_io.load_mesh_digest(paths[name], cache_dir=cache, **kw) == cold[name]
+    with pytest.raises(MeshError, match="watertight"):
+        mesh_io.load_mesh_digest(paths["open"], cache_dir=cache)
+    with pytest.raises(MeshError, match="wound inward"):
+        mesh_io.load_mesh_digest(paths["inward"], flip_inward=False, cache_dir=cache)
+    assert mesh_io.trimesh_version() == trimesh.__version__
+
+
+def test_cloud_and_sdf_by_path_need_no_mesh_when_warm(tmp_path, monkeypatch):
+    """A point cloud and an SDF asked for by path come from their cache entries (equal to the
+    ones built from the mesh) without the mesh being parsed or built."""
+    from sipcc_drake.geometry.point_cloud import load_point_cloud
+    from sipcc_drake.geometry.sdf import load_signed_distance_field
+
+    path = tmp_path / "capsule.obj"
+    capsule_mesh().export(path)
+    cache = tmp_path / "cache"
+    mesh = load_mesh(path, cache_dir=cache)
+    cloud = load_point_cloud(mesh, 0.004, seed=1, cache_dir=cache)
+    sdf = load_signed_distance_field(mesh, 0.004, cache_dir=cache)
+    _no_parse(monkeypatch)
+    monkeypatch.setattr(mesh_io, "load_mesh", lambda *a, **k: pytest.fail("built a mesh"))
+    warm_cloud = load_point_cloud(path, 0.004, seed=1, cache_dir=cache)
+    warm_sdf = load_signed_distance_field(path, 0.004, cache_dir=cache)
+    assert np.array_equal(warm_cloud.points, cloud.points) and np.array_equal(warm_cloud.normals, cloud.normals)
+    assert np.array_equal(warm_sdf.values, sdf.values) and warm_sdf.digest == sdf.digest
