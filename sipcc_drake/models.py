@@ -21,7 +21,6 @@ from pathlib import Path
 from typing import NamedTuple
 
 import numpy as np
-import trimesh
 from pydrake.geometry import Convex, Mesh, SceneGraph
 from pydrake.math import RigidTransform, RollPitchYaw, RotationMatrix
 from pydrake.multibody.parsing import Parser
@@ -38,7 +37,7 @@ from pydrake.systems.framework import Diagram, DiagramBuilder
 
 from sipcc_drake.errors import InputError, MeshError, ModelError
 from sipcc_drake.geometry import _cache
-from sipcc_drake.geometry.mesh_io import load_mesh, mesh_digest
+from sipcc_drake.geometry.mesh_io import load_mesh, load_mesh_digest, trimesh_version
 
 logger = logging.getLogger(__name__)
 
@@ -221,16 +220,17 @@ def _base_frame_rpy(path: Path) -> tuple[float, float, float]:
 # Objects
 
 
-def _closed_mesh(path: Path, cache_dir: str | Path | None = None) -> trimesh.Trimesh:
-    """Load a mesh and insist it is closed and outward-wound (positive volume).
+def _closed_mesh(path: Path, cache_dir: str | Path | None = None) -> None:
+    """Insist the mesh file is closed and outward-wound (positive volume); MeshError if not.
 
-    Through mesh_io.load_mesh, so the parse is cached and the checks' facts with it.
+    Through mesh_io, so the parse is cached and the checks' facts with it (a warm check
+    builds no mesh).
     """
     _require_file(path, "mesh", MeshError)
     if path.suffix.lower() not in MESH_SUFFIXES:
         raise MeshError(f"mesh {str(path)!r} has unsupported suffix {path.suffix!r}; "
                         f"accepted: {', '.join(MESH_SUFFIXES)}")
-    return load_mesh(path, require_watertight=True, flip_inward=False, cache_dir=cache_dir)
+    load_mesh_digest(path, require_watertight=True, flip_inward=False, cache_dir=cache_dir)
 
 
 def _as_obj(path: Path) -> Path:
@@ -240,6 +240,8 @@ def _as_obj(path: Path) -> Path:
     digest = hashlib.sha256(path.read_bytes()).hexdigest()[:16]
     out = _cache_dir() / "meshes" / f"{path.stem}-{digest}.obj"
     if not out.is_file():
+        import trimesh  # only a conversion needs it (~0.5 s to import)
+
         out.parent.mkdir(parents=True, exist_ok=True)
         tmp = out.with_suffix(".tmp.obj")
         trimesh.load(str(path), force="mesh").export(str(tmp))
@@ -357,7 +359,7 @@ def resolve_object(name_or_path: str | os.PathLike, mass: float | None = None,
         else:
             data = _read_xml_object(path)
         mesh_file = data["mesh"]
-    mesh = _closed_mesh(Path(mesh_file), cache_dir)
+    _closed_mesh(Path(mesh_file), cache_dir)
     source = str(path)
     if mass is None and "mass" not in data:
         raise InputError(f"{source}: mass is required (kg, > 0) for an object without an inertial")
@@ -366,7 +368,8 @@ def resolve_object(name_or_path: str | os.PathLike, mass: float | None = None,
         com_value = _check_com(com, source)
     elif "com" in data:
         com_value = _check_com(data["com"], source)
-    else:
+    else:  # the volume centroid: only here is the mesh itself needed
+        mesh = load_mesh(Path(mesh_file), require_watertight=True, flip_inward=False, cache_dir=cache_dir)
         com_value = np.array(mesh.center_mass, dtype=float)
     friction_value = _check_friction(friction if friction is not None else data.get("friction", DEFAULT_FRICTION),
                                      source)
@@ -441,27 +444,27 @@ class Scene:
 INERTIA_CACHE_VERSION = 1
 
 
-def _spatial_inertia(obj: ObjectModel, mesh: trimesh.Trimesh,
-                     cache_dir: str | Path | None = None) -> SpatialInertia:
+def _spatial_inertia(obj: ObjectModel, cache_dir: str | Path | None = None) -> SpatialInertia:
     """Uniform-density inertia of the object's mesh scaled to its mass, about obj.com_O."""
-    I_com = _central_inertia(obj, mesh, cache_dir)
+    I_com = _central_inertia(obj, cache_dir)
     inertia = RotationalInertia(I_com[0, 0], I_com[1, 1], I_com[2, 2], I_com[0, 1], I_com[0, 2], I_com[1, 2])
     return SpatialInertia.MakeFromCentralInertia(obj.mass, obj.com_O, inertia)
 
 
-def _central_inertia(obj: ObjectModel, mesh: trimesh.Trimesh, cache_dir: str | Path | None) -> np.ndarray:
+def _central_inertia(obj: ObjectModel, cache_dir: str | Path | None) -> np.ndarray:
     """(3, 3) kg m^2 about obj.com_O, cached as npz keyed by (mesh digest, mass, com, versions).
 
     trimesh's mass properties of the 15k-face bowl cost ~15 ms (twice: volume, then at the
-    scaled density), a third of building the scene.
+    scaled density), a third of building the scene; the mesh is loaded only on a miss.
     """
-    key = _cache.cache_key("inertia", mesh_digest(mesh), float(obj.mass), tuple(float(c) for c in obj.com_O),
-                           trimesh.__version__, INERTIA_CACHE_VERSION)
+    digest = load_mesh_digest(obj.mesh_path, require_watertight=False, cache_dir=cache_dir)
+    key = _cache.cache_key("inertia", digest, float(obj.mass), tuple(float(c) for c in obj.com_O),
+                           trimesh_version(), INERTIA_CACHE_VERSION)
     path = _cache.resolve_cache_dir(cache_dir) / f"inertia_{key}.npz"
     arrays = _cache.try_load_npz(path)
     if arrays is not None and arrays.get("I_com", np.empty(0)).shape == (3, 3):
         return np.array(arrays["I_com"], dtype=float)
-    m = mesh.copy()
+    m = load_mesh(obj.mesh_path, require_watertight=False, cache_dir=cache_dir).copy()
     m.density = obj.mass / m.volume
     I_centroid = np.array(m.moment_inertia)
     d = obj.com_O - np.array(m.center_mass)
@@ -526,8 +529,7 @@ def build_scene(robot: RobotModel, obj: ObjectModel, X_WO: RigidTransform | None
         base = plant.get_body(plant.GetBodyIndices(robot_instance)[0])
     instance_name = obj.name if not plant.HasModelInstanceNamed(obj.name) else f"{obj.name}_object"
     object_instance = plant.AddModelInstance(instance_name)
-    mesh = load_mesh(obj.mesh_path, require_watertight=False, cache_dir=cache_dir)
-    object_body = plant.AddRigidBody(obj.name, object_instance, _spatial_inertia(obj, mesh, cache_dir))
+    object_body = plant.AddRigidBody(obj.name, object_instance, _spatial_inertia(obj, cache_dir))
     plant.WeldFrames(plant.world_frame(), object_body.body_frame(), X_WO)
     plant.RegisterVisualGeometry(object_body, RigidTransform(), Mesh(str(obj.mesh_path)), f"{obj.name}_visual",
                                  np.array([0.75, 0.8, 0.9, 0.6]))

@@ -34,7 +34,7 @@ def test_cached_inertia_is_the_computed_one(tmp_path):
     warm = _inertia_of(build_scene(robot, obj, RigidTransform(), cache_dir=cache))
     assert np.array_equal(cold, warm)
     mesh = trimesh.load(str(obj.mesh_path), force="mesh", process=True)
-    assert np.array_equal(_central_inertia(obj, mesh, cache), _direct_inertia(mesh, obj.mass, obj.com_O))
+    assert np.array_equal(_central_inertia(obj, cache), _direct_inertia(mesh, obj.mass, obj.com_O))
 
 
 def test_inertia_entry_follows_mesh_mass_and_com(tmp_path):
@@ -43,16 +43,15 @@ def test_inertia_entry_follows_mesh_mass_and_com(tmp_path):
     path = tmp_path / "box.obj"
     trimesh.creation.box(extents=[0.1, 0.2, 0.3]).export(path)
     base = ObjectModel(name="box", mesh_path=path, description_path=None, mass=1.0, com_O=np.zeros(3))
-    mesh = mesh_io.load_mesh(path, cache_dir=cache)
-    first = _central_inertia(base, mesh, cache)
+    first = _central_inertia(base, cache)
     heavier = ObjectModel(name="box", mesh_path=path, description_path=None, mass=2.0, com_O=np.zeros(3))
-    assert np.allclose(_central_inertia(heavier, mesh, cache), 2.0 * first)
+    assert np.allclose(_central_inertia(heavier, cache), 2.0 * first)
     shifted = ObjectModel(name="box", mesh_path=path, description_path=None, mass=1.0, com_O=[0.0, 0.0, 0.1])
-    assert _central_inertia(shifted, mesh, cache)[0, 0] == pytest.approx(first[0, 0] + 0.01)
+    assert _central_inertia(shifted, cache)[0, 0] == pytest.approx(first[0, 0] + 0.01)
     trimesh.creation.box(extents=[0.2, 0.2, 0.3]).export(path)  # the file changes
     wider = mesh_io.load_mesh(path, cache_dir=cache)
-    assert np.array_equal(_central_inertia(base, wider, cache), _direct_inertia(wider, 1.0, np.zeros(3)))
-    assert not np.allclose(_central_inertia(base, wider, cache), first)
+    assert np.array_equal(_central_inertia(base, cache), _direct_inertia(wider, 1.0, np.zeros(3)))
+    assert not np.allclose(_central_inertia(base, cache), first)
 
 
 def test_edited_object_mesh_reaches_the_scene(tmp_path):

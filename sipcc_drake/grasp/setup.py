@@ -10,7 +10,6 @@ from pathlib import Path
 import numpy as np
 from pydrake.math import RigidTransform
 
-from sipcc_drake.geometry.mesh_io import load_mesh
 from sipcc_drake.geometry.point_cloud import ObjectPointCloud, load_point_cloud
 from sipcc_drake.geometry.robot_distance import RobotObjectDistance
 from sipcc_drake.geometry.sdf import SignedDistanceField, load_signed_distance_field
@@ -72,8 +71,8 @@ def build_grasp_setup(
 
     t0 = time.perf_counter()
     disc = settings.discretization
-    object_mesh = load_mesh(obj.mesh_path, require_watertight=True, cache_dir=cache_dir)
-    cloud_O = load_point_cloud(object_mesh, disc.cloud_spacing, seed=seed, cache_dir=cache_dir)
+    # by path: a warm cache then needs no parsed mesh (load_point_cloud checks it, watertight)
+    cloud_O = load_point_cloud(obj.mesh_path, disc.cloud_spacing, seed=seed, cache_dir=cache_dir)
     cloud_W = cloud_O.transformed(X_WO)
     times["cloud_s"] = time.perf_counter() - t0
 
