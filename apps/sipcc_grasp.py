@@ -49,6 +49,9 @@ def build_parser() -> argparse.ArgumentParser:
     parser.add_argument("--restarts", type=int, default=RestartSettings().max_restarts,
                         help="fresh attempts from perturbed starts when a run stalls (default %(default)s; "
                              "0: one run); --max-iters and --time-limit hold for all attempts together")
+    parser.add_argument("--restart-oracle", type=str.upper, default=RestartSettings().restart_oracle,
+                        choices=["LSO", "MVO", "GSO", "SAME"],
+                        help="oracle of the attempts after a stall (default %(default)s; SAME: --oracle's)")
     parser.add_argument("--json", type=Path, help="write the JSON result here")
     parser.add_argument("--meshcat", action="store_true",
                         help="show the optimization live in Drake's Meshcat (prints its localhost URL)")
@@ -96,7 +99,10 @@ def main(argv: list[str] | None = None) -> int:
             raise InputError(f"--restarts must be >= 0, got {args.restarts}")
         if args.restarts:
             result = solve_grasp_with_restarts(
-                inputs.setup, inputs.q_start, restart=RestartSettings(max_restarts=args.restarts, seed=args.seed),
+                inputs.setup, inputs.q_start, restart=RestartSettings(
+                    max_restarts=args.restarts, seed=args.seed,
+                    restart_oracle=None if args.restart_oracle == "SAME" else args.restart_oracle,
+                ),
                 oracle=args.oracle, settings=settings, callback=callback,
             )
         else:

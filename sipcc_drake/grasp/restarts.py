@@ -3,13 +3,14 @@
 A run that stalls is caught in a local minimum of the merit: typically the contacts lie
 nearly on a line and the residual is a torque no force at the current contacts can cancel
 (see the README, "How the solver departs from the paper"). No step of the local method leaves
-it; a slightly different start usually does not enter it. So an attempt is stopped once its
+it; a slightly different start, searched more widely, often does not enter it. So an attempt is stopped once its
 best success-test score (the sum of the test's quantities over their tolerances) has not
 improved by the factor ``stall_gain`` within ``stall_window`` outer iterations, counted from
 the end of the approach (while no contact carries force the score does not move, however well
 the approach goes: bowl, close start, 20 such iterations before converging), and the next one starts
-from the user's start turned and shifted at random. The user's start stays the reference of
-the objective. The outer-iteration and wall-clock limits are shared by all attempts; the last
+from the user's start turned and shifted at random, by default with the global score oracle
+(GSO: the whole cloud, where the first attempt's LSO searched near each link's closest point).
+The user's start stays the reference of the objective. The outer-iteration and wall-clock limits are shared by all attempts; the last
 one is never cut short, so its status is the solver's own.
 """
 
@@ -38,7 +39,7 @@ class RestartSettings:
 
     max_restarts: attempts after the first (0: a single run, as solve_grasp). The default 5 is
         what sipcc-grasp and make table1 use: over the five gripper rows at cloud seeds 0-2,
-        13 of 15 runs converge with it, 11 of 15 without.
+        15 of 15 runs converge with it (13 with restart_oracle None), 11 of 15 without.
     stall_window: outer iterations in which the best score must improve by stall_gain.
     stall_min_iterations: no attempt is stopped before this many outer iterations.
     stall_gain: the best score must fall below stall_gain times its value stall_window
@@ -46,6 +47,10 @@ class RestartSettings:
     rpy_perturbation: rad, half-width of the uniform turn added to the base roll, pitch, yaw.
     position_perturbation: m, half-width of the uniform shift added to the base x, y, z.
     seed: of the perturbations (attempt i uses seed + i).
+    restart_oracle: the oracle of the attempts after the first ("LSO", "MVO", "GSO"), or None
+        for the first attempt's own. Default GSO: it scores the whole cloud (slower per
+        iteration) and so reaches contacts the stalled local search did not; over the five
+        gripper rows at cloud seeds 0-2 LSO then GSO converges in 15 of 15 runs, LSO alone 13.
     """
 
     max_restarts: int = 5
@@ -55,6 +60,7 @@ class RestartSettings:
     rpy_perturbation: float = 0.08
     position_perturbation: float = 0.01
     seed: int = 0
+    restart_oracle: str | None = "GSO"
 
     def __post_init__(self) -> None:
         checks = [
@@ -64,6 +70,8 @@ class RestartSettings:
             (0.0 < self.stall_gain <= 1.0, "stall_gain", "must be in (0, 1]"),
             (self.rpy_perturbation >= 0, "rpy_perturbation", "must be >= 0 (rad)"),
             (self.position_perturbation >= 0, "position_perturbation", "must be >= 0 (m)"),
+            (self.restart_oracle in (None, "LSO", "MVO", "GSO"), "restart_oracle",
+             "must be None, 'LSO', 'MVO' or 'GSO'"),
         ]
         for ok, field, expected in checks:
             if not ok:
@@ -149,8 +157,9 @@ def solve_grasp_with_restarts(
         budget = dataclasses.replace(term, max_outer_iterations=iterations_left, time_limit_s=time_left)
         detector = _StallDetector(restart, term, callback, can_stall=attempt < restart.max_restarts)
         x0 = _perturbed(setup, q_start, restart, attempt)
+        attempt_oracle = oracle if attempt == 0 or restart.restart_oracle is None else restart.restart_oracle
         result = solve_grasp(
-            setup, q_start, oracle=oracle, settings=dataclasses.replace(settings, termination=budget),
+            setup, q_start, oracle=attempt_oracle, settings=dataclasses.replace(settings, termination=budget),
             callback=detector, x0=x0,
         )
         sip = result.sipcc
@@ -162,6 +171,7 @@ def solve_grasp_with_restarts(
             "time_s": float(sip.total_time_s),
             "score": float(score),
             "converged": bool(result.converged),
+            "oracle": attempt_oracle,
             "q_initial": [float(v) for v in x0],
         })
         logger.info("grasp attempt %d: %s after %d iterations (score %.3g)",

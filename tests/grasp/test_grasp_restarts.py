@@ -20,7 +20,7 @@ from sipcc_drake.grasp.solve import default_grasp_solver_settings
 @pytest.mark.parametrize(
     "field, value",
     [("max_restarts", -1), ("stall_window", 0), ("stall_gain", 0.0), ("stall_gain", 1.5),
-     ("rpy_perturbation", -0.1), ("position_perturbation", -1.0)],
+     ("rpy_perturbation", -0.1), ("position_perturbation", -1.0), ("restart_oracle", "KNN")],
 )
 def test_bad_restart_settings_name_the_field(field, value):
     """Each out-of-range setting raises InputError naming that field."""
@@ -101,3 +101,17 @@ def test_attempts_share_the_iteration_budget_and_are_reported(coarse_sphere):
     else:  # never the detector's own "stopped": the budget or the last attempt decides
         assert data["status"] in ("max_iterations", "time_limit")
         assert "none converged" in data["reason"]
+
+
+@pytest.mark.parametrize("restart_oracle, later", [("GSO", "GSO"), (None, "LSO")])
+def test_attempts_after_a_stall_use_the_restart_oracle(coarse_sphere, restart_oracle, later):
+    """The first attempt uses the oracle asked for; the later ones the restart oracle (None: the same)."""
+    prepared, _ = coarse_sphere
+    settings = prepared.solver_settings(max_iters=30)
+    restart = RestartSettings(max_restarts=2, stall_window=1, stall_min_iterations=2, stall_gain=1e-12,
+                              restart_oracle=restart_oracle)
+    result = solve_grasp_with_restarts(prepared.setup, prepared.q_start, restart=restart, oracle="LSO",
+                                       settings=settings)
+    oracles = [a["oracle"] for a in result.attempts]
+    assert len(oracles) >= 2 and oracles[0] == "LSO" and set(oracles[1:]) == {later}
+    assert result.to_json()["settings"]["restart"]["restart_oracle"] == restart_oracle
