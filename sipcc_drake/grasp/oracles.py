@@ -104,7 +104,12 @@ class _GraspOracle(Oracle):
         x = query.x
         if positions is None:
             positions = [None] * len(candidates)
-        balances = [self._balance(problem, query, c, pos) for c, pos in zip(candidates, positions)]
+        balances: list[np.ndarray] = []
+        for i, (c, pos) in enumerate(zip(candidates, positions)):
+            if i and c is candidates[i - 1] and pos is positions[i - 1]:
+                balances.append(balances[-1])  # GSO: every link scores the same candidates
+            else:
+                balances.append(self._balance(problem, query, c, pos))
         prune = s.distance_weight > 0 and np.isfinite(s.distance_weight) and s.distance_scale > 0
         bounds: list[np.ndarray | None] = []
         scores: list[np.ndarray] = []
