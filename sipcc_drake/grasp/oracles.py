@@ -195,8 +195,32 @@ class GlobalScoreOracle(_GraspOracle):
     name = "GSO"
 
     def _best_points(self, problem, query, links, mvo_points):
-        candidates = np.arange(len(problem.setup.cloud_W.points))
-        return self._best_of_links(problem, query, links, [candidates] * len(links))
+        everything = np.arange(len(problem.setup.cloud_W.points))
+        s = self.settings
+        if not (s.distance_weight > 0 and np.isfinite(s.distance_weight) and s.distance_scale > 0):
+            return self._best_of_links(problem, query, links, [everything] * len(links))
+        # No point is nearer a link than its deepest point, so w1 * balance + w2 * exp(-g* / scale)
+        # bounds every score of the link without a transform of the cloud; the best score of
+        # a few real candidates (the MVO point, the 8 of best balance) then rules most points out
+        # before _best_of_links bounds the rest by their box distances.
+        _, g_star = query.deepest if query.deepest is not None else problem.deepest_points(query.x)
+        g_star = np.asarray(g_star, dtype=float)
+        balance = self._balance(problem, query, everything)
+        top = np.argpartition(balance, len(balance) - 8)[-8:] if len(balance) > 8 else everything
+        distance = problem.setup.distance
+        subsets = []
+        for link, mvo in zip(links, mvo_points):
+            probe = np.append(top, int(mvo))
+            g = distance.field_set.distance(
+                np.full(len(probe), int(link)), distance.points_in_link_frame(query.x, int(link), probe)
+            )
+            known = np.max(s.balance_weight * balance[probe] + s.distance_weight * np.exp(
+                -np.maximum(g, 0.0) / s.distance_scale))
+            floor = np.exp(-max(float(g_star[link]) - _BOX_SLACK, 0.0) / s.distance_scale)
+            bound = s.balance_weight * balance + s.distance_weight * floor
+            keep = np.flatnonzero(bound >= known - _SCORE_SLACK)
+            subsets.append(keep if keep.size else everything)  # (never empty: the probe's best is in)
+        return self._best_of_links(problem, query, links, subsets)
 
 
 ORACLES = {"MVO": MaximumViolationOracle, "LSO": LocalScoreOracle, "GSO": GlobalScoreOracle}

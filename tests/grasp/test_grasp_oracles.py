@@ -137,3 +137,20 @@ def test_max_link_distance_skips_far_links(coarse_glass):
     rows = LocalScoreOracle(OracleSettings(max_link_distance=limit)).propose(problem, query)
     links, _ = problem.split(rows)
     assert set(links.tolist()) == set(np.flatnonzero(g_star <= limit).tolist())
+
+
+@pytest.mark.parametrize("weights", [(1.0, 0.3, 0.01), (0.5, 3.0, 0.003), (2.0, 1.0, 0.05)])
+def test_gso_finds_the_best_score_of_the_whole_cloud_for_every_link(coarse_glass, weights):
+    """However the terms are weighted, GSO's extra point per link has the best score over the whole cloud
+    (its pruning by the deepest point and by box distances drops no winner)."""
+    prepared, problem = coarse_glass
+    w1, w2, scale = weights
+    settings = OracleSettings(balance_weight=w1, distance_weight=w2, distance_scale=scale)
+    gso = GlobalScoreOracle(settings)
+    all_points = np.arange(len(problem.setup.cloud_W.points))
+    for query in queries(prepared, problem, n=3, seed=2):
+        proposed = by_link(problem, gso.propose(problem, query))
+        for link, points in proposed.items():
+            everything = score(problem, settings, query.x, query.balance_residual, link, all_points)
+            assert score(problem, settings, query.x, query.balance_residual, link, points).max() >= (
+                everything.max() - 1e-9)
