@@ -48,8 +48,8 @@ class RestartSettings:
     position_perturbation: m, half-width of the uniform shift added to the base x, y, z.
     seed: of the perturbations (attempt i uses seed + i).
     restart_oracle: the oracle of the attempts after the first ("LSO", "MVO", "GSO"), or None
-        for the first attempt's own. Default GSO: it scores the whole cloud (slower per
-        iteration) and so reaches contacts the stalled local search did not; over the five
+        for the first attempt's own. Default GSO: it scores the whole cloud and so reaches
+        contacts the stalled local search did not; over the five
         gripper rows at cloud seeds 0-2 LSO then GSO converges in 15 of 15 runs, LSO alone 13.
     """
 
