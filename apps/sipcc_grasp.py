@@ -15,7 +15,8 @@ from pathlib import Path
 from apps._common import drop_stdout, print_summary, write_json
 from sipcc_drake.grasp.case import GraspCase, prepare_case
 from sipcc_drake.errors import InputError, SipccError
-from sipcc_drake.grasp import DiscretizationSettings, solve_grasp
+from sipcc_drake.grasp import DiscretizationSettings
+from sipcc_drake.grasp.oracles import ORACLES
 from sipcc_drake.grasp.restarts import RestartSettings, solve_grasp_with_restarts
 from sipcc_drake.grasp.solve import default_grasp_solver_settings
 
@@ -37,7 +38,7 @@ def build_parser() -> argparse.ArgumentParser:
                         help="pose of the object frame in world, m and rad (default: the case's, else identity)")
     parser.add_argument("--start", default="close",
                         help="close | far | comma-separated q values | a JSON file ({'q': {name: value}} or a list)")
-    parser.add_argument("--oracle", default="LSO", type=str.upper, choices=["LSO", "MVO", "GSO"])
+    parser.add_argument("--oracle", default="LSO", type=str.upper, choices=sorted(ORACLES))
     parser.add_argument("--solver", default=solver.mpcc.solver, choices=["snopt", "ipopt"])
     parser.add_argument("--cloud-res", type=float, default=None,
                         help=f"object cloud spacing, m (default {disc.cloud_spacing}; the robot's own default if it has one)")
@@ -50,7 +51,7 @@ def build_parser() -> argparse.ArgumentParser:
                         help="fresh attempts from perturbed starts when a run stalls (default %(default)s; "
                              "0: one run); --max-iters and --time-limit hold for all attempts together")
     parser.add_argument("--restart-oracle", type=str.upper, default=RestartSettings().restart_oracle,
-                        choices=["LSO", "MVO", "GSO", "SAME"],
+                        choices=[*sorted(ORACLES), "SAME"],
                         help="oracle of the attempts after a stall (default %(default)s; SAME: --oracle's)")
     parser.add_argument("--json", type=Path, help="write the JSON result here")
     parser.add_argument("--meshcat", action="store_true",
@@ -97,17 +98,14 @@ def main(argv: list[str] | None = None) -> int:
                 callback = viewer
         if args.restarts < 0:
             raise InputError(f"--restarts must be >= 0, got {args.restarts}")
-        if args.restarts:
-            result = solve_grasp_with_restarts(
-                inputs.setup, inputs.q_start, restart=RestartSettings(
-                    max_restarts=args.restarts, seed=args.seed,
-                    restart_oracle=None if args.restart_oracle == "SAME" else args.restart_oracle,
-                ),
-                oracle=args.oracle, settings=settings, callback=callback,
-            )
-        else:
-            result = solve_grasp(inputs.setup, inputs.q_start, oracle=args.oracle, settings=settings,
-                                 callback=callback)
+        restart = RestartSettings(
+            max_restarts=args.restarts, seed=args.seed,
+            restart_oracle=None if args.restart_oracle == "SAME" else args.restart_oracle,
+        )
+        result = solve_grasp_with_restarts(  # with --restarts 0, the single solve_grasp run
+            inputs.setup, inputs.q_start, restart=restart, oracle=args.oracle, settings=settings,
+            callback=callback,
+        )
     except SipccError as e:
         print(f"sipcc-grasp: error: {e}", file=sys.stderr)
         return 2

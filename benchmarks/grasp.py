@@ -57,13 +57,12 @@ def one_run(row: dict, restarts: int = RestartSettings().max_restarts) -> dict:
         oracle=row["oracle"], settings=inputs.solver_settings(),
     )
     t2 = time.perf_counter()
-    attempts = result.attempts or [{"time_s": result.sipcc.total_time_s, "iterations": result.sipcc.iterations}]
     return {
         "prepare_s": t1 - t0,
-        "solve_s": float(sum(a["time_s"] for a in attempts)),
+        "solve_s": result.total_time_s,
         "wall_s": t2 - t0,
-        "iterations": int(sum(a["iterations"] for a in attempts)),
-        "attempts": len(attempts),
+        "iterations": result.total_iterations,
+        "attempts": max(1, len(result.attempts)),
         "converged": bool(result.converged),
         "status": result.status,
         "n_cloud_points": int(len(inputs.setup.cloud_W.points)),

@@ -31,8 +31,7 @@ t = time.perf_counter()
 r = solve_grasp_with_restarts(case.setup, case.q_start, settings=case.solver_settings(),
                               restart=RestartSettings(max_restarts=restarts, seed=seed))
 m = r.metrics
-print(json.dumps({"status": r.status, "iterations": sum(a["iterations"] for a in r.attempts) if r.attempts
-                  else r.sipcc.iterations, "attempts": max(1, len(r.attempts)), "time_s": time.perf_counter() - t,
+print(json.dumps({"status": r.status, "iterations": r.total_iterations, "attempts": max(1, len(r.attempts)), "time_s": time.perf_counter() - t,
                   "penetration_m": m.penetration_m, "complementarity_gap": m.complementarity_gap,
                   "balance_residual": m.balance_residual}))
 """

@@ -25,6 +25,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from sipcc_drake.errors import InputError
+from sipcc_drake.grasp.oracles import ORACLES
 from sipcc_drake.grasp.result import GraspResult
 from sipcc_drake.grasp.setup import GraspSetup
 from sipcc_drake.grasp.solve import default_grasp_solver_settings, solve_grasp
@@ -70,8 +71,8 @@ class RestartSettings:
             (0.0 < self.stall_gain <= 1.0, "stall_gain", "must be in (0, 1]"),
             (self.rpy_perturbation >= 0, "rpy_perturbation", "must be >= 0 (rad)"),
             (self.position_perturbation >= 0, "position_perturbation", "must be >= 0 (m)"),
-            (self.restart_oracle in (None, "LSO", "MVO", "GSO"), "restart_oracle",
-             "must be None, 'LSO', 'MVO' or 'GSO'"),
+            (self.restart_oracle is None or self.restart_oracle in ORACLES, "restart_oracle",
+             f"must be None or one of {sorted(ORACLES)}"),
         ]
         for ok, field, expected in checks:
             if not ok:

@@ -130,6 +130,20 @@ class GraspResult:
     def converged(self) -> bool:
         return self.status == "converged" and self.metrics.success
 
+    @property
+    def total_time_s(self) -> float:
+        """Solver seconds over all attempts (the returned run's own without restarts)."""
+        if self.attempts:
+            return float(sum(a["time_s"] for a in self.attempts))
+        return float(self.sipcc.total_time_s)
+
+    @property
+    def total_iterations(self) -> int:
+        """Outer iterations over all attempts (the returned run's own without restarts)."""
+        if self.attempts:
+            return int(sum(a["iterations"] for a in self.attempts))
+        return int(self.sipcc.iterations)
+
     def to_json(self) -> dict:
         """The documented JSON result (docs/result_schema.md), plain Python types only."""
         setup = self.problem.setup
@@ -208,10 +222,8 @@ class GraspResult:
             "avg_index_points": float(sip.avg_index_before_exchange),
             "avg_active_index_points": float(sip.avg_index_after_exchange),
             "attempts": _plain(self.attempts),
-            "total_time_s": float(sum(a["time_s"] for a in self.attempts)) if self.attempts
-            else float(sip.total_time_s),
-            "total_iterations": int(sum(a["iterations"] for a in self.attempts)) if self.attempts
-            else int(sip.iterations),
+            "total_time_s": self.total_time_s,
+            "total_iterations": self.total_iterations,
         }
 
 
