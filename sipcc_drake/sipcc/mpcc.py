@@ -265,8 +265,8 @@ def build_mpcc(
     counter = _Counter()
     bindings: dict[str, Any] = {}
 
-    lb, ub = _x_box(problem, x_k, settings, trust_region)
-    bindings["x_bounds"] = prog.AddBoundingBoxConstraint(lb, ub, x_vars)
+    # the bounds, tau, the complementarity weight and the warm start are set by _recentre below
+    bindings["x_bounds"] = prog.AddBoundingBoxConstraint(-np.inf, np.inf, x_vars)
 
     z_flat = Z_vars.ravel()
     if N * r:
@@ -330,7 +330,7 @@ def build_mpcc(
         contact_evaluator = _ContactEvaluator(problem, Y, with_forces, counter)
         if with_forces:
             lower = np.concatenate([np.zeros(N), np.full(N, -np.inf)])
-            upper = np.concatenate([np.full(N, np.inf), np.full(N, tau)])
+            upper = np.full(2 * N, np.inf)
             contact_vars = np.concatenate([x_vars, Z_vars[:, problem.normal_force_index]])
         else:
             lower, upper, contact_vars = np.zeros(N), np.full(N, np.inf), x_vars
@@ -338,9 +338,7 @@ def build_mpcc(
             # Elastic complementarity: g_i z_i - sigma_i <= tau, sigma_i >= 0, cost rho * sum(sigma).
             sigma = prog.NewContinuousVariables(N, "complementarity_slack")
             bindings["complementarity_slack_bounds"] = prog.AddBoundingBoxConstraint(0.0, np.inf, sigma)
-            bindings["complementarity_slack_cost"] = prog.AddLinearCost(
-                np.full(N, float(complementarity_weight)), 0.0, sigma
-            )
+            bindings["complementarity_slack_cost"] = prog.AddLinearCost(np.zeros(N), 0.0, sigma)
             contact_evaluator.elastic = True
             contact_vars = np.concatenate([contact_vars, sigma])
         binding = prog.AddConstraint(contact_evaluator, lower, upper, contact_vars, "contact")
@@ -365,10 +363,7 @@ def build_mpcc(
             bindings["objective_forces"] = prog.AddLinearCost(w[used], 0.0, z_flat[used])
     bindings["extra"] = list(problem.add_extra_constraints(prog, x_vars))
 
-    prog.SetInitialGuess(x_vars, x_k)
-    if N * r:
-        prog.SetInitialGuess(z_flat, np.maximum(Z_k.ravel(), 0.0))
-    return MpccProgram(
+    mpcc = MpccProgram(
         prog=prog,
         x_vars=x_vars,
         Z_vars=Z_vars,
@@ -383,6 +378,40 @@ def build_mpcc(
         aggregate_evaluator=aggregate_evaluator,
         counter=counter,
     )
+    _recentre(mpcc, x_k, Z_k, tau, settings, major_iterations, complementarity_weight, trust_region)
+    return mpcc
+
+
+def _recentre(
+    mpcc: MpccProgram,
+    x_k: np.ndarray,
+    Z_k: np.ndarray,
+    tau: float,
+    settings: MpccSettings,
+    major_iterations: int | None,
+    complementarity_weight: float | None,
+    trust_region: float | None,
+) -> None:
+    """Set what depends on the iterate: the x box, tau, the complementarity weight, the
+    major-iteration limit and the warm start (a fresh build and a re-centred one alike)."""
+    x_k = np.asarray(x_k, dtype=float).ravel()
+    Z_k = np.asarray(Z_k, dtype=float).reshape(mpcc.Z_vars.shape)
+    lb, ub = _x_box(mpcc.problem, x_k, settings, trust_region)
+    mpcc.bindings["x_bounds"].evaluator().set_bounds(lb, ub)
+    N = len(mpcc.Y)
+    if mpcc.contact_evaluator is not None and mpcc.contact_evaluator.with_forces:
+        mpcc.bindings["contact"].evaluator().UpdateUpperBound(
+            np.concatenate([np.full(N, np.inf), np.full(N, float(tau))])
+        )
+    if "complementarity_slack_cost" in mpcc.bindings:
+        mpcc.bindings["complementarity_slack_cost"].evaluator().UpdateCoefficients(
+            np.full(N, float(complementarity_weight))
+        )
+    mpcc.prog.SetInitialGuess(mpcc.x_vars, x_k)
+    if Z_k.size:
+        mpcc.prog.SetInitialGuess(mpcc.Z_vars.ravel(), np.maximum(Z_k.ravel(), 0.0))
+    mpcc.x_k, mpcc.Z_k, mpcc.tau = x_k, Z_k, float(tau)
+    mpcc.major_iterations = int(major_iterations or settings.major_iterations_initial)
 
 
 def rewarm_mpcc(
@@ -408,25 +437,7 @@ def rewarm_mpcc(
     if elastic != (complementarity_weight is not None and mpcc.contact_evaluator is not None
                    and mpcc.contact_evaluator.with_forces):
         return False
-    problem = mpcc.problem
-    x_k = np.asarray(x_k, dtype=float).ravel()
-    Z_k = np.asarray(Z_k, dtype=float).reshape(mpcc.Z_vars.shape)
-    lb, ub = _x_box(problem, x_k, settings, trust_region)
-    mpcc.bindings["x_bounds"].evaluator().set_bounds(lb, ub)
-    N = len(mpcc.Y)
-    if mpcc.contact_evaluator is not None and mpcc.contact_evaluator.with_forces:
-        mpcc.bindings["contact"].evaluator().UpdateUpperBound(
-            np.concatenate([np.full(N, np.inf), np.full(N, float(tau))])
-        )
-    if elastic:
-        mpcc.bindings["complementarity_slack_cost"].evaluator().UpdateCoefficients(
-            np.full(N, float(complementarity_weight))
-        )
-    mpcc.prog.SetInitialGuess(mpcc.x_vars, x_k)
-    if Z_k.size:
-        mpcc.prog.SetInitialGuess(mpcc.Z_vars.ravel(), np.maximum(Z_k.ravel(), 0.0))
-    mpcc.x_k, mpcc.Z_k, mpcc.tau = x_k, Z_k, float(tau)
-    mpcc.major_iterations = int(major_iterations or settings.major_iterations_initial)
+    _recentre(mpcc, x_k, Z_k, tau, settings, major_iterations, complementarity_weight, trust_region)
     return True
 
 
