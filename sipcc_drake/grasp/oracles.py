@@ -91,6 +91,7 @@ class _GraspOracle(Oracle):
         candidates: list[np.ndarray],
         tie_keys: list[np.ndarray] | None = None,
         positions: list[np.ndarray] | None = None,
+        balances: list[np.ndarray] | None = None,
     ) -> list[int]:
         """Per link, the candidate of highest score w1 * balance + w2 * exp(-max(g, 0) / scale)
         (ties: least tie_key, else first), computing signed distances only where a score can
@@ -98,18 +99,14 @@ class _GraspOracle(Oracle):
         exp(-box distance / scale) bounds each candidate's score. The signed distances of all
         links go through one packed-SDF call per round (the 8 best bounds, then all that may
         beat the best score of those). positions: the candidates' positions in the distance's
-        cloud_order, when known."""
+        cloud_order, when known. balances: the candidates' balance scores, when known."""
         s = self.settings
         distance = problem.setup.distance
         x = query.x
         if positions is None:
             positions = [None] * len(candidates)
-        balances: list[np.ndarray] = []
-        for i, (c, pos) in enumerate(zip(candidates, positions)):
-            if i and c is candidates[i - 1] and pos is positions[i - 1]:
-                balances.append(balances[-1])  # GSO: every link scores the same candidates
-            else:
-                balances.append(self._balance(problem, query, c, pos))
+        if balances is None:
+            balances = [self._balance(problem, query, c, pos) for c, pos in zip(candidates, positions)]
         prune = s.distance_weight > 0 and np.isfinite(s.distance_weight) and s.distance_scale > 0
         bounds: list[np.ndarray | None] = []
         scores: list[np.ndarray] = []
@@ -197,15 +194,17 @@ class GlobalScoreOracle(_GraspOracle):
     def _best_points(self, problem, query, links, mvo_points):
         everything = np.arange(len(problem.setup.cloud_W.points))
         s = self.settings
+        balance = self._balance(problem, query, everything)  # the same for every link
         if not (s.distance_weight > 0 and np.isfinite(s.distance_weight) and s.distance_scale > 0):
-            return self._best_of_links(problem, query, links, [everything] * len(links))
+            return self._best_of_links(
+                problem, query, links, [everything] * len(links), balances=[balance] * len(links)
+            )
         # No point is nearer a link than its deepest point, so w1 * balance + w2 * exp(-g* / scale)
         # bounds every score of the link without a transform of the cloud; the best score of
         # a few real candidates (the MVO point, the 8 of best balance) then rules most points out
         # before _best_of_links bounds the rest by their box distances.
         _, g_star = query.deepest if query.deepest is not None else problem.deepest_points(query.x)
         g_star = np.asarray(g_star, dtype=float)
-        balance = self._balance(problem, query, everything)
         top = np.argpartition(balance, len(balance) - 8)[-8:] if len(balance) > 8 else everything
         distance = problem.setup.distance
         subsets = []
@@ -220,7 +219,7 @@ class GlobalScoreOracle(_GraspOracle):
             bound = s.balance_weight * balance + s.distance_weight * floor
             keep = np.flatnonzero(bound >= known - _SCORE_SLACK)
             subsets.append(keep if keep.size else everything)  # (never empty: the probe's best is in)
-        return self._best_of_links(problem, query, links, subsets)
+        return self._best_of_links(problem, query, links, subsets, balances=[balance[c] for c in subsets])
 
 
 ORACLES = {"MVO": MaximumViolationOracle, "LSO": LocalScoreOracle, "GSO": GlobalScoreOracle}
