@@ -98,6 +98,22 @@ def load_mesh_digest(
     )
 
 
+def load_mesh_volume_and_area(path: str | Path, *, cache_dir: str | Path | None = None) -> tuple[float, float]:
+    """(enclosed volume m^3, surface area m^2) of a closed mesh file, with load_mesh's checks and
+    errors; from its cache entry's arrays when there is one (no trimesh)."""
+    path = Path(path)
+    _, entry = _entry_of(path, cache_dir)
+    cached = _from_entry(_cache.try_load_npz(entry), entry)
+    if cached is not None and not _check_facts(cached[3], str(path), True, True):
+        vertices, faces = np.asarray(cached[0], dtype=float), np.asarray(cached[1], dtype=np.int64)
+    else:
+        mesh = load_mesh(path, cache_dir=cache_dir)
+        vertices, faces = np.asarray(mesh.vertices, dtype=float), np.asarray(mesh.faces, dtype=np.int64)
+    a, b, c = (vertices[faces[:, i]] for i in range(3))
+    cross = np.cross(b - a, c - a)
+    return abs(float(np.einsum("ij,ij->", a, cross)) / 6.0), 0.5 * float(np.linalg.norm(cross, axis=1).sum())
+
+
 def check_mesh(
     mesh: trimesh.Trimesh, *, name: str = "mesh", require_watertight: bool = True
 ) -> trimesh.Trimesh:

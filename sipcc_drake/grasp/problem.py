@@ -137,6 +137,38 @@ class GraspProblem(SipccProblem):
             points.extend(idx[chosen].tolist())
         return self.join(np.array(links, dtype=int), np.array(points, dtype=int))
 
+    def guard_points(self, x: np.ndarray) -> np.ndarray:
+        """Per link within reach, the closest points of the thinned cloud (GuardPointSettings)."""
+        settings = self.setup.settings.guards
+        if not self.setup.wall_thickness < settings.max_wall_thickness:
+            return np.zeros((0, self.index_dim))
+        distance = self.setup.distance
+        subset = self._thinned_cloud(settings.spacing)
+        _, g_star = distance.deepest_points(x)
+        links, points = [], []
+        for link in np.flatnonzero(g_star <= settings.distance).tolist():
+            p_G = distance.points_in_link_frame(x, link, subset)
+            near = np.flatnonzero(distance.box_distances_in_link_frame(link, p_G) <= settings.distance)
+            if not near.size:
+                continue
+            g = distance.field_set.distance(np.full(near.size, link), p_G[near])
+            order = np.argsort(g, kind="stable")
+            order = order[g[order] <= settings.distance][: settings.max_per_link]
+            links.extend([link] * order.size)
+            points.extend(subset[near[order]].tolist())
+        return self.join(np.array(links, dtype=int), np.array(points, dtype=int))
+
+    def _thinned_cloud(self, spacing: float) -> np.ndarray:
+        """Cloud indices, the first point of each occupied spacing-sized cube (sorted)."""
+        if getattr(self, "_thinned", (None,))[0] != spacing:
+            cloud = self.setup.cloud_W.points
+            cells = np.floor((cloud - cloud.min(axis=0)) / spacing).astype(np.int64)
+            dims = cells.max(axis=0) + 1
+            keys = (cells[:, 0] * dims[1] + cells[:, 1]) * dims[2] + cells[:, 2]
+            _, first = np.unique(keys, return_index=True)
+            self._thinned = (spacing, np.sort(first))
+        return self._thinned[1]
+
     def index_distance(self, Y_a: np.ndarray, Y_b: np.ndarray) -> np.ndarray:
         links_a, points_a = self.split(Y_a)
         links_b, points_b = self.split(Y_b)

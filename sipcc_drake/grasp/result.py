@@ -210,6 +210,7 @@ class GraspResult:
                 "X_WO": scene.X_WO.GetAsMatrix4().tolist(),
                 "mass": setup.mass,
                 "com_W": setup.com_W.tolist(),
+                "wall_thickness": setup.wall_thickness,
             },
             "gravity_W": setup.gravity_W.tolist(),
             "friction": setup.friction,

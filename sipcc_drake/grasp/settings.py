@@ -91,6 +91,42 @@ class OracleSettings:
 
 
 @dataclass(frozen=True)
+class GuardPointSettings:
+    """Which cloud points guard the MPCC against a link passing through the object (ours).
+
+    Used when the solver's SipccSettings.guards.enabled, and only for thin-walled objects
+    (GraspSetup.wall_thickness below ``max_wall_thickness``): a link can pass a thin wall in one
+    step, while one entering a solid is caught by its deepest point. Over cloud seeds 0-5 guards
+    took the bowl rows from 88 to 42 s in all and the wine glass rows from 18 to 12 s, and the
+    sphere's from 19 to 28 s. Per link within ``distance`` of the object: the cloud thinned to
+    one point per ``spacing`` cube, its points within ``distance`` of the link, the
+    ``max_per_link`` closest of them.
+
+    max_wall_thickness: m (bowl and wine glass: 3 mm; sphere: 42 mm).
+    distance: m, reach of the guards around each link.
+    spacing: m, edge of the cubes that thin the cloud (a finger is about 20 mm thick).
+    max_per_link: count.
+    """
+
+    max_wall_thickness: float = 0.01
+    distance: float = 0.03
+    spacing: float = 0.008
+    max_per_link: int = 24
+
+    def __post_init__(self) -> None:
+        if not self.max_wall_thickness >= 0:
+            raise InputError(
+                f"GuardPointSettings.max_wall_thickness must be >= 0 metres, got {self.max_wall_thickness!r}"
+            )
+        for name in ("distance", "spacing"):
+            value = getattr(self, name)
+            if not value > 0:
+                raise InputError(f"GuardPointSettings.{name} must be > 0 metres, got {value!r}")
+        if self.max_per_link < 1:
+            raise InputError(f"GuardPointSettings.max_per_link must be >= 1, got {self.max_per_link!r}")
+
+
+@dataclass(frozen=True)
 class GraspSettings:
     """Everything that shapes the grasp problem (not the solver's own settings)."""
 
@@ -99,3 +135,4 @@ class GraspSettings:
     objective: ObjectiveSettings = ObjectiveSettings()
     self_collision: SelfCollisionSettings = SelfCollisionSettings()
     oracle: OracleSettings = OracleSettings()
+    guards: GuardPointSettings = GuardPointSettings()

@@ -17,6 +17,7 @@ from sipcc_drake.sipcc.settings import (
     ComplementaritySchedule,
     ExchangeSettings,
     ForcePolishSettings,
+    GuardSettings,
     LineSearchSettings,
     MeritWeights,
     MpccSettings,
@@ -59,6 +60,10 @@ def default_grasp_solver_settings() -> SipccSettings:
         polish=ForcePolishSettings(enabled=True, support_distance=1e-3),
         exchange=ExchangeSettings(distance_threshold=2e-3, force_threshold=1e-3),
         complementarity=ComplementaritySchedule(initial=1e-2, rate=0.5, minimum=1e-7),
+        # guards keep the MPCC's step from passing links through the walls it has no index
+        # point on (bowl far: 79 outer iterations in one run before, 11 with guards); none
+        # within 8 mm of an index point (closer ones made the sphere's MPCCs degenerate)
+        guards=GuardSettings(enabled=True, separation=8e-3),
     )
 
 

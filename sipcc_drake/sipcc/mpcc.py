@@ -183,7 +183,7 @@ class MpccProgram:
 
     prog: the Drake MathematicalProgram. x_vars: (n,) and Z_vars: (N, r) its decision variables.
     bindings: name -> Binding (or list of bindings for "extra"); names among "x_bounds",
-    "z_bounds", "conic", "aggregate", "contact", "objective", "extra".
+    "z_bounds", "conic", "aggregate", "contact", "objective", "extra", "guards".
     contact_evaluator: the Python evaluator behind bindings["contact"] (None when N = 0).
     """
 
@@ -200,6 +200,8 @@ class MpccProgram:
     contact_evaluator: _ContactEvaluator | None = None
     aggregate_evaluator: _AggregateEvaluator | None = None
     counter: _Counter = field(default_factory=_Counter)
+    #: (M, p) the guard points of the "guards" binding (M = 0: none).
+    guards: np.ndarray = field(default_factory=lambda: np.zeros((0, 0)))
 
 
 @dataclass(frozen=True)
@@ -245,11 +247,13 @@ def build_mpcc(
     major_iterations: int | None = None,
     complementarity_weight: float | None = None,
     trust_region: float | None = None,
+    guards: np.ndarray | None = None,
 ) -> MpccProgram:
     """Instantiate problem (3) at the index set Y (N, p), warm-started from x_k (n,), Z_k (N, r).
 
     tau: the complementarity relaxation g_i * z_i[normal] <= tau. major_iterations: the solver's
     major-iteration limit for this build (default settings.major_iterations_initial).
+    guards: (M, p) points where g >= 0 holds too, with no force (SipccProblem.guard_points).
     """
     n, r = problem.num_variables, problem.force_dim
     x_k = np.asarray(x_k, dtype=float).ravel()
@@ -362,6 +366,18 @@ def build_mpcc(
         if used.size:
             bindings["objective_forces"] = prog.AddLinearCost(w[used], 0.0, z_flat[used])
     bindings["extra"] = list(problem.add_extra_constraints(prog, x_vars))
+    guards = np.zeros((0, problem.index_dim)) if guards is None else (
+        np.asarray(guards, dtype=float).reshape(-1, problem.index_dim))
+    if len(guards):
+        # bound to x alone: a guard row costs one value and one Jacobian row per call
+        guard_evaluator = _ContactEvaluator(problem, guards, False, counter)
+        binding = prog.AddConstraint(
+            guard_evaluator, np.zeros(len(guards)), np.full(len(guards), np.inf), x_vars, "guards"
+        )
+        pattern = guard_evaluator.sparsity_pattern()
+        if pattern is not None:
+            binding.evaluator().SetGradientSparsityPattern(pattern)
+        bindings["guards"] = binding
 
     mpcc = MpccProgram(
         prog=prog,
@@ -377,6 +393,7 @@ def build_mpcc(
         contact_evaluator=contact_evaluator,
         aggregate_evaluator=aggregate_evaluator,
         counter=counter,
+        guards=guards,
     )
     _recentre(mpcc, x_k, Z_k, tau, settings, major_iterations, complementarity_weight, trust_region)
     return mpcc

@@ -88,6 +88,15 @@ class SipccProblem(abc.ABC):
         Y_star, g_star = self.deepest_points(x)
         return Y_star[g_star <= threshold]
 
+    def guard_points(self, x: np.ndarray) -> np.ndarray:
+        """(M, p) domain points where the next MPCC also asks g >= 0, with no force (ours).
+
+        The MPCC sees the domain only at its index points, and its step may pass a group
+        through the rest (a link through a thin wall); guards near the groups stop that inside
+        the solve. Used when SipccSettings.guards.enabled. Default: none.
+        """
+        return np.zeros((0, self.index_dim))
+
     def index_distance(self, Y_a: np.ndarray, Y_b: np.ndarray) -> np.ndarray:
         """(Na, Nb) distances between index points; inf where not comparable.
 

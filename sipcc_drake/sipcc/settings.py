@@ -330,6 +330,26 @@ class ForcePolishSettings:
 
 
 @dataclass(frozen=True)
+class GuardSettings:
+    """Guard points in the MPCC (ours, not the paper's; see SipccProblem.guard_points).
+
+    A guard point is a domain point where the MPCC asks g(x, y) >= 0 without a force
+    variable: the step cannot push a link through parts of the domain that hold no index
+    point (a thin wall), which the line search would reject only after the solve.
+    """
+
+    #: ask the problem for guard points every outer iteration.
+    enabled: bool = False
+    #: guard points nearer than this to an index point or to an earlier guard are dropped: the
+    #: index point's own row guards there, and nearly equal active rows make the MPCC
+    #: degenerate (units of problem.index_distance; grasp: m).
+    separation: float = 0.0
+
+    def __post_init__(self) -> None:
+        _require(self.separation >= 0, "GuardSettings.separation", "must be >= 0")
+
+
+@dataclass(frozen=True)
 class SipccSettings:
     """Everything solve_sipcc needs, grouped by concern."""
 
@@ -339,3 +359,4 @@ class SipccSettings:
     line_search: LineSearchSettings = field(default_factory=LineSearchSettings)
     mpcc: MpccSettings = field(default_factory=MpccSettings)
     polish: ForcePolishSettings = field(default_factory=ForcePolishSettings)
+    guards: GuardSettings = field(default_factory=GuardSettings)

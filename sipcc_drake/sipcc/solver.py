@@ -321,6 +321,10 @@ def solve_sipcc(
             Y_next = np.vstack([Y_base, new])
             Z_next = np.vstack([Z_kept, np.zeros((n_added, r))])
             queued = np.zeros((0, p))
+            guards = np.zeros((0, p))
+            if settings.guards.enabled:
+                guards = np.asarray(clock.problem_call(problem.guard_points, x), float).reshape(-1, p)
+                guards = _dedup(problem, Y_next, guards, settings.guards.separation, None)
             clock.add("exchange", t0)
 
             # ----- MPCC step ---------------------------------------------------------------------
@@ -335,14 +339,14 @@ def solve_sipcc(
             clock.check()
             t0 = time.perf_counter()
             # Over an unchanged index set the last program is re-centred rather than rebuilt.
-            same_set = mpcc is not None and np.array_equal(mpcc.Y, Y_next)
+            same_set = mpcc is not None and np.array_equal(mpcc.Y, Y_next) and np.array_equal(mpcc.guards, guards)
             if not (same_set and rewarm_mpcc(
                 mpcc, x, Z_next, tau, settings.mpcc, major_iterations=major, complementarity_weight=rho,
                 trust_region=radius,
             )):
                 mpcc = build_mpcc(
                     problem, x, Y_next, Z_next, tau, settings.mpcc, major_iterations=major,
-                    complementarity_weight=rho, trust_region=radius,
+                    complementarity_weight=rho, trust_region=radius, guards=guards,
                 )
             clock.add("mpcc_build", t0)
             t0 = time.perf_counter()
@@ -425,6 +429,7 @@ def solve_sipcc(
                 line_search_time=ls_time,
                 step_norm=step_norm,
                 n_index=len(Y),
+                n_guards=len(guards),
                 n_dropped=n_before - len(Y_kept),
                 accepted=search.accepted,
                 backtracks=search.backtracks,
