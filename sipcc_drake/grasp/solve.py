@@ -60,10 +60,11 @@ def default_grasp_solver_settings() -> SipccSettings:
         polish=ForcePolishSettings(enabled=True, support_distance=1e-3),
         exchange=ExchangeSettings(distance_threshold=2e-3, force_threshold=1e-3),
         complementarity=ComplementaritySchedule(initial=1e-2, rate=0.5, minimum=1e-7),
-        # guards keep the MPCC's step from passing links through the walls it has no index
-        # point on (bowl far: 79 outer iterations in one run before, 11 with guards); none
-        # within 8 mm of an index point (closer ones made the sphere's MPCCs degenerate)
-        guards=GuardSettings(enabled=True, separation=8e-3),
+        # guards keep the MPCC's step from passing links through walls where it has no index
+        # point (thin-walled objects only, GuardPointSettings). Separation: over the bowl and
+        # wine glass rows at cloud seeds 0-9 (40 runs), 6 mm took 73 s in all, 4/5/7/8 mm
+        # 89/94/78/99 s, no guards 3 failures in the 16 runs of seeds 6-9 alone (151 s).
+        guards=GuardSettings(enabled=True, separation=6e-3),
     )
 
 
