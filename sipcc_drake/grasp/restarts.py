@@ -40,7 +40,7 @@ class RestartSettings:
 
     max_restarts: attempts after the first (0: a single run, as solve_grasp). The default 5 is
         what sipcc-grasp and make table1 use: over the five gripper rows at cloud seeds 0-2,
-        15 of 15 runs converge with it (13 with restart_oracle None), 11 of 15 without.
+        15 of 15 runs converge with it, 14 of 15 without (11 of 15 before guard points).
     stall_window: outer iterations in which the best score must improve by stall_gain.
     stall_min_iterations: no attempt is stopped before this many outer iterations.
     stall_gain: the best score must fall below stall_gain times its value stall_window
@@ -50,8 +50,8 @@ class RestartSettings:
     seed: of the perturbations (attempt i uses seed + i).
     restart_oracle: the oracle of the attempts after the first ("LSO", "MVO", "GSO"), or None
         for the first attempt's own. Default GSO: it scores the whole cloud and so reaches
-        contacts the stalled local search did not; over the five
-        gripper rows at cloud seeds 0-2 LSO then GSO converges in 15 of 15 runs, LSO alone 13.
+        contacts the stalled local search did not; over the five gripper rows at cloud seeds
+        0-2 (before guard points) LSO then GSO converged in 15 of 15 runs, LSO alone 13.
     """
 
     max_restarts: int = 5
