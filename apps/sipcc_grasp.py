@@ -7,6 +7,7 @@ Exit status: 0 converged (the paper's success test holds), 1 not converged
 from __future__ import annotations
 
 import argparse
+import dataclasses
 import logging
 import sys
 from pathlib import Path
@@ -19,6 +20,7 @@ from sipcc_drake.grasp import DiscretizationSettings
 from sipcc_drake.grasp.oracles import ORACLES
 from sipcc_drake.grasp.restarts import RestartSettings, solve_grasp_with_restarts
 from sipcc_drake.grasp.solve import default_grasp_solver_settings
+from sipcc_drake.sipcc import GuardSettings
 
 logger = logging.getLogger("sipcc-grasp")
 
@@ -53,6 +55,8 @@ def build_parser() -> argparse.ArgumentParser:
     parser.add_argument("--restart-oracle", type=str.upper, default=RestartSettings().restart_oracle,
                         choices=[*sorted(ORACLES), "SAME"],
                         help="oracle of the attempts after a stall (default %(default)s; SAME: --oracle's)")
+    parser.add_argument("--no-guards", action="store_true",
+                        help="no guard points in the MPCC, as in the paper (default: guards for thin-walled objects)")
     parser.add_argument("--json", type=Path, help="write the JSON result here")
     parser.add_argument("--meshcat", action="store_true",
                         help="show the optimization live in Drake's Meshcat (prints its localhost URL)")
@@ -84,6 +88,8 @@ def main(argv: list[str] | None = None) -> int:
         settings = inputs.solver_settings(
             solver=args.solver, max_iters=args.max_iters, time_limit=args.time_limit
         )
+        if args.no_guards:
+            settings = dataclasses.replace(settings, guards=GuardSettings(enabled=False))
         callback, viewer = None, None
         if args.meshcat or args.html:
             from sipcc_drake.viz import FrameRecorder, GraspViewer

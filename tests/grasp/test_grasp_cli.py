@@ -240,3 +240,17 @@ def test_reader_closing_stdout_loses_no_result(grasp_cache, tmp_path):
     _, err = proc.communicate(timeout=120)
     assert proc.returncode == 1 and "Traceback" not in err, err
     assert json.loads(out_json.read_text())["status"] == "max_iterations"
+
+
+def test_no_guards_turns_the_guard_points_off(cli, tmp_path):
+    """On the thin-walled wine glass the MPCCs carry guard points by default and none with
+    --no-guards; the JSON records both the setting and the object's wall thickness."""
+    counts = {}
+    for flag in ((), ("--no-guards",)):
+        out_json = tmp_path / f"glass{len(flag)}.json"
+        cli("--object", "wineglass", "--max-iters", "2", "--restarts", "0", "--json", out_json, *flag, *COARSE)
+        data = json.loads(out_json.read_text())
+        assert data["object"]["wall_thickness"] < 5e-3
+        assert data["settings"]["sipcc"]["guards"]["enabled"] is (not flag)
+        counts[bool(flag)] = [h["n_guards"] for h in data["history"]]
+    assert sum(counts[False]) > 0 and sum(counts[True]) == 0
