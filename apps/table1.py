@@ -17,6 +17,7 @@ Exit status: 0 every row converged and passed the checker, 1 otherwise,
 from __future__ import annotations
 
 import argparse
+import dataclasses
 import datetime
 import json
 import logging
@@ -30,6 +31,7 @@ from apps._common import emit, write_json
 from sipcc_drake.errors import InputError, SipccError
 from sipcc_drake.grasp.case import GraspCase, grasp_sidecar_path, prepare_case
 from sipcc_drake.grasp.restarts import RestartSettings, solve_grasp_with_restarts
+from sipcc_drake.sipcc import GuardSettings
 
 REPO = Path(__file__).resolve().parents[1]
 CASES_FILE = Path(__file__).resolve().with_name("table1_cases.json")
@@ -112,8 +114,11 @@ def run_case(
     time_limit: float | None,
     max_iters: int | None,
     restarts: int = RestartSettings().max_restarts,
+    guards: bool = True,
 ) -> dict:
     """Solve one row (with up to `restarts` fresh attempts after a stall), write its JSON, check it.
+
+    guards False: no guard points in the MPCCs (the paper's; sipcc-grasp --no-guards).
 
     The table row's iterations and time are those of all attempts together (error rows carry 'error').
     """
@@ -138,6 +143,8 @@ def run_case(
             max_iters=max_iters if max_iters is not None else row.get("max_iters"),
             time_limit=time_limit if time_limit is not None else row.get("time_limit"),
         )
+        if not guards:
+            settings = dataclasses.replace(settings, guards=GuardSettings(enabled=False))
         restart = RestartSettings(max_restarts=restarts, seed=case.seed)
         result = solve_grasp_with_restarts(
             inputs.setup, inputs.q_start, restart=restart, oracle=row["oracle"], settings=settings
@@ -282,6 +289,7 @@ def build_parser() -> argparse.ArgumentParser:
     parser.add_argument("--max-iters", type=int, default=None, help="per-case outer iterations at most")
     parser.add_argument("--restarts", type=int, default=RestartSettings().max_restarts,
                         help="fresh attempts after a stall, as sipcc-grasp (default %(default)s; 0: one run)")
+    parser.add_argument("--no-guards", action="store_true", help="no guard points, as in the paper (sipcc-grasp --no-guards)")
     parser.add_argument("--no-check", action="store_true", help="skip the independent checker (then exit 1)")
     parser.add_argument("--list", action="store_true", help="list the selected cases and exit")
     parser.add_argument("-v", "--verbose", action="count", default=0, help="-v: solver progress; -vv: debug")
@@ -320,6 +328,7 @@ def main(argv: list[str] | None = None) -> int:
                 time_limit=args.time_limit,
                 max_iters=args.max_iters,
                 restarts=args.restarts,
+                guards=not args.no_guards,
             )
             done.append(r)
             emit(_progress(i, len(rows), r))
