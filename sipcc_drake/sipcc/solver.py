@@ -57,7 +57,8 @@ logger = logging.getLogger(__name__)
 class SipccState:
     """The iterate after outer iteration k, handed to the callback.
 
-    x: (n,), Y: (N, p), Z: (N, r); metrics: the success test at (x, Y, Z).
+    x: (n,), Y: (N, p), Z: (N, r); metrics: the success test at (x, Y, Z). guards: (M, p) the
+    guard points of outer iteration k's MPCC (SipccSettings.guards; M = 0 when off).
     """
 
     k: int
@@ -65,6 +66,7 @@ class SipccState:
     Y: np.ndarray
     Z: np.ndarray
     metrics: SipccMetrics
+    guards: np.ndarray | None = None
 
 
 class _TimeUp(Exception):
@@ -453,7 +455,7 @@ def solve_sipcc(
             )
             stop = False
             if callback is not None:
-                stop = callback(record, SipccState(k=k, x=x, Y=Y, Z=Z, metrics=metrics)) is True
+                stop = callback(record, SipccState(k=k, x=x, Y=Y, Z=Z, metrics=metrics, guards=guards)) is True
             clock.add("other", t0)
             if passed:
                 status, reason = SipccStatus.CONVERGED, f"success test passed at outer iteration {k}"

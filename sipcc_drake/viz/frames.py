@@ -30,6 +30,7 @@ class GraspFrame:
     force above the threshold. normal_forces_W, friction_forces_W: (N, 3) N, the normal and
     the friction part of the force at each point. label: text shown with the frame (lines
     separated by newlines). k: outer iteration (-1: the start; None: not an iteration).
+    guards_W: (M, 3) m, the guard points of the iteration's MPCC (rows g >= 0 without force).
     """
 
     q: np.ndarray
@@ -39,9 +40,12 @@ class GraspFrame:
     friction_forces_W: np.ndarray
     label: str = ""
     k: int | None = None
+    guards_W: np.ndarray | None = None
 
     def __post_init__(self) -> None:
         self.q = np.asarray(self.q, dtype=float).ravel()
+        self.guards_W = np.zeros((0, 3)) if self.guards_W is None else (
+            np.asarray(self.guards_W, dtype=float).reshape(-1, 3))
         self.points_W = np.asarray(self.points_W, dtype=float).reshape(-1, 3)
         n = len(self.points_W)
         self.carrying = np.asarray(self.carrying, dtype=bool).reshape(-1)
@@ -70,7 +74,8 @@ def _number(value: Any) -> str:
 def iteration_label(k: int | str, metrics: dict[str, Any]) -> str:
     """The metrics text of a frame: iteration, merit, penetration, gap, balance, carrying count.
 
-    metrics may hold merit, penetration (m), gap (N*m), balance (N and N*m), carrying, index.
+    metrics may hold merit, penetration (m), gap (N*m), balance (N and N*m), carrying, index,
+    guards (a count; shown when > 0).
     """
     head = f"K {k}" if isinstance(k, int) else str(k)
     if "merit" in metrics:
@@ -89,14 +94,18 @@ def iteration_label(k: int | str, metrics: dict[str, Any]) -> str:
     if "carrying" in metrics:
         total = f"/{metrics['index']}" if "index" in metrics else ""
         parts.append(f"LOADED {metrics['carrying']}{total}")
+    if metrics.get("guards"):
+        parts.append(f"GUARDS {metrics['guards']}")
     if parts:
         lines.append("  ".join(parts))
     return "\n".join(lines)
 
 
 def frame_from_forces(setup, q: np.ndarray, Y: np.ndarray, Z: np.ndarray, *, label: str = "",
-                      k: int | None = None, threshold: float = CARRYING_THRESHOLD) -> GraspFrame:
-    """A frame from a grasp iterate: index points Y (N, 2) [link, cloud point], forces Z (N, r).
+                      k: int | None = None, threshold: float = CARRYING_THRESHOLD,
+                      guards: np.ndarray | None = None) -> GraspFrame:
+    """A frame from a grasp iterate: index points Y (N, 2) [link, cloud point], forces Z (N, r),
+    and optionally guard points (M, 2) of the same layout.
 
     Z holds the friction-edge magnitudes first and the normal magnitude last (GraspProblem's
     layout); force directions are recomputed from the cloud normals of ``setup`` (a GraspSetup).
@@ -109,7 +118,10 @@ def frame_from_forces(setup, q: np.ndarray, Y: np.ndarray, Z: np.ndarray, *, lab
     normal = Z[:, edges, None] * directions[:, edges, :]
     friction = np.einsum("nj,njk->nk", Z[:, :edges], directions[:, :edges, :])
     carrying = Z[:, edges] > threshold
-    return GraspFrame(q, setup.cloud_W.points[points], carrying, normal, friction, label, k)
+    guards_W = None
+    if guards is not None and len(guards):
+        guards_W = setup.cloud_W.points[np.asarray(guards)[:, 1].astype(np.int64)]
+    return GraspFrame(q, setup.cloud_W.points[points], carrying, normal, friction, label, k, guards_W)
 
 
 def frame_from_contacts(q: np.ndarray, contacts: list[dict], *, label: str = "", k: int | None = None,
@@ -163,11 +175,12 @@ class FrameRecorder:
         if self._last_k is not None and k <= self._last_k:
             self.attempt += 1  # a fresh attempt has begun
         self._last_k = k
-        frame = frame_from_forces(self.setup, state.x, state.Y, state.Z, k=k, threshold=self.threshold)
+        frame = frame_from_forces(self.setup, state.x, state.Y, state.Z, k=k, threshold=self.threshold,
+                                  guards=getattr(state, "guards", None))
         frame.label = iteration_label(k if self.attempt == 1 else f"TRY {self.attempt}  K {k}", {
             "merit": record.merit, "penetration": record.penetration, "gap": record.gap,
             "balance": record.balance_residual, "carrying": int(frame.carrying.sum()),
-            "index": len(frame.points_W)})
+            "index": len(frame.points_W), "guards": len(frame.guards_W)})
         return frame
 
     def __call__(self, record, state) -> None:

@@ -11,8 +11,8 @@ Drake's Meshcat has no text primitive; the iteration and metrics are written in 
 stroke font (sipcc_drake.viz.stroke_font), in a plane facing the camera set here.
 
 Meshcat paths (prefix "/sipcc"): robot/<body>/<geometry>, object, frames/<nnnn>/ (recording)
-or frame/ (live), each holding idle_points, carrying_points, normal_forces, friction_forces,
-label. Forces are those the robot applies to the object: a normal arrow starts at its point
+or frame/ (live), each holding guard_points, idle_points, carrying_points, normal_forces,
+friction_forces, label. Forces are those the robot applies to the object: a normal arrow starts at its point
 (so it points into the object), the friction arrow starts at the normal arrow's tip (Fig. 1).
 """
 
@@ -278,6 +278,7 @@ class GraspViewer:
         radius = self._length(s.point_radius, 0.02)
         shaft = self._length(s.shaft_radius, 0.009)
         scale = self.force_scale or 0.0
+        self._mesh(f"{group}/guard_points", spheres(frame.guards_W, 0.5 * radius), s.guard_rgba)
         self._mesh(f"{group}/idle_points", spheres(frame.points_W[~frame.carrying], radius), s.idle_rgba)
         self._mesh(f"{group}/carrying_points", spheres(frame.points_W[frame.carrying], 1.25 * radius),
                    s.carrying_rgba)

@@ -23,9 +23,10 @@ class ViewerSettings:
     seconds_per_frame: time between two frames (outer iterations) of a recording, s.
     text_height: capital-letter height of the 3D metrics label, m. None: 2.5 % of the view's
         height at the camera target.
-    object_rgba, carrying_rgba, idle_rgba, normal_force_rgba, friction_force_rgba, text_rgba:
-        colours (red, green, blue, alpha in [0, 1]); normal forces orange and friction forces
-        red as in the paper's Fig. 1; the object semi-transparent so arrows inside it show.
+    object_rgba, carrying_rgba, idle_rgba, guard_rgba, normal_force_rgba, friction_force_rgba,
+        text_rgba: colours (red, green, blue, alpha in [0, 1]); normal forces orange and friction
+        forces red as in the paper's Fig. 1; guard points small and grey; the object
+        semi-transparent so arrows inside it show.
     robot_rgba: overrides the robot's own visual colours when given.
     """
 
@@ -39,6 +40,7 @@ class ViewerSettings:
     object_rgba: RGBA = (0.55, 0.7, 0.95, 0.35)
     carrying_rgba: RGBA = (0.1, 0.75, 0.2, 1.0)
     idle_rgba: RGBA = (0.2, 0.35, 0.9, 1.0)
+    guard_rgba: RGBA = (0.5, 0.5, 0.5, 1.0)
     normal_force_rgba: RGBA = (1.0, 0.55, 0.0, 1.0)
     friction_force_rgba: RGBA = (0.9, 0.05, 0.05, 1.0)
     text_rgba: RGBA = (0.1, 0.1, 0.1, 1.0)

@@ -164,3 +164,20 @@ def test_json_history_with_q_gives_one_frame_per_iteration():
     assert np.allclose(drawn[1].q, frames[0].q)
     assert np.allclose(drawn[2].normal_forces_W, frames[1].normal_forces_W)
     assert np.array_equal(drawn[2].carrying, frames[1].carrying)
+
+
+def test_recorder_frames_carry_the_iterations_guard_points():
+    """The state's guard points become the frame's guards_W (their cloud points) and the label counts them."""
+    pc, result, _ = small_solve(max_iters=1)
+    (record,) = result.sipcc.history[-1:]
+    guards = np.array([[0, 5], [1, 17], [1, 40]])
+    recorder = viz.FrameRecorder(pc.setup)
+    recorder(record, SipccState(k=0, x=pc.q_start, Y=np.zeros((0, 2)), Z=np.zeros((0, 7)),
+                                metrics=result.sipcc.metrics, guards=guards))
+    recorder(record, SipccState(k=1, x=pc.q_start, Y=np.zeros((0, 2)), Z=np.zeros((0, 7)),
+                                metrics=result.sipcc.metrics))
+    with_guards, without = recorder.frames
+    np.testing.assert_array_equal(with_guards.guards_W, pc.setup.cloud_W.points[[5, 17, 40]])
+    assert "GUARDS 3" in with_guards.label
+    assert without.guards_W.shape == (0, 3) and "GUARDS" not in without.label
+    assert recorder.errors == 0

@@ -123,3 +123,15 @@ def test_sipcc_view_exit_codes(tmp_path, capsys):
     out = tmp_path / "ok.html"
     assert sipcc_view.main([str(tmp_path / "ok.json"), "--html", str(out)]) == 0
     assert out.stat().st_size > 1_000_000 and str(out) in capsys.readouterr().out
+
+
+def test_guard_points_are_drawn_only_when_there_are_some(meshcat):
+    """A frame's guard points appear at frame/guard_points; a frame without guards draws none there."""
+    pc = prepared_case()
+    viewer = GraspViewer(pc.setup, meshcat=meshcat)
+    frame = carrying_frame(pc.q_start)
+    viewer.draw(frame)
+    assert not meshcat.HasPath("/sipcc/frame/guard_points")
+    frame.guards_W = 0.07 * np.eye(3)
+    viewer.draw(frame)
+    assert meshcat.HasPath("/sipcc/frame/guard_points")
