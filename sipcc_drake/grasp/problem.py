@@ -53,6 +53,8 @@ class GraspProblem(SipccProblem):
         self._start_weight = objective.start_weight
         self._force_weight = objective.force_weight
         self._aggregate_memo: RecentResults[tuple[np.ndarray, np.ndarray]] = RecentResults(4)
+        #: (spacing, cloud indices) of the last thinned cloud (guard_points)
+        self._thinned: tuple[float, np.ndarray] | None = None
 
     # ----- helpers ----------------------------------------------------------
     def _link_dependencies(self) -> np.ndarray:
@@ -138,7 +140,8 @@ class GraspProblem(SipccProblem):
         return self.join(np.array(links, dtype=int), np.array(points, dtype=int))
 
     def guard_points(self, x: np.ndarray) -> np.ndarray:
-        """Per link within reach, the closest points of the thinned cloud (GuardPointSettings)."""
+        """Per link within reach, its closest points of the thinned cloud (GuardPointSettings);
+        none for a solid object, where a link entering it is caught by its deepest point."""
         settings = self.setup.settings.guards
         if not self.setup.wall_thickness < settings.max_wall_thickness:
             return np.zeros((0, self.index_dim))
@@ -160,7 +163,7 @@ class GraspProblem(SipccProblem):
 
     def _thinned_cloud(self, spacing: float) -> np.ndarray:
         """Cloud indices, the first point of each occupied spacing-sized cube (sorted)."""
-        if getattr(self, "_thinned", (None,))[0] != spacing:
+        if self._thinned is None or self._thinned[0] != spacing:
             cloud = self.setup.cloud_W.points
             cells = np.floor((cloud - cloud.min(axis=0)) / spacing).astype(np.int64)
             dims = cells.max(axis=0) + 1

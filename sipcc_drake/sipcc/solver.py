@@ -341,7 +341,8 @@ def solve_sipcc(
             clock.check()
             t0 = time.perf_counter()
             # Over an unchanged index set the last program is re-centred rather than rebuilt.
-            same_set = mpcc is not None and np.array_equal(mpcc.Y, Y_next) and np.array_equal(mpcc.guards, guards)
+            same_set = (mpcc is not None and np.array_equal(mpcc.Y, Y_next)
+                        and np.array_equal(mpcc.guards, guards))
             if not (same_set and rewarm_mpcc(
                 mpcc, x, Z_next, tau, settings.mpcc, major_iterations=major, complementarity_weight=rho,
                 trust_region=radius,
@@ -455,7 +456,8 @@ def solve_sipcc(
             )
             stop = False
             if callback is not None:
-                stop = callback(record, SipccState(k=k, x=x, Y=Y, Z=Z, metrics=metrics, guards=guards)) is True
+                state = SipccState(k=k, x=x, Y=Y, Z=Z, metrics=metrics, guards=guards)
+                stop = callback(record, state) is True
             clock.add("other", t0)
             if passed:
                 status, reason = SipccStatus.CONVERGED, f"success test passed at outer iteration {k}"
