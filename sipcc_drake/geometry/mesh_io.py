@@ -87,24 +87,32 @@ def load_mesh_digest(
     without a usable entry, goes through load_mesh.
     """
     path = Path(path)
-    _, entry = _entry_of(path, cache_dir)
-    cached = _from_entry(_cache.try_load_npz(entry), entry)
+    cached = _entry_as_is(path, cache_dir, require_watertight, flip_inward)
     if cached is not None:
-        _, _, digest, facts = cached
-        if not _check_facts(facts, str(path), require_watertight, flip_inward):
-            return digest
+        return cached[2]
     return mesh_digest(
         load_mesh(path, require_watertight=require_watertight, flip_inward=flip_inward, cache_dir=cache_dir)
     )
 
 
-def load_mesh_volume_and_area(path: str | Path, *, cache_dir: str | Path | None = None) -> tuple[float, float]:
+def _entry_as_is(path: Path, cache_dir, require_watertight: bool, flip_inward: bool):
+    """(vertices, faces, digest) of path's cache entry when it passes load_mesh's checks with no
+    flip (MeshError when it fails them), else None: the caller then goes through load_mesh."""
+    _, entry = _entry_of(path, cache_dir)
+    cached = _from_entry(_cache.try_load_npz(entry), entry)
+    if cached is None or _check_facts(cached[3], str(path), require_watertight, flip_inward):
+        return None
+    return cached[:3]
+
+
+def load_mesh_volume_and_area(
+    path: str | Path, *, cache_dir: str | Path | None = None
+) -> tuple[float, float]:
     """(enclosed volume m^3, surface area m^2) of a closed mesh file, with load_mesh's checks and
     errors; from its cache entry's arrays when there is one (no trimesh)."""
     path = Path(path)
-    _, entry = _entry_of(path, cache_dir)
-    cached = _from_entry(_cache.try_load_npz(entry), entry)
-    if cached is not None and not _check_facts(cached[3], str(path), True, True):
+    cached = _entry_as_is(path, cache_dir, True, True)
+    if cached is not None:
         vertices, faces = np.asarray(cached[0], dtype=float), np.asarray(cached[1], dtype=np.int64)
     else:
         mesh = load_mesh(path, cache_dir=cache_dir)

@@ -236,6 +236,16 @@ def _x_box(
     return lb, ub
 
 
+def _add_distance_rows(prog: MathematicalProgram, evaluator: _ContactEvaluator, lower: np.ndarray,
+                       upper: np.ndarray, variables: np.ndarray, name: str):
+    """prog.AddConstraint of a _ContactEvaluator, with its gradient sparsity pattern declared."""
+    binding = prog.AddConstraint(evaluator, lower, upper, variables, name)
+    pattern = evaluator.sparsity_pattern()
+    if pattern is not None:
+        binding.evaluator().SetGradientSparsityPattern(pattern)
+    return binding
+
+
 def build_mpcc(
     problem: SipccProblem,
     x_k: np.ndarray,
@@ -345,11 +355,9 @@ def build_mpcc(
             bindings["complementarity_slack_cost"] = prog.AddLinearCost(np.zeros(N), 0.0, sigma)
             contact_evaluator.elastic = True
             contact_vars = np.concatenate([contact_vars, sigma])
-        binding = prog.AddConstraint(contact_evaluator, lower, upper, contact_vars, "contact")
-        pattern = contact_evaluator.sparsity_pattern()
-        if pattern is not None:
-            binding.evaluator().SetGradientSparsityPattern(pattern)
-        bindings["contact"] = binding
+        bindings["contact"] = _add_distance_rows(
+            prog, contact_evaluator, lower, upper, contact_vars, "contact"
+        )
 
     closed_form = problem.objective_closed_form(Y)
     if closed_form is None:
@@ -370,14 +378,10 @@ def build_mpcc(
         np.asarray(guards, dtype=float).reshape(-1, problem.index_dim))
     if len(guards):
         # bound to x alone: a guard row costs one value and one Jacobian row per call
-        guard_evaluator = _ContactEvaluator(problem, guards, False, counter)
-        binding = prog.AddConstraint(
-            guard_evaluator, np.zeros(len(guards)), np.full(len(guards), np.inf), x_vars, "guards"
+        bindings["guards"] = _add_distance_rows(
+            prog, _ContactEvaluator(problem, guards, False, counter),
+            np.zeros(len(guards)), np.full(len(guards), np.inf), x_vars, "guards",
         )
-        pattern = guard_evaluator.sparsity_pattern()
-        if pattern is not None:
-            binding.evaluator().SetGradientSparsityPattern(pattern)
-        bindings["guards"] = binding
 
     mpcc = MpccProgram(
         prog=prog,
