@@ -7,7 +7,6 @@ Exit status: 0 converged (the paper's success test holds), 1 not converged
 from __future__ import annotations
 
 import argparse
-import dataclasses
 import logging
 import sys
 from pathlib import Path
@@ -20,7 +19,6 @@ from sipcc_drake.grasp import DiscretizationSettings
 from sipcc_drake.grasp.oracles import ORACLES
 from sipcc_drake.grasp.restarts import RestartSettings, solve_grasp_with_restarts
 from sipcc_drake.grasp.solve import default_grasp_solver_settings
-from sipcc_drake.sipcc import GuardSettings
 
 logger = logging.getLogger("sipcc-grasp")
 
@@ -86,10 +84,8 @@ def main(argv: list[str] | None = None) -> int:
         )
         inputs = prepare_case(case)
         settings = inputs.solver_settings(
-            solver=args.solver, max_iters=args.max_iters, time_limit=args.time_limit
+            solver=args.solver, max_iters=args.max_iters, time_limit=args.time_limit, guards=not args.no_guards
         )
-        if args.no_guards:
-            settings = dataclasses.replace(settings, guards=GuardSettings(enabled=False))
         callback, viewer = None, None
         if args.meshcat or args.html:
             from sipcc_drake.viz import FrameRecorder, GraspViewer

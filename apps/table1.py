@@ -17,7 +17,6 @@ Exit status: 0 every row converged and passed the checker, 1 otherwise,
 from __future__ import annotations
 
 import argparse
-import dataclasses
 import datetime
 import json
 import logging
@@ -31,7 +30,6 @@ from apps._common import emit, write_json
 from sipcc_drake.errors import InputError, SipccError
 from sipcc_drake.grasp.case import GraspCase, grasp_sidecar_path, prepare_case
 from sipcc_drake.grasp.restarts import RestartSettings, solve_grasp_with_restarts
-from sipcc_drake.sipcc import GuardSettings
 
 REPO = Path(__file__).resolve().parents[1]
 CASES_FILE = Path(__file__).resolve().with_name("table1_cases.json")
@@ -142,9 +140,8 @@ def run_case(
             solver=solver,
             max_iters=max_iters if max_iters is not None else row.get("max_iters"),
             time_limit=time_limit if time_limit is not None else row.get("time_limit"),
+            guards=guards,
         )
-        if not guards:
-            settings = dataclasses.replace(settings, guards=GuardSettings(enabled=False))
         restart = RestartSettings(max_restarts=restarts, seed=case.seed)
         result = solve_grasp_with_restarts(
             inputs.setup, inputs.q_start, restart=restart, oracle=row["oracle"], settings=settings

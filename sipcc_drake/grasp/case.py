@@ -55,8 +55,11 @@ class PreparedCase:
         return dataclasses.asdict(self.case)
 
     def solver_settings(self, *, solver: str = "snopt", max_iters: int | None = None,
-                        time_limit: float | None = None) -> SipccSettings:
-        """The default solver settings, then the robot's ``solver_overrides``, then the given arguments."""
+                        time_limit: float | None = None, guards: bool = True) -> SipccSettings:
+        """The default solver settings, then the robot's ``solver_overrides``, then the given arguments.
+
+        guards False: no guard points in the MPCCs, as in the paper (``--no-guards``).
+        """
         base = apply_overrides(
             default_grasp_solver_settings(),
             self.robot_defaults.get("solver_overrides", {}),
@@ -72,7 +75,10 @@ class PreparedCase:
                 raise InputError(f"--time-limit must be > 0 seconds, got {time_limit}")
             termination = dataclasses.replace(termination, time_limit_s=float(time_limit))
         mpcc = dataclasses.replace(base.mpcc, solver=solver)
-        return dataclasses.replace(base, termination=termination, mpcc=mpcc)
+        base = dataclasses.replace(base, termination=termination, mpcc=mpcc)
+        if not guards:
+            base = dataclasses.replace(base, guards=dataclasses.replace(base.guards, enabled=False))
+        return base
 
 
 def apply_overrides(settings, overrides: dict, where: str):
