@@ -1,0 +1,78 @@
+"""Settings of the physics hold check: test durations and limits, and each engine's knobs."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+
+@dataclass(frozen=True)
+class HoldSettings:
+    """What the hold check simulates and what it calls a hold (SI units).
+
+    Shared by every engine (the MuJoCo engine reads the common fields and its own ``mujoco_*``
+    fields, the Drake engine its ``drake_*`` fields).
+
+    Settle test (from the result's pose, the object free under gravity, the robot holding q):
+    settle_duration_s: simulated time of the settle, s (issue 13: 2 s).
+    settle_translation_limit_m: the object's centre of mass may move less than this over the
+        settle, m (5 mm).
+    settle_rotation_limit_deg: the object may turn less than this over the settle, degrees (5).
+    drift_window_s: the drift is the motion over the last this-many seconds of the settle, s
+        (0.5): a slow creep that has not yet crossed the limits shows there.
+
+    Push test (each push starts from the settled state, not from the previous push's end):
+    push_scale: push force as a fraction of the object's weight m*|g| (0.5), applied at the
+        centre of mass along +x, -x, +y, -y, +z, -z of the world in turn.
+    push_duration_s: simulated time of each push, s (1 s).
+    push_translation_limit_m: motion limit of the centre of mass during a push, m (2 cm).
+    push_rotation_limit_deg: rotation limit during a push, degrees (15).
+
+    time_step_s: the discrete plant's time step, s (1 ms: SAP's joint PD is stable there with
+        the gains below).
+
+    Robot hold (both engines):
+    joint_stiffness: proportional gain of each joint's position hold, N*m/rad (N/m for a
+        prismatic joint). Stiff enough that the feed-forward torques of a few N*m deflect a
+        joint by about 1e-4 rad.
+    joint_damping: derivative gain of each joint's hold, N*m*s/rad.
+    contact_link_distance_m: only robot links whose collision mesh comes within this distance
+        of the object (at the result's pose) get contact geometry, m; the others cannot touch
+        the object during a hold that passes (a hold moving more than this has failed anyway).
+
+    Drake engine (sipcc_drake/physics/drake_engine.py):
+    drake_hydroelastic_modulus_pa: hydroelastic modulus of the compliant robot links, Pa (1e7:
+        a stiff rubber pad; at 10 N over 1 cm^2 it sinks about 0.1 mm).
+    drake_hunt_crossley_dissipation_s_per_m: Hunt-Crossley dissipation of the links, s/m.
+    drake_link_resolution_hint_m: resolution hint of the links' compliant tetrahedral meshes, m
+        (for a Convex, Drake builds its pressure field from the hull and ignores the hint; it
+        matters for a non-convex link given as a compliant mesh).
+    drake_object_resolution_hint_m: resolution hint of the object's rigid hydroelastic
+        representation, m (used when the object is a primitive; a Mesh is used as it is).
+    drake_margin_m: hydroelastic margin of the compliant links, m (0: contact only on overlap).
+    drake_sap_near_rigid_threshold: SAP's near-rigid threshold (Drake's default 1.0).
+    drake_use_convex_links: True: each link's collision geometry is the convex hull of its mesh
+        (Drake Convex, compliant); False: a compliant tetrahedral mesh of the link as it is
+        (slower; for links far from convex).
+    drake_record_dt_s: sample period of the trajectory kept for the HTML replay, s.
+    """
+
+    settle_duration_s: float = 2.0
+    settle_translation_limit_m: float = 5e-3
+    settle_rotation_limit_deg: float = 5.0
+    drift_window_s: float = 0.5
+    push_scale: float = 0.5
+    push_duration_s: float = 1.0
+    push_translation_limit_m: float = 0.02
+    push_rotation_limit_deg: float = 15.0
+    time_step_s: float = 1e-3
+    joint_stiffness: float = 1e4
+    joint_damping: float = 50.0
+    contact_link_distance_m: float = 0.02
+    drake_hydroelastic_modulus_pa: float = 1e7
+    drake_hunt_crossley_dissipation_s_per_m: float = 5.0
+    drake_link_resolution_hint_m: float = 0.01
+    drake_object_resolution_hint_m: float = 0.005
+    drake_margin_m: float = 0.0
+    drake_sap_near_rigid_threshold: float = 1.0
+    drake_use_convex_links: bool = True
+    drake_record_dt_s: float = 0.02
