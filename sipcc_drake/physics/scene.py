@@ -282,3 +282,51 @@ def _rotation_from_quaternion(wxyz: np.ndarray, where: str) -> np.ndarray:
         [2 * (x * y + w * z), 1 - 2 * (x * x + z * z), 2 * (y * z - w * x)],
         [2 * (x * z - w * y), 2 * (y * z + w * x), 1 - 2 * (x * x + y * y)],
     ])
+
+
+def links_near_object(scene: HoldScene, distance_m: float, samples_per_link: int = 2000) -> list[HoldLink]:
+    """The robot's links whose posed mesh comes within distance_m of the posed object mesh.
+
+    A link carrying one of the result's contact forces is always kept. Distance is measured from
+    the link's vertices and an even surface sample (samples_per_link points, seed 0) to the
+    object's surface, and from the object's vertices to the link's surface; exact to the sample's
+    spacing, which is enough for a margin of centimetres. Returns the links in scene order.
+    """
+    import igl
+    import trimesh
+
+    if scene.robot is None:
+        return []
+    loaded = set(contact.link for contact in scene.robot.contacts)
+    obj_mesh = _posed_mesh(scene.object.mesh_path, scene.object.X_WO, "object.mesh")
+    V_obj = np.ascontiguousarray(obj_mesh.vertices, dtype=float)
+    F_obj = np.ascontiguousarray(obj_mesh.faces, dtype=np.int64)
+    unsigned = igl.SignedDistanceType.SIGNED_DISTANCE_TYPE_UNSIGNED
+    near = []
+    for link in scene.robot.links:
+        if link.name in loaded:
+            near.append(link)
+            continue
+        mesh = _posed_mesh(link.mesh_path, link.X_WL, f"links[{link.name}].mesh")
+        lo, hi = mesh.bounds
+        olo, ohi = obj_mesh.bounds
+        if np.any(lo - distance_m > ohi) or np.any(olo - distance_m > hi):
+            continue  # bounding boxes apart by more than the margin
+        points = np.vstack([mesh.vertices, trimesh.sample.sample_surface_even(mesh, samples_per_link, seed=0)[0]])
+        d_link, _, _, _ = igl.signed_distance(np.ascontiguousarray(points, dtype=float), V_obj, F_obj, unsigned)
+        d_obj, _, _, _ = igl.signed_distance(V_obj, np.ascontiguousarray(mesh.vertices, dtype=float),
+                                             np.ascontiguousarray(mesh.faces, dtype=np.int64), unsigned)
+        if min(np.abs(d_link).min(), np.abs(d_obj).min()) <= distance_m:
+            near.append(link)
+    return near
+
+
+def _posed_mesh(path: Path, X_WF: np.ndarray, field_name: str):
+    import trimesh
+
+    try:
+        mesh = trimesh.load(str(path), force="mesh", process=True)
+    except Exception as e:  # trimesh raises many kinds
+        raise InputError(f"{field_name}: cannot read {path}: {e}") from e
+    mesh.apply_transform(X_WF)
+    return mesh
