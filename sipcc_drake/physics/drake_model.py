@@ -272,8 +272,8 @@ def _stripped_urdf(urdf: Path, *, keep_visuals: bool) -> tuple[str, str]:
         root.remove(element)
     for mesh in root.iter("mesh"):
         name = mesh.get("filename", "")
-        if name and "://" not in name and not Path(name).is_absolute():
-            mesh.set("filename", str((urdf.parent / name).resolve()))
+        if name and "://" not in name:  # a string model needs URIs: file:// for a plain path
+            mesh.set("filename", (urdf.parent / name).resolve().as_uri())
     children = {joint.find("child").get("link") for joint in root.findall("joint") if joint.find("child") is not None}
     roots = [link.get("name") for link in root.findall("link") if link.get("name") not in children]
     if len(roots) != 1:

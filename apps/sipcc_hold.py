@@ -1,0 +1,88 @@
+"""sipcc-hold: does a sipcc-grasp result hold in an independent physics simulation?
+
+The robot is welded at the result's base pose, its joints held at q by a stiff PD plus
+feed-forward torques that press with the result's contact forces; the object is free under
+gravity. Settle: 2 s, pass when the object's centre moves < 5 mm and it turns < 5 degrees.
+--push: then, from the settled state each time, a push of --push-scale times the weight at the
+centre of mass along +x, -x, +y, -y, +z, -z for 1 s each; pass < 2 cm and < 15 degrees.
+By default a control run without feed-forward (settle only) follows, which tells a cradle
+(holds without it) from a squeeze; --no-feed-forward judges the run without feed-forward and
+skips the control run. Settings: sipcc_drake/physics/settings.py; JSON: docs/hold_schema.md.
+
+Exit status: 0 held, 1 did not hold, 2 bad input.
+"""
+
+from __future__ import annotations
+
+import argparse
+import dataclasses
+import logging
+import sys
+from pathlib import Path
+
+from apps._common import drop_stdout, write_json
+from sipcc_drake.errors import SipccError
+from sipcc_drake.physics.hold import ENGINES, hold_check
+from sipcc_drake.physics.settings import HoldSettings
+
+
+def build_parser() -> argparse.ArgumentParser:
+    defaults = HoldSettings()
+    parser = argparse.ArgumentParser(prog="sipcc-hold", description=__doc__,
+                                     formatter_class=argparse.RawDescriptionHelpFormatter)
+    parser.add_argument("result", type=Path, help="a sipcc-grasp result JSON (docs/result_schema.md)")
+    parser.add_argument("--push", action="store_true", help="also push the settled object in six directions")
+    parser.add_argument("--push-scale", type=float, default=defaults.push_scale,
+                        help="push force as a fraction of the object's weight (default %(default)s)")
+    parser.add_argument("--engine", default="drake", choices=[*ENGINES, "both"],
+                        help="physics engine (default %(default)s; both: every engine, and where they disagree)")
+    parser.add_argument("--no-feed-forward", action="store_true",
+                        help="judge the PD hold alone (no feed-forward torques) and skip the control run")
+    parser.add_argument("--no-control", action="store_true",
+                        help="skip the control run (saves its time; the report then says no cradle/squeeze)")
+    parser.add_argument("--time-step", type=float, default=defaults.time_step_s,
+                        help="simulation time step, s (default %(default)s)")
+    parser.add_argument("--json", type=Path, help="write the hold report here (docs/hold_schema.md)")
+    parser.add_argument("--html", type=Path, help="write an HTML replay of the Drake run here (works offline)")
+    parser.add_argument("-v", "--verbose", action="count", default=0, help="-v: progress; -vv: debug")
+    return parser
+
+
+def main(argv: list[str] | None = None) -> int:
+    args = build_parser().parse_args(argv)
+    level = logging.WARNING if args.verbose == 0 else logging.INFO if args.verbose == 1 else logging.DEBUG
+    logging.basicConfig(level=level, format="%(levelname)s %(name)s: %(message)s")
+    if not args.push_scale >= 0.0:
+        print(f"sipcc-hold: error: --push-scale must be >= 0, got {args.push_scale}", file=sys.stderr)
+        return 2
+    if not args.time_step > 0.0:
+        print(f"sipcc-hold: error: --time-step must be > 0, got {args.time_step}", file=sys.stderr)
+        return 2
+    settings = dataclasses.replace(HoldSettings(), push_scale=args.push_scale, time_step_s=args.time_step)
+    try:
+        report = hold_check(args.result, settings, args.engine, feed_forward=not args.no_feed_forward,
+                            control=not (args.no_feed_forward or args.no_control), push=args.push,
+                            html_path=args.html)
+    except SipccError as e:
+        print(f"sipcc-hold: error: {' '.join(str(e).split())}", file=sys.stderr)
+        return 2
+    if args.json:
+        try:
+            write_json(report.to_json(), args.json)
+        except OSError as e:
+            print(f"sipcc-hold: error: cannot write {args.json}: {e}", file=sys.stderr)
+            return 2
+    try:
+        print("\n".join(report.summary_lines()))
+        if args.json:
+            print(f"report written to {args.json}")
+        if args.html:
+            print(f"HTML written to {args.html}")
+        sys.stdout.flush()
+    except BrokenPipeError:
+        drop_stdout()
+    return 0 if report.held else 1
+
+
+if __name__ == "__main__":
+    sys.exit(main())
