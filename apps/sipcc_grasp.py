@@ -60,6 +60,8 @@ def build_parser() -> argparse.ArgumentParser:
                         help="show the optimization live in Drake's Meshcat (prints its localhost URL)")
     parser.add_argument("--html", type=Path,
                         help="write a standalone HTML of the result (scrubbable iterations, final forces)")
+    parser.add_argument("--hold-check", action="store_true",
+                        help="then simulate the hold (sipcc-hold's default check, Drake) and add it as 'hold' to the JSON")
     parser.add_argument("-v", "--verbose", action="count", default=0, help="-v: a line per iteration; -vv: debug")
     return parser
 
@@ -113,6 +115,13 @@ def main(argv: list[str] | None = None) -> int:
         return 2
     data = result.to_json()
     data["settings"]["case"] = inputs.describe()
+    if args.hold_check:  # docs/hold_schema.md; a model the simulator cannot load is an error in the report
+        from sipcc_drake.physics import hold_check
+
+        try:
+            data["hold"] = hold_check(data).to_json()
+        except SipccError as e:
+            data["hold"] = {"error": str(e)}
     # the files first, so that a reader of stdout that goes away (`| head`) loses no result
     json_error = None
     if args.json:
@@ -126,6 +135,9 @@ def main(argv: list[str] | None = None) -> int:
         write_result_html(result, args.html, frames=viewer.frames)
     try:
         print_summary(data)
+        if "hold" in data:
+            hold = data["hold"]
+            print(f"hold check  {hold['error'] if 'error' in hold else 'held' if hold['held'] else 'did not hold'}")
         if args.json and json_error is None:
             print(f"result written to {args.json}")
         if args.html:

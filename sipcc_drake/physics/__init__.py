@@ -4,6 +4,8 @@ The engine contract (what every engine's ``run_hold`` takes and returns) is in
 sipcc_drake/physics/engine_contract.md.
 """
 
+from sipcc_drake.physics.hold import ENGINES, hold_check
+from sipcc_drake.physics.report import EngineRun, EngineVerdict, HoldReport, PushVerdict, SettleVerdict
 from sipcc_drake.physics.scene import (
     HoldContact,
     HoldLink,
@@ -16,6 +18,13 @@ from sipcc_drake.physics.scene import (
 from sipcc_drake.physics.settings import HoldSettings
 
 __all__ = [
+    "ENGINES",
+    "EngineRun",
+    "EngineVerdict",
+    "HoldReport",
+    "PushVerdict",
+    "SettleVerdict",
+    "hold_check",
     "HoldContact",
     "HoldLink",
     "HoldObject",

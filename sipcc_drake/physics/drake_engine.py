@@ -59,7 +59,7 @@ def run_hold(scene: HoldScene | dict, settings: HoldSettings, *, feed_forward: b
     on_simulator: None, or a callable (phase: str, simulator) -> None called before and after
     the run ("start", "end"), for recording.
     """
-    start = time.perf_counter()
+    start, cpu_start = time.perf_counter(), time.process_time()
     if isinstance(scene, dict):
         scene = scene_from_result(scene)
     model = build_hold_model(scene, settings, feed_forward=feed_forward, visualize=visualize)
@@ -157,7 +157,8 @@ def run_hold(scene: HoldScene | dict, settings: HoldSettings, *, feed_forward: b
         "pushes": pushes,
         "wall_time_s": wall,
         "notes": notes,
-        "timings": {"build_s": build_s, "settle_s": settle_s, "pushes_s": pushes_s},
+        "timings": {"build_s": build_s, "settle_s": settle_s, "pushes_s": pushes_s,
+                    "cpu_s": time.process_time() - cpu_start},
         "contact_links": list(model.contact_links),
         "model": {
             "time_step_s": settings.time_step_s,

@@ -1,0 +1,103 @@
+"""The sipcc-hold command line (apps/sipcc_hold.py) on a real coarse result, and its bad-input exits.
+
+Exit 0 held, 1 did not hold, 2 bad input with one error line naming the problem and no traceback.
+"""
+
+from __future__ import annotations
+
+import importlib.util
+import json
+
+import pytest
+
+from apps.sipcc_hold import main
+
+
+@pytest.fixture
+def cli(capsys):
+    def run(*argv):
+        try:
+            code = main([str(a) for a in argv])
+        except SystemExit as e:  # argparse errors
+            code = e.code
+        out, err = capsys.readouterr()
+        return code, out, err
+
+    return run
+
+
+def assert_clean_error(code, err, *words):
+    """Exit 2 with one error line naming the problem, and no traceback."""
+    assert code == 2, err
+    assert "Traceback" not in err
+    lines = [line for line in err.strip().splitlines() if "error" in line]
+    assert len(lines) == 1, err
+    assert all(w.lower() in lines[0].lower() for w in words), lines[0]
+
+
+def test_cli_on_a_real_result_writes_the_documented_report(cli, coarse_result, tmp_path):
+    """The exit code follows the report's verdict; the JSON has both runs with the contract's fields (hold_schema.md)."""
+    path, _ = coarse_result
+    out_json, out_html = tmp_path / "hold.json", tmp_path / "hold.html"
+    code, out, err = cli(path, "--json", out_json, "--html", out_html)
+    report = json.loads(out_json.read_text())
+    assert code == (0 if report["held"] else 1), err
+    assert report["schema_version"] == 1 and report["object"] == "sphere" and report["robot"] == "gripper"
+    drake = report["engines"]["drake"]
+    assert [run["feed_forward"] for run in drake["runs"]] == [True, False]
+    assert drake["kind"] in ("cradle", "squeeze", "falls", "pushed_out")
+    for run in drake["runs"]:
+        assert run["engine"] == "drake" and run["pushes"] == []
+        assert set(run["settle"]) >= {"passed", "translation_m", "rotation_deg", "drift_translation_m",
+                                      "drift_rotation_deg", "duration_s"}
+    assert report["settings"]["settle_duration_s"] == 2.0
+    assert ("HELD" if report["held"] else "DID NOT HOLD") in out
+    assert out_html.stat().st_size > 100_000 and "<html" in out_html.read_text()[:2000].lower()
+
+
+def test_cli_no_feed_forward_runs_only_the_pd_hold(cli, coarse_result, tmp_path):
+    """--no-feed-forward judges the PD hold alone, without a control run."""
+    path, _ = coarse_result
+    out_json = tmp_path / "hold.json"
+    code, _, err = cli(path, "--no-feed-forward", "--json", out_json)
+    report = json.loads(out_json.read_text())
+    assert code in (0, 1), err
+    runs = report["engines"]["drake"]["runs"]
+    assert [run["feed_forward"] for run in runs] == [False] and report["engines"]["drake"]["kind"] is None
+
+
+def test_cli_bad_inputs(cli, coarse_result, tmp_path):
+    """A missing file, a broken result, a bad option value: exit 2, one line naming it."""
+    path, data = coarse_result
+    assert_clean_error(*cli(tmp_path / "missing.json")[::2], "missing.json")
+    (tmp_path / "bad.json").write_text("{")
+    assert_clean_error(*cli(tmp_path / "bad.json")[::2], "bad.json", "JSON")
+    broken = dict(data, object={k: v for k, v in data["object"].items() if k != "mass"})
+    (tmp_path / "broken.json").write_text(json.dumps(broken))
+    assert_clean_error(*cli(tmp_path / "broken.json")[::2], "object.mass")
+    assert_clean_error(*cli(path, "--push-scale", "-1")[::2], "--push-scale")
+    assert_clean_error(*cli(path, "--time-step", "0")[::2], "--time-step")
+    code, _, err = cli(path, "--engine", "bullet")
+    assert code == 2 and "bullet" in err
+
+
+@pytest.mark.skipif(importlib.util.find_spec("sipcc_drake.physics.mujoco_engine") is not None,
+                    reason="the MuJoCo engine is installed here")
+def test_cli_missing_engine_is_bad_input(cli, coarse_result):
+    """Asking for an engine whose module is not there is exit 2 naming it."""
+    path, _ = coarse_result
+    assert_clean_error(*cli(path, "--engine", "mujoco")[::2], "mujoco", "not available")
+
+
+def test_grasp_cli_hold_check_adds_the_report(coarse_result, tmp_path, monkeypatch, capsys):
+    """sipcc-grasp --hold-check writes the hold report under 'hold' in its result JSON."""
+    from apps.sipcc_grasp import main as grasp_main
+
+    monkeypatch.setenv("SIPCC_DRAKE_CACHE", str(coarse_result[0].parent / "cache"))  # warm from the fixture
+    out = tmp_path / "r.json"
+    code = grasp_main(["--object", "sphere", "--start", "close", "--cloud-res", "3e-3", "--sdf-res", "3e-3",
+                       "--max-iters", "3", "--restarts", "0", "--json", str(out), "--hold-check"])
+    assert code in (0, 1)
+    hold = json.loads(out.read_text())["hold"]
+    assert hold["schema_version"] == 1 and "drake" in hold["engines"]
+    assert "hold check" in capsys.readouterr().out
