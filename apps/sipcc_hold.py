@@ -1,4 +1,4 @@
-"""sipcc-hold: does a sipcc-grasp result hold in an independent physics simulation?
+"""sipcc-hold: check that a sipcc-grasp result holds in an independent physics simulation.
 
 The robot is welded at the result's base pose, its joints held at q by a stiff PD plus
 feed-forward torques that press with the result's contact forces; the object is free under
@@ -27,28 +27,51 @@ from sipcc_drake.physics.settings import HoldSettings
 
 
 def build_parser() -> argparse.ArgumentParser:
+    """Make the command line's parser, its defaults from HoldSettings."""
     defaults = HoldSettings()
-    parser = argparse.ArgumentParser(prog="sipcc-hold", description=__doc__,
-                                     formatter_class=argparse.RawDescriptionHelpFormatter)
+    parser = argparse.ArgumentParser(
+        prog="sipcc-hold", description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter
+    )
     parser.add_argument("result", type=Path, help="a sipcc-grasp result JSON (docs/result_schema.md)")
     parser.add_argument("--push", action="store_true", help="also push the settled object in six directions")
-    parser.add_argument("--push-scale", type=float, default=defaults.push_scale,
-                        help="push force as a fraction of the object's weight (default %(default)s)")
-    parser.add_argument("--engine", default="drake", choices=[*ENGINES, "both"],
-                        help="physics engine (default %(default)s; both: every engine, and where they disagree)")
-    parser.add_argument("--no-feed-forward", action="store_true",
-                        help="judge the PD hold alone (no feed-forward torques) and skip the control run")
-    parser.add_argument("--no-control", action="store_true",
-                        help="skip the control run (saves its time; the report then says no cradle/squeeze)")
-    parser.add_argument("--time-step", type=float, default=defaults.time_step_s,
-                        help="simulation time step, s (default %(default)s)")
+    parser.add_argument(
+        "--push-scale",
+        type=float,
+        default=defaults.push_scale,
+        help="push force as a fraction of the object's weight (default %(default)s)",
+    )
+    parser.add_argument(
+        "--engine",
+        default="drake",
+        choices=[*ENGINES, "both"],
+        help="physics engine (default %(default)s; both: every engine, and where they disagree)",
+    )
+    parser.add_argument(
+        "--no-feed-forward",
+        action="store_true",
+        help="judge the PD hold alone (no feed-forward torques) and skip the control run",
+    )
+    parser.add_argument(
+        "--no-control",
+        action="store_true",
+        help="skip the control run (saves its time; the report then says no cradle/squeeze)",
+    )
+    parser.add_argument(
+        "--time-step",
+        type=float,
+        default=defaults.time_step_s,
+        help="simulation time step, s (default %(default)s)",
+    )
     parser.add_argument("--json", type=Path, help="write the hold report here (docs/hold_schema.md)")
-    parser.add_argument("--html", type=Path, help="write an HTML replay of the Drake run here (works offline)")
+    parser.add_argument(
+        "--html", type=Path, help="write an HTML replay of the Drake run here (works offline)"
+    )
     parser.add_argument("-v", "--verbose", action="count", default=0, help="-v: progress; -vv: debug")
     return parser
 
 
 def main(argv: list[str] | None = None) -> int:
+    """Run the hold check of one result; return the exit status."""
     args = build_parser().parse_args(argv)
     level = logging.WARNING if args.verbose == 0 else logging.INFO if args.verbose == 1 else logging.DEBUG
     logging.basicConfig(level=level, format="%(levelname)s %(name)s: %(message)s")
@@ -60,9 +83,15 @@ def main(argv: list[str] | None = None) -> int:
         return 2
     settings = dataclasses.replace(HoldSettings(), push_scale=args.push_scale, time_step_s=args.time_step)
     try:
-        report = hold_check(args.result, settings, args.engine, feed_forward=not args.no_feed_forward,
-                            control=not (args.no_feed_forward or args.no_control), push=args.push,
-                            html_path=args.html)
+        report = hold_check(
+            args.result,
+            settings,
+            args.engine,
+            feed_forward=not args.no_feed_forward,
+            control=not (args.no_feed_forward or args.no_control),
+            push=args.push,
+            html_path=args.html,
+        )
     except SipccError as e:
         print(f"sipcc-hold: error: {' '.join(str(e).split())}", file=sys.stderr)
         return 2

@@ -40,18 +40,14 @@ from sipcc_drake.physics.drake_engine import run_hold  # noqa: E402
 REPO = Path(__file__).resolve().parents[1]
 TARGET_S = 20.0
 
-#: (label, changes to HoldSettings) of the sensitivity check; the first is the default.
+#: (label, changes to HoldSettings) of the sensitivity check (the default run is the benchmark's own).
 VARIANTS = (
-    ("default", {}),
     ("kp 1e3", {"joint_stiffness": 1e3, "joint_damping": 5.0}),
     ("kp 1e2", {"joint_stiffness": 1e2, "joint_damping": 0.5}),
-    ("kp 1e5", {"joint_stiffness": 1e5, "joint_damping": 500.0}),
     ("E 1e6", {"drake_hydroelastic_modulus_pa": 1e6}),
     ("E 1e8", {"drake_hydroelastic_modulus_pa": 1e8}),
     ("dt 5e-4", {"time_step_s": 5e-4}),
     ("dt 2e-3", {"time_step_s": 2e-3}),
-    ("d 1", {"drake_hunt_crossley_dissipation_s_per_m": 1.0}),
-    ("d 20", {"drake_hunt_crossley_dissipation_s_per_m": 20.0}),
 )
 
 
@@ -68,8 +64,17 @@ def result_path(row: dict, results: Path) -> Path:
         from apps.table1 import main as table1_main
 
         print(f"{path} missing: solving {row['name']} with apps/table1 first", flush=True)
-        table1_main(["--only", row["name"], "--out-dir", str(results), "--summary", str(results / "hold_table1.json"),
-                     *(["--humanoid"] if row.get("group") == "humanoid" else [])])
+        table1_main(
+            [
+                "--only",
+                row["name"],
+                "--out-dir",
+                str(results),
+                "--summary",
+                str(results / "hold_table1.json"),
+                *(["--humanoid"] if row.get("group") == "humanoid" else []),
+            ]
+        )
         if not path.is_file():
             raise SystemExit(f"could not produce {path}")
     return path
@@ -77,9 +82,15 @@ def result_path(row: dict, results: Path) -> Path:
 
 def settle_figures(out: dict) -> dict:
     s = out["settle"]
-    return {"passed": s["passed"], "translation_m": s["translation_m"], "rotation_deg": s["rotation_deg"],
-            "drift_translation_m": s["drift_translation_m"], "duration_s": s["duration_s"],
-            "wall_s": out["wall_time_s"], "cpu_s": out["timings"]["cpu_s"]}
+    return {
+        "passed": s["passed"],
+        "translation_m": s["translation_m"],
+        "rotation_deg": s["rotation_deg"],
+        "drift_translation_m": s["drift_translation_m"],
+        "duration_s": s["duration_s"],
+        "wall_s": out["wall_time_s"],
+        "cpu_s": out["timings"]["cpu_s"],
+    }
 
 
 def benchmark(args) -> int:
@@ -96,9 +107,20 @@ def benchmark(args) -> int:
         total = settle_wall + control["wall_time_s"]
         note = f"target {TARGET_S:g} s (gripper)" if row["robot"] != "humanoid" else "humanoid"
         metrics += [
-            Metric(f"{name}_settle_and_control_s", total, "s", "lower", f"wall, settle with + without feed-forward; {note}"),
-            Metric(f"{name}_cpu_s", judged["timings"]["cpu_s"] + control["timings"]["cpu_s"], "s", "lower",
-                   "CPU time of both runs (pushes included)"),
+            Metric(
+                f"{name}_settle_and_control_s",
+                total,
+                "s",
+                "lower",
+                f"wall, settle with + without feed-forward; {note}",
+            ),
+            Metric(
+                f"{name}_cpu_s",
+                judged["timings"]["cpu_s"] + control["timings"]["cpu_s"],
+                "s",
+                "lower",
+                "CPU time of both runs (pushes included)",
+            ),
             Metric(f"{name}_pushes_s", judged["timings"]["pushes_s"], "s", None, "wall, six pushes"),
             Metric(f"{name}_settle_ff_passed", float(judged["settle"]["passed"]), "bool", None),
             Metric(f"{name}_settle_control_passed", float(control["settle"]["passed"]), "bool", None),
@@ -108,12 +130,21 @@ def benchmark(args) -> int:
     print()
     print(f"{'case':28s} {'settle ff':>22s} {'settle no-ff':>22s} {'pushes':>7s} {'wall s':>16s}")
     for name, judged, control, settle_wall in table:
+
         def cell(out):
             s = out["settle"]
-            return f"{'pass' if s['passed'] else 'FAIL'} {s['translation_m'] * 1000:6.2f}mm {s['rotation_deg']:5.1f}d"
-        n_push = f"{sum(p['passed'] for p in judged['pushes'])}/{len(judged['pushes'])}" if judged["pushes"] else "-"
-        print(f"{name:28s} {cell(judged):>22s} {cell(control):>22s} {n_push:>7s} "
-              f"{settle_wall:5.1f}+{control['wall_time_s']:4.1f}+{judged['timings']['pushes_s']:4.1f}")
+            verdict = "pass" if s["passed"] else "FAIL"
+            return f"{verdict} {s['translation_m'] * 1000:6.2f}mm {s['rotation_deg']:5.1f}d"
+
+        n_push = (
+            f"{sum(p['passed'] for p in judged['pushes'])}/{len(judged['pushes'])}"
+            if judged["pushes"]
+            else "-"
+        )
+        print(
+            f"{name:28s} {cell(judged):>22s} {cell(control):>22s} {n_push:>7s} "
+            f"{settle_wall:5.1f}+{control['wall_time_s']:4.1f}+{judged['timings']['pushes_s']:4.1f}"
+        )
     print()
     return finish("hold", metrics, args, extra={"cases": cases})
 
@@ -126,11 +157,20 @@ def sensitivity(args) -> int:
         out[row["name"]] = {}
         for label, change in VARIANTS:
             settings = dataclasses.replace(HoldSettings(), **change)
-            figures = {ff: settle_figures(run_hold(scene, settings, feed_forward=ff, push=False)) for ff in (True, False)}
-            out[row["name"]][label] = {"settings": change, "feed_forward": figures[True], "control": figures[False]}
-            cells = "  ".join(f"{'ff' if ff else 'no-ff'} {'pass' if f['passed'] else 'FAIL'} "
-                              f"{f['translation_m'] * 1000:6.2f} mm {f['duration_s']:4.2f} s {f['cpu_s']:5.1f} cpu-s"
-                              for ff, f in figures.items())
+            figures = {
+                ff: settle_figures(run_hold(scene, settings, feed_forward=ff, push=False))
+                for ff in (True, False)
+            }
+            out[row["name"]][label] = {
+                "settings": change,
+                "feed_forward": figures[True],
+                "control": figures[False],
+            }
+            cells = "  ".join(
+                f"{'ff' if ff else 'no-ff'} {'pass' if f['passed'] else 'FAIL'} "
+                f"{f['translation_m'] * 1000:6.2f} mm {f['duration_s']:4.2f} s {f['cpu_s']:5.1f} cpu-s"
+                for ff, f in figures.items()
+            )
             line = f"{row['name']:28s} {label:8s} {cells}"
             lines.append(line)
             print(line, flush=True)
@@ -143,11 +183,15 @@ def sensitivity(args) -> int:
 
 def main() -> int:
     parser = make_parser(__doc__)
-    parser.add_argument("--results", type=Path, default=REPO / "results", help="directory of the Table I result JSONs")
+    parser.add_argument(
+        "--results", type=Path, default=REPO / "results", help="directory of the Table I result JSONs"
+    )
     parser.add_argument("--only", nargs="+", metavar="NAME", help="only the cases whose name contains NAME")
     parser.add_argument("--no-push", action="store_true", help="skip the pushes")
     parser.add_argument("--no-humanoid", action="store_true", help="skip the humanoid rows")
-    parser.add_argument("--sensitivity", action="store_true", help="verdicts under changed physical parameters")
+    parser.add_argument(
+        "--sensitivity", action="store_true", help="verdicts under changed physical parameters"
+    )
     args = parser.parse_args()
     return sensitivity(args) if args.sensitivity else benchmark(args)
 

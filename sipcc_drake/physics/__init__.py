@@ -1,4 +1,4 @@
-"""Physics hold check: does a grasp result hold in an independent simulation (issue 13)?
+"""Physics hold check: whether a grasp result holds in an independent simulation (issue 13).
 
 The engine contract (what every engine's ``run_hold`` takes and returns) is in
 sipcc_drake/physics/engine_contract.md.

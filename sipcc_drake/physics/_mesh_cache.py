@@ -12,7 +12,7 @@ from sipcc_drake.geometry._cache import default_cache_dir
 
 
 def obj_copy(path: Path) -> Path:
-    """An .obj with the mesh of path (any format trimesh reads), converted once and cached by content."""
+    """Return an .obj with the mesh of path (any format trimesh reads), converted once, cached by content."""
     import trimesh
 
     path = Path(path)

@@ -30,8 +30,14 @@ SAMPLE_PERIOD_S = 0.01
 TRACE_PERIOD_S = 0.05
 
 #: Push directions, in order (engine_contract.md).
-PUSH_DIRECTIONS = (("+x", (1, 0, 0)), ("-x", (-1, 0, 0)), ("+y", (0, 1, 0)), ("-y", (0, -1, 0)),
-                   ("+z", (0, 0, 1)), ("-z", (0, 0, -1)))
+PUSH_DIRECTIONS = (
+    ("+x", (1, 0, 0)),
+    ("-x", (-1, 0, 0)),
+    ("+y", (0, 1, 0)),
+    ("-y", (0, -1, 0)),
+    ("+z", (0, 0, 1)),
+    ("-z", (0, 0, -1)),
+)
 
 
 @dataclass
@@ -51,8 +57,15 @@ class PhaseMotion:
     trace: list
 
 
-def run_hold(scene: HoldScene | dict, settings: HoldSettings, *, feed_forward: bool, push: bool,
-             visualize=None, on_simulator=None) -> dict:
+def run_hold(
+    scene: HoldScene | dict,
+    settings: HoldSettings,
+    *,
+    feed_forward: bool,
+    push: bool,
+    visualize=None,
+    on_simulator=None,
+) -> dict:
     """Simulate the hold of scene with Drake and return the contract's dict (engine_contract.md).
 
     visualize: see build_hold_model (the HTML replay adds a Meshcat visualizer through it).
@@ -86,17 +99,28 @@ def run_hold(scene: HoldScene | dict, settings: HoldSettings, *, feed_forward: b
     build_s = time.perf_counter() - start
 
     t0 = time.perf_counter()
-    settle = _run_phase(simulator, model, obj.com_O, settings.settle_duration_s,
-                        settings.settle_translation_limit_m * LOST_FACTOR, settings.drift_window_s)
+    settle = _run_phase(
+        simulator,
+        model,
+        obj.com_O,
+        settings.settle_duration_s,
+        settings.settle_translation_limit_m * LOST_FACTOR,
+        settings.drift_window_s,
+    )
     settle_s = time.perf_counter() - t0
-    settle_passed = (settle.failure is None and settle.translation_m < settings.settle_translation_limit_m
-                     and settle.rotation_deg < settings.settle_rotation_limit_deg)
+    settle_passed = (
+        settle.failure is None
+        and settle.translation_m < settings.settle_translation_limit_m
+        and settle.rotation_deg < settings.settle_rotation_limit_deg
+    )
     if settle.lost:
-        notes.append(f"settle stopped at {settle.duration_s:.3f} s: the object moved more than "
-                     f"{LOST_FACTOR:g} x the translation limit")
+        notes.append(
+            f"settle stopped at {settle.duration_s:.3f} s: the object moved more than "
+            f"{LOST_FACTOR:g} x the translation limit"
+        )
     if settle.failure:
         notes.append(f"settle: simulation failed: {settle.failure}")
-    contact_force = _contact_force_on_object(model, plant_context)
+    contact_force, contact_by_link = _contact_forces_on_object(model, plant_context)
     settle_record = {
         "passed": bool(settle_passed),
         "translation_m": settle.translation_m,
@@ -107,6 +131,7 @@ def run_hold(scene: HoldScene | dict, settings: HoldSettings, *, feed_forward: b
         "max_translation_m": settle.max_translation_m,
         "max_rotation_deg": settle.max_rotation_deg,
         "contact_force_N": contact_force.tolist(),
+        "contact_force_by_link_N": contact_by_link,
         "trace": settle.trace,
     }
 
@@ -127,29 +152,46 @@ def run_hold(scene: HoldScene | dict, settings: HoldSettings, *, feed_forward: b
             applied.F_Bq_W = SpatialForce(np.zeros(3), force)
             force_port.FixValue(plant_context, [applied])
             simulator.Initialize()
-            motion = _run_phase(simulator, model, obj.com_O, settings.push_duration_s,
-                                settings.push_translation_limit_m * LOST_FACTOR, 0.0)
-            passed = (motion.failure is None and motion.max_translation_m < settings.push_translation_limit_m
-                      and motion.max_rotation_deg < settings.push_rotation_limit_deg)
+            motion = _run_phase(
+                simulator,
+                model,
+                obj.com_O,
+                settings.push_duration_s,
+                settings.push_translation_limit_m * LOST_FACTOR,
+                0.0,
+            )
+            passed = (
+                motion.failure is None
+                and motion.max_translation_m < settings.push_translation_limit_m
+                and motion.max_rotation_deg < settings.push_rotation_limit_deg
+            )
             if motion.failure:
                 notes.append(f"push {name}: simulation failed: {motion.failure}")
-            pushes.append({
-                "direction": name,
-                "force_N": force.tolist(),
-                "passed": bool(passed),
-                "translation_m": motion.max_translation_m,
-                "rotation_deg": motion.max_rotation_deg,
-                "end_translation_m": motion.translation_m,
-                "end_rotation_deg": motion.rotation_deg,
-                "duration_s": motion.duration_s,
-            })
+            pushes.append(
+                {
+                    "direction": name,
+                    "force_N": force.tolist(),
+                    "passed": bool(passed),
+                    "translation_m": motion.max_translation_m,
+                    "rotation_deg": motion.max_rotation_deg,
+                    "end_translation_m": motion.translation_m,
+                    "end_rotation_deg": motion.rotation_deg,
+                    "duration_s": motion.duration_s,
+                }
+            )
         force_port.FixValue(plant_context, [])
     pushes_s = time.perf_counter() - t0
     if on_simulator is not None:
         on_simulator("end", simulator)
     wall = time.perf_counter() - start
-    logger.info("drake hold (feed_forward=%s): settle %s (%.2g m, %.2g deg) in %.1f s wall",
-                feed_forward, "held" if settle_passed else "failed", settle.translation_m, settle.rotation_deg, wall)
+    logger.info(
+        "drake hold (feed_forward=%s): settle %s (%.2g m, %.2g deg) in %.1f s wall",
+        feed_forward,
+        "held" if settle_passed else "failed",
+        settle.translation_m,
+        settle.rotation_deg,
+        wall,
+    )
     return {
         "engine": ENGINE,
         "feed_forward": bool(feed_forward),
@@ -157,9 +199,14 @@ def run_hold(scene: HoldScene | dict, settings: HoldSettings, *, feed_forward: b
         "pushes": pushes,
         "wall_time_s": wall,
         "notes": notes,
-        "timings": {"build_s": build_s, "settle_s": settle_s, "pushes_s": pushes_s,
-                    "cpu_s": time.process_time() - cpu_start},
+        "timings": {
+            "build_s": build_s,
+            "settle_s": settle_s,
+            "pushes_s": pushes_s,
+            "cpu_s": time.process_time() - cpu_start,
+        },
         "contact_links": list(model.contact_links),
+        "result_force_by_link_N": _result_forces_by_link(scene),
         "model": {
             "time_step_s": settings.time_step_s,
             "joint_stiffness": settings.joint_stiffness,
@@ -167,13 +214,21 @@ def run_hold(scene: HoldScene | dict, settings: HoldSettings, *, feed_forward: b
             "hydroelastic_modulus_pa": settings.drake_hydroelastic_modulus_pa,
             "hunt_crossley_dissipation_s_per_m": settings.drake_hunt_crossley_dissipation_s_per_m,
             "friction": scene.friction,
-            "max_feed_forward_torque": float(np.abs(model.u_feed_forward).max()) if model.u_feed_forward.size else 0.0,
+            "max_feed_forward_torque": float(np.abs(model.u_feed_forward).max())
+            if model.u_feed_forward.size
+            else 0.0,
         },
     }
 
 
-def _run_phase(simulator: Simulator, model: DrakeHoldModel, com_O: np.ndarray, duration: float,
-               lost_translation: float, drift_window: float) -> PhaseMotion:
+def _run_phase(
+    simulator: Simulator,
+    model: DrakeHoldModel,
+    com_O: np.ndarray,
+    duration: float,
+    lost_translation: float,
+    drift_window: float,
+) -> PhaseMotion:
     """Advance duration seconds, sampling the object's pose; stop early once it is lost."""
     plant = model.plant
     context = simulator.get_mutable_context()
@@ -227,25 +282,44 @@ def _run_phase(simulator: Simulator, model: DrakeHoldModel, com_O: np.ndarray, d
     )
 
 
-def _contact_force_on_object(model: DrakeHoldModel, plant_context) -> np.ndarray:
-    """Sum of the contact forces on the object at the current state, W, N (hydroelastic and point)."""
+def _contact_forces_on_object(model: DrakeHoldModel, plant_context) -> tuple[np.ndarray, dict]:
+    """Return the total contact force on the object now and its part from each link, W, N."""
     plant = model.plant
     results = plant.get_contact_results_output_port().Eval(plant_context)
     inspector = model.scene_graph.model_inspector()
     object_frame = plant.GetBodyFrameIdOrThrow(model.object_body.index())
-    total = np.zeros(3)
+    by_link: dict[str, np.ndarray] = {}
+
+    def add(link: str, force: np.ndarray) -> None:
+        by_link[link] = by_link.get(link, np.zeros(3)) + force
+
     for i in range(results.num_hydroelastic_contacts()):
         info = results.hydroelastic_contact_info(i)
         surface = info.contact_surface()
         f = info.F_Ac_W().translational()
         # F_Ac_W acts on the body of geometry M at the centroid; on N it is -F
-        on_m = inspector.GetFrameId(surface.id_M()) == object_frame
-        total += f if on_m else -f
+        frame_m, frame_n = inspector.GetFrameId(surface.id_M()), inspector.GetFrameId(surface.id_N())
+        if frame_m == object_frame:
+            add(plant.GetBodyFromFrameId(frame_n).name(), f)
+        elif frame_n == object_frame:
+            add(plant.GetBodyFromFrameId(frame_m).name(), -f)
     for i in range(results.num_point_pair_contacts()):
         info = results.point_pair_contact_info(i)
         f = info.contact_force()  # on body B
-        total += f if info.bodyB_index() == model.object_body.index() else -f
-    return total
+        if info.bodyB_index() == model.object_body.index():
+            add(plant.get_body(info.bodyA_index()).name(), f)
+        elif info.bodyA_index() == model.object_body.index():
+            add(plant.get_body(info.bodyB_index()).name(), -f)
+    total = sum(by_link.values(), np.zeros(3))
+    return total, {k: v.tolist() for k, v in sorted(by_link.items())}
+
+
+def _result_forces_by_link(scene: HoldScene) -> dict:
+    """Return the result's contact forces on the object summed per link, W, N."""
+    by_link: dict[str, np.ndarray] = {}
+    for contact in scene.robot.contacts if scene.robot is not None else ():
+        by_link[contact.link] = by_link.get(contact.link, np.zeros(3)) + np.asarray(contact.force_W, dtype=float)
+    return {k: v.tolist() for k, v in sorted(by_link.items())}
 
 
 def rotation_angle_deg(R_a: np.ndarray, R_b: np.ndarray) -> float:

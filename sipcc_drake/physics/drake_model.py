@@ -78,8 +78,9 @@ class DrakeHoldModel:
     notes: list[str] = field(default_factory=list)
 
 
-def build_hold_model(scene: HoldScene, settings: HoldSettings, *, feed_forward: bool,
-                     visualize=None) -> DrakeHoldModel:
+def build_hold_model(
+    scene: HoldScene, settings: HoldSettings, *, feed_forward: bool, visualize=None
+) -> DrakeHoldModel:
     """Build the diagram (engine_contract.md, steps 1 and 2).
 
     visualize: None, or a callable (builder, plant, scene_graph) -> None that adds a visualizer
@@ -91,8 +92,10 @@ def build_hold_model(scene: HoldScene, settings: HoldSettings, *, feed_forward: 
     if scene.robot is not None:
         urdf_text, root_link = _stripped_urdf(scene.robot.urdf, keep_visuals=visualize is not None)
         near = links_near_object(scene, settings.contact_link_distance_m)
-        notes.append(f"{len(near)} of {len(scene.robot.links)} candidate links given contact geometry "
-                     f"(within {settings.contact_link_distance_m * 1000:.0f} mm of the object or loaded)")
+        notes.append(
+            f"{len(near)} of {len(scene.robot.links)} candidate links given contact geometry "
+            f"(within {settings.contact_link_distance_m * 1000:.0f} mm of the object or loaded)"
+        )
         kinematics = _Kinematics(scene, urdf_text, root_link)
     builder = DiagramBuilder()
     config = MultibodyPlantConfig(
@@ -113,14 +116,19 @@ def build_hold_model(scene: HoldScene, settings: HoldSettings, *, feed_forward: 
             body = plant.GetBodyByName(link.name, robot_instance)
             X_BL = kinematics.X_WB(link.name).inverse().multiply(RigidTransform(link.X_WL))
             props = ProximityProperties()
-            AddContactMaterial(dissipation=settings.drake_hunt_crossley_dissipation_s_per_m, friction=friction,
-                               properties=props)
-            AddCompliantHydroelasticProperties(settings.drake_link_resolution_hint_m,
-                                               settings.drake_hydroelastic_modulus_pa, props)
+            AddContactMaterial(
+                dissipation=settings.drake_hunt_crossley_dissipation_s_per_m,
+                friction=friction,
+                properties=props,
+            )
+            AddCompliantHydroelasticProperties(
+                settings.drake_link_resolution_hint_m, settings.drake_hydroelastic_modulus_pa, props
+            )
             if settings.drake_margin_m > 0.0:
                 props.AddProperty("hydroelastic", "margin", settings.drake_margin_m)
-            plant.RegisterCollisionGeometry(body, X_BL, Convex(str(_drake_mesh_path(link.mesh_path))),
-                                            f"hold_{link.name}", props)
+            plant.RegisterCollisionGeometry(
+                body, X_BL, Convex(str(_drake_mesh_path(link.mesh_path))), f"hold_{link.name}", props
+            )
         actuated = _add_actuators(plant, robot_instance, settings)
     obj = scene.object
     inertia = SpatialInertia.MakeFromCentralInertia(
@@ -131,17 +139,28 @@ def build_hold_model(scene: HoldScene, settings: HoldSettings, *, feed_forward: 
     props = ProximityProperties()
     AddContactMaterial(friction=friction, properties=props)
     AddRigidHydroelasticProperties(settings.drake_object_resolution_hint_m, props)
-    plant.RegisterCollisionGeometry(body, RigidTransform(), Mesh(str(_drake_mesh_path(obj.mesh_path))),
-                                    "object", props)
+    plant.RegisterCollisionGeometry(
+        body, RigidTransform(), Mesh(str(_drake_mesh_path(obj.mesh_path))), "object", props
+    )
     if visualize is not None:
-        plant.RegisterVisualGeometry(body, RigidTransform(), Mesh(str(_drake_mesh_path(obj.mesh_path))),
-                                     "object_visual", np.array([0.55, 0.7, 0.95, 0.6]))
+        plant.RegisterVisualGeometry(
+            body,
+            RigidTransform(),
+            Mesh(str(_drake_mesh_path(obj.mesh_path))),
+            "object_visual",
+            np.array([0.55, 0.7, 0.95, 0.6]),
+        )
     if robot_instance is not None:
         robot_geometry = GeometrySet(
-            [g for b in plant.GetBodyIndices(robot_instance)
-             for g in plant.GetCollisionGeometriesForBody(plant.get_body(b))]
+            [
+                g
+                for b in plant.GetBodyIndices(robot_instance)
+                for g in plant.GetCollisionGeometriesForBody(plant.get_body(b))
+            ]
         )
-        scene_graph.collision_filter_manager().Apply(CollisionFilterDeclaration().ExcludeWithin(robot_geometry))
+        scene_graph.collision_filter_manager().Apply(
+            CollisionFilterDeclaration().ExcludeWithin(robot_geometry)
+        )
     plant.Finalize()
     if visualize is not None:
         visualize(builder, plant, scene_graph)
@@ -155,8 +174,9 @@ def build_hold_model(scene: HoldScene, settings: HoldSettings, *, feed_forward: 
         tau = kinematics.feed_forward_torques() if feed_forward else {}
         missing = sorted(set(scene.robot.joint_positions) - {j.name() for j in actuated})
         if missing:
-            raise InputError(f"{scene.source}: q names joints that {scene.robot.urdf} does not move: "
-                             f"{', '.join(missing)}")
+            raise InputError(
+                f"{scene.source}: q names joints that {scene.robot.urdf} does not move: {', '.join(missing)}"
+            )
         unset = [j.name() for j in actuated if j.name() not in scene.robot.joint_positions]
         if unset:
             notes.append(f"joints not in q held at 0: {', '.join(unset)}")
@@ -172,10 +192,22 @@ def build_hold_model(scene: HoldScene, settings: HoldSettings, *, feed_forward: 
         plant.SetPositions(sim_context, q)
         robot_positions = plant.GetPositions(sim_context, robot_instance)
         if feed_forward:
-            notes.append(f"feed-forward torques from {len(scene.robot.contacts)} contact forces: "
-                         f"max |tau| {np.abs(u_ff).max() if n_u else 0.0:.3g} N*m")
-    return DrakeHoldModel(diagram, plant, scene_graph, body, robot_instance, q_desired, u_ff,
-                          robot_positions, [link.name for link in near], notes)
+            notes.append(
+                f"feed-forward torques from {len(scene.robot.contacts)} contact forces: "
+                f"max |tau| {np.abs(u_ff).max() if n_u else 0.0:.3g} N*m"
+            )
+    return DrakeHoldModel(
+        diagram,
+        plant,
+        scene_graph,
+        body,
+        robot_instance,
+        q_desired,
+        u_ff,
+        robot_positions,
+        [link.name for link in near],
+        notes,
+    )
 
 
 def _actuator_index(plant: MultibodyPlant, joint):
@@ -203,8 +235,10 @@ def _add_actuators(plant: MultibodyPlant, instance, settings: HoldSettings) -> l
         if joint.num_velocities() == 0:
             continue
         if joint.num_velocities() != 1:
-            raise ModelError(f"robot.urdf: joint {joint.name()} has {joint.num_velocities()} degrees of freedom; "
-                             "the hold check holds 1-dof joints only")
+            raise ModelError(
+                f"robot.urdf: joint {joint.name()} has {joint.num_velocities()} degrees of freedom; "
+                "the hold check holds 1-dof joints only"
+            )
         actuator = plant.AddJointActuator(f"hold_{joint.name()}", joint, math.inf)
         actuator.set_controller_gains(PdControllerGains(p=settings.joint_stiffness, d=settings.joint_damping))
         joints.append(joint)
@@ -236,8 +270,9 @@ class _Kinematics:
         try:
             body = self.plant.GetBodyByName(link_name, self.instance)
         except RuntimeError as e:
-            raise InputError(f"{self.scene.source}: links[].name {link_name!r} is not a link of "
-                             f"{self.scene.robot.urdf}") from e
+            raise InputError(
+                f"{self.scene.source}: links[].name {link_name!r} is not a link of {self.scene.robot.urdf}"
+            ) from e
         return self.plant.EvalBodyPoseInWorld(self.context, body)
 
     def feed_forward_torques(self) -> dict[str, float]:
@@ -249,14 +284,18 @@ class _Kinematics:
             body = plant.GetBodyByName(contact.link, self.instance)
             X_WB = plant.EvalBodyPoseInWorld(self.context, body)
             p_BP = X_WB.inverse().multiply(np.asarray(contact.point_W, dtype=float))
-            J = plant.CalcJacobianTranslationalVelocity(self.context, JacobianWrtVariable.kV, body.body_frame(),
-                                                        p_BP, world, world)
+            J = plant.CalcJacobianTranslationalVelocity(
+                self.context, JacobianWrtVariable.kV, body.body_frame(), p_BP, world, world
+            )
             tau += J.T @ np.asarray(contact.force_W, dtype=float)
         return {name: float(tau[joint.velocity_start()]) for name, joint in self.joints.items()}
 
 
 def _stripped_urdf(urdf: Path, *, keep_visuals: bool) -> tuple[str, str]:
-    """The URDF's text without collision geometry or transmissions, mesh paths made absolute; and its root link."""
+    """Return the URDF's text without collision geometry or transmissions, and its root link.
+
+    Mesh paths become file:// URIs (a model parsed from a string has no directory of its own).
+    """
     try:
         tree = ET.parse(urdf)
     except (OSError, ET.ParseError) as e:
@@ -274,7 +313,9 @@ def _stripped_urdf(urdf: Path, *, keep_visuals: bool) -> tuple[str, str]:
         name = mesh.get("filename", "")
         if name and "://" not in name:  # a string model needs URIs: file:// for a plain path
             mesh.set("filename", (urdf.parent / name).resolve().as_uri())
-    children = {joint.find("child").get("link") for joint in root.findall("joint") if joint.find("child") is not None}
+    children = {
+        joint.find("child").get("link") for joint in root.findall("joint") if joint.find("child") is not None
+    }
     roots = [link.get("name") for link in root.findall("link") if link.get("name") not in children]
     if len(roots) != 1:
         raise ModelError(f"robot.urdf: {urdf} has {len(roots)} root links ({', '.join(roots)}); expected one")
@@ -291,6 +332,6 @@ def _drake_mesh_path(path: Path) -> Path:
     return obj_copy(path)
 
 
-def _inertia_moments(I: np.ndarray) -> tuple[float, ...]:
-    I = np.asarray(I, dtype=float)
-    return (I[0, 0], I[1, 1], I[2, 2], I[0, 1], I[0, 2], I[1, 2])
+def _inertia_moments(inertia: np.ndarray) -> tuple[float, ...]:
+    m = np.asarray(inertia, dtype=float)
+    return (m[0, 0], m[1, 1], m[2, 2], m[0, 1], m[0, 2], m[1, 2])

@@ -24,7 +24,7 @@ ENGINES = {
 
 
 def engine_run_hold(name: str) -> Callable[..., dict]:
-    """The run_hold of the engine called name (one of ENGINES); InputError if unknown or not installed."""
+    """Return the run_hold of the engine called name (one of ENGINES); InputError if unknown or absent."""
     if name not in ENGINES:
         raise InputError(f"engine {name!r} is not one of {', '.join(sorted(ENGINES))}")
     try:
@@ -45,10 +45,17 @@ def engine_names(engine: str | list[str] | tuple[str, ...]) -> list[str]:
     return names
 
 
-def hold_check(result: dict | str | Path | HoldScene, settings: HoldSettings | None = None,
-               engine: str | list[str] = "drake", *, feed_forward: bool = True, control: bool = True,
-               push: bool = False, html_path: Path | str | None = None) -> HoldReport:
-    """The hold check of a grasp result (a dict, a JSON file's path, or a HoldScene).
+def hold_check(
+    result: dict | str | Path | HoldScene,
+    settings: HoldSettings | None = None,
+    engine: str | list[str] = "drake",
+    *,
+    feed_forward: bool = True,
+    control: bool = True,
+    push: bool = False,
+    html_path: Path | str | None = None,
+) -> HoldReport:
+    """Check the hold of a grasp result (a dict, a JSON file's path, or a HoldScene) in physics engines.
 
     feed_forward: the judged run presses with the result's contact forces (True) or holds q by
         PD alone (False). control: also run the other setting (without the pushes), which tells a
@@ -68,16 +75,25 @@ def hold_check(result: dict | str | Path | HoldScene, settings: HoldSettings | N
         if html_path is not None and name == "drake":
             from sipcc_drake.physics.replay import run_hold_with_html
 
-            judged = run_hold_with_html(scene, settings, Path(html_path), feed_forward=feed_forward, push=push)
+            judged = run_hold_with_html(
+                scene, settings, Path(html_path), feed_forward=feed_forward, push=push
+            )
         else:
             judged = run_hold(scene, settings, feed_forward=feed_forward, push=push)
         judged_run = EngineRun.from_dict(judged)
         control_run = None
         if control:
-            control_run = EngineRun.from_dict(run_hold(scene, settings, feed_forward=not feed_forward, push=False))
+            control_run = EngineRun.from_dict(
+                run_hold(scene, settings, feed_forward=not feed_forward, push=False)
+            )
         verdicts.append(EngineVerdict(name, judged_run, control_run))
     robot = scene.robot.urdf.stem if scene.robot is not None else "none"
     return HoldReport(
-        source=scene.source, object_name=scene.object.name, robot_name=robot, verdicts=tuple(verdicts),
-        settings=dataclasses.asdict(settings), push=push, wall_time_s=time.perf_counter() - start,
+        source=scene.source,
+        object_name=scene.object.name,
+        robot_name=robot,
+        verdicts=tuple(verdicts),
+        settings=dataclasses.asdict(settings),
+        push=push,
+        wall_time_s=time.perf_counter() - start,
     )

@@ -19,8 +19,9 @@ from sipcc_drake.physics.settings import HoldSettings
 logger = logging.getLogger(__name__)
 
 
-def run_hold_with_html(scene: HoldScene | dict, settings: HoldSettings, html_path: Path, *, feed_forward: bool,
-                       push: bool) -> dict:
+def run_hold_with_html(
+    scene: HoldScene | dict, settings: HoldSettings, html_path: Path, *, feed_forward: bool, push: bool
+) -> dict:
     """run_hold (Drake) with a Meshcat recording, written to html_path; returns run_hold's dict."""
     from pydrake.geometry import Meshcat, MeshcatVisualizer, MeshcatVisualizerParams, Role
     from pydrake.multibody.meshcat import ContactVisualizer, ContactVisualizerParams
@@ -37,7 +38,9 @@ def run_hold_with_html(scene: HoldScene | dict, settings: HoldSettings, html_pat
     def visualize(builder, plant, scene_graph):
         params = MeshcatVisualizerParams(publish_period=settings.drake_record_dt_s, role=Role.kIllustration)
         visualizers.append(MeshcatVisualizer.AddToBuilder(builder, scene_graph, meshcat, params))
-        contact_params = ContactVisualizerParams(publish_period=settings.drake_record_dt_s, newtons_per_meter=20.0)
+        contact_params = ContactVisualizerParams(
+            publish_period=settings.drake_record_dt_s, newtons_per_meter=20.0
+        )
         ContactVisualizer.AddToBuilder(builder, plant, meshcat, contact_params)
 
     def on_simulator(phase, simulator):
@@ -47,8 +50,9 @@ def run_hold_with_html(scene: HoldScene | dict, settings: HoldSettings, html_pat
             visualizers[0].StopRecording()
             visualizers[0].PublishRecording()
 
-    data = run_hold(scene, settings, feed_forward=feed_forward, push=push, visualize=visualize,
-                    on_simulator=on_simulator)
+    data = run_hold(
+        scene, settings, feed_forward=feed_forward, push=push, visualize=visualize, on_simulator=on_simulator
+    )
     html_path = Path(html_path)
     try:
         html_path.parent.mkdir(parents=True, exist_ok=True)

@@ -77,25 +77,35 @@ class EngineRun:
                 feed_forward=bool(data["feed_forward"]),
                 settle=SettleVerdict(**{f.name: settle[f.name] for f in dataclasses.fields(SettleVerdict)}),
                 pushes=tuple(
-                    PushVerdict(direction=p["direction"], force_N=tuple(float(v) for v in p["force_N"]),
-                                passed=bool(p["passed"]), translation_m=float(p["translation_m"]),
-                                rotation_deg=float(p["rotation_deg"]))
+                    PushVerdict(
+                        direction=p["direction"],
+                        force_N=tuple(float(v) for v in p["force_N"]),
+                        passed=bool(p["passed"]),
+                        translation_m=float(p["translation_m"]),
+                        rotation_deg=float(p["rotation_deg"]),
+                    )
                     for p in data["pushes"]
                 ),
                 wall_time_s=float(data["wall_time_s"]),
                 notes=tuple(str(n) for n in data["notes"]),
-                extra={k: v for k, v in data.items()
-                       if k not in ("engine", "feed_forward", "settle", "pushes", "wall_time_s", "notes")},
+                extra={
+                    k: v
+                    for k, v in data.items()
+                    if k not in ("engine", "feed_forward", "settle", "pushes", "wall_time_s", "notes")
+                },
             )
         except (KeyError, TypeError) as e:
-            raise InputError(f"engine {data.get('engine', '?')!r} returned a dict without the contract's "
-                             f"field {e} (sipcc_drake/physics/engine_contract.md)") from e
-        run.extra["settle_extra"] = {k: v for k, v in settle.items()
-                                     if k not in {f.name for f in dataclasses.fields(SettleVerdict)}}
+            raise InputError(
+                f"engine {data.get('engine', '?')!r} returned a dict without the contract's "
+                f"field {e} (sipcc_drake/physics/engine_contract.md)"
+            ) from e
+        run.extra["settle_extra"] = {
+            k: v for k, v in settle.items() if k not in {f.name for f in dataclasses.fields(SettleVerdict)}
+        }
         return run
 
     def to_json(self) -> dict:
-        """The contract's dict again, the engine's extra fields kept."""
+        """Return the contract's dict again (plus `held`), the engine's extra fields kept."""
         extra = dict(self.extra)
         settle_extra = extra.pop("settle_extra", {})
         out = {
@@ -126,19 +136,24 @@ class EngineVerdict:
 
     @property
     def held(self) -> bool:
+        """The judged run held."""
         return self.judged.held
 
     @property
     def kind(self) -> str | None:
+        """One of HOLD_KINDS from the two runs' settles, or None without a control run."""
         if self.control is None:
             return None
-        with_ff, without = (self.judged, self.control) if self.judged.feed_forward else (self.control, self.judged)
+        with_ff, without = (
+            (self.judged, self.control) if self.judged.feed_forward else (self.control, self.judged)
+        )
         if with_ff.settle.passed:
             return "cradle" if without.settle.passed else "squeeze"
         return "pushed_out" if without.settle.passed else "falls"
 
     @property
     def runs(self) -> list[EngineRun]:
+        """The judged run, then the control run if there is one."""
         return [self.judged] + ([self.control] if self.control is not None else [])
 
 
@@ -160,6 +175,7 @@ class HoldReport:
 
     @property
     def held(self) -> bool:
+        """Every engine's judged run held."""
         return all(v.held for v in self.verdicts)
 
     @property
@@ -174,59 +190,71 @@ class HoldReport:
             for a, b in _matching_runs(first, other):
                 label = "with feed-forward" if a.feed_forward else "without feed-forward"
                 if a.settle.passed != b.settle.passed:
-                    out.append(f"{pair}, settle {label}: {_word(a.settle.passed)} vs {_word(b.settle.passed)} "
-                               f"({a.settle.translation_m * 1000:.1f} vs {b.settle.translation_m * 1000:.1f} mm, "
-                               f"{a.settle.rotation_deg:.1f} vs {b.settle.rotation_deg:.1f} deg)")
+                    out.append(
+                        f"{pair}, settle {label}: {_word(a.settle.passed)} vs {_word(b.settle.passed)} "
+                        f"({a.settle.translation_m * 1000:.1f} vs {b.settle.translation_m * 1000:.1f} mm, "
+                        f"{a.settle.rotation_deg:.1f} vs {b.settle.rotation_deg:.1f} deg)"
+                    )
                 pushes_b = {p.direction: p for p in b.pushes}
                 for p in a.pushes:
                     q = pushes_b.get(p.direction)
                     if q is not None and p.passed != q.passed:
-                        out.append(f"{pair}, push {p.direction} {label}: {_word(p.passed)} vs {_word(q.passed)} "
-                                   f"({p.translation_m * 1000:.1f} vs {q.translation_m * 1000:.1f} mm)")
+                        out.append(
+                            f"{pair}, push {p.direction} {label}: {_word(p.passed)} vs {_word(q.passed)} "
+                            f"({p.translation_m * 1000:.1f} vs {q.translation_m * 1000:.1f} mm)"
+                        )
             if first.kind and other.kind and first.kind != other.kind:
                 out.append(f"{pair}: {first.kind} vs {other.kind}")
         return out
 
     def to_json(self) -> dict:
         """docs/hold_schema.md."""
-        return _finite({
-            "schema_version": SCHEMA_VERSION,
-            "source": self.source,
-            "object": self.object_name,
-            "robot": self.robot_name,
-            "held": self.held,
-            "push": self.push,
-            "engines": {
-                v.engine: {
-                    "held": v.held,
-                    "kind": v.kind,
-                    "judged_feed_forward": v.judged.feed_forward,
-                    "runs": [run.to_json() for run in v.runs],
-                }
-                for v in self.verdicts
-            },
-            "disagreements": self.disagreements,
-            "settings": self.settings,
-            "wall_time_s": self.wall_time_s,
-        })
+        return _finite(
+            {
+                "schema_version": SCHEMA_VERSION,
+                "source": self.source,
+                "object": self.object_name,
+                "robot": self.robot_name,
+                "held": self.held,
+                "push": self.push,
+                "engines": {
+                    v.engine: {
+                        "held": v.held,
+                        "kind": v.kind,
+                        "judged_feed_forward": v.judged.feed_forward,
+                        "runs": [run.to_json() for run in v.runs],
+                    }
+                    for v in self.verdicts
+                },
+                "disagreements": self.disagreements,
+                "settings": self.settings,
+                "wall_time_s": self.wall_time_s,
+            }
+        )
 
     def summary_lines(self) -> list[str]:
-        """A few lines for a terminal."""
-        lines = [f"hold check of {self.source} ({self.robot_name}, {self.object_name}): "
-                 f"{'HELD' if self.held else 'DID NOT HOLD'}"]
+        """Return a few lines for a terminal."""
+        lines = [
+            f"hold check of {self.source} ({self.robot_name}, {self.object_name}): "
+            f"{'HELD' if self.held else 'DID NOT HOLD'}"
+        ]
         for v in self.verdicts:
             kind = f", {v.kind}: {HOLD_KINDS[v.kind]}" if v.kind else ""
             lines.append(f"  {v.engine}: {'held' if v.held else 'did not hold'}{kind}")
             for run in v.runs:
                 s = run.settle
                 label = "feed-forward   " if run.feed_forward else "no feed-forward"
-                lines.append(f"    {label} settle {_word(s.passed):4s} {s.translation_m * 1000:8.2f} mm "
-                             f"{s.rotation_deg:6.2f} deg  drift {s.drift_translation_m * 1000:.3f} mm "
-                             f"{s.drift_rotation_deg:.3f} deg over the last part; {s.duration_s:.2f} s simulated, "
-                             f"{run.wall_time_s:.1f} s wall")
+                lines.append(
+                    f"    {label} settle {_word(s.passed):4s} {s.translation_m * 1000:8.2f} mm "
+                    f"{s.rotation_deg:6.2f} deg  drift {s.drift_translation_m * 1000:.3f} mm "
+                    f"{s.drift_rotation_deg:.3f} deg over the last part; {s.duration_s:.2f} s simulated, "
+                    f"{run.wall_time_s:.1f} s wall"
+                )
                 for p in run.pushes:
-                    lines.append(f"      push {p.direction} {math.hypot(*p.force_N):.2f} N: {_word(p.passed):4s} "
-                                 f"{p.translation_m * 1000:8.2f} mm {p.rotation_deg:6.2f} deg")
+                    lines.append(
+                        f"      push {p.direction} {math.hypot(*p.force_N):.2f} N: {_word(p.passed):4s} "
+                        f"{p.translation_m * 1000:8.2f} mm {p.rotation_deg:6.2f} deg"
+                    )
         for d in self.disagreements:
             lines.append(f"  disagreement: {d}")
         return lines

@@ -107,7 +107,7 @@ class HoldScene:
 
     @property
     def weight_N(self) -> float:
-        """m |g|, N."""
+        """M |g|, N."""
         return float(self.object.mass * np.linalg.norm(self.gravity_W))
 
 
@@ -125,8 +125,10 @@ def mesh_inertia(mesh_path: Path, mass: float, com_O: np.ndarray) -> np.ndarray:
         raise InputError(f"object.mesh: cannot read {mesh_path}: {e}") from e
     volume = float(mesh.volume)
     if not math.isfinite(volume) or volume <= 0.0:
-        raise InputError(f"object.mesh: {mesh_path} encloses no positive volume ({volume}); need a closed, "
-                         "outward-wound mesh")
+        raise InputError(
+            f"object.mesh: {mesh_path} encloses no positive volume ({volume}); need a closed, "
+            "outward-wound mesh"
+        )
     mesh.density = mass / volume
     centroid = np.asarray(mesh.center_mass, dtype=float)
     inertia_centroid = np.asarray(mesh.moment_inertia, dtype=float)  # about the centroid
@@ -135,7 +137,7 @@ def mesh_inertia(mesh_path: Path, mass: float, com_O: np.ndarray) -> np.ndarray:
 
 
 def make_object(name: str, mesh_path: Path | str, X_WO, mass: float, com_O=None) -> HoldObject:
-    """A HoldObject with its inertia from the mesh (uniform density); com_O defaults to the centroid."""
+    """Make a HoldObject with its inertia from the mesh (uniform density); com_O defaults to the centroid."""
     import trimesh
 
     mesh_path = Path(mesh_path)
@@ -147,7 +149,7 @@ def make_object(name: str, mesh_path: Path | str, X_WO, mass: float, com_O=None)
 
 
 def scene_from_result(result: dict | str | Path) -> HoldScene:
-    """The HoldScene of a sipcc-grasp result (docs/result_schema.md), a dict or a JSON file's path.
+    """Read the HoldScene of a sipcc-grasp result (docs/result_schema.md): a dict or a JSON file's path.
 
     Raises InputError naming the field (or file) that is missing or malformed.
     """
@@ -170,7 +172,11 @@ def scene_from_result(result: dict | str | Path) -> HoldScene:
     com_W = reader.vector(obj, "object.com_W")
     com_O = X_WO[:3, :3].T @ (com_W - X_WO[:3, 3])
     hold_object = HoldObject(
-        name=str(obj.get("name", "object")), mesh_path=mesh_path, X_WO=X_WO, mass=mass, com_O=com_O,
+        name=str(obj.get("name", "object")),
+        mesh_path=mesh_path,
+        X_WO=X_WO,
+        mass=mass,
+        com_O=com_O,
         inertia_com_O=mesh_inertia(mesh_path, mass, com_O),
     )
     robot = reader.get("robot", dict)
@@ -192,8 +198,11 @@ def scene_from_result(result: dict | str | Path) -> HoldScene:
         where = f"links[{i}]"
         if not isinstance(entry, dict) or "name" not in entry:
             raise InputError(f"{source}: {where} must be an object with a name, mesh and X_WL")
-        links.append(HoldLink(str(entry["name"]), reader.path(entry, f"{where}.mesh"),
-                              reader.pose(entry, f"{where}.X_WL")))
+        links.append(
+            HoldLink(
+                str(entry["name"]), reader.path(entry, f"{where}.mesh"), reader.pose(entry, f"{where}.X_WL")
+            )
+        )
     link_names = {link.name for link in links}
     contacts = []
     for i, entry in enumerate(reader.get("contacts", list)):
@@ -201,16 +210,25 @@ def scene_from_result(result: dict | str | Path) -> HoldScene:
         if not isinstance(entry, dict) or "link" not in entry:
             raise InputError(f"{source}: {where} must be an object with link, point_W and force_W")
         if entry["link"] not in link_names:
-            raise InputError(f"{source}: {where}.link {entry['link']!r} is not one of links[].name "
-                             f"({', '.join(sorted(link_names))})")
-        contacts.append(HoldContact(str(entry["link"]), reader.vector(entry, f"{where}.point_W"),
-                                    reader.vector(entry, f"{where}.force_W")))
+            raise InputError(
+                f"{source}: {where}.link {entry['link']!r} is not one of links[].name "
+                f"({', '.join(sorted(link_names))})"
+            )
+        contacts.append(
+            HoldContact(
+                str(entry["link"]),
+                reader.vector(entry, f"{where}.point_W"),
+                reader.vector(entry, f"{where}.force_W"),
+            )
+        )
     gravity = reader.vector(result, "gravity_W")
     friction = reader.positive(result, "friction")
     return HoldScene(
         object=hold_object,
         robot=HoldRobot(urdf, X_WBase, joint_positions, tuple(links), tuple(contacts)),
-        gravity_W=gravity, friction=friction, source=source,
+        gravity_W=gravity,
+        friction=friction,
+        source=source,
     )
 
 
@@ -230,7 +248,9 @@ class _Fields:
     def get(self, name: str, kind: type):
         value = self._lookup(self.data, name)
         if not isinstance(value, kind):
-            raise InputError(f"{self.source}: field {name} must be a JSON {kind.__name__}, got {type(value).__name__}")
+            raise InputError(
+                f"{self.source}: field {name} must be a JSON {kind.__name__}, got {type(value).__name__}"
+            )
         return value
 
     def vector(self, container: dict, name: str, size: int = 3) -> np.ndarray:
@@ -277,15 +297,17 @@ def _rotation_from_quaternion(wxyz: np.ndarray, where: str) -> np.ndarray:
     if norm < 1e-9:
         raise InputError(f"{where} is the zero quaternion")
     w, x, y, z = wxyz / norm
-    return np.array([
-        [1 - 2 * (y * y + z * z), 2 * (x * y - w * z), 2 * (x * z + w * y)],
-        [2 * (x * y + w * z), 1 - 2 * (x * x + z * z), 2 * (y * z - w * x)],
-        [2 * (x * z - w * y), 2 * (y * z + w * x), 1 - 2 * (x * x + y * y)],
-    ])
+    return np.array(
+        [
+            [1 - 2 * (y * y + z * z), 2 * (x * y - w * z), 2 * (x * z + w * y)],
+            [2 * (x * y + w * z), 1 - 2 * (x * x + z * z), 2 * (y * z - w * x)],
+            [2 * (x * z - w * y), 2 * (y * z + w * x), 1 - 2 * (x * x + y * y)],
+        ]
+    )
 
 
 def links_near_object(scene: HoldScene, distance_m: float, samples_per_link: int = 2000) -> list[HoldLink]:
-    """The robot's links whose posed mesh comes within distance_m of the posed object mesh.
+    """Return the robot's links whose posed mesh comes within distance_m of the posed object mesh.
 
     A link carrying one of the result's contact forces is always kept. Distance is measured from
     the link's vertices and an even surface sample (samples_per_link points, seed 0) to the
@@ -312,10 +334,18 @@ def links_near_object(scene: HoldScene, distance_m: float, samples_per_link: int
         olo, ohi = obj_mesh.bounds
         if np.any(lo - distance_m > ohi) or np.any(olo - distance_m > hi):
             continue  # bounding boxes apart by more than the margin
-        points = np.vstack([mesh.vertices, trimesh.sample.sample_surface_even(mesh, samples_per_link, seed=0)[0]])
-        d_link, _, _, _ = igl.signed_distance(np.ascontiguousarray(points, dtype=float), V_obj, F_obj, unsigned)
-        d_obj, _, _, _ = igl.signed_distance(V_obj, np.ascontiguousarray(mesh.vertices, dtype=float),
-                                             np.ascontiguousarray(mesh.faces, dtype=np.int64), unsigned)
+        points = np.vstack(
+            [mesh.vertices, trimesh.sample.sample_surface_even(mesh, samples_per_link, seed=0)[0]]
+        )
+        d_link, _, _, _ = igl.signed_distance(
+            np.ascontiguousarray(points, dtype=float), V_obj, F_obj, unsigned
+        )
+        d_obj, _, _, _ = igl.signed_distance(
+            V_obj,
+            np.ascontiguousarray(mesh.vertices, dtype=float),
+            np.ascontiguousarray(mesh.faces, dtype=np.int64),
+            unsigned,
+        )
         if min(np.abs(d_link).min(), np.abs(d_obj).min()) <= distance_m:
             near.append(link)
     return near

@@ -17,8 +17,20 @@ def coarse_result(tmp_path_factory):
     mp = pytest.MonkeyPatch()
     mp.setenv("SIPCC_DRAKE_CACHE", str(directory / "cache"))
     try:
-        code = main(["--object", "sphere", "--start", "close", "--cloud-res", "3e-3", "--sdf-res", "3e-3",
-                     "--json", str(path)])
+        code = main(
+            [
+                "--object",
+                "sphere",
+                "--start",
+                "close",
+                "--cloud-res",
+                "3e-3",
+                "--sdf-res",
+                "3e-3",
+                "--json",
+                str(path),
+            ]
+        )
     finally:
         mp.undo()
     assert code in (0, 1) and path.is_file()

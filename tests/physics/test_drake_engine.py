@@ -19,14 +19,16 @@ SETTINGS = HoldSettings()
 
 
 def test_free_object_falls_as_half_g_t_squared(tmp_path):
-    """A free cube falls 0.5 g t^2, within the first-order error of SAP's time stepping (g dt t / 2 + 1e-6 m)."""
+    """A free cube falls 0.5 g t^2, within the stepping's first-order error (g dt t / 2 + 1e-6 m)."""
     duration = 0.08  # 3 cm: inside the 5 cm at which a settle gives the object up
     settings = dataclasses.replace(SETTINGS, settle_duration_s=duration)
     out = run_hold(free_cube_scene(tmp_path), settings, feed_forward=True, push=False)
     tolerance = 0.5 * G * settings.time_step_s * duration + 1e-6
     np.testing.assert_allclose(out["settle"]["translation_m"], 0.5 * G * duration**2, atol=tolerance)
     for t, translation, rotation in out["settle"]["trace"]:
-        np.testing.assert_allclose(translation, 0.5 * G * t**2, atol=0.5 * G * settings.time_step_s * t + 1e-6)
+        np.testing.assert_allclose(
+            translation, 0.5 * G * t**2, atol=0.5 * G * settings.time_step_s * t + 1e-6
+        )
         assert rotation < 1e-6
     assert out["settle"]["passed"] is False
     assert out["settle"]["duration_s"] == pytest.approx(duration)
@@ -34,10 +36,21 @@ def test_free_object_falls_as_half_g_t_squared(tmp_path):
 
 def test_contract_fields(tmp_path):
     """run_hold returns every field of engine_contract.md with the documented types."""
-    out = run_hold(free_cube_scene(tmp_path), dataclasses.replace(SETTINGS, settle_duration_s=0.02),
-                   feed_forward=False, push=False)
+    out = run_hold(
+        free_cube_scene(tmp_path),
+        dataclasses.replace(SETTINGS, settle_duration_s=0.02),
+        feed_forward=False,
+        push=False,
+    )
     assert out["engine"] == "drake" and out["feed_forward"] is False and out["pushes"] == []
-    for key in ("passed", "translation_m", "rotation_deg", "drift_translation_m", "drift_rotation_deg", "duration_s"):
+    for key in (
+        "passed",
+        "translation_m",
+        "rotation_deg",
+        "drift_translation_m",
+        "drift_rotation_deg",
+        "duration_s",
+    ):
         assert key in out["settle"], key
     assert isinstance(out["wall_time_s"], float) and isinstance(out["notes"], list)
 
@@ -49,12 +62,13 @@ def test_sphere_in_fixed_cradle_stays_and_carries_its_weight(tmp_path):
     settle = out["settle"]
     assert settle["passed"], settle
     assert settle["translation_m"] < 5e-4 and settle["rotation_deg"] < 0.1
-    np.testing.assert_allclose(settle["contact_force_N"], -scene.object.mass * scene.gravity_W,
-                               atol=1e-3 * scene.weight_N)
+    np.testing.assert_allclose(
+        settle["contact_force_N"], -scene.object.mass * scene.gravity_W, atol=1e-3 * scene.weight_N
+    )
 
 
 def test_cradle_resists_pushes_across_its_groove_not_along_it(tmp_path):
-    """Pushed at half its weight, the cradled sphere stays against +-x (into a 40 degree pad) and +-z, rolls away along y."""
+    """Pushed at half its weight, the cradled sphere stays against +-x (into a pad) and +-z, rolls along y."""
     out = run_hold(cradle_scene(tmp_path), SETTINGS, feed_forward=False, push=True)
     passed = {p["direction"]: p["passed"] for p in out["pushes"]}
     assert [p["direction"] for p in out["pushes"]] == ["+x", "-x", "+y", "-y", "+z", "-z"]
@@ -65,7 +79,7 @@ def test_cradle_resists_pushes_across_its_groove_not_along_it(tmp_path):
 
 @pytest.mark.parametrize("margin", [2.0, 1.25])
 def test_pinched_cube_holds_above_its_friction_margin(tmp_path, margin):
-    """A cube pressed from two sides with margin * m g / (2 mu) stays (SAP's regularised friction creeps < 1 mm)."""
+    """A cube pressed on two sides with margin * m g / (2 mu) stays (SAP's friction creeps < 1 mm)."""
     mu, mass = 0.5, 0.1
     scene = pinch_scene(tmp_path, squeeze_N=margin * mass * G / (2 * mu), friction=mu, mass=mass)
     out = run_hold(scene, SETTINGS, feed_forward=True, push=False)

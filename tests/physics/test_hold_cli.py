@@ -36,7 +36,7 @@ def assert_clean_error(code, err, *words):
 
 
 def test_cli_on_a_real_result_writes_the_documented_report(cli, coarse_result, tmp_path):
-    """The exit code follows the report's verdict; the JSON has both runs with the contract's fields (hold_schema.md)."""
+    """The exit code follows the verdict; the JSON has both runs with the contract's fields (hold_schema)."""
     path, _ = coarse_result
     out_json, out_html = tmp_path / "hold.json", tmp_path / "hold.html"
     code, out, err = cli(path, "--json", out_json, "--html", out_html)
@@ -48,8 +48,14 @@ def test_cli_on_a_real_result_writes_the_documented_report(cli, coarse_result, t
     assert drake["kind"] in ("cradle", "squeeze", "falls", "pushed_out")
     for run in drake["runs"]:
         assert run["engine"] == "drake" and run["pushes"] == []
-        assert set(run["settle"]) >= {"passed", "translation_m", "rotation_deg", "drift_translation_m",
-                                      "drift_rotation_deg", "duration_s"}
+        assert set(run["settle"]) >= {
+            "passed",
+            "translation_m",
+            "rotation_deg",
+            "drift_translation_m",
+            "drift_rotation_deg",
+            "duration_s",
+        }
     assert report["settings"]["settle_duration_s"] == 2.0
     assert ("HELD" if report["held"] else "DID NOT HOLD") in out
     assert out_html.stat().st_size > 100_000 and "<html" in out_html.read_text()[:2000].lower()
@@ -81,8 +87,10 @@ def test_cli_bad_inputs(cli, coarse_result, tmp_path):
     assert code == 2 and "bullet" in err
 
 
-@pytest.mark.skipif(importlib.util.find_spec("sipcc_drake.physics.mujoco_engine") is not None,
-                    reason="the MuJoCo engine is installed here")
+@pytest.mark.skipif(
+    importlib.util.find_spec("sipcc_drake.physics.mujoco_engine") is not None,
+    reason="the MuJoCo engine is installed here",
+)
 def test_cli_missing_engine_is_bad_input(cli, coarse_result):
     """Asking for an engine whose module is not there is exit 2 naming it."""
     path, _ = coarse_result
@@ -95,8 +103,25 @@ def test_grasp_cli_hold_check_adds_the_report(coarse_result, tmp_path, monkeypat
 
     monkeypatch.setenv("SIPCC_DRAKE_CACHE", str(coarse_result[0].parent / "cache"))  # warm from the fixture
     out = tmp_path / "r.json"
-    code = grasp_main(["--object", "sphere", "--start", "close", "--cloud-res", "3e-3", "--sdf-res", "3e-3",
-                       "--max-iters", "3", "--restarts", "0", "--json", str(out), "--hold-check"])
+    code = grasp_main(
+        [
+            "--object",
+            "sphere",
+            "--start",
+            "close",
+            "--cloud-res",
+            "3e-3",
+            "--sdf-res",
+            "3e-3",
+            "--max-iters",
+            "3",
+            "--restarts",
+            "0",
+            "--json",
+            str(out),
+            "--hold-check",
+        ]
+    )
     assert code in (0, 1)
     hold = json.loads(out.read_text())["hold"]
     assert hold["schema_version"] == 1 and "drake" in hold["engines"]

@@ -29,7 +29,12 @@ def test_importing_physics_loads_no_drake():
     import sys
 
     code = "import sys, sipcc_drake.physics; print(any(m.startswith('pydrake') for m in sys.modules))"
-    assert subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True).stdout.strip() == "False"
+    assert (
+        subprocess.run(
+            [sys.executable, "-c", code], capture_output=True, text=True, check=True
+        ).stdout.strip()
+        == "False"
+    )
 
 
 def test_mesh_inertia_of_a_box_matches_the_formula(tmp_path):
@@ -40,7 +45,9 @@ def test_mesh_inertia_of_a_box_matches_the_formula(tmp_path):
     expected = np.diag([2.0 * (0.04 + 0.09), 2.0 * (0.01 + 0.09), 2.0 * (0.01 + 0.04)]) / 12.0
     np.testing.assert_allclose(inertia, expected, atol=1e-9)
     shifted = mesh_inertia(path, 2.0, np.array([0.0, 0.0, 0.1]))  # parallel axis: + m d^2 about x and y
-    np.testing.assert_allclose(np.diag(shifted), np.diag(expected) + 2.0 * 0.01 * np.array([1, 1, 0]), atol=1e-9)
+    np.testing.assert_allclose(
+        np.diag(shifted), np.diag(expected) + 2.0 * 0.01 * np.array([1, 1, 0]), atol=1e-9
+    )
 
 
 def test_scene_from_result_reads_poses_and_contacts(coarse_result):
@@ -62,20 +69,30 @@ def _broken(data, edit):
     return data
 
 
-@pytest.mark.parametrize("edit, words", [
-    (lambda d: d["object"].pop("mass"), ["object.mass"]),
-    (lambda d: d["object"].__setitem__("mass", -1.0), ["object.mass", "positive"]),
-    (lambda d: d["object"].__setitem__("mesh", "/nonexistent/mesh.obj"), ["object.mesh", "no such file"]),
-    (lambda d: d["object"].__setitem__("X_WO", [[1, 0, 0, 0]]), ["object.X_WO", "4x4"]),
-    (lambda d: d["object"].__setitem__("X_WO", [[2, 0, 0, 0], [0, 1, 0, 0], [0, 0, 1, 0], [0, 0, 0, 1]]),
-     ["object.X_WO", "rotation"]),
-    (lambda d: d["robot"].__setitem__("urdf", 3), ["robot.urdf", "file path"]),
-    (lambda d: d["base"].__setitem__("position", [0, 0]), ["base.position", "3"]),
-    (lambda d: d["contacts"][0].__setitem__("link", "no_such_link"), ["contacts[0].link", "no_such_link"]),
-    (lambda d: d.pop("gravity_W"), ["gravity_W"]),
-    (lambda d: d.pop("links"), ["links"]),
-    (lambda d: d["q"].__setitem__("a_proximal_joint", "x"), ["q.a_proximal_joint"]),
-])
+@pytest.mark.parametrize(
+    "edit, words",
+    [
+        (lambda d: d["object"].pop("mass"), ["object.mass"]),
+        (lambda d: d["object"].__setitem__("mass", -1.0), ["object.mass", "positive"]),
+        (lambda d: d["object"].__setitem__("mesh", "/nonexistent/mesh.obj"), ["object.mesh", "no such file"]),
+        (lambda d: d["object"].__setitem__("X_WO", [[1, 0, 0, 0]]), ["object.X_WO", "4x4"]),
+        (
+            lambda d: d["object"].__setitem__(
+                "X_WO", [[2, 0, 0, 0], [0, 1, 0, 0], [0, 0, 1, 0], [0, 0, 0, 1]]
+            ),
+            ["object.X_WO", "rotation"],
+        ),
+        (lambda d: d["robot"].__setitem__("urdf", 3), ["robot.urdf", "file path"]),
+        (lambda d: d["base"].__setitem__("position", [0, 0]), ["base.position", "3"]),
+        (
+            lambda d: d["contacts"][0].__setitem__("link", "no_such_link"),
+            ["contacts[0].link", "no_such_link"],
+        ),
+        (lambda d: d.pop("gravity_W"), ["gravity_W"]),
+        (lambda d: d.pop("links"), ["links"]),
+        (lambda d: d["q"].__setitem__("a_proximal_joint", "x"), ["q.a_proximal_joint"]),
+    ],
+)
 def test_bad_result_names_the_field(coarse_result, edit, words):
     """A malformed result raises InputError whose message names the field."""
     _, data = coarse_result
@@ -85,7 +102,7 @@ def test_bad_result_names_the_field(coarse_result, edit, words):
 
 
 def test_unreadable_files(tmp_path):
-    """A missing file, a file that is not JSON and a JSON that is not an object are InputErrors naming the file."""
+    """A missing file, a file not JSON and a JSON not an object are InputErrors naming the file."""
     (tmp_path / "bad.json").write_text("{not json")
     (tmp_path / "list.json").write_text(json.dumps([1, 2]))
     for name in ("missing.json", "bad.json", "list.json"):
@@ -104,14 +121,32 @@ def test_engine_names():
 
 
 def _run(engine, feed_forward, settle_passed, push_passed=()):
-    return EngineRun.from_dict({
-        "engine": engine, "feed_forward": feed_forward,
-        "settle": {"passed": settle_passed, "translation_m": 0.001 if settle_passed else 0.05, "rotation_deg": 0.5,
-                   "drift_translation_m": 0.0, "drift_rotation_deg": 0.0, "duration_s": 2.0},
-        "pushes": [{"direction": d, "force_N": [0.5, 0.0, 0.0], "passed": p, "translation_m": 0.001,
-                    "rotation_deg": 0.1} for d, p in zip(("+x", "-x"), push_passed)],
-        "wall_time_s": 1.0, "notes": [],
-    })
+    return EngineRun.from_dict(
+        {
+            "engine": engine,
+            "feed_forward": feed_forward,
+            "settle": {
+                "passed": settle_passed,
+                "translation_m": 0.001 if settle_passed else 0.05,
+                "rotation_deg": 0.5,
+                "drift_translation_m": 0.0,
+                "drift_rotation_deg": 0.0,
+                "duration_s": 2.0,
+            },
+            "pushes": [
+                {
+                    "direction": d,
+                    "force_N": [0.5, 0.0, 0.0],
+                    "passed": p,
+                    "translation_m": 0.001,
+                    "rotation_deg": 0.1,
+                }
+                for d, p in zip(("+x", "-x"), push_passed)
+            ],
+            "wall_time_s": 1.0,
+            "notes": [],
+        }
+    )
 
 
 def test_kinds_and_disagreements():
