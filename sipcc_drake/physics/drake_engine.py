@@ -318,7 +318,8 @@ def _result_forces_by_link(scene: HoldScene) -> dict:
     """Return the result's contact forces on the object summed per link, W, N."""
     by_link: dict[str, np.ndarray] = {}
     for contact in scene.robot.contacts if scene.robot is not None else ():
-        by_link[contact.link] = by_link.get(contact.link, np.zeros(3)) + np.asarray(contact.force_W, dtype=float)
+        force = np.asarray(contact.force_W, dtype=float)
+        by_link[contact.link] = by_link.get(contact.link, np.zeros(3)) + force
     return {k: v.tolist() for k, v in sorted(by_link.items())}
 
 
