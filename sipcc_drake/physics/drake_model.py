@@ -191,6 +191,16 @@ def build_hold_model(
             q[joint.position_start()] = scene.robot.joint_positions.get(joint.name(), 0.0)
         plant.SetPositions(sim_context, q)
         robot_positions = plant.GetPositions(sim_context, robot_instance)
+        loaded = [
+            c.distance_m
+            for c in scene.robot.contacts
+            if np.linalg.norm(c.force_W) > 1e-6 and np.isfinite(c.distance_m)
+        ]
+        if loaded:
+            notes.append(
+                f"the result reports its loaded contacts {min(loaded) * 1000:.2f} to {max(loaded) * 1000:.2f} mm "
+                "off their links (negative: inside); the simulation starts from these gaps"
+            )
         if feed_forward:
             notes.append(
                 f"feed-forward torques from {len(scene.robot.contacts)} contact forces: "

@@ -64,11 +64,14 @@ class HoldContact:
     """A contact force of the result: the force the robot applies ON THE OBJECT (W, SI).
 
     link: the touching link's name; point_W: (3,) m; force_W: (3,) N.
+    distance_m: the point's signed distance to the link in the result (negative inside), m; nan
+        when not known. Not simulated: it tells how far the solver's contact stood off its link.
     """
 
     link: str
     point_W: np.ndarray
     force_W: np.ndarray
+    distance_m: float = math.nan
 
 
 @dataclass(frozen=True)
@@ -219,6 +222,7 @@ def scene_from_result(result: dict | str | Path) -> HoldScene:
                 str(entry["link"]),
                 reader.vector(entry, f"{where}.point_W"),
                 reader.vector(entry, f"{where}.force_W"),
+                _number_or_nan(entry.get("distance")),
             )
         )
     gravity = reader.vector(result, "gravity_W")
@@ -290,6 +294,10 @@ class _Fields:
         if not path.is_file():
             raise InputError(f"{self.source}: field {name}: no such file {path}")
         return path
+
+
+def _number_or_nan(value) -> float:
+    return float(value) if isinstance(value, (int, float)) and math.isfinite(value) else math.nan
 
 
 def _rotation_from_quaternion(wxyz: np.ndarray, where: str) -> np.ndarray:
