@@ -13,7 +13,7 @@ from pathlib import Path
 
 from sipcc_drake.errors import InputError
 from sipcc_drake.physics.drake_engine import run_hold
-from sipcc_drake.physics.scene import HoldScene
+from sipcc_drake.physics.scene import HoldScene, scene_from_result
 from sipcc_drake.physics.settings import HoldSettings
 
 logger = logging.getLogger(__name__)
@@ -23,6 +23,8 @@ def run_hold_with_html(
     scene: HoldScene | dict, settings: HoldSettings, html_path: Path, *, feed_forward: bool, push: bool
 ) -> dict:
     """run_hold (Drake) with a Meshcat recording, written to html_path; returns run_hold's dict."""
+    if isinstance(scene, dict):
+        scene = scene_from_result(scene)
     from pydrake.geometry import Meshcat, MeshcatVisualizer, MeshcatVisualizerParams, Role
     from pydrake.multibody.meshcat import ContactVisualizer, ContactVisualizerParams
 
@@ -53,6 +55,7 @@ def run_hold_with_html(
     data = run_hold(
         scene, settings, feed_forward=feed_forward, push=push, visualize=visualize, on_simulator=on_simulator
     )
+    _frame_camera(meshcat, scene)
     html_path = Path(html_path)
     try:
         html_path.parent.mkdir(parents=True, exist_ok=True)
@@ -61,3 +64,15 @@ def run_hold_with_html(
         raise InputError(f"--html: cannot write {html_path}: {e}") from e
     data.setdefault("notes", []).append(f"HTML replay written to {html_path}")
     return data
+
+
+def _frame_camera(meshcat, scene: HoldScene) -> None:
+    """Aim at the object's centre of mass from beside and above, at three times its bounding radius."""
+    import numpy as np
+    import trimesh
+
+    mesh = trimesh.load(str(scene.object.mesh_path), force="mesh")
+    radius = max(0.5 * float(np.linalg.norm(mesh.bounds[1] - mesh.bounds[0])), 0.02)
+    target = scene.object.com_W
+    view_from = np.array([1.0, -1.0, 0.6]) / np.linalg.norm([1.0, -1.0, 0.6])
+    meshcat.SetCameraPose(target + 3.0 * radius * view_from, target)
