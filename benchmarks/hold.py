@@ -1,7 +1,7 @@
 """Hold-check benchmark: the Drake hold check on paper Table I's result JSONs, wall time and verdicts.
 
 For each row of apps/table1_cases.json (gripper rows, and the humanoid rows unless --no-humanoid)
-the result JSON is read from --results (default results/, where `make table1` writes it); a
+the result JSON is read from --results (default results/table1/, where `make table1` writes it); a
 missing one is solved first with apps/table1 (minutes). Then, with BLAS on one thread, the Drake
 engine runs the settle with feed-forward (with the six pushes unless --no-push, timed apart),
 and the control settle without feed-forward. Reported per case: wall and CPU seconds of each run
@@ -184,7 +184,7 @@ def sensitivity(args) -> int:
 def main() -> int:
     parser = make_parser(__doc__)
     parser.add_argument(
-        "--results", type=Path, default=REPO / "results", help="directory of the Table I result JSONs"
+        "--results", type=Path, default=REPO / "results" / "table1", help="directory of the Table I result JSONs"
     )
     parser.add_argument("--only", nargs="+", metavar="NAME", help="only the cases whose name contains NAME")
     parser.add_argument("--no-push", action="store_true", help="skip the pushes")
