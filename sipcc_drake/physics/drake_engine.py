@@ -119,7 +119,7 @@ def run_hold(
             f"{LOST_FACTOR:g} x the translation limit"
         )
     if settle.failure:
-        notes.append(f"settle: simulation failed: {settle.failure}")
+        notes.append(_failure_note("settle", settle, settings.settle_translation_limit_m))
     contact_force, contact_by_link = _contact_forces_on_object(model, plant_context)
     settle_record = {
         "passed": bool(settle_passed),
@@ -133,6 +133,7 @@ def run_hold(
         "contact_force_N": contact_force.tolist(),
         "contact_force_by_link_N": contact_by_link,
         "trace": settle.trace,
+        "simulation_failed": settle.failure is not None,
     }
 
     pushes = []
@@ -166,7 +167,7 @@ def run_hold(
                 and motion.max_rotation_deg < settings.push_rotation_limit_deg
             )
             if motion.failure:
-                notes.append(f"push {name}: simulation failed: {motion.failure}")
+                notes.append(_failure_note(f"push {name}", motion, settings.push_translation_limit_m))
             pushes.append(
                 {
                     "direction": name,
@@ -177,6 +178,7 @@ def run_hold(
                     "end_translation_m": motion.translation_m,
                     "end_rotation_deg": motion.rotation_deg,
                     "duration_s": motion.duration_s,
+                    "simulation_failed": motion.failure is not None,
                 }
             )
         force_port.FixValue(plant_context, [])
@@ -247,7 +249,7 @@ def _run_phase(
         try:
             simulator.AdvanceTo(t_start + duration * k / n)
         except RuntimeError as e:  # SAP failed to converge, or a non-finite state
-            failure = str(e).splitlines()[0]
+            failure = str(e).splitlines()[0].split(" Reasons for")[0]
             break
         p, R = pose()
         if not (np.all(np.isfinite(p)) and np.all(np.isfinite(R))):
@@ -312,6 +314,16 @@ def _contact_forces_on_object(model: DrakeHoldModel, plant_context) -> tuple[np.
             add(plant.get_body(info.bodyB_index()).name(), -f)
     total = sum(by_link.values(), np.zeros(3))
     return total, {k: v.tolist() for k, v in sorted(by_link.items())}
+
+
+def _failure_note(phase: str, motion: PhaseMotion, limit_m: float) -> str:
+    """Say that the simulation failed, and whether the object was already beyond its limit then."""
+    where = "beyond" if motion.max_translation_m >= limit_m else "still within"
+    return (
+        f"{phase}: the simulation stopped {motion.duration_s:.3f} s into the phase ({motion.failure}), "
+        f"the object then {motion.max_translation_m * 1000:.1f} mm from the phase's start at most, {where} the "
+        f"{limit_m * 1000:g} mm limit; the phase counts as failed"
+    )
 
 
 def _result_forces_by_link(scene: HoldScene) -> dict:

@@ -198,7 +198,8 @@ def build_hold_model(
         ]
         if loaded:
             notes.append(
-                f"the result reports its loaded contacts {min(loaded) * 1000:.2f} to {max(loaded) * 1000:.2f} mm "
+                f"the result reports its loaded contacts {min(loaded) * 1000:.2f} to "
+                f"{max(loaded) * 1000:.2f} mm "
                 "off their links (negative: inside); the simulation starts from these gaps"
             )
         if feed_forward:
