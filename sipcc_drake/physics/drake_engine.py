@@ -321,7 +321,8 @@ def _failure_note(phase: str, motion: PhaseMotion, limit_m: float) -> str:
     where = "beyond" if motion.max_translation_m >= limit_m else "still within"
     return (
         f"{phase}: the simulation stopped {motion.duration_s:.3f} s into the phase ({motion.failure}), "
-        f"the object then {motion.max_translation_m * 1000:.1f} mm from the phase's start at most, {where} the "
+        f"the object then {motion.max_translation_m * 1000:.1f} mm from the phase's start at most, "
+        f"{where} the "
         f"{limit_m * 1000:g} mm limit; the phase counts as failed"
     )
 
