@@ -93,6 +93,13 @@ def settle_figures(out: dict) -> dict:
     }
 
 
+def compact(out: dict) -> dict:
+    """A run's dict without its per-sample trace and per-link forces (the JSON stays small)."""
+    settle = {k: v for k, v in out["settle"].items() if k not in ("trace", "contact_force_by_link_N")}
+    keep = ("engine", "feed_forward", "pushes", "wall_time_s", "notes", "timings", "contact_links", "model")
+    return {"settle": settle, **{k: out[k] for k in keep if k in out}}
+
+
 def benchmark(args) -> int:
     metrics, cases = [], {}
     table = []
@@ -103,7 +110,7 @@ def benchmark(args) -> int:
         control = run_hold(scene, HoldSettings(), feed_forward=False, push=False)
         settle_wall = judged["timings"]["build_s"] + judged["timings"]["settle_s"]
         pushes = judged["pushes"]
-        cases[name] = {"feed_forward": judged, "control": control}
+        cases[name] = {"feed_forward": compact(judged), "control": compact(control)}
         total = settle_wall + control["wall_time_s"]
         note = f"target {TARGET_S:g} s (gripper)" if row["robot"] != "humanoid" else "humanoid"
         metrics += [
@@ -115,11 +122,14 @@ def benchmark(args) -> int:
                 f"wall, settle with + without feed-forward; {note}",
             ),
             Metric(
-                f"{name}_cpu_s",
-                judged["timings"]["cpu_s"] + control["timings"]["cpu_s"],
+                f"{name}_settle_and_control_cpu_s",
+                judged["timings"]["cpu_s"] - judged["timings"]["pushes_cpu_s"] + control["timings"]["cpu_s"],
                 "s",
                 "lower",
-                "CPU time of both runs (pushes included)",
+                "CPU time of both settles",
+            ),
+            Metric(
+                f"{name}_pushes_cpu_s", judged["timings"]["pushes_cpu_s"], "s", None, "CPU time, six pushes"
             ),
             Metric(f"{name}_pushes_s", judged["timings"]["pushes_s"], "s", None, "wall, six pushes"),
             Metric(f"{name}_settle_ff_passed", float(judged["settle"]["passed"]), "bool", None),
@@ -128,7 +138,10 @@ def benchmark(args) -> int:
         ]
         table.append((name, judged, control, settle_wall))
     print()
-    print(f"{'case':28s} {'settle ff':>22s} {'settle no-ff':>22s} {'pushes':>7s} {'wall s':>16s}")
+    print(
+        f"{'case':28s} {'settle ff':>22s} {'settle no-ff':>22s} {'pushes':>7s} "
+        f"{'wall s: ff + control + pushes':>30s} {'cpu s: settles, pushes':>23s}"
+    )
     for name, judged, control, settle_wall in table:
 
         def cell(out):
@@ -136,6 +149,8 @@ def benchmark(args) -> int:
             verdict = "pass" if s["passed"] else "FAIL"
             return f"{verdict} {s['translation_m'] * 1000:6.2f}mm {s['rotation_deg']:5.1f}d"
 
+        pushes_cpu = judged["timings"]["pushes_cpu_s"]
+        settles_cpu = judged["timings"]["cpu_s"] - pushes_cpu + control["timings"]["cpu_s"]
         n_push = (
             f"{sum(p['passed'] for p in judged['pushes'])}/{len(judged['pushes'])}"
             if judged["pushes"]
@@ -143,7 +158,8 @@ def benchmark(args) -> int:
         )
         print(
             f"{name:28s} {cell(judged):>22s} {cell(control):>22s} {n_push:>7s} "
-            f"{settle_wall:5.1f}+{control['wall_time_s']:4.1f}+{judged['timings']['pushes_s']:4.1f}"
+            f"{settle_wall:18.1f} + {control['wall_time_s']:4.1f} + {judged['timings']['pushes_s']:4.1f} "
+            f"{settles_cpu:17.1f}, {pushes_cpu:4.1f}"
         )
     print()
     return finish("hold", metrics, args, extra={"cases": cases})
@@ -184,7 +200,10 @@ def sensitivity(args) -> int:
 def main() -> int:
     parser = make_parser(__doc__)
     parser.add_argument(
-        "--results", type=Path, default=REPO / "results" / "table1", help="directory of the Table I result JSONs"
+        "--results",
+        type=Path,
+        default=REPO / "results" / "table1",
+        help="directory of Table I's result JSONs",
     )
     parser.add_argument("--only", nargs="+", metavar="NAME", help="only the cases whose name contains NAME")
     parser.add_argument("--no-push", action="store_true", help="skip the pushes")

@@ -137,7 +137,7 @@ def run_hold(
     }
 
     pushes = []
-    t0 = time.perf_counter()
+    t0, cpu0 = time.perf_counter(), time.process_time()
     if push:
         settled = context.Clone()
         t_settled = context.get_time()
@@ -182,7 +182,7 @@ def run_hold(
                 }
             )
         force_port.FixValue(plant_context, [])
-    pushes_s = time.perf_counter() - t0
+    pushes_s, pushes_cpu_s = time.perf_counter() - t0, time.process_time() - cpu0
     if on_simulator is not None:
         on_simulator("end", simulator)
     wall = time.perf_counter() - start
@@ -206,6 +206,7 @@ def run_hold(
             "settle_s": settle_s,
             "pushes_s": pushes_s,
             "cpu_s": time.process_time() - cpu_start,
+            "pushes_cpu_s": pushes_cpu_s,
         },
         "contact_links": list(model.contact_links),
         "result_force_by_link_N": _result_forces_by_link(scene),

@@ -69,9 +69,9 @@ def hold_check(
     scene = result if isinstance(result, HoldScene) else scene_from_result(result)
     if html_path is not None and "drake" not in names:
         raise InputError("--html replays the Drake engine's run: add engine drake")
+    engines = {name: engine_run_hold(name) for name in names}  # every engine importable before any runs
     verdicts = []
-    for name in names:
-        run_hold = engine_run_hold(name)
+    for name, run_hold in engines.items():
         if html_path is not None and name == "drake":
             from sipcc_drake.physics.replay import run_hold_with_html
 
