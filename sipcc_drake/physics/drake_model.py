@@ -16,6 +16,7 @@ from __future__ import annotations
 
 import logging
 import math
+import weakref
 import xml.etree.ElementTree as ET
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -91,7 +92,7 @@ def build_hold_model(
     near: list[HoldLink] = []
     if scene.robot is not None:
         urdf_text, root_link = _stripped_urdf(scene.robot.urdf, keep_visuals=visualize is not None)
-        near = links_near_object(scene, settings.contact_link_distance_m)
+        near = _links_near_object_once(scene, settings.contact_link_distance_m)
         notes.append(
             f"{len(near)} of {len(scene.robot.links)} candidate links given contact geometry "
             f"(within {settings.contact_link_distance_m * 1000:.0f} mm of the object or loaded)"
@@ -219,6 +220,22 @@ def build_hold_model(
         [link.name for link in near],
         notes,
     )
+
+
+#: id(scene) -> (weak reference to the scene, distance, its links near the object): the feed-forward
+#: and control runs of one check select the same links, and the selection costs about 0.5 s.
+_NEAR_LINKS: dict[int, tuple[weakref.ref, float, list[HoldLink]]] = {}
+
+
+def _links_near_object_once(scene: HoldScene, distance_m: float) -> list[HoldLink]:
+    hit = _NEAR_LINKS.get(id(scene))
+    if hit is not None and hit[0]() is scene and hit[1] == distance_m:
+        return hit[2]
+    near = links_near_object(scene, distance_m)
+    if len(_NEAR_LINKS) > 16:
+        _NEAR_LINKS.clear()
+    _NEAR_LINKS[id(scene)] = (weakref.ref(scene), distance_m, near)
+    return near
 
 
 def _actuator_index(plant: MultibodyPlant, joint):
