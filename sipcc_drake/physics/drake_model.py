@@ -8,6 +8,9 @@ Built from a HoldScene (scene.py):
   hydroelastic Convex of its collision mesh (the mesh's convex hull), the others no collision
   geometry; robot-robot contact filtered out (the solver checked self-collision; the hold check
   is about the object);
+  A non-convex link is simulated as its hull too (a compliant tetrahedral mesh would need a .vtk
+  volume mesh, and no tetrahedraliser is installed here); a link whose hull exceeds its mesh's
+  volume by more than 5 % is named in the notes. Every link of the built-in robots is convex.
 - the object a free body with a RIGID hydroelastic Mesh, its true non-convex mesh;
 - Coulomb friction mu (static = dynamic) on both sides (the pair's is then mu).
 """
@@ -93,6 +96,12 @@ def build_hold_model(
     if scene.robot is not None:
         urdf_text, root_link = _stripped_urdf(scene.robot.urdf, keep_visuals=visualize is not None)
         near = _links_near_object_once(scene, settings.contact_link_distance_m)
+        concave = _concave_links(near)
+        if concave:
+            notes.append(
+                "links far from convex, simulated as their convex hulls (hull volume / mesh volume): "
+                + ", ".join(f"{name} {ratio:.2f}" for name, ratio in concave)
+            )
         notes.append(
             f"{len(near)} of {len(scene.robot.links)} candidate links given contact geometry "
             f"(within {settings.contact_link_distance_m * 1000:.0f} mm of the object or loaded)"
@@ -236,6 +245,22 @@ def _links_near_object_once(scene: HoldScene, distance_m: float) -> list[HoldLin
         _NEAR_LINKS.clear()
     _NEAR_LINKS[id(scene)] = (weakref.ref(scene), distance_m, near)
     return near
+
+
+def _concave_links(links: list[HoldLink], tolerance: float = 0.05) -> list[tuple[str, float]]:
+    """(name, hull volume / mesh volume) of the links whose convex hull exceeds their mesh by > tolerance."""
+    import trimesh
+
+    out = []
+    for link in links:
+        mesh = trimesh.load(str(link.mesh_path), force="mesh")
+        volume = abs(float(mesh.volume))
+        if volume <= 0.0:
+            continue
+        ratio = float(mesh.convex_hull.volume) / volume
+        if ratio > 1.0 + tolerance:
+            out.append((link.name, ratio))
+    return out
 
 
 def _actuator_index(plant: MultibodyPlant, joint):

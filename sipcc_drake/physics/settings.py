@@ -43,16 +43,15 @@ class HoldSettings:
     drake_hydroelastic_modulus_pa: hydroelastic modulus of the compliant robot links, Pa (1e7:
         a stiff rubber pad; at 10 N over 1 cm^2 it sinks about 0.1 mm).
     drake_hunt_crossley_dissipation_s_per_m: Hunt-Crossley dissipation of the links, s/m.
-    drake_link_resolution_hint_m: resolution hint of the links' compliant tetrahedral meshes, m
-        (for a Convex, Drake builds its pressure field from the hull and ignores the hint; it
-        matters for a non-convex link given as a compliant mesh).
+    drake_link_resolution_hint_m: resolution hint of the links' compliant hydroelastic meshes, m
+        (each link is a Convex: Drake builds its pressure field from the hull's own faces and
+        ignores the hint; kept for primitives). Every link is its mesh's convex hull; a link whose
+        hull is more than 5 % larger than its mesh is named in the run's notes (none of the
+        built-in robots' links is: hull volume = mesh volume).
     drake_object_resolution_hint_m: resolution hint of the object's rigid hydroelastic
         representation, m (used when the object is a primitive; a Mesh is used as it is).
     drake_margin_m: hydroelastic margin of the compliant links, m (0: contact only on overlap).
     drake_sap_near_rigid_threshold: SAP's near-rigid threshold (Drake's default 1.0).
-    drake_use_convex_links: True: each link's collision geometry is the convex hull of its mesh
-        (Drake Convex, compliant); False: a compliant tetrahedral mesh of the link as it is
-        (slower; for links far from convex).
     drake_record_dt_s: sample period of the trajectory kept for the HTML replay, s.
     """
 
@@ -74,5 +73,4 @@ class HoldSettings:
     drake_object_resolution_hint_m: float = 0.005
     drake_margin_m: float = 0.0
     drake_sap_near_rigid_threshold: float = 1.0
-    drake_use_convex_links: bool = True
     drake_record_dt_s: float = 0.02

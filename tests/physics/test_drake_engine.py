@@ -107,3 +107,23 @@ def test_pinch_is_a_squeeze_and_cradle_a_cradle(tmp_path):
     assert cradle.held and cradle.verdicts[0].kind == "cradle"
     data = cradle.to_json()
     assert data["engines"]["drake"]["kind"] == "cradle" and data["disagreements"] == []
+
+
+def test_non_convex_links_are_named(tmp_path):
+    """A link made of two boxes 1 cm apart (hull 1.5 x its volume) is reported; a box is not."""
+    import trimesh
+
+    from sipcc_drake.physics import HoldLink
+    from sipcc_drake.physics.drake_model import _concave_links
+
+    box = trimesh.creation.box(extents=[0.01, 0.01, 0.01])
+    apart = trimesh.util.concatenate([box, box.copy().apply_translation([0.02, 0.0, 0.0])])
+    box.export(str(tmp_path / "box.obj"))
+    apart.export(str(tmp_path / "apart.obj"))
+    links = [
+        HoldLink("box", tmp_path / "box.obj", np.eye(4)),
+        HoldLink("apart", tmp_path / "apart.obj", np.eye(4)),
+    ]
+    (name, ratio), *rest = _concave_links(links)
+    assert name == "apart" and rest == []
+    np.testing.assert_allclose(ratio, 1.5, rtol=1e-6)
