@@ -105,18 +105,29 @@ def _entry_as_is(path: Path, cache_dir, require_watertight: bool, flip_inward: b
     return cached[:3]
 
 
+def load_mesh_arrays(
+    path: str | Path, *, cache_dir: str | Path | None = None
+) -> tuple[np.ndarray, np.ndarray]:
+    """(vertices (V, 3) float m, faces (F, 3) int) of a closed mesh file, with load_mesh's checks
+    and errors; from its cache entry when there is one (no trimesh)."""
+    path = Path(path)
+    cached = _entry_as_is(path, cache_dir, True, True)
+    if cached is not None:
+        return np.asarray(cached[0], dtype=float), np.asarray(cached[1], dtype=np.int64)
+    mesh = load_mesh(path, cache_dir=cache_dir)
+    return np.asarray(mesh.vertices, dtype=float), np.asarray(mesh.faces, dtype=np.int64)
+
+
 def load_mesh_volume_and_area(
     path: str | Path, *, cache_dir: str | Path | None = None
 ) -> tuple[float, float]:
     """(enclosed volume m^3, surface area m^2) of a closed mesh file, with load_mesh's checks and
     errors; from its cache entry's arrays when there is one (no trimesh)."""
-    path = Path(path)
-    cached = _entry_as_is(path, cache_dir, True, True)
-    if cached is not None:
-        vertices, faces = np.asarray(cached[0], dtype=float), np.asarray(cached[1], dtype=np.int64)
-    else:
-        mesh = load_mesh(path, cache_dir=cache_dir)
-        vertices, faces = np.asarray(mesh.vertices, dtype=float), np.asarray(mesh.faces, dtype=np.int64)
+    return mesh_volume_and_area(*load_mesh_arrays(path, cache_dir=cache_dir))
+
+
+def mesh_volume_and_area(vertices: np.ndarray, faces: np.ndarray) -> tuple[float, float]:
+    """(enclosed volume m^3, surface area m^2) of a closed triangle mesh: vertices (V, 3), faces (F, 3)."""
     a, b, c = (vertices[faces[:, i]] for i in range(3))
     cross = np.cross(b - a, c - a)
     return abs(float(np.einsum("ij,ij->", a, cross)) / 6.0), 0.5 * float(np.linalg.norm(cross, axis=1).sum())

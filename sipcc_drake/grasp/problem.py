@@ -19,9 +19,15 @@ from sipcc_drake.errors import InputError
 from sipcc_drake.geometry._recent import RecentResults
 from sipcc_drake.grasp.friction import force_directions, pyramid_matrix
 from sipcc_drake.grasp.setup import GraspSetup
+from sipcc_drake.grasp.success import GraspFigures, GraspSuccessTest
 from sipcc_drake.sipcc.problem import SipccProblem
 
 logger = logging.getLogger(__name__)
+
+#: Gauss-Newton steps of GraspProblem.refine at most (each one exact query per loaded contact)
+_REFINE_STEPS = 4
+#: Levenberg-Marquardt damping of GraspProblem.refine, relative to the largest diagonal of J J^T
+_REFINE_DAMPING = 1e-3
 
 
 class GraspProblem(SipccProblem):
@@ -55,6 +61,8 @@ class GraspProblem(SipccProblem):
         self._aggregate_memo: RecentResults[tuple[np.ndarray, np.ndarray]] = RecentResults(4)
         #: (spacing, cloud indices) of the last thinned cloud (guard_points)
         self._thinned: tuple[float, np.ndarray] | None = None
+        self._success_test: GraspSuccessTest | None = None
+        self._figures_memo: RecentResults[GraspFigures] = RecentResults(4)
 
     # ----- helpers ----------------------------------------------------------
     def _link_dependencies(self) -> np.ndarray:
@@ -267,6 +275,56 @@ class GraspProblem(SipccProblem):
                 logger.warning("self-collision constraint not added: %s", e)
                 self._collision_constraint = False
         return self._collision_constraint or None
+
+    def success_conditions(self, x, Y, Z):
+        return self.success_test.conditions(self.success_figures(x, Y, Z))
+
+    def refine(self, x, Y, Z):
+        """q moved (Gauss-Newton, least norm) so that every loaded contact's exact distance to its
+        link is zero: the SDF's trilinear error, a few tenths of a millimetre at coarse grids,
+        no longer separates the contacts from their links. Y and Z, and with them the balance
+        (independent of q), are unchanged; the caller re-tests penetration. None when nothing is loaded."""
+        Y = np.asarray(Y)
+        if not len(Y):
+            return None
+        Z = np.asarray(Z, dtype=float).reshape(len(Y), self.force_dim)
+        loaded = Z[:, self.normal_force_index] > self.setup.settings.success.loaded_force
+        if not np.any(loaded):
+            return None
+        Y_loaded = Y[loaded]
+        links, points = self.split(Y_loaded)
+        p_W = self.setup.cloud_W.points[points]
+        target = 0.1 * self.setup.settings.success.contact_distance
+        q = np.asarray(x, dtype=float).copy()
+        for _ in range(_REFINE_STEPS):
+            d = self.success_test.exact_distances(q, links, p_W)
+            if not np.all(np.isfinite(d)):
+                return None
+            if np.max(np.abs(d)) <= target:
+                break
+            _, J = self.constraint(q, Y_loaded)  # the SDF's gradient: close to the exact one
+            # damped least norm: several contacts on one rigid link make J nearly rank-deficient
+            JJt = J @ J.T
+            damping = _REFINE_DAMPING * max(float(np.max(np.diag(JJt))), 1e-12)
+            dq = J.T @ np.linalg.solve(JJt + damping * np.eye(len(d)), -d)
+            q = np.clip(q + dq, self._lower, self._upper)
+        return q
+
+    @property
+    def success_test(self) -> GraspSuccessTest:
+        if self._success_test is None:
+            self._success_test = GraspSuccessTest(self.setup)
+        return self._success_test
+
+    def success_figures(self, x, Y, Z) -> GraspFigures:
+        """The figures of the grasp's success conditions at (x, Y, Z) (the last few kept)."""
+        arrays = [np.ascontiguousarray(a, dtype=float) for a in (x, Y, Z)]
+        key = tuple((a.shape, a.tobytes()) for a in arrays)
+        figures = self._figures_memo.get(key)
+        if figures is None:
+            figures = self.success_test.figures(self, *arrays)
+            self._figures_memo.put(key, figures)
+        return figures
 
     def describe_index_points(self, Y: np.ndarray) -> list[str]:
         links, points = self.split(Y)

@@ -31,16 +31,24 @@ class Contact:
     force_W: np.ndarray
     normal_force: float
     distance: float
+    #: exact signed distance to the link's collision geometry (m; nan when not loaded)
+    exact_distance: float = float("nan")
 
 
 @dataclass
 class GraspMetrics:
-    """The paper's success-test figures at the final pose.
+    """The success test's figures at the final pose.
 
     penetration_m: L1 over links of max(0, -min distance over the whole cloud), m.
     complementarity_gap: sum over index points of f_N * |g|, N*m.
-    balance_residual: ||[sum f + m g ; sum (p - com) x f]||_2.
-    success: all three below the paper's tolerances.
+    balance_residual: ||[sum f + m g ; sum (p - com) x f]||_1 (the paper's code's norm).
+    balance_residual_l2: the same in the 2-norm.
+    force_residual_N, torque_residual_Nm: 2-norms of the two halves.
+    max_contact_distance_m: largest |exact distance| of a loaded contact to its link, m.
+    self_penetration_m: deepest overlap of unfiltered robot link pairs (convex hulls), m.
+    n_loaded_contacts: index points carrying more than SuccessSettings.loaded_force.
+    conditions: the grasp's own conditions (grasp/success.py): name -> value, limit, unit, passed.
+    success: the paper's three tests under their tolerances and every condition.
     """
 
     penetration_m: float
@@ -49,6 +57,12 @@ class GraspMetrics:
     force_residual_N: float
     torque_residual_Nm: float
     success: bool
+    balance_residual_l2: float = float("nan")
+    max_contact_distance_m: float = float("nan")
+    self_penetration_m: float = float("nan")
+    n_loaded_contacts: int = 0
+    conditions: dict = dataclasses.field(default_factory=dict)
+    paper_success: bool = False
 
 
 def grasp_metrics(problem: GraspProblem, q, Y, Z, tolerances) -> tuple[GraspMetrics, list[Contact]]:
@@ -68,19 +82,35 @@ def grasp_metrics(problem: GraspProblem, q, Y, Z, tolerances) -> tuple[GraspMetr
     else:
         gap = 0.0
         s = np.concatenate([setup.mass * setup.gravity_W, np.zeros(3)])
-    balance = float(np.linalg.norm(s))
-    success = (
+    balance = float(np.abs(s).sum())
+    paper = (
         penetration < tolerances.penetration_tolerance
         and gap < tolerances.complementarity_gap_tolerance
         and balance < tolerances.balance_tolerance
     )
+    figures = problem.success_figures(q, Y, Z)
+    conditions = problem.success_test.conditions(figures)
+    if len(Y):
+        exact = figures.contact_distances
+        loaded = [i for i in range(len(Y)) if Z[i, problem.normal_force_index] > 0.0]
+        for contact, i in zip(contacts, loaded):
+            contact.exact_distance = float(exact[i])
     metrics = GraspMetrics(
         penetration_m=penetration,
         complementarity_gap=gap,
         balance_residual=balance,
         force_residual_N=float(np.linalg.norm(s[:3])),
         torque_residual_Nm=float(np.linalg.norm(s[3:])),
-        success=bool(success),
+        success=bool(paper and all(c.passed for c in conditions)),
+        balance_residual_l2=float(np.linalg.norm(s)),
+        max_contact_distance_m=figures.max_contact_distance,
+        self_penetration_m=figures.self_penetration,
+        n_loaded_contacts=figures.n_loaded,
+        conditions={
+            c.name: {"value": float(c.value), "limit": float(c.limit), "unit": c.unit, "passed": c.passed}
+            for c in conditions
+        },
+        paper_success=bool(paper),
     )
     return metrics, contacts
 

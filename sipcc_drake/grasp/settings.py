@@ -127,6 +127,47 @@ class GuardPointSettings:
 
 
 @dataclass(frozen=True)
+class SuccessSettings:
+    """What "converged" promises beyond the paper's absolute tolerances (ours, not the paper's).
+
+    The paper's balance test (1e-2, absolute) is a light object's weight 10 mm off balance, and
+    its gap test lets 10 N stand 1 mm off; results that passed them fell out of the hand in a
+    physics simulation. These conditions scale with the load and hold every loaded contact on
+    its link's surface. m is the object's mass, g = |gravity|, L its bounding-box diagonal.
+
+    relative_force: force residual ||sum f + m g||_2 at most this times m*g (dimensionless).
+    relative_torque: torque residual ||sum (p - c) x f||_2 at most this times m*g*L.
+    contact_distance: m, largest |distance| of a loaded contact to its link's true surface
+        (SceneGraph's exact point query on the registered collision geometry).
+    gap_per_newton: m, complementarity gap at most this times the total normal force.
+    loaded_force: N, a contact whose normal force exceeds this is loaded (the checker's 1e-6).
+    min_loaded_contacts: count; a "grasp" without touching is none.
+    self_penetration: m, deepest overlap allowed between unfiltered link pairs (convex hulls).
+    """
+
+    relative_force: float = 1e-3
+    relative_torque: float = 1e-3
+    contact_distance: float = 2e-4
+    gap_per_newton: float = 2e-4
+    loaded_force: float = 1e-6
+    min_loaded_contacts: int = 1
+    self_penetration: float = 1e-3
+
+    def __post_init__(self) -> None:
+        for name in ("relative_force", "relative_torque", "contact_distance", "gap_per_newton",
+                     "self_penetration"):
+            value = getattr(self, name)
+            if not value > 0:
+                raise InputError(f"SuccessSettings.{name} must be > 0, got {value!r}")
+        if not self.loaded_force >= 0:
+            raise InputError(f"SuccessSettings.loaded_force must be >= 0 N, got {self.loaded_force!r}")
+        if self.min_loaded_contacts < 0:
+            raise InputError(
+                f"SuccessSettings.min_loaded_contacts must be >= 0, got {self.min_loaded_contacts!r}"
+            )
+
+
+@dataclass(frozen=True)
 class GraspSettings:
     """Everything that shapes the grasp problem (not the solver's own settings)."""
 
@@ -136,3 +177,4 @@ class GraspSettings:
     self_collision: SelfCollisionSettings = SelfCollisionSettings()
     oracle: OracleSettings = OracleSettings()
     guards: GuardPointSettings = GuardPointSettings()
+    success: SuccessSettings = SuccessSettings()

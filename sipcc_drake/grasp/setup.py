@@ -10,7 +10,7 @@ from pathlib import Path
 import numpy as np
 from pydrake.math import RigidTransform
 
-from sipcc_drake.geometry.mesh_io import load_mesh_volume_and_area
+from sipcc_drake.geometry.mesh_io import load_mesh_arrays, mesh_volume_and_area
 from sipcc_drake.geometry.point_cloud import ObjectPointCloud, load_point_cloud
 from sipcc_drake.geometry.robot_distance import RobotObjectDistance
 from sipcc_drake.geometry.sdf import SignedDistanceField, load_signed_distance_field
@@ -31,7 +31,8 @@ class GraspSetup:
     and sdfs[i] describe contact link i (its SDF is in the mesh frame G, posed
     X_BG in its body). com_W: (3,) m. gravity_W: (3,) m/s^2. wall_thickness: m, 2 * volume /
     area of the object's mesh, the thickness of a shell with its volume and area (a thin-walled
-    bowl: 3 mm; a solid ball of radius r: 2r/3).
+    bowl: 3 mm; a solid ball of radius r: 2r/3). object_size: m, the diagonal of the mesh's
+    bounding box in its own frame (the length that scales torques in the success test).
     """
 
     scene: Scene
@@ -46,6 +47,7 @@ class GraspSetup:
     com_W: np.ndarray
     gravity_W: np.ndarray = field(default_factory=lambda: GRAVITY_W.copy())
     wall_thickness: float = float("inf")
+    object_size: float = float("nan")
     setup_times: dict[str, float] = field(default_factory=dict)
 
     @property
@@ -78,7 +80,9 @@ def build_grasp_setup(
     # by path: a warm cache then needs no parsed mesh (load_point_cloud checks it, watertight)
     cloud_O = load_point_cloud(obj.mesh_path, disc.cloud_spacing, seed=seed, cache_dir=cache_dir)
     cloud_W = cloud_O.transformed(X_WO)
-    volume, area = load_mesh_volume_and_area(obj.mesh_path, cache_dir=cache_dir)
+    vertices, faces = load_mesh_arrays(obj.mesh_path, cache_dir=cache_dir)
+    volume, area = mesh_volume_and_area(vertices, faces)
+    object_size = float(np.linalg.norm(vertices.max(axis=0) - vertices.min(axis=0)))
     times["cloud_s"] = time.perf_counter() - t0
 
     t0 = time.perf_counter()
@@ -126,5 +130,7 @@ def build_grasp_setup(
         mass=float(obj.mass),
         com_W=np.asarray(com_W, dtype=float).reshape(3),
         wall_thickness=2.0 * volume / area,
+        object_size=object_size,
         setup_times=times,
     )
+

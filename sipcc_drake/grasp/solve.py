@@ -21,6 +21,7 @@ from sipcc_drake.sipcc.settings import (
     LineSearchSettings,
     MeritWeights,
     MpccSettings,
+    RefinementSettings,
     SipccSettings,
     TerminationSettings,
 )
@@ -54,10 +55,16 @@ def default_grasp_solver_settings() -> SipccSettings:
         # Penetration is tested at 0.5 mm, stricter than the paper's 1 mm: the solver sees the
         # object at its cloud points through trilinear SDFs, the independent check sees exact
         # mesh distances, and they differ by up to a few tenths of a millimetre.
+        # Forces only at points within 0.15 mm (SDF) of their link: the success test asks every
+        # loaded contact to lie within 0.2 mm of the link's true surface (SuccessSettings), and
+        # the SDF and the exact distance differ by a few hundredths of a millimetre.
         termination=TerminationSettings(
-            max_outer_iterations=100, force_support_distance=1e-3, penetration_tolerance=5e-4
+            max_outer_iterations=100, force_support_distance=1.5e-4, penetration_tolerance=5e-4
         ),
-        polish=ForcePolishSettings(enabled=True, support_distance=1e-3),
+        polish=ForcePolishSettings(enabled=True, support_distance=1.5e-4),
+        # loaded contacts moved onto the links' true surfaces when only the SDF's error keeps
+        # an otherwise balanced iterate from the success test (GraspProblem.refine)
+        refinement=RefinementSettings(enabled=True),
         exchange=ExchangeSettings(distance_threshold=2e-3, force_threshold=1e-3),
         complementarity=ComplementaritySchedule(initial=1e-2, rate=0.5, minimum=1e-7),
         # guards keep the MPCC's step from passing links through walls where it has no index

@@ -10,7 +10,7 @@ from sipcc_drake.sipcc.evaluation import (
 from sipcc_drake.sipcc.mpcc import MpccProgram, MpccStep, build_mpcc, rewarm_mpcc, solve_mpcc
 from sipcc_drake.sipcc.oracle import DeepestPointOracle, Oracle, OracleQuery
 from sipcc_drake.sipcc.polish import PolishedForces, polish_forces
-from sipcc_drake.sipcc.problem import SipccProblem
+from sipcc_drake.sipcc.problem import SipccProblem, SuccessCondition
 from sipcc_drake.sipcc.result import (
     IterationRecord,
     PhaseTimings,
@@ -28,6 +28,7 @@ from sipcc_drake.sipcc.settings import (
     LineSearchSettings,
     MeritWeights,
     MpccSettings,
+    RefinementSettings,
     SipccSettings,
     TerminationSettings,
 )
@@ -45,6 +46,7 @@ __all__ = [
     "MeritWeights",
     "MpccProgram",
     "MpccSettings",
+    "RefinementSettings",
     "MpccStep",
     "Oracle",
     "OracleQuery",
@@ -57,6 +59,7 @@ __all__ = [
     "SipccSettings",
     "SipccState",
     "SipccStatus",
+    "SuccessCondition",
     "TerminationSettings",
     "build_mpcc",
     "evaluate_point",

@@ -25,7 +25,8 @@ logger = logging.getLogger(__name__)
 
 @dataclass(frozen=True)
 class PolishedForces:
-    """Z: (N, r) the polished forces (zero off the support). success: the QP solved."""
+    """Z: (N, r) the polished forces (zero off the support). success: the QP solved.
+    balance_residual: ||s||_1 with them (the success test's norm)."""
 
     Z: np.ndarray
     success: bool
@@ -104,5 +105,5 @@ def polish_forces(
     Z_new[support] = _into_cones(
         A, np.maximum(result.GetSolution(z).reshape(M, r), 0.0), problem.normal_force_index
     )
-    residual = float(np.linalg.norm(s0 + B @ Z_new[support].ravel()))
+    residual = float(np.abs(s0 + B @ Z_new[support].ravel()).sum())
     return PolishedForces(Z_new, True, residual)

@@ -25,9 +25,35 @@ Conventions
 from __future__ import annotations
 
 import abc
+import math
+from dataclasses import dataclass
 from typing import Any
 
 import numpy as np
+
+
+@dataclass(frozen=True)
+class SuccessCondition:
+    """One problem-specific condition of the success test: passes when ``value <= limit``.
+
+    name: short identifier (JSON key); unit: of value and limit, for reports.
+    """
+
+    name: str
+    value: float
+    limit: float
+    unit: str = ""
+
+    @property
+    def passed(self) -> bool:
+        return bool(self.value <= self.limit)
+
+    @property
+    def ratio(self) -> float:
+        """value / limit (0 when both are 0, inf for a positive value over a zero limit)."""
+        if self.limit > 0:
+            return float(self.value) / float(self.limit)
+        return 0.0 if self.value <= 0 else math.inf
 
 
 class SipccProblem(abc.ABC):
@@ -154,6 +180,24 @@ class SipccProblem(abc.ABC):
         be repeatable and bind only entries of ``x_vars``.
         """
         return []
+
+    def success_conditions(self, x: np.ndarray, Y: np.ndarray, Z: np.ndarray) -> list[SuccessCondition]:
+        """Conditions of the success test beyond the paper's three, evaluated afresh at (x, Y, Z).
+
+        A problem whose absolute tolerances cannot tell a solution from a near miss (a light
+        object's weight is below the paper's balance tolerance) states its own scale-aware
+        conditions here; every one must hold for "converged". Default: none.
+        """
+        return []
+
+    def refine(self, x: np.ndarray, Y: np.ndarray, Z: np.ndarray) -> np.ndarray | None:
+        """A nearby x at which :meth:`success_conditions` are better met with Y and Z unchanged
+        (the grasp moves its loaded contacts onto the links' true surfaces), or None.
+
+        Used when SipccSettings.refinement.enabled; the solver adopts it only when the success
+        test then passes. Default: None (nothing to refine).
+        """
+        return None
 
     def describe_index_points(self, Y: np.ndarray) -> list[str]:
         """Human-readable labels of index points, for logs."""

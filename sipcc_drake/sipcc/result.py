@@ -10,7 +10,7 @@ from typing import Any
 import numpy as np
 
 from sipcc_drake.sipcc.evaluation import ExtraConstraints, PointEvaluation, evaluate_point
-from sipcc_drake.sipcc.problem import SipccProblem
+from sipcc_drake.sipcc.problem import SipccProblem, SuccessCondition
 from sipcc_drake.sipcc.settings import TerminationSettings
 
 
@@ -31,13 +31,16 @@ class SipccMetrics:
 
     penetration: sum over groups of max(0, -g*) (units of g; grasp: m).
     complementarity_gap: sum_i z_i[normal] * |g(x, y_i)| (units of z*g; grasp: N*m).
-    balance_residual: ||s(x, Y, Z)||_2 (units of s).
+    balance_residual: ||s(x, Y, Z)||_1 (units of s), the norm of the paper's code
+    (``vectorops.norm_L1`` of the aggregate equality violation) and of its Tables I and II.
+    balance_residual_l2: ||s(x, Y, Z)||_2, the norm this project reported before.
     max_violation: the largest single unweighted violation among max(0, -g*) per group,
     max(0, -A_i z_i), |s_j| and the extra-constraint rows.
     extra_violation: sum of the extra-constraint violations (their units).
     min_constraint: min over groups of g* (units of g; negative = penetrating).
     objective: f(x, Y, Z).
     step_norm: alpha * ||dx||_2 of the step that produced the iterate (nan when none).
+    conditions: the problem's own success conditions (SipccProblem.success_conditions).
     """
 
     penetration: float
@@ -48,6 +51,17 @@ class SipccMetrics:
     min_constraint: float
     objective: float
     step_norm: float = math.nan
+    balance_residual_l2: float = math.nan
+    conditions: tuple[SuccessCondition, ...] = ()
+
+    @property
+    def conditions_passed(self) -> bool:
+        """Every problem-specific condition holds (True when there are none)."""
+        return all(c.passed for c in self.conditions)
+
+    def failed_conditions(self) -> list[str]:
+        """Names of the problem-specific conditions that do not hold."""
+        return [c.name for c in self.conditions if not c.passed]
 
     def scaled_violation(self, termination: TerminationSettings) -> float:
         """Success-test quantities over their tolerances, summed: the best-iterate score."""
@@ -58,6 +72,8 @@ class SipccMetrics:
         )
         if math.isfinite(termination.extra_constraint_tolerance):
             total += self.extra_violation / termination.extra_constraint_tolerance
+        # each condition counts once it is violated, as much as it is over its limit
+        total += sum(min(max(c.ratio - 1.0, 0.0), 1e6) for c in self.conditions)
         return total
 
 
@@ -76,7 +92,9 @@ def metrics_from_evaluation(
     metrics = SipccMetrics(
         penetration=float(penetration_per_group.sum()),
         complementarity_gap=float(np.sum(ev.normal_forces(problem) * np.abs(ev.g))),
-        balance_residual=float(np.linalg.norm(ev.s)),
+        balance_residual=float(np.abs(ev.s).sum()),
+        balance_residual_l2=float(np.linalg.norm(ev.s)),
+        conditions=tuple(problem.success_conditions(ev.x, ev.Y, ev.Z)),
         max_violation=max_violation,
         extra_violation=float(ev.extra.sum()),
         min_constraint=float(ev.g_star.min()) if ev.g_star.size else math.inf,
@@ -91,6 +109,7 @@ def metrics_from_evaluation(
              or metrics.extra_violation < termination.extra_constraint_tolerance)
         and (not math.isfinite(termination.step_tolerance)
              or (math.isfinite(step_norm) and step_norm <= termination.step_tolerance))
+        and metrics.conditions_passed
     )
     return metrics, bool(passed)
 
@@ -105,7 +124,8 @@ def evaluate_success(
     extra: ExtraConstraints | None = None,
     step_norm: float = math.nan,
 ) -> tuple[SipccMetrics, bool]:
-    """The paper's success test at (x, Y, Z), recomputing g, the deepest points and s from scratch.
+    """The success test at (x, Y, Z), recomputing g, the deepest points and s from scratch: the
+    paper's three figures under their tolerances, and the problem's own success_conditions.
 
     x: (n,), Y: (N, p), Z: (N, r). ``extra`` measures the problem's extra constraints (built
     from the problem when None). ``step_norm`` only matters when termination.step_tolerance is

@@ -28,7 +28,8 @@ class TerminationSettings:
     :func:`sipcc_drake.sipcc.result.evaluate_success`:
     ``sum over groups of max(0, -g*) < penetration_tolerance`` and
     ``complementarity gap < complementarity_gap_tolerance`` and
-    ``||s||_2 < balance_tolerance`` (and, only if set finite, the extra-constraint violation
+    ``||s||_1 < balance_tolerance`` (the paper's code's norm), every condition of the problem's
+    ``success_conditions`` (and, only if set finite, the extra-constraint violation
     below ``extra_constraint_tolerance`` and the accepted step ``alpha * ||dx||_2`` below
     ``step_tolerance``).
 
@@ -47,7 +48,8 @@ class TerminationSettings:
     step_tolerance: float = math.inf
     #: eps_gap, sum_i z_i[normal] * |g(x, y_i)| (units of z times units of g; grasp: N*m). Paper: 1e-2.
     complementarity_gap_tolerance: float = 1e-2
-    #: eps_s, ||s(x, Y, Z)||_2 (units of s; grasp: N and N*m mixed). Paper: 1e-2.
+    #: eps_s, ||s(x, Y, Z)||_1 (units of s; grasp: N and N*m mixed). Paper: 1e-2, in the L1 norm
+    #: of its code (vectorops.norm_L1).
     balance_tolerance: float = 1e-2
     #: eps_p, sum over groups of max(0, -min_y g(x, y)) (units of g; grasp: m). Paper: 1e-3.
     penetration_tolerance: float = 1e-3
@@ -330,6 +332,23 @@ class ForcePolishSettings:
 
 
 @dataclass(frozen=True)
+class RefinementSettings:
+    """Ask the problem for a nearby x that meets its own success conditions better, with the
+    index set and forces kept (ours, not the paper's; see SipccProblem.refine).
+
+    Tried on an accepted iterate (after force polishing) that passes the paper's three tests
+    but not all of the problem's conditions; adopted only when the refined iterate passes the
+    whole success test.
+    """
+
+    #: refine at all.
+    enabled: bool = False
+
+    def __post_init__(self) -> None:
+        _require(isinstance(self.enabled, bool), "RefinementSettings.enabled", "must be True or False")
+
+
+@dataclass(frozen=True)
 class GuardSettings:
     """Guard points in the MPCC (ours, not the paper's; see SipccProblem.guard_points).
 
@@ -360,3 +379,4 @@ class SipccSettings:
     mpcc: MpccSettings = field(default_factory=MpccSettings)
     polish: ForcePolishSettings = field(default_factory=ForcePolishSettings)
     guards: GuardSettings = field(default_factory=GuardSettings)
+    refinement: RefinementSettings = field(default_factory=RefinementSettings)

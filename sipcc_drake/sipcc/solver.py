@@ -189,6 +189,15 @@ def _supported(
     return Z, evaluate(problem, ev.x, ev.Y, Z, extra, deepest=(ev.Y_star, ev.g_star))
 
 
+def _paper_test_passed(metrics: SipccMetrics, term: TerminationSettings) -> bool:
+    """The paper's three figures under their tolerances (the problem's own conditions aside)."""
+    return (
+        metrics.penetration < term.penetration_tolerance
+        and metrics.complementarity_gap < term.complementarity_gap_tolerance
+        and metrics.balance_residual < term.balance_tolerance
+    )
+
+
 def _line_search(
     problem: SipccProblem,
     extra: ExtraConstraints,
@@ -397,6 +406,7 @@ def solve_sipcc(
             Z, ev = _supported(problem, extra, term, ev, evaluate)
             metrics, passed = metrics_from_evaluation(problem, ev, term, step_norm)
             polish = settings.polish
+            refinable = (Z, metrics)  # the forces a refinement of x would keep
             if polish.enabled and r and metrics.penetration < term.penetration_tolerance:
                 # adopted only when it passes the test and balances better than the iterate
                 polished = polish_forces(problem, Y, ev.g, Z, polish.support_distance, polish.gap_weight)
@@ -405,6 +415,17 @@ def solve_sipcc(
                     metrics_p, passed_p = metrics_from_evaluation(problem, ev_p, term, step_norm)
                     if passed_p:
                         Z, ev, metrics, passed = polished.Z, ev_p, metrics_p, True
+                    else:
+                        refinable = (polished.Z, metrics_p)
+            if settings.refinement.enabled and not passed and _paper_test_passed(refinable[1], term):
+                # only the problem's own conditions failed: try its nearby x with the same Y and Z
+                Z_r = refinable[0]
+                x_r = clock.problem_call(problem.refine, x, Y, Z_r)
+                if x_r is not None:
+                    ev_r = evaluate(problem, np.asarray(x_r, float), Y, Z_r, extra)
+                    metrics_r, passed_r = metrics_from_evaluation(problem, ev_r, term, step_norm)
+                    if passed_r:
+                        x, Z, ev, metrics, passed = ev_r.x, Z_r, ev_r, metrics_r, True
             Z_tested = Z
             ls_time = clock.add("line_search", t0)
 

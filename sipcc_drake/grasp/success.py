@@ -1,0 +1,143 @@
+"""The grasp's own success conditions: what makes a balanced iterate a grasp that holds.
+
+The paper's three absolute tests (penetration, gap, balance) are evaluated by the solver core;
+this module adds the conditions of :class:`~sipcc_drake.grasp.settings.SuccessSettings`, each
+measured at the returned pose with the returned forces:
+
+* force and torque residuals relative to the object's weight m*g and size L;
+* every loaded contact on its link's true surface (SceneGraph's exact point query on the
+  registered collision geometry, not the solver's trilinear SDF);
+* a complementarity gap that scales with the load;
+* at least one loaded contact;
+* no unfiltered pair of robot links overlapping (SceneGraph's pairwise signed distances).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from sipcc_drake.sipcc.problem import SuccessCondition
+
+#: the robot's unfiltered pairs are queried up to this signed distance (m): only overlaps matter
+_PAIR_QUERY_DISTANCE = 0.0
+#: a loaded point's exact distance is looked for within this of its geometry (m); farther is "far"
+_POINT_QUERY_DISTANCE = 0.05
+
+
+@dataclass(frozen=True)
+class GraspFigures:
+    """The figures behind the conditions, for the JSON (SI units; distances negative inside).
+
+    contact_distances: (N,) exact signed distance of each index point to its link (nan when it
+    carries no load: not queried). complementarity_gap: N*m, sum over loaded contacts of normal
+    force times |exact distance|. self_penetration: m, deepest overlap of unfiltered pairs.
+    """
+
+    force_residual: float
+    torque_residual: float
+    n_loaded: int
+    total_normal_force: float
+    complementarity_gap: float
+    contact_distances: np.ndarray
+    max_contact_distance: float
+    self_penetration: float
+
+
+class GraspSuccessTest:
+    """Evaluates the grasp's success conditions on a scene, at any q (one context, reused)."""
+
+    def __init__(self, setup) -> None:
+        self.setup = setup
+        self.settings = setup.settings.success
+        scene = setup.scene
+        self._plant = scene.plant
+        self._scene_graph = scene.scene_graph
+        self._context = scene.diagram.CreateDefaultContext()
+        self._plant_context = self._plant.GetMyMutableContextFromRoot(self._context)
+        self._sg_context = self._scene_graph.GetMyContextFromRoot(self._context)
+        weight = setup.mass * float(np.linalg.norm(setup.gravity_W))
+        self.force_limit = self.settings.relative_force * weight
+        self.torque_limit = self.settings.relative_torque * weight * setup.object_size
+        # each contact link's collision geometries (a body may have several)
+        self._link_geometries = [
+            set(self._plant.GetCollisionGeometriesForBody(body)) for body in setup.distance.bodies
+        ]
+        self._robot_geometries = {
+            geometry for index in self._plant.GetBodyIndices(scene.robot_instance)
+            for geometry in self._plant.GetCollisionGeometriesForBody(self._plant.get_body(index))
+        }
+
+    def _query(self, q: np.ndarray):
+        self._plant.SetPositions(self._plant_context, np.asarray(q, dtype=float))
+        return self._scene_graph.get_query_output_port().Eval(self._sg_context)
+
+    def exact_distances(self, q: np.ndarray, links: np.ndarray, points_W: np.ndarray) -> np.ndarray:
+        """(N,) exact signed distance (m, negative inside) of each world point to contact link
+        links[i]'s collision geometry at q; +inf when it is farther than 5 cm."""
+        query = self._query(q)
+        out = np.full(len(points_W), np.inf)
+        for i, (link, p_W) in enumerate(zip(links, points_W)):
+            wanted = self._link_geometries[int(link)]
+            for hit in query.ComputeSignedDistanceToPoint(np.asarray(p_W, dtype=float), _POINT_QUERY_DISTANCE):
+                if hit.id_G in wanted:
+                    out[i] = min(out[i], float(hit.distance))
+        return out
+
+    def self_penetration(self, q: np.ndarray) -> float:
+        """Deepest overlap (m, >= 0) between two robot geometries whose pair is not filtered."""
+        query = self._query(q)
+        deepest = 0.0
+        for pair in query.ComputeSignedDistancePairwiseClosestPoints(_PAIR_QUERY_DISTANCE):
+            if pair.id_A in self._robot_geometries and pair.id_B in self._robot_geometries:
+                deepest = max(deepest, -float(pair.distance))
+        return deepest
+
+    def figures(self, problem, q: np.ndarray, Y: np.ndarray, Z: np.ndarray) -> GraspFigures:
+        """Every figure the conditions test, at (q, Y, Z)."""
+        setup = self.setup
+        Y = np.asarray(Y)
+        if len(Y):
+            Z = np.asarray(Z, dtype=float).reshape(len(Y), problem.force_dim)
+            normal = Z[:, problem.normal_force_index]
+            s = problem.aggregate(q, Y, Z)[0]
+        else:
+            normal = np.zeros(0)
+            s = np.concatenate([setup.mass * setup.gravity_W, np.zeros(3)])
+        loaded = normal > self.settings.loaded_force
+        distances = np.full(len(Y), np.nan)
+        gap = max_distance = 0.0
+        if np.any(loaded):
+            links, points = problem.split(Y[loaded])
+            distances[loaded] = self.exact_distances(q, links, setup.cloud_W.points[points])
+            max_distance = float(np.max(np.abs(distances[loaded])))
+            # on the exact distances, as the checker measures it (unloaded points add nothing)
+            gap = float(np.sum(normal[loaded] * np.abs(distances[loaded])))
+        return GraspFigures(
+            force_residual=float(np.linalg.norm(s[:3])),
+            torque_residual=float(np.linalg.norm(s[3:])),
+            n_loaded=int(loaded.sum()),
+            total_normal_force=float(np.sum(np.maximum(normal, 0.0))),
+            complementarity_gap=gap,
+            contact_distances=distances,
+            max_contact_distance=max_distance,
+            self_penetration=self.self_penetration(q),
+        )
+
+    def conditions(self, figures: GraspFigures) -> list[SuccessCondition]:
+        """The SuccessSettings conditions on the figures, in a fixed order."""
+        st = self.settings
+        return [
+            SuccessCondition("force_residual", figures.force_residual, self.force_limit, "N"),
+            SuccessCondition("torque_residual", figures.torque_residual, self.torque_limit, "N*m"),
+            SuccessCondition(
+                "loaded_contacts_missing", float(max(st.min_loaded_contacts - figures.n_loaded, 0)), 0.5, "count"
+            ),
+            SuccessCondition("contact_distance", figures.max_contact_distance, st.contact_distance, "m"),
+            SuccessCondition(
+                "complementarity_gap_per_load", figures.complementarity_gap,
+                st.gap_per_newton * figures.total_normal_force, "N*m",
+            ),
+            SuccessCondition("self_penetration", figures.self_penetration, st.self_penetration, "m"),
+        ]
