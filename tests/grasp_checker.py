@@ -3,11 +3,16 @@
 Recomputes, from the JSON alone and with only numpy, scipy and trimesh (nothing from
 sipcc_drake), whether a reported grasp is physically what it claims to be:
 
-(a) force and torque balance about the object's centre of mass;
+(a) force and torque balance about the object's centre of mass: the paper's L1 residual
+    under 1e-2, and beside it the force residual under 1e-3 m g and the torque residual under
+    1e-3 m g L (L the diagonal of the object mesh's bounding box), so that a light object's
+    weight cannot hide inside the absolute tolerance; at least one contact carries force;
 (b) every contact force inside the true Coulomb cone (the solver uses an inscribed pyramid,
     so the cone must hold);
-(c) every force-carrying contact point lies on its link's mesh (exact distance) and on the
-    object's mesh, and the reported ``distance`` agrees;
+(c) every force-carrying contact point lies within 0.2 mm of its link's mesh (exact distance;
+    a body with several collision meshes counts the nearest) and on the object's mesh, the
+    reported ``distance`` agrees, and the complementarity gap on exact distances is at most
+    2e-4 m times the total normal force;
 (d) L1 over links of the maximum depth of object surface points inside each posed link mesh;
 (e) the deepest interpenetration of two posed link meshes not exempted by
     ``self_collision_filtered_pairs``;
@@ -34,10 +39,15 @@ import numpy as np
 import trimesh
 from scipy.spatial import ConvexHull
 
-# The paper's success test (Section IV).
+# The paper's success test (Section IV); its balance residual is the L1 norm of [force; torque].
 PAPER_PENETRATION_LIMIT_M = 1e-3
 PAPER_GAP_LIMIT_NM = 1e-2
 PAPER_BALANCE_LIMIT = 1e-2
+# What a grasp that holds must meet beyond it (the project's success test, README "Success").
+RELATIVE_FORCE_LIMIT = 1e-3  # times m * |g|
+RELATIVE_TORQUE_LIMIT = 1e-3  # times m * |g| * L
+CONTACT_DISTANCE_LIMIT_M = 2e-4
+GAP_PER_NEWTON_LIMIT_M = 2e-4
 
 
 @dataclass
@@ -65,7 +75,8 @@ class CheckReport:
     n_force_contacts: int
     net_force_W: list[float]  # sum f + m g, N
     net_torque_W: list[float]  # sum (p - com) x f, N*m
-    balance_residual: float  # ||[net force; net torque]||_2
+    balance_residual: float  # ||[net force; net torque]||_1 (the paper's norm)
+    balance_residual_l2: float  # ||[net force; net torque]||_2
     contacts: list[ContactCheck]
     min_cone_margin: float  # N; negative means some force leaves the cone
     max_contact_distance: float  # max |distance_to_link| over force-carrying contacts, m
@@ -92,7 +103,7 @@ class CheckReport:
         lines = [
             f"result: {self.path or '<dict>'}  status: {self.status}",
             f"contacts: {self.n_contacts} ({self.n_force_contacts} carrying force)",
-            f"balance residual: {self.balance_residual:.3e}  "
+            f"balance residual (L1): {self.balance_residual:.3e}  "
             f"(|sum F| {np.linalg.norm(self.net_force_W):.3e} N, |sum T| {np.linalg.norm(self.net_torque_W):.3e} N*m)",
             f"min friction-cone margin: {self.min_cone_margin:.3e} N",
             f"max |contact distance to link|: {self.max_contact_distance * 1e3:.3f} mm",
@@ -232,7 +243,10 @@ def check_grasp_result(
     penetration_limit: float = PAPER_PENETRATION_LIMIT_M,
     gap_limit: float = PAPER_GAP_LIMIT_NM,
     self_penetration_limit: float = 1e-3,
-    contact_tolerance: float = 2e-3,
+    contact_tolerance: float = CONTACT_DISTANCE_LIMIT_M,
+    relative_force_limit: float = RELATIVE_FORCE_LIMIT,
+    relative_torque_limit: float = RELATIVE_TORQUE_LIMIT,
+    gap_per_newton_limit: float = GAP_PER_NEWTON_LIMIT_M,
     reported_distance_tolerance: float = 1.5e-3,
     object_surface_tolerance: float = 2e-3,
     cone_tolerance: float = 1e-6,
@@ -245,9 +259,9 @@ def check_grasp_result(
 
     result: a parsed dict, or the path of the JSON file (mesh paths that are relative are
     taken relative to it). cloud_spacing: object and link surface sampling, m. Limits and
-    tolerances in SI units (m, N, N*m); the defaults are the paper's success test, a 2 mm
-    contact tolerance (the solver's SDF is a 0.8 mm grid) and 1.5 mm for agreement with the
-    reported distances. Contacts whose normal force is below force_threshold (N) are not
+    tolerances in SI units (m, N, N*m); the defaults are the paper's success test and the
+    project's conditions beside it (module docstring), and 1.5 mm for agreement with the
+    reported (SDF) distances. Contacts whose normal force is below force_threshold (N) are not
     held to the distance tolerance. Returns a CheckReport; never raises for a physically bad
     result, only for an unreadable one (ValueError, FileNotFoundError, KeyError).
     """
@@ -272,10 +286,12 @@ def check_grasp_result(
     X_WO = _pose(obj["X_WO"], "object.X_WO")
     object_posed = _PosedMesh(str(obj.get("name", "object")), _load_mesh(obj["mesh"], base_dir, meshes), X_WO)
 
-    links: dict[str, _PosedMesh] = {}
-    for entry in result.get("links", []):
+    # a body may have several collision geometries: one entry each, under the body's name
+    link_parts: dict[str, list[_PosedMesh]] = {}
+    for k, entry in enumerate(result.get("links", [])):
         name = str(entry["name"])
-        links[name] = _PosedMesh(name, _load_mesh(entry["mesh"], base_dir, meshes), _pose(entry["X_WL"], f"links[{name}].X_WL"))
+        posed = _PosedMesh(name, _load_mesh(entry["mesh"], base_dir, meshes), _pose(entry["X_WL"], f"links[{k}] ({name}).X_WL"))
+        link_parts.setdefault(name, []).append(posed)
 
     contacts_in = result.get("contacts", [])
     points = np.asarray([c["point_W"] for c in contacts_in], dtype=float).reshape(-1, 3)
@@ -291,11 +307,24 @@ def check_grasp_result(
     # ---- (a) balance
     net_force = forces.sum(axis=0) + mass * gravity_W
     net_torque = np.cross(points - com_W, forces).sum(axis=0) if len(points) else np.zeros(3)
-    balance = float(np.linalg.norm(np.concatenate([net_force, net_torque])))
+    balance = float(np.abs(np.concatenate([net_force, net_torque])).sum())
+    balance_l2 = float(np.linalg.norm(np.concatenate([net_force, net_torque])))
     if not balance < balance_limit:
         failures.append(
-            f"balance: residual {balance:.3e} >= {balance_limit:g} (|sum F + m g| = {np.linalg.norm(net_force):.3e} N, "
+            f"balance: L1 residual {balance:.3e} >= {balance_limit:g} (|sum F + m g| = {np.linalg.norm(net_force):.3e} N, "
             f"|sum (p - com) x F| = {np.linalg.norm(net_torque):.3e} N*m)"
+        )
+    weight = mass * float(np.linalg.norm(gravity_W))
+    size = float(np.linalg.norm(object_posed.mesh.extents))
+    force_limit, torque_limit = relative_force_limit * weight, relative_torque_limit * weight * size
+    if not np.linalg.norm(net_force) <= force_limit:
+        failures.append(
+            f"balance: force residual {np.linalg.norm(net_force):.3e} N > {relative_force_limit:g} * m g = {force_limit:.3e} N"
+        )
+    if not np.linalg.norm(net_torque) <= torque_limit:
+        failures.append(
+            f"balance: torque residual {np.linalg.norm(net_torque):.3e} N*m > {relative_torque_limit:g} * m g L = "
+            f"{torque_limit:.3e} N*m (L = {size:.3f} m)"
         )
 
     # ---- (b) cone, (c) distances
@@ -314,13 +343,13 @@ def check_grasp_result(
         if "normal_force" in c and abs(float(c["normal_force"]) - fn) > 1e-6 + 1e-4 * abs(fn):
             failures.append(f"metrics: {label}: reported normal_force {float(c['normal_force']):.6g} N != -force . normal = {fn:.6g} N")
 
-        link = links.get(link_name)
-        if link is None:
+        parts = link_parts.get(link_name)
+        if parts is None:
             failures.append(f"input: {label}: link is not in the result's links list")
             distance = float("nan")
-        else:
-            distance = float(link.signed_distance_local(_to_frame(link.X_W, points[i : i + 1]))[0])
-            n_queries += 1
+        else:  # the nearest of the body's geometries
+            distance = min(float(part.signed_distance_local(_to_frame(part.X_W, points[i : i + 1]))[0]) for part in parts)
+            n_queries += len(parts)
         reported = c.get("distance")
         reported = None if reported is None else float(reported)
         if fn > force_threshold and not abs(distance) <= contact_tolerance:
@@ -346,17 +375,25 @@ def check_grasp_result(
     )
     if not gap < gap_limit:
         failures.append(f"complementarity: gap (exact distances) {gap:.3e} N*m >= {gap_limit:g}")
+    total_normal = float(sum(max(cc.normal_force, 0.0) for cc in contact_checks))
+    if not gap <= gap_per_newton_limit * total_normal + 1e-12:
+        failures.append(
+            f"complementarity: gap (exact distances) {gap:.3e} N*m > {gap_per_newton_limit * 1e3:g} mm times the "
+            f"total normal force {total_normal:.3e} N"
+        )
+    if not force_contacts:
+        failures.append(f"balance: no contact carries force (normal force > {force_threshold:g} N): nothing is held")
 
     # ---- (d) penetration of the posed links into the object
     link_penetration: dict[str, float] = {}
     n_object_points = 0
     faces_W = _to_world(X_WO, object_posed.mesh.vertices)[object_posed.mesh.faces]  # (F, 3, 3)
     face_lo, face_hi = faces_W.min(axis=1), faces_W.max(axis=1)
-    for name, link in links.items():
+    for name, link in ((name, part) for name, parts in link_parts.items() for part in parts):
         lo, hi = link.aabb_W
         near = np.all((face_hi >= lo) & (face_lo <= hi), axis=1)
         if not near.any():
-            link_penetration[name] = 0.0
+            link_penetration.setdefault(name, 0.0)
             continue
         # Sample only the object faces touching this link's box: cheap, and the samples are the
         # same as sampling the whole object there.
@@ -368,7 +405,7 @@ def check_grasp_result(
         n_object_points += len(samples_W)
         depth, queries = link.penetration_of(samples_W)
         n_queries += queries
-        link_penetration[name] = depth
+        link_penetration[name] = max(link_penetration.get(name, 0.0), depth)
     penetration = float(sum(link_penetration.values()))
     if not penetration < penetration_limit:
         deep = ", ".join(f"{k} {v * 1e3:.3f} mm" for k, v in link_penetration.items() if v > 0)
@@ -378,24 +415,24 @@ def check_grasp_result(
     filtered = {frozenset(map(str, pair)) for pair in result.get("self_collision_filtered_pairs", [])}
     self_penetration: dict[str, float] = {}
     if check_self_collision:
-        link_samples: dict[str, np.ndarray] = {}
-        names = list(links)
+        link_samples: dict[int, np.ndarray] = {}
+        names = list(link_parts)
         for a_i, a in enumerate(names):
             for b in names[a_i + 1 :]:
                 if frozenset((a, b)) in filtered or a == b:
                     continue
-                la, lb = links[a], links[b]
-                if not _aabbs_overlap(la.aabb_W, lb.aabb_W):
-                    self_penetration[f"{a}|{b}"] = 0.0
-                    continue
                 worst = 0.0
-                for src, dst in ((la, lb), (lb, la)):
-                    if src.name not in link_samples:
-                        local = sample_surface_lattice(src.mesh.vertices, src.mesh.faces, cloud_spacing)
-                        link_samples[src.name] = _to_world(src.X_W, local)
-                    depth, queries = dst.penetration_of(link_samples[src.name])
-                    n_queries += queries
-                    worst = max(worst, depth)
+                for la in link_parts[a]:
+                    for lb in link_parts[b]:
+                        if not _aabbs_overlap(la.aabb_W, lb.aabb_W):
+                            continue
+                        for src, dst in ((la, lb), (lb, la)):
+                            if id(src) not in link_samples:
+                                local = sample_surface_lattice(src.mesh.vertices, src.mesh.faces, cloud_spacing)
+                                link_samples[id(src)] = _to_world(src.X_W, local)
+                            depth, queries = dst.penetration_of(link_samples[id(src)])
+                            n_queries += queries
+                            worst = max(worst, depth)
                 self_penetration[f"{a}|{b}"] = worst
                 if not worst < self_penetration_limit:
                     failures.append(
@@ -426,8 +463,12 @@ def check_grasp_result(
             and float(metrics["complementarity_gap"]) < PAPER_GAP_LIMIT_NM
             and float(metrics["balance_residual"]) < PAPER_BALANCE_LIMIT
         )
-        if bool(metrics["success"]) != expected:
+        conditions = metrics.get("conditions") or {}
+        expected = expected and all(bool(c.get("passed")) for c in conditions.values())
+        if bool(metrics["success"]) and not expected:
             failures.append(f"metrics: reported success {metrics['success']} contradicts the reported metrics")
+    if str(result.get("status")) == "converged" and not bool(metrics.get("success", False)):
+        failures.append("metrics: status 'converged' but metrics.success is not true")
 
     return CheckReport(
         path=path,
@@ -437,6 +478,7 @@ def check_grasp_result(
         net_force_W=net_force.tolist(),
         net_torque_W=net_torque.tolist(),
         balance_residual=balance,
+        balance_residual_l2=balance_l2,
         contacts=contact_checks,
         min_cone_margin=min((cc.cone_margin for cc in contact_checks), default=0.0),
         max_contact_distance=max((abs(cc.distance_to_link) for cc in force_contacts), default=0.0),
@@ -460,7 +502,8 @@ def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     parser.add_argument("results", nargs="+", type=Path, help="sipcc-grasp JSON result files")
     parser.add_argument("--cloud-spacing", type=float, default=1e-3, help="surface sampling spacing, m (default 1e-3)")
-    parser.add_argument("--contact-tolerance", type=float, default=2e-3, help="max |distance| of a contact to its link, m")
+    parser.add_argument("--contact-tolerance", type=float, default=CONTACT_DISTANCE_LIMIT_M,
+                        help="max |distance| of a loaded contact to its link, m (default 2e-4)")
     parser.add_argument("--no-self-collision", action="store_true", help="skip the link-link check")
     args = parser.parse_args(argv)
     code = 0

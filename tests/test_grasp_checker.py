@@ -281,3 +281,58 @@ def test_main_exit_codes(reference: dict, tmp_path: Path) -> None:
     bad.write_text(json.dumps(bad_result))
     codes = [main([str(p)]) for p in (good, bad, tmp_path / "missing.json")]
     assert codes == [0, 1, 2]
+
+
+def test_small_torque_that_the_paper_test_lets_through_fails(reference: dict) -> None:
+    """A torque of 1e-3 N*m is under the paper's 1e-2 (L1) but over 1e-3 m g L for this 0.1 kg sphere: it fails."""
+    bad = copy.deepcopy(reference)
+    for i, sign in ((0, 1.0), (1, -1.0)):
+        f = np.asarray(bad["contacts"][i]["force_W"])
+        bad["contacts"][i]["force_W"] = (f + sign * np.array([0.0, 0.0, 0.012])).tolist()
+    report = check_grasp_result(bad)
+    assert report.balance_residual < 1e-2  # the paper's test alone would pass
+    assert any("torque residual" in f for f in report.failures)
+    assert not any("force residual" in f for f in report.failures)
+
+
+def test_loaded_contact_half_a_millimetre_off_fails(tmp_path: Path) -> None:
+    """A loaded contact 0.5 mm from its link fails the 0.2 mm contact distance; 0.1 mm passes."""
+    assert not check_grasp_result(_reference_result(tmp_path, offsets_mm=(0.5, 0.0, 0.0))).passed
+    report = check_grasp_result(_reference_result(tmp_path, offsets_mm=(0.1, 0.0, 0.0)))
+    assert report.passed, report.failures
+
+
+def test_gap_scales_with_the_load(tmp_path: Path) -> None:
+    """With the distance limit widened, 0.5 mm under 2 N still fails the gap of 2e-4 m per newton of load."""
+    report = check_grasp_result(_reference_result(tmp_path, offsets_mm=(0.5, 0.5, 0.5)), contact_tolerance=1e-3)
+    assert any(f.startswith("complementarity") and "per" not in f and "total normal force" in f for f in report.failures)
+
+
+def test_nothing_held_fails(reference: dict) -> None:
+    """A result with no contact at all fails even for an object light enough to pass the paper's balance test."""
+    bad = copy.deepcopy(reference)
+    bad["object"]["mass"] = 5e-4
+    bad["contacts"] = []
+    report = check_grasp_result(bad)
+    assert report.balance_residual < 1e-2
+    assert any("no contact carries force" in f for f in report.failures)
+
+
+def test_body_with_two_collision_geometries(reference: dict, tmp_path: Path) -> None:
+    """A second, distant collision mesh of a finger listed after its real one does not hide the contact."""
+    extra = copy.deepcopy(reference["links"][0])
+    X = np.asarray(extra["X_WL"])
+    X[:3, 3] += np.array([0.0, 0.0, 0.2])
+    extra["X_WL"] = X.tolist()
+    ok = copy.deepcopy(reference)
+    ok["links"].append(extra)
+    report = check_grasp_result(ok)
+    assert report.passed, report.failures
+
+
+def test_converged_without_success_fails(reference: dict) -> None:
+    """A result whose status says converged while metrics.success is false contradicts itself."""
+    bad = copy.deepcopy(reference)
+    bad["metrics"]["success"] = False
+    report = check_grasp_result(bad)
+    assert "metrics" in report.failure_categories

@@ -277,36 +277,45 @@ class GraspProblem(SipccProblem):
         return self._collision_constraint or None
 
     def success_conditions(self, x, Y, Z):
-        return self.success_test.conditions(self.success_figures(x, Y, Z))
+        return self.success_test.conditions_with_penetration(self.success_figures(x, Y, Z))
 
     def refine(self, x, Y, Z):
-        """q moved (Gauss-Newton, least norm) so that every loaded contact's exact distance to its
-        link is zero: the SDF's trilinear error, a few tenths of a millimetre at coarse grids,
-        no longer separates the contacts from their links. Y and Z, and with them the balance
-        (independent of q), are unchanged; the caller re-tests penetration. None when nothing is loaded."""
+        """q moved (damped Gauss-Newton) so that every loaded contact's exact distance to its link
+        is zero and no cloud point is exactly inside a link: the SDF's trilinear error, tenths
+        of a millimetre at coarse grids, then separates neither. Y and Z, and with them the
+        balance (independent of q), are unchanged; the caller re-tests everything. None when
+        nothing is loaded."""
         Y = np.asarray(Y)
         if not len(Y):
             return None
         Z = np.asarray(Z, dtype=float).reshape(len(Y), self.force_dim)
-        loaded = Z[:, self.normal_force_index] > self.setup.settings.success.loaded_force
+        success = self.setup.settings.success
+        loaded = Z[:, self.normal_force_index] > success.loaded_force
         if not np.any(loaded):
             return None
-        Y_loaded = Y[loaded]
-        links, points = self.split(Y_loaded)
-        p_W = self.setup.cloud_W.points[points]
-        target = 0.1 * self.setup.settings.success.contact_distance
+        test = self.success_test
+        cloud = self.setup.cloud_W.points
+        links, points = self.split(Y[loaded])
+        target = 0.1 * success.contact_distance
         q = np.asarray(x, dtype=float).copy()
         for _ in range(_REFINE_STEPS):
-            d = self.success_test.exact_distances(q, links, p_W)
+            d = test.exact_distances(q, links, cloud[points])
             if not np.all(np.isfinite(d)):
                 return None
-            if np.max(np.abs(d)) <= target:
+            # cloud points exactly inside a link are pushed out to its surface as well
+            c_links, c_points = test.penetrating_candidates(self, q)
+            c_d = test.exact_distances(q, c_links, cloud[c_points]) if c_links.size else np.zeros(0)
+            inside = np.isfinite(c_d) & (c_d < -target)
+            if np.max(np.abs(d)) <= target and not np.any(inside):
                 break
-            _, J = self.constraint(q, Y_loaded)  # the SDF's gradient: close to the exact one
+            rows_links = np.concatenate([links, c_links[inside]])
+            rows_points = np.concatenate([points, c_points[inside]])
+            residual = np.concatenate([d, c_d[inside]])
+            _, J = self.constraint(q, self.join(rows_links, rows_points))  # the SDF's gradient
             # damped least norm: several contacts on one rigid link make J nearly rank-deficient
             JJt = J @ J.T
             damping = _REFINE_DAMPING * max(float(np.max(np.diag(JJt))), 1e-12)
-            dq = J.T @ np.linalg.solve(JJt + damping * np.eye(len(d)), -d)
+            dq = J.T @ np.linalg.solve(JJt + damping * np.eye(len(residual)), -residual)
             q = np.clip(q + dq, self._lower, self._upper)
         return q
 

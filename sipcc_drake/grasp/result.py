@@ -47,6 +47,8 @@ class GraspMetrics:
     max_contact_distance_m: largest |exact distance| of a loaded contact to its link, m.
     self_penetration_m: deepest overlap of unfiltered robot link pairs (convex hulls), m.
     n_loaded_contacts: index points carrying more than SuccessSettings.loaded_force.
+    exact_penetration_m: L1 over links of the deepest exact penetration (m), measured at the cloud
+        points the SDF puts near each link; exact_penetration_measured False: an SDF estimate.
     conditions: the grasp's own conditions (grasp/success.py): name -> value, limit, unit, passed.
     success: the paper's three tests under their tolerances and every condition.
     """
@@ -61,6 +63,8 @@ class GraspMetrics:
     max_contact_distance_m: float = float("nan")
     self_penetration_m: float = float("nan")
     n_loaded_contacts: int = 0
+    exact_penetration_m: float = float("nan")
+    exact_penetration_measured: bool = False
     conditions: dict = dataclasses.field(default_factory=dict)
     paper_success: bool = False
 
@@ -89,7 +93,7 @@ def grasp_metrics(problem: GraspProblem, q, Y, Z, tolerances) -> tuple[GraspMetr
         and balance < tolerances.balance_tolerance
     )
     figures = problem.success_figures(q, Y, Z)
-    conditions = problem.success_test.conditions(figures)
+    conditions = problem.success_test.conditions_with_penetration(figures)
     if len(Y):
         exact = figures.contact_distances
         loaded = [i for i in range(len(Y)) if Z[i, problem.normal_force_index] > 0.0]
@@ -106,6 +110,8 @@ def grasp_metrics(problem: GraspProblem, q, Y, Z, tolerances) -> tuple[GraspMetr
         max_contact_distance_m=figures.max_contact_distance,
         self_penetration_m=figures.self_penetration,
         n_loaded_contacts=figures.n_loaded,
+        exact_penetration_m=figures.penetration,
+        exact_penetration_measured=figures.penetration_exact,
         conditions={
             c.name: {"value": float(c.value), "limit": float(c.limit), "unit": c.unit, "passed": c.passed}
             for c in conditions

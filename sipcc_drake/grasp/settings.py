@@ -143,6 +143,9 @@ class SuccessSettings:
     loaded_force: N, a contact whose normal force exceeds this is loaded (the checker's 1e-6).
     min_loaded_contacts: count; a "grasp" without touching is none.
     self_penetration: m, deepest overlap allowed between unfiltered link pairs (convex hulls).
+    penetration: m, L1 over links of the deepest exact penetration into the object (paper's eps_p).
+    sdf_error_factor: cloud points the SDF puts within this times its resolution of a link are
+        measured exactly for the penetration (the trilinear error is below half a cell).
     """
 
     relative_force: float = 1e-3
@@ -152,10 +155,12 @@ class SuccessSettings:
     loaded_force: float = 1e-6
     min_loaded_contacts: int = 1
     self_penetration: float = 1e-3
+    penetration: float = 1e-3
+    sdf_error_factor: float = 0.5
 
     def __post_init__(self) -> None:
         for name in ("relative_force", "relative_torque", "contact_distance", "gap_per_newton",
-                     "self_penetration"):
+                     "self_penetration", "penetration", "sdf_error_factor"):
             value = getattr(self, name)
             if not value > 0:
                 raise InputError(f"SuccessSettings.{name} must be > 0, got {value!r}")

@@ -8,12 +8,15 @@ measured at the returned pose with the returned forces:
 * every loaded contact on its link's true surface (SceneGraph's exact point query on the
   registered collision geometry, not the solver's trilinear SDF);
 * a complementarity gap that scales with the load;
+* no link deeper in the object than the paper's 1 mm (L1 over links) on the exact geometry: the
+  cloud points the SDF puts within its own error of a link are queried exactly;
 * at least one loaded contact;
 * no unfiltered pair of robot links overlapping (SceneGraph's pairwise signed distances).
 """
 
 from __future__ import annotations
 
+import dataclasses
 from dataclasses import dataclass
 
 import numpy as np
@@ -22,8 +25,11 @@ from sipcc_drake.sipcc.problem import SuccessCondition
 
 #: the robot's unfiltered pairs are queried up to this signed distance (m): only overlaps matter
 _PAIR_QUERY_DISTANCE = 0.0
-#: a loaded point's exact distance is looked for within this of its geometry (m); farther is "far"
-_POINT_QUERY_DISTANCE = 0.05
+#: a point's exact distance is looked for within this of its geometry (m); farther is +inf
+#: (the query's cost grows with it: 60 us per point at 5 mm, 1.4 ms at 5 cm)
+_POINT_QUERY_DISTANCE = 0.005
+#: per link, at most this many cloud points (those the SDF puts deepest) are queried exactly
+_PENETRATION_CANDIDATES = 48
 
 
 @dataclass(frozen=True)
@@ -43,6 +49,10 @@ class GraspFigures:
     contact_distances: np.ndarray
     max_contact_distance: float
     self_penetration: float
+    #: m, L1 over links of the deepest exact penetration among the candidate cloud points; the
+    #: SDF's figure instead when exact is False (the other conditions failed: not worth querying)
+    penetration: float = 0.0
+    penetration_exact: bool = False
 
 
 class GraspSuccessTest:
@@ -114,7 +124,7 @@ class GraspSuccessTest:
             max_distance = float(np.max(np.abs(distances[loaded])))
             # on the exact distances, as the checker measures it (unloaded points add nothing)
             gap = float(np.sum(normal[loaded] * np.abs(distances[loaded])))
-        return GraspFigures(
+        figures = GraspFigures(
             force_residual=float(np.linalg.norm(s[:3])),
             torque_residual=float(np.linalg.norm(s[3:])),
             n_loaded=int(loaded.sum()),
@@ -124,6 +134,38 @@ class GraspSuccessTest:
             max_contact_distance=max_distance,
             self_penetration=self.self_penetration(q),
         )
+        _, g_star = problem.deepest_points(q)
+        sdf_penetration = float(np.sum(np.maximum(-np.asarray(g_star), 0.0)))
+        if all(c.passed for c in self.conditions(figures)):
+            depths = self.exact_penetration(problem, q)
+            return dataclasses.replace(figures, penetration=float(depths.sum()), penetration_exact=True)
+        return dataclasses.replace(figures, penetration=sdf_penetration)
+
+    def penetrating_candidates(self, problem, q: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """(links (M,), cloud indices (M,)): per link, the cloud points the SDF puts within its own
+        error (sdf_error_factor times its resolution) of the link or inside it, deepest first,
+        at most _PENETRATION_CANDIDATES."""
+        band = self.settings.sdf_error_factor * self.setup.settings.discretization.sdf_resolution
+        distance = self.setup.distance
+        _, g_star = distance.deepest_points(q)
+        near = np.flatnonzero(np.asarray(g_star) <= band)
+        links, points = [], []
+        for link, (idx, d) in zip(near, distance.points_within_links(q, near, band)):
+            order = np.argsort(d)[:_PENETRATION_CANDIDATES]
+            links.append(np.full(order.size, link))
+            points.append(idx[order])
+        if not links:
+            return np.zeros(0, dtype=int), np.zeros(0, dtype=int)
+        return np.concatenate(links).astype(int), np.concatenate(points).astype(int)
+
+    def exact_penetration(self, problem, q: np.ndarray) -> np.ndarray:
+        """(L,) per contact link, the deepest exact penetration (m, >= 0) among its candidates."""
+        depths = np.zeros(self.setup.num_links)
+        links, points = self.penetrating_candidates(problem, q)
+        if links.size:
+            d = self.exact_distances(q, links, self.setup.cloud_W.points[points])
+            np.maximum.at(depths, links, np.maximum(-d, 0.0))
+        return depths
 
     def conditions(self, figures: GraspFigures) -> list[SuccessCondition]:
         """The SuccessSettings conditions on the figures, in a fixed order."""
@@ -140,4 +182,10 @@ class GraspSuccessTest:
                 st.gap_per_newton * figures.total_normal_force, "N*m",
             ),
             SuccessCondition("self_penetration", figures.self_penetration, st.self_penetration, "m"),
+        ]
+
+    def conditions_with_penetration(self, figures: GraspFigures) -> list[SuccessCondition]:
+        """conditions() and the exact penetration's (an SDF estimate until the others pass)."""
+        return self.conditions(figures) + [
+            SuccessCondition("exact_penetration", figures.penetration, self.settings.penetration, "m")
         ]

@@ -1,0 +1,103 @@
+"""The grasp's own success conditions (grasp/success.py): scale-aware balance, contacts on the
+links' true surfaces, something held, no self-overlap; and the refinement that meets them."""
+
+from __future__ import annotations
+
+import dataclasses
+
+import numpy as np
+import pytest
+from conftest import load_checker
+
+from sipcc_drake.grasp.problem import GraspProblem
+from sipcc_drake.grasp.solve import default_grasp_solver_settings, solve_grasp
+from sipcc_drake.sipcc import evaluate_success
+
+
+def _names(metrics):
+    return set(metrics.failed_conditions())
+
+
+def test_limits_scale_with_the_objects_weight_and_size(coarse_sphere):
+    """The force limit is 1e-3 m g and the torque limit 1e-3 m g L, L the mesh's bounding-box diagonal."""
+    prepared, problem = coarse_sphere
+    setup = prepared.setup
+    weight = setup.mass * np.linalg.norm(setup.gravity_W)
+    radius = 0.5 * setup.object_size / np.sqrt(3.0)  # a sphere's box diagonal is 2 r sqrt(3)
+    assert radius == pytest.approx(0.063, abs=2e-3)
+    assert problem.success_test.force_limit == pytest.approx(1e-3 * weight, rel=1e-12)
+    assert problem.success_test.torque_limit == pytest.approx(1e-3 * weight * setup.object_size, rel=1e-12)
+
+
+def test_a_light_object_is_not_held_by_nothing(coarse_sphere):
+    """With 0.5 g the start (no contact) passes the paper's balance test, but not ours: nothing carries force."""
+    prepared, _ = coarse_sphere
+    light = GraspProblem(dataclasses.replace(prepared.setup, mass=5e-4), prepared.q_start)
+    term = default_grasp_solver_settings().termination
+    metrics, passed = evaluate_success(light, prepared.q_start, np.zeros((0, 2)), np.zeros((0, 7)), term)
+    assert metrics.balance_residual < term.balance_tolerance  # the paper's test alone would pass
+    assert not passed
+    assert "loaded_contacts_missing" in _names(metrics)
+
+
+def test_exact_distances_agree_with_the_sdf_near_the_links(coarse_sphere):
+    """Exact point distances to a link agree with its 3 mm SDF to within the grid's error within
+    4 mm of the link, are negative inside, and +inf beyond the 5 mm query reach."""
+    prepared, problem = coarse_sphere
+    setup = prepared.setup
+    q = prepared.q_start
+    context = setup.plant.CreateDefaultContext()
+    setup.plant.SetPositions(context, q)
+    X_WG = setup.plant.EvalBodyPoseInWorld(context, setup.distance.bodies[0]).multiply(setup.distance.X_BG[0])
+    sdf = setup.sdfs[0]
+    rng = np.random.default_rng(0)
+    p_G = rng.uniform(sdf.lower + 0.01, sdf.upper - 0.01, size=(400, 3))
+    g = sdf.distance(p_G)
+    exact = problem.success_test.exact_distances(q, np.zeros(len(p_G), dtype=int), X_WG.multiply(p_G.T).T)
+    near = np.abs(g) < 4e-3
+    assert near.sum() >= 20 and (g < 0).sum() >= 5
+    np.testing.assert_allclose(exact[near], g[near], atol=1e-3)  # a 3 mm grid's trilinear error
+    assert np.all(exact[g < -1e-3] < 0)
+    assert np.all(np.isinf(exact[g > 6e-3]))
+
+
+def test_converged_coarse_grasp_meets_every_condition_and_the_checker(coarse_sphere):
+    """On 3 mm geometry, where the SDF is off by tenths of a millimetre, a converged grasp still has
+    its loaded contacts within 0.2 mm of the true link surfaces: the checker agrees."""
+    prepared, _ = coarse_sphere
+    result = solve_grasp(prepared.setup, prepared.q_start, settings=prepared.solver_settings(max_iters=60))
+    assert result.converged, result.sipcc.reason
+    m = result.metrics
+    assert m.success and m.paper_success
+    assert all(c["passed"] for c in m.conditions.values())
+    assert m.n_loaded_contacts >= 1
+    assert m.max_contact_distance_m <= 2e-4
+    assert m.force_residual_N <= 1e-3 * prepared.setup.mass * 9.8
+    report = load_checker()(result.to_json())
+    assert report.passed, report.failures
+    assert report.max_contact_distance <= 2e-4
+
+
+def test_refinement_moves_loaded_contacts_onto_the_true_surface(coarse_sphere):
+    """GraspProblem.refine takes loaded contacts that the SDF puts on the surface but are not,
+    to within the 0.2 mm of the success test, with Y and Z unchanged."""
+    prepared, problem = coarse_sphere
+    result = solve_grasp(prepared.setup, prepared.q_start, settings=prepared.solver_settings(max_iters=60))
+    sip = result.sipcc
+    x, Y, Z = sip.x, sip.index_points, sip.forces
+    loaded = Z[:, problem.normal_force_index] > 1e-6
+    links, points = problem.split(Y[loaded])
+    p_W = prepared.setup.cloud_W.points[points]
+    # push the hand 0.4 mm away along the mean contact normal: loaded contacts are then 0.4 mm off
+    shifted = x.copy()
+    normals = prepared.setup.cloud_W.normals[points]
+    names = prepared.setup.scene.q_names()
+    base = [names.index(n) for n in ("base_x", "base_y", "base_z")]
+    direction = normals.mean(axis=0)
+    shifted[base] += 4e-4 * direction / np.linalg.norm(direction)
+    before = problem.success_test.exact_distances(shifted, links, p_W)
+    assert np.max(np.abs(before)) > 2e-4
+    refined = problem.refine(shifted, Y, Z)
+    after = problem.success_test.exact_distances(refined, links, p_W)
+    # two contacts on one rigid link cannot both be exact; the success test asks 0.2 mm
+    assert np.max(np.abs(after)) <= prepared.setup.settings.success.contact_distance
