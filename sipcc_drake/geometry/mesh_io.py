@@ -37,7 +37,8 @@ logger = logging.getLogger(__name__)
 SUPPORTED_SUFFIXES = (".obj", ".stl", ".ply")
 
 #: Bump when what a mesh cache entry holds (or how it is parsed) changes.
-MESH_CACHE_VERSION = 1
+#: 2: a file with non-finite vertices is refused at parse time and gets no entry.
+MESH_CACHE_VERSION = 2
 
 #: metadata key of a mesh that passed the closed-mesh checks: the mesh_digest it had then
 #: (a copy keeps it; any edit of vertices or faces changes the digest, so it is checked again).
@@ -122,6 +123,19 @@ def load_mesh_volume_and_area(
     return abs(float(np.einsum("ij,ij->", a, cross)) / 6.0), 0.5 * float(np.linalg.norm(cross, axis=1).sum())
 
 
+def load_mesh_bounds(
+    path: str | Path, *, cache_dir: str | Path | None = None
+) -> tuple[np.ndarray, np.ndarray]:
+    """(lower, upper) corners, (3,) each, of the axis-aligned bounding box of a closed mesh file
+    in its own frame (metres), with load_mesh's checks and errors; from its cache entry when
+    there is one (no trimesh)."""
+    path = Path(path)
+    cached = _entry_as_is(path, cache_dir, True, True)
+    vertices = cached[0] if cached is not None else load_mesh(path, cache_dir=cache_dir).vertices
+    vertices = np.asarray(vertices, dtype=float)
+    return vertices.min(axis=0), vertices.max(axis=0)
+
+
 def check_mesh(
     mesh: trimesh.Trimesh, *, name: str = "mesh", require_watertight: bool = True
 ) -> trimesh.Trimesh:
@@ -195,14 +209,26 @@ def _parse_and_store(path: Path, content: str, entry: Path) -> tuple[trimesh.Tri
 
 
 def _parse(path: Path) -> trimesh.Trimesh:
+    """The file's mesh; MeshError when trimesh cannot make triangles of it or a vertex is not finite."""
     import trimesh  # only an uncached file is parsed
 
-    try:
-        loaded = trimesh.load(str(path), force="mesh", process=True)
+    what = f"mesh file {str(path)!r} is not a readable {path.suffix.lstrip('.').upper()} mesh"
+    try:  # unprocessed first: processing drops non-finite vertices, leaving a hole to report
+        loaded = trimesh.load(str(path), force="mesh", process=False)
+    except (UnicodeDecodeError, ImportError) as e:
+        # trimesh reads text formats as UTF-8, then asks charset_normalizer (not installed) to guess
+        raise MeshError(f"{what}: it is neither UTF-8 text nor a binary mesh its reader knows") from e
     except Exception as e:  # trimesh raises many types on bad files
-        raise MeshError(f"mesh file {str(path)!r} could not be read: {e}") from e
+        raise MeshError(f"{what} (the reader stopped with {type(e).__name__}: {e})") from e
     if not isinstance(loaded, trimesh.Trimesh) or len(loaded.faces) == 0:
-        raise MeshError(f"mesh file {str(path)!r} contains no triangles")
+        raise MeshError(f"{what}: it holds no triangles")
+    vertices = np.asarray(loaded.vertices, dtype=float)
+    bad = np.flatnonzero(~np.all(np.isfinite(vertices), axis=1))
+    if len(bad):
+        raise MeshError(f"mesh file {str(path)!r} has {len(bad)} {'vertex' if len(bad) == 1 else 'vertices'} "
+                        f"with a non-finite coordinate (NaN or inf), e.g. {vertices[bad[0]].tolist()}; "
+                        "every coordinate must be a finite number")
+    loaded.process()  # as trimesh.load(..., process=True) does: merge vertices, drop degenerate faces
     return loaded
 
 
@@ -259,7 +285,8 @@ def _check_facts(facts: dict, name: str, require_watertight: bool, flip_inward: 
     if require_watertight and not facts["watertight"]:
         raise MeshError(
             f"{name}: mesh is not watertight (closed, every edge shared by exactly two faces); "
-            "a signed distance needs a closed surface: repair it or pass require_watertight=False"
+            "a signed distance needs a closed surface: close its holes (e.g. trimesh's "
+            "repair.fill_holes, or MeshLab / Blender) and give the repaired file"
         )
     if not facts["watertight"]:
         return False
