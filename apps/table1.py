@@ -27,6 +27,7 @@ import time
 from pathlib import Path
 
 from apps._common import emit, write_json
+from sipcc_drake._json_file import json_type, read_json_file
 from sipcc_drake.errors import InputError, SipccError
 from sipcc_drake.grasp.case import GraspCase, grasp_sidecar_path, prepare_case
 from sipcc_drake.grasp.restarts import RestartSettings, solve_grasp_with_restarts
@@ -54,19 +55,25 @@ logger = logging.getLogger("table1")
 def load_cases(path: Path = CASES_FILE) -> list[dict]:
     """The case rows of a cases file; InputError naming the file and row when one is malformed."""
     path = Path(path)
-    try:
-        rows = json.loads(path.read_text())["cases"]
-    except FileNotFoundError as e:
-        raise InputError(f"cases file {path} not found") from e
-    except (json.JSONDecodeError, KeyError, TypeError) as e:
-        raise InputError(f"cases file {path}: expected JSON {{'cases': [...]}} ({e})") from e
+    data = read_json_file(path, "cases file")
+    rows = data.get("cases") if isinstance(data, dict) else None
+    if not isinstance(rows, list):
+        raise InputError(f"cases file {str(path)!r}: expected a JSON object {{'cases': [...]}} whose "
+                         f"'cases' is a list of rows, got {json_type(data)}")
     names = set()
     for i, row in enumerate(rows):
+        if not isinstance(row, dict):
+            raise InputError(f"cases file {str(path)!r}: row {i} is {json_type(row)}; each row is a "
+                             f"JSON object with {list(_REQUIRED)}")
         missing = [k for k in _REQUIRED if k not in row]
         if missing:
-            raise InputError(f"cases file {path}: row {i} lacks {missing}; each row needs {list(_REQUIRED)}")
+            raise InputError(f"cases file {str(path)!r}: row {i} lacks {missing}; "
+                             f"each row needs {list(_REQUIRED)}")
+        if not isinstance(row["name"], str):
+            raise InputError(f"cases file {str(path)!r}: row {i}'s name must be a string, "
+                             f"got {row['name']!r}")
         if row["name"] in names:
-            raise InputError(f"cases file {path}: case name {row['name']!r} appears twice")
+            raise InputError(f"cases file {str(path)!r}: case name {row['name']!r} appears twice")
         names.add(row["name"])
     return rows
 
@@ -132,7 +139,7 @@ def run_case(
     try:
         fields = {v: row[k] for k, v in _CASE_FIELDS.items() if row.get(k) is not None}
         for key in ("object_pose", "com"):
-            if key in fields:
+            if isinstance(fields.get(key), list):  # else GraspCase's checks name the field
                 fields[key] = tuple(fields[key])
         case = GraspCase(robot=row["robot"], object=row["object"], start=str(row["start"]), **fields)
         inputs = prepare_case(case)
@@ -301,6 +308,10 @@ def main(argv: list[str] | None = None) -> int:
     try:
         if args.restarts < 0:
             raise InputError(f"--restarts must be >= 0, got {args.restarts}")
+        if args.max_iters is not None and args.max_iters < 1:
+            raise InputError(f"--max-iters must be >= 1, got {args.max_iters}")
+        if args.time_limit is not None and not (math.isfinite(args.time_limit) and args.time_limit > 0):
+            raise InputError(f"--time-limit must be a finite number of seconds > 0, got {args.time_limit}")
         rows = select_cases(
             load_cases(args.cases), humanoid=args.humanoid or humanoid_ready(), only=args.only
         )

@@ -59,7 +59,7 @@ def test_humanoid_rows_run_only_when_asked():
     "content, message",
     [
         (None, "not found"),
-        ("[1,", "expected JSON"),
+        ("[1,", "not valid JSON"),
         ('{"cases": [{"name": "a"}]}', "lacks"),
         (
             '{"cases": ['
