@@ -22,6 +22,27 @@ from sipcc_drake.grasp.solve import default_grasp_solver_settings
 
 logger = logging.getLogger("sipcc-grasp")
 
+#: The GraspCase fields and solver_settings arguments a library InputError may name, and the
+#: flags that set them: the error line names the flag the user typed.
+FLAGS = {
+    "mass": "--mass",
+    "com": "--com",
+    "friction": "--friction",
+    "object_pose": "--object-pose",
+    "start": "--start",
+    "cloud_res": "--cloud-res",
+    "sdf_res": "--sdf-res",
+    "max_iters": "--max-iters",
+    "time_limit": "--time-limit",
+}
+
+
+def error_text(e: SipccError) -> str:
+    """The error's message, with the flag in place of the library's field name."""
+    if isinstance(e, InputError) and e.field in FLAGS:
+        return e.named(FLAGS[e.field])
+    return str(e)
+
 
 def build_parser() -> argparse.ArgumentParser:
     disc = DiscretizationSettings()
@@ -109,7 +130,7 @@ def main(argv: list[str] | None = None) -> int:
             callback=callback,
         )
     except SipccError as e:
-        print(f"sipcc-grasp: error: {e}", file=sys.stderr)
+        print(f"sipcc-grasp: error: {error_text(e)}", file=sys.stderr)
         return 2
     data = result.to_json()
     data["settings"]["case"] = inputs.describe()

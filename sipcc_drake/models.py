@@ -11,7 +11,6 @@ in Drake's order. An object O is welded to world at X_WO. Units are SI (metres, 
 from __future__ import annotations
 
 import hashlib
-import json
 import logging
 import math
 import os
@@ -35,9 +34,10 @@ from pydrake.multibody.tree import (
 )
 from pydrake.systems.framework import Diagram, DiagramBuilder
 
+from sipcc_drake._json_file import json_type, read_json_file
 from sipcc_drake.errors import InputError, MeshError, ModelError
 from sipcc_drake.geometry import _cache
-from sipcc_drake.geometry.mesh_io import load_mesh, load_mesh_digest, trimesh_version
+from sipcc_drake.geometry.mesh_io import load_mesh, load_mesh_bounds, load_mesh_digest, trimesh_version
 
 logger = logging.getLogger(__name__)
 
@@ -206,8 +206,11 @@ def _base_frame_rpy(path: Path) -> tuple[float, float, float]:
     sidecar = path.with_name(path.stem + ".grasp.json")
     if not sidecar.is_file():
         return (0.0, 0.0, 0.0)
+    data = read_json_file(sidecar, "grasp sidecar", ModelError)
+    if not isinstance(data, dict):
+        raise ModelError(f"grasp sidecar {str(sidecar)!r}: expected a JSON object, got {json_type(data)}")
     try:
-        values = json.loads(sidecar.read_text()).get("floating_base_rpy", [0.0, 0.0, 0.0])
+        values = data.get("floating_base_rpy", [0.0, 0.0, 0.0])
         rpy = tuple(float(v) for v in values)
     except (ValueError, TypeError, AttributeError) as e:
         raise ModelError(f"{sidecar}: floating_base_rpy must be 3 numbers (rad): {e}") from e
@@ -250,34 +253,71 @@ def _as_obj(path: Path) -> Path:
     return out
 
 
-def _check_mass(mass: object, source: str) -> float:
+def _bad_value(problem: str, key: str, source: str | None) -> InputError:
+    """InputError for a bad ``key`` (mass, com, friction): given as an argument (source None) it
+    carries the field, for an app to name its flag; read from a file it names the file."""
+    if source is None:
+        return InputError(problem, field=key)
+    return InputError(f"{source}: {key} {problem}")
+
+
+def _check_mass(mass: object, source: str | None) -> float:
+    """mass as a float; InputError unless a finite number > 0 (kg). source: the file it came from."""
+    problem = f"must be a finite number > 0 (kg), got {mass!r}"
+    if isinstance(mass, bool):  # a string is fine: an XML description's mass is text
+        raise _bad_value(problem, "mass", source)
     try:
         value = float(mass)  # type: ignore[arg-type]
-    except (TypeError, ValueError) as e:
-        raise InputError(f"{source}: mass must be a number in kg, got {mass!r}") from e
+    except (TypeError, ValueError, OverflowError) as e:
+        raise _bad_value(problem, "mass", source) from e
     if not math.isfinite(value) or value <= 0:
-        raise InputError(f"{source}: mass must be a finite number > 0 kg, got {mass!r}")
+        raise _bad_value(problem, "mass", source)
     return value
 
 
-def _check_friction(friction: object, source: str) -> float:
+def _check_friction(friction: object, source: str | None) -> float:
+    """friction as a float; InputError unless a finite number >= 0. source: as for _check_mass."""
+    problem = f"must be a finite number >= 0 (Coulomb coefficient), got {friction!r}"
+    if isinstance(friction, bool):
+        raise _bad_value(problem, "friction", source)
     try:
         value = float(friction)  # type: ignore[arg-type]
-    except (TypeError, ValueError) as e:
-        raise InputError(f"{source}: friction must be a number >= 0, got {friction!r}") from e
+    except (TypeError, ValueError, OverflowError) as e:
+        raise _bad_value(problem, "friction", source) from e
     if not math.isfinite(value) or value < 0:
-        raise InputError(f"{source}: friction must be a finite number >= 0, got {friction!r}")
+        raise _bad_value(problem, "friction", source)
     return value
 
 
-def _check_com(com: object, source: str) -> np.ndarray:
+def _check_com(com: object, source: str | None) -> np.ndarray:
+    """com as a (3,) array; InputError unless 3 finite numbers (m). source: as for _check_mass."""
+    problem = f"must be 3 finite numbers (metres, object frame), got {com!r}"
     try:
         value = np.asarray(com, dtype=float)
     except (TypeError, ValueError) as e:
-        raise InputError(f"{source}: com must be 3 finite numbers (metres, object frame), got {com!r}") from e
+        raise _bad_value(problem, "com", source) from e
     if value.shape != (3,) or not np.all(np.isfinite(value)):
-        raise InputError(f"{source}: com must be 3 finite numbers (metres, object frame), got {com!r}")
+        raise _bad_value(problem, "com", source)
     return value
+
+
+#: How far (a fraction of the largest extent) a centre of mass may lie outside its object's
+#: bounding box: rounding in a description, not a mass outside the object.
+COM_BOX_MARGIN = 0.01
+
+
+def _check_com_in_box(com: np.ndarray, mesh_path: Path, source: str | None,
+                      cache_dir: str | Path | None) -> None:
+    """InputError unless com lies in the mesh's axis-aligned bounding box (frame O), give or
+    take COM_BOX_MARGIN: the centre of mass of a solid lies within its convex hull."""
+    lower, upper = load_mesh_bounds(mesh_path, cache_dir=cache_dir)
+    margin = COM_BOX_MARGIN * float(np.max(upper - lower))
+    if np.all(com >= lower - margin) and np.all(com <= upper + margin):
+        return
+    box = ", ".join(f"{axis} [{lo:.4g}, {hi:.4g}]" for axis, lo, hi in zip("xyz", lower, upper))
+    raise _bad_value(f"({', '.join(f'{c:.4g}' for c in com)}) m lies outside the object: the centre of mass "
+                     f"must lie within the bounding box of {str(mesh_path)!r}, {box} m (object frame)",
+                     "com", source)
 
 
 def _mesh_uri(uri: str, base: Path) -> Path:
@@ -304,9 +344,9 @@ def _read_xml_object(path: Path) -> dict:
             if tag == "mass":
                 out["mass"] = e.get("value", e.text)
             elif tag == "pose" and e.text:
-                out["com"] = [float(v) for v in e.text.split()[:3]]
+                out["com"] = _xml_numbers(e.text.split()[:3], path, "<inertial><pose>")
             elif tag == "origin":
-                out["com"] = [float(v) for v in e.get("xyz", "0 0 0").split()]
+                out["com"] = _xml_numbers(e.get("xyz", "0 0 0").split(), path, "<inertial><origin xyz=>")
     meshes = []
     for kind in ("collision", "visual"):
         for geom in (e for e in link if _local(e.tag) == kind):
@@ -323,6 +363,14 @@ def _read_xml_object(path: Path) -> dict:
     return out
 
 
+def _xml_numbers(texts: list[str], path: Path, where: str) -> list[float]:
+    try:
+        return [float(v) for v in texts]
+    except ValueError as e:
+        raise ModelError(f"object description {str(path)!r}: {where} must hold numbers, "
+                         f"got {' '.join(texts)!r}") from e
+
+
 def resolve_object(name_or_path: str | os.PathLike, mass: float | None = None,
                    com: np.ndarray | None = None, friction: float | None = None, *,
                    cache_dir: str | Path | None = None) -> ObjectModel:
@@ -333,7 +381,10 @@ def resolve_object(name_or_path: str | os.PathLike, mass: float | None = None,
     friction defaults to 0.7. STL/PLY meshes are converted to OBJ in the cache directory; the
     mesh's parse is cached in cache_dir (default _cache.default_cache_dir()).
     Raises ModelError / MeshError (unknown name, missing file, unsupported suffix, mesh not
-    watertight) and InputError (mass <= 0, friction < 0, com not 3 finite numbers).
+    watertight) and InputError (mass <= 0, friction < 0, com not 3 finite numbers or outside the
+    mesh's bounding box, give or take COM_BOX_MARGIN). An InputError about an argument given here
+    carries its name as ``field`` ("mass", "com", "friction"); one about a value read from the
+    file names the file instead.
     """
     text = str(name_or_path)
     accepted = OBJECT_DESCRIPTION_SUFFIXES + MESH_SUFFIXES
@@ -346,12 +397,12 @@ def resolve_object(name_or_path: str | os.PathLike, mass: float | None = None,
     else:
         description = _require_file(path, "object description").resolve()
         if suffix == ".json":
-            try:
-                data = json.loads(path.read_text())
-            except json.JSONDecodeError as e:
-                raise ModelError(f"object sidecar {str(path)!r} is not valid JSON: {e}") from e
-            if "mesh" not in data:
-                raise ModelError(f"object sidecar {str(path)!r} has no 'mesh' entry")
+            data = read_json_file(path, "object sidecar", ModelError)
+            if not isinstance(data, dict):
+                raise ModelError(f"object sidecar {str(path)!r}: expected a JSON object "
+                                 f"{{\"mesh\": ..., \"mass\": ..., ...}}, got {json_type(data)}")
+            if not isinstance(data.get("mesh"), str):
+                raise ModelError(f"object sidecar {str(path)!r} has no 'mesh' entry (a mesh file path)")
             data["mesh"] = _mesh_uri(str(data["mesh"]), path.parent)
             if data.get("description"):
                 description = _mesh_uri(str(data["description"]), path.parent).resolve()
@@ -362,17 +413,19 @@ def resolve_object(name_or_path: str | os.PathLike, mass: float | None = None,
     _closed_mesh(Path(mesh_file), cache_dir)
     source = str(path)
     if mass is None and "mass" not in data:
-        raise InputError(f"{source}: mass is required (kg, > 0) for an object without an inertial")
-    mass_value = _check_mass(mass if mass is not None else data["mass"], source)
-    if com is not None:
-        com_value = _check_com(com, source)
-    elif "com" in data:
-        com_value = _check_com(data["com"], source)
+        raise InputError(f"is required (kg, > 0): {source!r} has no mass of its own", field="mass")
+    mass_value = _check_mass(mass, None) if mass is not None else _check_mass(data["mass"], source)
+    if com is not None or "com" in data:
+        com_source = None if com is not None else source
+        com_value = _check_com(com if com is not None else data["com"], com_source)
+        _check_com_in_box(com_value, Path(mesh_file), com_source, cache_dir)
     else:  # the volume centroid: only here is the mesh itself needed
         mesh = load_mesh(Path(mesh_file), require_watertight=True, flip_inward=False, cache_dir=cache_dir)
         com_value = np.array(mesh.center_mass, dtype=float)
-    friction_value = _check_friction(friction if friction is not None else data.get("friction", DEFAULT_FRICTION),
-                                     source)
+    if friction is not None:
+        friction_value = _check_friction(friction, None)
+    else:
+        friction_value = _check_friction(data.get("friction", DEFAULT_FRICTION), source)
     return ObjectModel(name=name, mesh_path=_as_obj(Path(mesh_file)), description_path=description,
                        mass=mass_value, com_O=com_value, friction=friction_value)
 
@@ -479,8 +532,12 @@ def _central_inertia(obj: ObjectModel, cache_dir: str | Path | None) -> np.ndarr
 
 def _base_body(plant: MultibodyPlant, instance: ModelInstanceIndex, path: Path) -> RigidBody | None:
     """The robot's root body (not the child of any joint), or None if it is attached to world."""
+    bodies = plant.GetBodyIndices(instance)
+    if not bodies:
+        raise ModelError(f"robot description {str(path)!r} has no links; a robot needs at least one "
+                         "link with collision meshes")
     children = {plant.get_joint(j).child_body().index() for j in plant.GetJointIndices(instance)}
-    roots = [plant.get_body(b) for b in plant.GetBodyIndices(instance) if b not in children]
+    roots = [plant.get_body(b) for b in bodies if b not in children]
     if len(roots) > 1:
         raise ModelError(f"robot description {str(path)!r} has {len(roots)} root links "
                          f"({', '.join(b.name() for b in roots)}); one tree is accepted")
@@ -512,8 +569,9 @@ def build_scene(robot: RobotModel, obj: ObjectModel, X_WO: RigidTransform | None
     base = _base_body(plant, robot_instance, robot.description_path)
     if robot.floating_base:
         if base is None:
-            raise ModelError(f"robot description {str(robot.description_path)!r} is already jointed to world; "
-                             "use floating_base=False")
+            raise ModelError(f"robot description {str(robot.description_path)!r} joins its root link to "
+                             "world; the grasp moves the robot on a floating base it adds itself: remove "
+                             "that joint (or the world link) from the description")
         child = base.body_frame()
         if any(robot.base_frame_rpy):
             child = plant.AddFrame(FixedOffsetFrame(

@@ -3,7 +3,6 @@
 from __future__ import annotations
 
 import dataclasses
-import json
 import math
 from dataclasses import dataclass
 from pathlib import Path
@@ -11,6 +10,7 @@ from pathlib import Path
 import numpy as np
 from pydrake.math import RigidTransform, RollPitchYaw
 
+from sipcc_drake._json_file import json_type, read_json_file
 from sipcc_drake.errors import InputError, ModelError
 from sipcc_drake.grasp.settings import DiscretizationSettings, GraspSettings, ContactSettings
 from sipcc_drake.grasp.setup import GraspSetup, build_grasp_setup
@@ -67,13 +67,15 @@ class PreparedCase:
         )
         termination = base.termination
         if max_iters is not None:
-            if max_iters < 1:
-                raise InputError(f"--max-iters must be >= 1, got {max_iters}")
+            if isinstance(max_iters, bool) or not isinstance(max_iters, (int, np.integer)) or max_iters < 1:
+                raise InputError(f"must be a whole number >= 1, got {max_iters!r}", field="max_iters")
             termination = dataclasses.replace(termination, max_outer_iterations=int(max_iters))
         if time_limit is not None:
-            if not time_limit > 0:
-                raise InputError(f"--time-limit must be > 0 seconds, got {time_limit}")
-            termination = dataclasses.replace(termination, time_limit_s=float(time_limit))
+            seconds = _number(time_limit, "time_limit", field="time_limit")
+            if not (math.isfinite(seconds) and seconds > 0):
+                raise InputError(f"must be a finite number of seconds > 0 (omit it for no limit), "
+                                 f"got {time_limit!r}", field="time_limit")
+            termination = dataclasses.replace(termination, time_limit_s=seconds)
         mpcc = dataclasses.replace(base.mpcc, solver=solver)
         base = dataclasses.replace(base, termination=termination, mpcc=mpcc)
         if not guards:
@@ -114,17 +116,50 @@ def grasp_sidecar_path(description_path: Path) -> Path:
     return description_path.with_name(description_path.stem + ".grasp.json")
 
 
+#: Largest distance of the object from the world origin, m: far beyond any robot's reach, and
+#: small enough that squares of positions stay far from overflow.
+MAX_OBJECT_DISTANCE = 100.0
+#: Largest magnitude of an object pose angle, rad (as the floating base's roll and yaw bounds).
+MAX_OBJECT_ANGLE = 2.0 * math.pi
+
+
 def object_pose(values) -> RigidTransform:
+    """X_WO of (x, y, z, roll, pitch, yaw), m and rad; identity for None.
+
+    InputError (field ``object_pose``) unless 6 finite numbers with the translation within
+    MAX_OBJECT_DISTANCE of the origin and each angle within +/-MAX_OBJECT_ANGLE.
+    """
     if values is None:
         return RigidTransform()
-    values = np.asarray(values, dtype=float).ravel()
-    if values.shape != (6,) or not np.all(np.isfinite(values)):
-        raise InputError("object pose must be 6 finite numbers: x y z roll pitch yaw")
-    return RigidTransform(RollPitchYaw(values[3:]), values[:3])
+    accepted = (f"must be 6 finite numbers x y z roll pitch yaw (m, rad) with |(x, y, z)| <= "
+                f"{MAX_OBJECT_DISTANCE:g} m and each angle within +/-2*pi rad")
+    try:
+        pose = np.asarray(values, dtype=float).ravel()
+    except (TypeError, ValueError) as e:
+        raise InputError(f"{accepted}, got {values!r}", field="object_pose") from e
+    if pose.shape != (6,) or not np.all(np.isfinite(pose)):
+        raise InputError(f"{accepted}, got {values!r}", field="object_pose")
+    far = np.any(np.abs(pose[:3]) > MAX_OBJECT_DISTANCE) or np.linalg.norm(pose[:3]) > MAX_OBJECT_DISTANCE
+    if far or np.any(np.abs(pose[3:]) > MAX_OBJECT_ANGLE):
+        raise InputError(f"{accepted}, got {tuple(float(v) for v in pose)}", field="object_pose")
+    return RigidTransform(RollPitchYaw(pose[3:]), pose[:3])
+
+
+def _resolution(value, field: str) -> float | None:
+    """A cloud or SDF spacing given in the case (None: the default): a finite number > 0, m."""
+    if value is None:
+        return None
+    metres = _number(value, field, field=field)
+    if not (math.isfinite(metres) and metres > 0):
+        raise InputError(f"must be a finite number of metres > 0, got {value!r}", field=field)
+    return metres
 
 
 def prepare_case(case: GraspCase, *, cache_dir: str | Path | None = None) -> PreparedCase:
     """Load the models, build the geometry and resolve the start of ``case``."""
+    # the fields checked without a model first: a bad value fails before any loading
+    cloud_res, sdf_res = _resolution(case.cloud_res, "cloud_res"), _resolution(case.sdf_res, "sdf_res")
+    X_WO = object_pose(case.object_pose)
     robot = resolve_robot(case.robot)
     obj = resolve_object(case.object, mass=case.mass, com=case.com, friction=case.friction, cache_dir=cache_dir)
     sidecar = grasp_sidecar_path(robot.description_path)
@@ -133,14 +168,14 @@ def prepare_case(case: GraspCase, *, cache_dir: str | Path | None = None) -> Pre
     palm = PalmSpec.from_dict(defaults, sidecar) if "palm_normal_B" in defaults else None
     paper = DiscretizationSettings()
     disc = DiscretizationSettings(
-        cloud_spacing=case.cloud_res if case.cloud_res is not None
+        cloud_spacing=cloud_res if cloud_res is not None
         else defaults.get("cloud_spacing", paper.cloud_spacing),
-        sdf_resolution=case.sdf_res if case.sdf_res is not None
+        sdf_resolution=sdf_res if sdf_res is not None
         else defaults.get("sdf_resolution", paper.sdf_resolution),
     )
     settings = GraspSettings(discretization=disc, contact=ContactSettings(friction=case.friction))
     setup = build_grasp_setup(
-        robot, obj, object_pose(case.object_pose), settings, cache_dir=cache_dir, seed=case.seed,
+        robot, obj, X_WO, settings, cache_dir=cache_dir, seed=case.seed,
         contact_link_names=defaults.get("contact_links"),
     )
     q_start = resolve_start(case.start, setup, palm, defaults)
@@ -151,12 +186,9 @@ def _read_sidecar(path: Path) -> dict:
     """The grasp sidecar's fields ({} when the robot has none)."""
     if not path.is_file():
         return {}
-    try:
-        data = json.loads(path.read_text())
-    except json.JSONDecodeError as e:
-        raise ModelError(f"grasp sidecar {path} is not valid JSON: {e}") from e
+    data = read_json_file(path, "grasp sidecar", ModelError)
     if not isinstance(data, dict):
-        raise ModelError(f"grasp sidecar {path}: expected a JSON object, got {type(data).__name__}")
+        raise ModelError(f"grasp sidecar {path}: expected a JSON object, got {json_type(data)}")
     return data
 
 
@@ -170,9 +202,11 @@ def resolve_start(start: str, setup: GraspSetup, palm: PalmSpec | None, defaults
         return _named_start(scene, named[text], f"start {text!r} of {scene.robot.name}")
     if text in ("close", "far"):
         if palm is None:
+            sidecar = grasp_sidecar_path(scene.robot.description_path)
             raise ModelError(
-                f"robot {scene.robot.name!r} has no grasp sidecar "
-                f"({grasp_sidecar_path(scene.robot.description_path)}): give --start as values or a JSON file"
+                f"start {text!r} of robot {scene.robot.name!r} needs the palm fields (palm_normal_B, ...) of "
+                f"its grasp sidecar {str(sidecar)!r}, which {'lacks them' if sidecar.is_file() else 'is absent'}; "
+                f"give the start as {len(names)} comma-separated values or a JSON file"
             )
         start_settings = StartSettings(
             standoff=float(defaults.get("standoff", StartSettings.standoff)),
@@ -181,13 +215,10 @@ def resolve_start(start: str, setup: GraspSetup, palm: PalmSpec | None, defaults
         q = start_configuration(text, scene, setup.cloud_W.points, setup.com_W, palm, start_settings)
         return back_off(setup, q, start_settings)
     path = Path(text)
-    if path.suffix.lower() == ".json" or path.is_file():
-        if not path.is_file():
-            raise InputError(f"start file {path} not found")
-        try:
-            data = json.loads(path.read_text())
-        except json.JSONDecodeError as e:
-            raise InputError(f"start file {path}: not valid JSON ({e})") from e
+    if path.suffix.lower() == ".json" or path.exists():
+        data = read_json_file(path, "start file")
+        if isinstance(data, dict):
+            _check_start_robot(data, path, scene)
         if isinstance(data, dict) and "q_vector" in data:
             values = data["q_vector"]
         elif isinstance(data, dict) and "q" in data:
@@ -205,35 +236,73 @@ def resolve_start(start: str, setup: GraspSetup, palm: PalmSpec | None, defaults
     try:
         values = [float(v) for v in text.replace(",", " ").split()]
     except ValueError as e:
+        choices = ", ".join(["close", "far", *sorted(named)])
         raise InputError(
-            f"--start {text!r}: expected close, far, {len(names)} comma-separated numbers or a JSON file"
+            f"{text!r} is none of: {choices}, {len(names)} comma-separated numbers, a JSON file",
+            field="start",
         ) from e
-    return _finite(_vector(values, len(names), "--start"), "--start")
+    q = _vector(values, len(names), "start", field="start")
+    return _finite(q, "start", field="start")
 
 
-def _number(value, where: str) -> float:
-    if isinstance(value, bool):
-        raise InputError(f"{where}: expected a number, got {value!r}")
-    try:
-        return float(value)
-    except (TypeError, ValueError) as e:
-        raise InputError(f"{where}: expected a number, got {value!r}") from e
+def _check_start_robot(data: dict, path: Path, scene) -> None:
+    """Refuse a start file written for another robot: its ``robot`` (name, or {"name", "urdf"}
+    as in a sipcc-grasp result) and ``q_names``, when present, must be this robot's."""
+    names = scene.q_names()
+    ours = f"{scene.robot.name!r} ({scene.robot.description_path})"
+    robot = data.get("robot")
+    their_name = robot.get("name") if isinstance(robot, dict) else robot
+    if their_name is not None and their_name != scene.robot.name:
+        theirs = repr(their_name)
+        if isinstance(robot, dict) and robot.get("urdf"):
+            theirs += f" ({robot['urdf']})"
+        raise InputError(f"start file {str(path)!r} is a start of robot {theirs}, not of {ours}")
+    their_names = data.get("q_names")
+    if their_names is None or their_names == names:
+        return
+    if not isinstance(their_names, list):
+        raise InputError(f"start file {str(path)!r}: q_names must be a list of position names, "
+                         f"got {json_type(their_names)}")
+    if len(their_names) != len(names):
+        raise InputError(f"start file {str(path)!r} has q_names of {len(their_names)} positions; "
+                         f"robot {ours} has {len(names)}: {names}")
+    differ = [(t, o) for t, o in zip(their_names, names) if t != o]
+    raise InputError(f"start file {str(path)!r} has q_names that are not those of robot {ours}: "
+                     f"{len(differ)} of {len(names)} differ, e.g. {differ[0][0]!r} where the robot has "
+                     f"{differ[0][1]!r}")
 
 
-def _vector(values, n: int, where: str) -> np.ndarray:
+def _number(value, where: str, *, field: str | None = None) -> float:
+    """float(value); InputError naming ``where`` (or, given a field, the field) if it is not a number."""
+    if not isinstance(value, (bool, str)):
+        try:
+            return float(value)
+        except (TypeError, ValueError, OverflowError):
+            pass
+    if field is not None:
+        raise InputError(f"must be a number, got {value!r}", field=field)
+    raise InputError(f"{where}: expected a number, got {value!r}")
+
+
+def _vector(values, n: int, where: str, *, field: str | None = None) -> np.ndarray:
+    """(n,) floats of values; InputError naming ``where`` (or the field) otherwise."""
     try:
         q = np.asarray(values, dtype=float).ravel()
     except (TypeError, ValueError) as e:
-        raise InputError(f"{where}: expected {n} numbers, got {str(values)[:80]!r}") from e
+        problem = f"must be {n} numbers, got {str(values)[:80]!r}"
+        raise (InputError(problem, field=field) if field else InputError(f"{where}: {problem}")) from e
     if q.shape != (n,):
-        raise InputError(f"{where}: expected {n} configuration values, got {q.size}")
+        problem = f"must be {n} numbers (one per position), got {q.size}"
+        raise InputError(problem, field=field) if field else InputError(f"{where}: {problem}")
     return q
 
 
-def _finite(q: np.ndarray, where: str) -> np.ndarray:
+def _finite(q: np.ndarray, where: str, *, field: str | None = None) -> np.ndarray:
+    """q itself; InputError naming ``where`` (or the field) and the entries that are NaN or inf."""
     if not np.all(np.isfinite(q)):
         bad = [i for i, v in enumerate(q) if not math.isfinite(v)]
-        raise InputError(f"{where}: configuration entries {bad} are not finite (NaN or inf)")
+        problem = f"has entries {bad} that are not finite (NaN or inf)"
+        raise InputError(problem, field=field) if field else InputError(f"{where}: {problem}")
     return q
 
 

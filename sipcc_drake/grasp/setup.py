@@ -84,6 +84,11 @@ def build_grasp_setup(
     t0 = time.perf_counter()
     links, sdfs, names, meshes = [], [], [], []
     candidates = list(scene.contact_links)
+    if not candidates:
+        raise ModelError(
+            f"robot description {str(robot.description_path)!r} has no collision mesh on any link; "
+            "contact needs at least one link whose <collision> geometry is a mesh file (OBJ, STL or PLY)"
+        )
     if contact_link_names is not None:
         known = {link.body.name() for link in candidates}
         unknown = sorted(set(contact_link_names) - known)
@@ -93,6 +98,8 @@ def build_grasp_setup(
             )
         wanted = set(contact_link_names)
         candidates = [link for link in candidates if link.body.name() in wanted]
+        if not candidates:
+            raise ModelError(f"contact_links of {robot.name} is empty; name at least one of {sorted(known)}")
     # Links sharing a mesh file (the gripper's 13 links use 5) share one field: it is only read.
     fields: dict[Path, SignedDistanceField] = {}
     for body, mesh_path, X_BG in candidates:
