@@ -62,6 +62,13 @@ def check_result_json(data: Any, source: str = "result") -> None:
     if missing:
         raise InputError(f"{source}: missing field(s) {', '.join(missing)}; a result needs "
                          f"{', '.join(REQUIRED_FIELDS)} (docs/result_schema.md)")
+    for name in ("robot.urdf", "object.mesh"):
+        if not isinstance(_field(data, name), str) or not _field(data, name):
+            raise InputError(f"{source}: {name} must be a file path (a string), got {_field(data, name)!r}")
+    names = data["q_names"]
+    if not isinstance(names, list) or not all(isinstance(n, str) for n in names):
+        raise InputError(f"{source}: q_names must be a list of position names (strings), "
+                         f"got {str(names)[:80]}")
     q = data["q_vector"]
     if not isinstance(q, list) or len(q) != len(data["q_names"]) or not all(_finite(v) for v in q):
         raise InputError(f"{source}: q_vector must be {len(data['q_names'])} finite numbers "
@@ -71,6 +78,35 @@ def check_result_json(data: Any, source: str = "result") -> None:
         raise InputError(f"{source}: object.X_WO must be a 4x4 list of finite numbers (row-major pose)")
     if not isinstance(data["contacts"], list):
         raise InputError(f"{source}: contacts must be a list")
+    _check_optional_fields(data, source)
+
+
+def _check_optional_fields(data: dict, source: str) -> None:
+    """InputError naming the field when one that drawing reads, if present, is malformed."""
+    obj = data["object"]
+    mass = obj.get("mass")
+    if mass is not None and not (_finite(mass) and mass > 0):
+        raise InputError(f"{source}: object.mass must be a finite number > 0 (kg), got {mass!r}")
+    com = obj.get("com_W")
+    if com is not None and not (isinstance(com, list) and len(com) == 3 and all(_finite(v) for v in com)):
+        raise InputError(f"{source}: object.com_W must be 3 finite numbers (m, world frame), got {com!r}")
+    friction = data.get("friction")
+    if friction is not None and not (_finite(friction) and friction >= 0):
+        raise InputError(f"{source}: friction must be a finite number >= 0, got {friction!r}")
+    for name in ("metrics", "robot", "object"):
+        if name in data and not isinstance(data[name], dict):
+            raise InputError(f"{source}: {name} must be a JSON object, got {data[name]!r:.80}")
+    history = data.get("history")
+    if history is None:
+        return
+    if not isinstance(history, list):
+        raise InputError(f"{source}: history must be a list of iteration entries, got {history!r:.80}")
+    for i, entry in enumerate(history):
+        if not isinstance(entry, dict):
+            raise InputError(f"{source}: history[{i}] must be a JSON object, got {entry!r:.80}")
+        k = entry.get("k")
+        if k is not None and (isinstance(k, bool) or not isinstance(k, int)):
+            raise InputError(f"{source}: history[{i}].k must be a whole number (the iteration), got {k!r}")
 
 
 def _finite(value: Any) -> bool:
@@ -99,8 +135,15 @@ def scene_from_result_json(data: dict) -> Scene:
     com_O = None
     if "com_W" in obj_data:
         com_O = object_pose(data).inverse().multiply(np.asarray(obj_data["com_W"], dtype=float))
-    obj = resolve_object(obj_data["mesh"], mass=float(obj_data.get("mass", 1.0)), com=com_O,
-                         friction=data.get("friction"))
+    mass = obj_data.get("mass")
+    try:
+        obj = resolve_object(obj_data["mesh"], mass=1.0 if mass is None else mass, com=com_O,
+                             friction=data.get("friction"))
+    except InputError as e:  # name the result's field, not resolve_object's argument
+        fields = {"mass": "object.mass", "com": "object.com_W (in the object frame)", "friction": "friction"}
+        if e.field not in fields:
+            raise
+        raise InputError(f"result's {e.named(fields[e.field])}") from e
     scene = build_scene(robot, obj, object_pose(data))
     if list(scene.q_names()) != list(data["q_names"]):
         raise InputError(f"result's q_names {data['q_names']} do not match the positions of the robot "
