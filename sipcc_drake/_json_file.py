@@ -1,5 +1,8 @@
-"""Reading a JSON file a user named (start, sidecar, cases, result): every failure is one error
-naming the file and what was wrong, never a UnicodeDecodeError or IsADirectoryError."""
+"""Reading a JSON file a user named (start file, sidecar, cases file).
+
+Every failure is one error naming the file and what was wrong, never a UnicodeDecodeError or
+an IsADirectoryError.
+"""
 
 from __future__ import annotations
 

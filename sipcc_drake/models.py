@@ -254,15 +254,18 @@ def _as_obj(path: Path) -> Path:
 
 
 def _bad_value(problem: str, key: str, source: str | None) -> InputError:
-    """InputError for a bad ``key`` (mass, com, friction): given as an argument (source None) it
-    carries the field, for an app to name its flag; read from a file it names the file."""
+    """InputError for a bad ``key`` (mass, com, friction) of an object.
+
+    Given as an argument (source None) it carries the field, for an app to name its flag; read
+    from a file it names the file.
+    """
     if source is None:
         return InputError(problem, field=key)
     return InputError(f"{source}: {key} {problem}")
 
 
 def _check_mass(mass: object, source: str | None) -> float:
-    """mass as a float; InputError unless a finite number > 0 (kg). source: the file it came from."""
+    """Mass as a float; InputError unless a finite number > 0 (kg). source: the file it came from."""
     problem = f"must be a finite number > 0 (kg), got {mass!r}"
     if isinstance(mass, bool):  # a string is fine: an XML description's mass is text
         raise _bad_value(problem, "mass", source)
@@ -276,7 +279,7 @@ def _check_mass(mass: object, source: str | None) -> float:
 
 
 def _check_friction(friction: object, source: str | None) -> float:
-    """friction as a float; InputError unless a finite number >= 0. source: as for _check_mass."""
+    """Friction as a float; InputError unless a finite number >= 0. source: as for _check_mass."""
     problem = f"must be a finite number >= 0 (Coulomb coefficient), got {friction!r}"
     if isinstance(friction, bool):
         raise _bad_value(problem, "friction", source)
@@ -290,7 +293,7 @@ def _check_friction(friction: object, source: str | None) -> float:
 
 
 def _check_com(com: object, source: str | None) -> np.ndarray:
-    """com as a (3,) array; InputError unless 3 finite numbers (m). source: as for _check_mass."""
+    """Centre of mass as a (3,) array; InputError unless 3 finite numbers (m). source: as for _check_mass."""
     problem = f"must be 3 finite numbers (metres, object frame), got {com!r}"
     try:
         value = np.asarray(com, dtype=float)
@@ -308,8 +311,10 @@ COM_BOX_MARGIN = 0.01
 
 def _check_com_in_box(com: np.ndarray, mesh_path: Path, source: str | None,
                       cache_dir: str | Path | None) -> None:
-    """InputError unless com lies in the mesh's axis-aligned bounding box (frame O), give or
-    take COM_BOX_MARGIN: the centre of mass of a solid lies within its convex hull."""
+    """Raise InputError unless com lies in the mesh's axis-aligned bounding box (frame O).
+
+    Give or take COM_BOX_MARGIN: the centre of mass of a solid lies within its convex hull.
+    """
     lower, upper = load_mesh_bounds(mesh_path, cache_dir=cache_dir)
     margin = COM_BOX_MARGIN * float(np.max(upper - lower))
     if np.all(com >= lower - margin) and np.all(com <= upper + margin):

@@ -126,9 +126,11 @@ def load_mesh_volume_and_area(
 def load_mesh_bounds(
     path: str | Path, *, cache_dir: str | Path | None = None
 ) -> tuple[np.ndarray, np.ndarray]:
-    """(lower, upper) corners, (3,) each, of the axis-aligned bounding box of a closed mesh file
-    in its own frame (metres), with load_mesh's checks and errors; from its cache entry when
-    there is one (no trimesh)."""
+    """(lower, upper) corners, (3,) each, of a closed mesh file's axis-aligned bounding box.
+
+    In the file's own frame (metres), with load_mesh's checks and errors; from its cache entry
+    when there is one (no trimesh).
+    """
     path = Path(path)
     cached = _entry_as_is(path, cache_dir, True, True)
     vertices = cached[0] if cached is not None else load_mesh(path, cache_dir=cache_dir).vertices

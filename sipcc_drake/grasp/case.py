@@ -203,9 +203,10 @@ def resolve_start(start: str, setup: GraspSetup, palm: PalmSpec | None, defaults
     if text in ("close", "far"):
         if palm is None:
             sidecar = grasp_sidecar_path(scene.robot.description_path)
+            state = "lacks them" if sidecar.is_file() else "is absent"
             raise ModelError(
-                f"start {text!r} of robot {scene.robot.name!r} needs the palm fields (palm_normal_B, ...) of "
-                f"its grasp sidecar {str(sidecar)!r}, which {'lacks them' if sidecar.is_file() else 'is absent'}; "
+                f"start {text!r} of robot {scene.robot.name!r} needs the palm fields (palm_normal_B, ...) "
+                f"of its grasp sidecar {str(sidecar)!r}, which {state}; "
                 f"give the start as {len(names)} comma-separated values or a JSON file"
             )
         start_settings = StartSettings(
@@ -246,8 +247,11 @@ def resolve_start(start: str, setup: GraspSetup, palm: PalmSpec | None, defaults
 
 
 def _check_start_robot(data: dict, path: Path, scene) -> None:
-    """Refuse a start file written for another robot: its ``robot`` (name, or {"name", "urdf"}
-    as in a sipcc-grasp result) and ``q_names``, when present, must be this robot's."""
+    """Refuse a start file written for another robot.
+
+    Its ``robot`` (a name, or {"name", "urdf"} as in a sipcc-grasp result) and ``q_names``,
+    when present, must be this robot's.
+    """
     names = scene.q_names()
     ours = f"{scene.robot.name!r} ({scene.robot.description_path})"
     robot = data.get("robot")
@@ -298,7 +302,7 @@ def _vector(values, n: int, where: str, *, field: str | None = None) -> np.ndarr
 
 
 def _finite(q: np.ndarray, where: str, *, field: str | None = None) -> np.ndarray:
-    """q itself; InputError naming ``where`` (or the field) and the entries that are NaN or inf."""
+    """Return q itself; InputError naming ``where`` (or the field) and its NaN or inf entries."""
     if not np.all(np.isfinite(q)):
         bad = [i for i, v in enumerate(q) if not math.isfinite(v)]
         problem = f"has entries {bad} that are not finite (NaN or inf)"

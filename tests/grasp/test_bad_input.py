@@ -133,8 +133,10 @@ GRASP_CASES = {
 
 @pytest.mark.parametrize("name", list(GRASP_CASES))
 def test_bad_file_names_the_file(run_app, tmp_path, name):
-    """A malformed file given to sipcc-grasp ends in exit 2 and one line naming that file and what
-    is wrong with it, never a traceback nor a cause the user cannot act on."""
+    """A malformed file given to sipcc-grasp ends in exit 2 and one line naming it and its fault.
+
+    Never a traceback, nor a cause the user cannot act on.
+    """
     files, argv, words, absent = GRASP_CASES[name]
     for file_name, content in files.items():
         _write(tmp_path / file_name, content)
@@ -169,9 +171,11 @@ def test_bad_file_names_the_file(run_app, tmp_path, name):
     ],
 )
 def test_bad_value_names_the_flag(run_app, argv, words):
-    """A value outside what is accepted is blamed on the flag that gave it (not on the object's
-    file, nor on a library field such as cloud_spacing), saying what is accepted, and the check
-    comes before the value could overflow (no RuntimeWarning)."""
+    """A value outside what is accepted is blamed on the flag that gave it, saying what is accepted.
+
+    Not on the object's file, nor on a library field such as cloud_spacing; and the check comes
+    before the value could overflow (no RuntimeWarning).
+    """
     code, err = run_app(sipcc_grasp, *COARSE, *argv)
     assert_one_line(code, err, *words, absent=["sphere.json", "cloud_spacing", "sdf_resolution", "Warning"])
 
@@ -183,8 +187,10 @@ def test_a_start_file_of_the_same_robot_is_accepted(run_app, tmp_path):
 
 
 def test_com_just_inside_the_box_margin_is_accepted():
-    """A centre of mass on the bounding box, or within 1 % of its size outside, is accepted; the
-    library's error carries the field com, so that an app can name its own flag."""
+    """A centre of mass on the bounding box, or within 1 % of its size outside, is accepted.
+
+    Beyond, the library's error carries the field com, so that an app can name its own flag.
+    """
     for com in ([0.0, 0.0, 0.063], [0.064, 0.0, 0.0]):
         np.testing.assert_allclose(resolve_object("sphere", com=com).com_O, com, atol=0)
     with pytest.raises(InputError) as info:
@@ -223,8 +229,7 @@ ROW = {"name": "a", "robot": "gripper", "object": "sphere", "start": "close", "o
     ],
 )
 def test_table1_bad_cases_file(run_app, tmp_path, content, words):
-    """table1 --cases with a file that is not UTF-8, not {'cases': [objects]}, or a directory: exit 2
-    and one line naming the file."""
+    """table1 --cases not UTF-8, not {'cases': [objects]} or a directory: exit 2, one line naming it."""
     path = tmp_path if content is None else _write(tmp_path / "cases.json", content)
     code, err = run_app(table1, "--cases", path, "--list")
     assert_one_line(code, err, str(path), *words)
