@@ -9,7 +9,8 @@ measured at the returned pose with the returned forces:
   registered collision geometry, not the solver's trilinear SDF);
 * a complementarity gap that scales with the load;
 * no link deeper in the object than the paper's 1 mm (L1 over links) on the exact geometry: the
-  cloud points the SDF puts within its own error of a link are queried exactly;
+  cloud points the SDF puts within its own error of a contact link are queried exactly, and so
+  are those inside the bounding sphere of every collision mesh that may carry no force;
 * at least one loaded contact;
 * no unfiltered pair of robot links overlapping (SceneGraph's pairwise signed distances).
 """
@@ -17,11 +18,14 @@ measured at the returned pose with the returned forces:
 from __future__ import annotations
 
 import dataclasses
+import logging
 from dataclasses import dataclass
 
 import numpy as np
 
 from sipcc_drake.sipcc.problem import SuccessCondition
+
+logger = logging.getLogger(__name__)
 
 #: the robot's unfiltered pairs are queried up to this signed distance (m): only overlaps matter
 _PAIR_QUERY_DISTANCE = 0.0
@@ -30,6 +34,8 @@ _PAIR_QUERY_DISTANCE = 0.0
 _POINT_QUERY_DISTANCE = 0.005
 #: per link, at most this many cloud points (those the SDF puts deepest) are queried exactly
 _PENETRATION_CANDIDATES = 48
+#: per force-free collision mesh, at most this many cloud points in its bounding sphere are queried
+_CLEARANCE_CANDIDATES = 2000
 
 
 @dataclass(frozen=True)
@@ -74,6 +80,23 @@ class GraspSuccessTest:
         self._link_geometries = [
             set(self._plant.GetCollisionGeometriesForBody(body)) for body in setup.distance.bodies
         ]
+        # collision meshes of the robot that carry no force (a hand's restricted contact links, a
+        # humanoid's legs) must stay out of the object too: (body, centre in B, bounding radius)
+        used = {body.index() for body in setup.distance.bodies}
+        inspector = self._scene_graph.model_inspector()
+        self._clearance = []
+        for index in self._plant.GetBodyIndices(scene.robot_instance):
+            body = self._plant.get_body(index)
+            if body.index() in used:
+                continue
+            for geometry in self._plant.GetCollisionGeometriesForBody(body):
+                sphere = _bounding_sphere(inspector.GetShape(geometry))
+                if sphere is None:
+                    logger.warning("collision geometry %s of %s: not checked for clearance (no hull)",
+                                   inspector.GetName(geometry), body.name())
+                    continue
+                centre_G, radius = sphere
+                self._clearance.append((body, inspector.GetPoseInFrame(geometry).multiply(centre_G), radius))
         self._robot_geometries = {
             geometry for index in self._plant.GetBodyIndices(scene.robot_instance)
             for geometry in self._plant.GetCollisionGeometriesForBody(self._plant.get_body(index))
@@ -159,13 +182,41 @@ class GraspSuccessTest:
         return np.concatenate(links).astype(int), np.concatenate(points).astype(int)
 
     def exact_penetration(self, problem, q: np.ndarray) -> np.ndarray:
-        """(L,) per contact link, the deepest exact penetration (m, >= 0) among its candidates."""
+        """(L + C,) the deepest exact penetration (m, >= 0) of each contact link among its
+        candidates, then of each of the C force-free (clearance) collision meshes."""
         depths = np.zeros(self.setup.num_links)
         links, points = self.penetrating_candidates(problem, q)
         if links.size:
             d = self.exact_distances(q, links, self.setup.cloud_W.points[points])
             np.maximum.at(depths, links, np.maximum(-d, 0.0))
-        return depths
+        return np.concatenate([depths, self.clearance_penetration(q)])
+
+    def clearance_penetration(self, q: np.ndarray) -> np.ndarray:
+        """(C,) per force-free collision mesh, the deepest exact penetration (m, >= 0) of the cloud
+        points within its bounding sphere (the nearest _CLEARANCE_CANDIDATES to its centre)."""
+        out = np.zeros(len(self._clearance))
+        if not self._clearance:
+            return out
+        cloud = self.setup.cloud_W.points
+        lo, hi = cloud.min(axis=0), cloud.max(axis=0)
+        query = self._query(q)
+        for k, (body, centre_B, radius) in enumerate(self._clearance):
+            centre_W = self._plant.EvalBodyPoseInWorld(self._plant_context, body).multiply(centre_B)
+            if np.linalg.norm(np.maximum(np.maximum(lo - centre_W, centre_W - hi), 0.0)) > radius:
+                continue  # the sphere misses the cloud's box
+            d2 = np.einsum("ij,ij->i", cloud - centre_W, cloud - centre_W)
+            near = np.flatnonzero(d2 <= radius * radius)
+            if near.size == 0:
+                continue
+            near = near[np.argsort(d2[near])[:_CLEARANCE_CANDIDATES]]
+            wanted = set(self._plant.GetCollisionGeometriesForBody(body))
+            deepest = 0.0
+            for p_W in cloud[near]:
+                for hit in query.ComputeSignedDistanceToPoint(p_W, 0.0):
+                    if hit.id_G in wanted:
+                        deepest = max(deepest, -float(hit.distance))
+            out[k] = deepest
+        return out
 
     def conditions(self, figures: GraspFigures) -> list[SuccessCondition]:
         """The SuccessSettings conditions on the figures, in a fixed order."""
@@ -189,3 +240,21 @@ class GraspSuccessTest:
         return self.conditions(figures) + [
             SuccessCondition("exact_penetration", figures.penetration, self.settings.penetration, "m")
         ]
+
+
+def _bounding_sphere(shape) -> tuple[np.ndarray, float] | None:
+    """(centre (3,) in the geometry's frame, radius m) enclosing a SceneGraph shape; None when unknown."""
+    if hasattr(shape, "GetConvexHull"):  # Mesh and Convex
+        hull = shape.GetConvexHull()
+        vertices = np.array([hull.vertex(i) for i in range(hull.num_vertices())])
+    elif hasattr(shape, "size"):  # Box
+        vertices = 0.5 * np.array(np.meshgrid(*[[-1.0, 1.0]] * 3)).reshape(3, -1).T * shape.size()
+    elif hasattr(shape, "radius") and hasattr(shape, "length"):  # Cylinder, Capsule
+        r, h = shape.radius(), shape.length()
+        return np.zeros(3), float(np.hypot(r, 0.5 * h) + r)
+    elif hasattr(shape, "radius"):  # Sphere
+        return np.zeros(3), float(shape.radius())
+    else:
+        return None
+    centre = 0.5 * (vertices.min(axis=0) + vertices.max(axis=0))
+    return centre, float(np.max(np.linalg.norm(vertices - centre, axis=1)))

@@ -101,3 +101,50 @@ def test_refinement_moves_loaded_contacts_onto_the_true_surface(coarse_sphere):
     after = problem.success_test.exact_distances(refined, links, p_W)
     # two contacts on one rigid link cannot both be exact; the success test asks 0.2 mm
     assert np.max(np.abs(after)) <= prepared.setup.settings.success.contact_distance
+
+
+def test_links_that_carry_no_force_must_stay_out_too(coarse_sphere, grasp_cache):
+    """With only the palm allowed to carry force, fingers pushed into the sphere are still seen, on
+    the exact geometry, about as deep as the all-links SDF puts them."""
+    from sipcc_drake.grasp.setup import build_grasp_setup
+
+    prepared, problem = coarse_sphere
+    setup = prepared.setup
+    palm_only = build_grasp_setup(
+        setup.scene.robot, setup.scene.object, setup.scene.X_WO, setup.settings,
+        cache_dir=grasp_cache, contact_link_names=["palm"],
+    )
+    restricted = GraspProblem(palm_only, prepared.q_start)
+    names = setup.scene.q_names()
+    q = prepared.q_start.copy()
+    centre = setup.com_W
+    context = setup.plant.CreateDefaultContext()
+    setup.plant.SetPositions(context, q)
+    palm = setup.plant.GetBodyByName("palm")
+    towards = centre - setup.plant.EvalBodyPoseInWorld(context, palm).translation()
+    base = [names.index(n) for n in ("base_x", "base_y", "base_z")]
+    q[base] += 0.02 * towards / np.linalg.norm(towards)  # 2 cm closer: fingers inside the sphere
+    _, g_star = problem.deepest_points(q)
+    sdf_depth = dict(zip(setup.link_names, np.maximum(-g_star, 0.0)))
+    exact = restricted.success_test.clearance_penetration(q)
+    clear_names = [body.name() for body, _, _ in restricted.success_test._clearance]
+    deep = [n for n in clear_names if sdf_depth.get(n, 0.0) > 5e-3]
+    assert deep, sdf_depth
+    for name in deep:
+        assert exact[clear_names.index(name)] == pytest.approx(sdf_depth[name], abs=2e-3)
+    assert exact.sum() > 5e-3
+
+
+def test_overlapping_fingers_fail_the_self_penetration_condition(coarse_sphere):
+    """The open start has no self-overlap; fingers crossed into each other (about 12 mm) fail."""
+    prepared, problem = coarse_sphere
+    test = problem.success_test
+    assert test.self_penetration(prepared.q_start) == pytest.approx(0.0, abs=1e-9)
+    q = prepared.q_start.copy()
+    q[6:] = [0.51, 0.2, -0.31, -0.25, 0.45, 1.0, 0.41, -0.2, 0.21, 0.5, 0.78]  # fingers b and c crossed
+    depth = test.self_penetration(q)
+    assert depth > 5e-3
+    figures = dataclasses.replace(test.figures(problem, prepared.q_start, np.zeros((0, 2)), np.zeros((0, 7))),
+                                  self_penetration=depth)
+    failed = {c.name for c in test.conditions(figures) if not c.passed}
+    assert "self_penetration" in failed
