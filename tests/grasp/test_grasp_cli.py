@@ -254,3 +254,23 @@ def test_no_guards_turns_the_guard_points_off(cli, tmp_path):
         assert data["settings"]["sipcc"]["guards"]["enabled"] is (not flag)
         counts[bool(flag)] = [h["n_guards"] for h in data["history"]]
     assert sum(counts[False]) > 0 and sum(counts[True]) == 0
+
+
+def test_a_very_light_object_is_not_held_by_nothing(cli, tmp_path):
+    """0.5 g weighs less than the paper's balance tolerance; the run must not call the untouched
+    start converged: converged means at least one loaded contact, and the checker agrees."""
+    out_json = tmp_path / "light.json"
+    code, _, _ = cli("--object", "sphere", "--mass", "0.0005", "--max-iters", "12", "--restarts", "0",
+                     "--json", out_json, *COARSE)
+    data = json.loads(out_json.read_text())
+    assert data["metrics"]["conditions"]["loaded_contacts_missing"]["limit"] == 0.5
+    if data["status"] == "converged":
+        assert code == 0 and data["iterations"] > 1
+        assert data["metrics"]["n_loaded_contacts"] >= 1
+        from conftest import load_checker
+
+        report = load_checker()(data)
+        assert report.passed, report.failures
+    else:
+        assert code == 1
+        assert not data["metrics"]["success"]
