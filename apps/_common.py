@@ -8,6 +8,8 @@ import os
 import sys
 from pathlib import Path
 
+from sipcc_drake._atomic import write_text_atomic
+
 
 def drop_stdout() -> None:
     """Send the rest of stdout to the null device: its reader has gone away (`| head`).
@@ -29,9 +31,8 @@ def emit(*args, **kwargs) -> None:
 
 
 def write_json(data: dict, path: Path) -> None:
-    path = Path(path)
-    path.parent.mkdir(parents=True, exist_ok=True)
-    path.write_text(json.dumps(data, indent=1, allow_nan=False))
+    """Write ``data`` as strict JSON, replacing ``path`` whole (an earlier file survives a failure)."""
+    write_text_atomic(path, json.dumps(data, indent=1, allow_nan=False))
 
 
 def print_summary(data: dict) -> None:

@@ -25,6 +25,8 @@ import sys
 from dataclasses import dataclass
 from pathlib import Path
 
+from sipcc_drake._atomic import write_text_atomic
+
 HERE = Path(__file__).resolve().parent
 RESULTS_DIR = HERE / "results"
 BASELINES_DIR = HERE / "baselines"
@@ -123,13 +125,11 @@ def finish(name: str, metrics: list[Metric], args: argparse.Namespace, extra: di
         },
         **(extra or {}),
     }
-    args.results_dir.mkdir(parents=True, exist_ok=True)
     out = args.results_dir / f"{name}.json"
-    out.write_text(json.dumps(doc, indent=2) + "\n")
+    write_text_atomic(out, json.dumps(doc, indent=2) + "\n")
     print(f"wrote {out}")
     if args.write_baseline:
-        BASELINES_DIR.mkdir(parents=True, exist_ok=True)
-        baseline_path.write_text(json.dumps(doc, indent=2) + "\n")
+        write_text_atomic(baseline_path, json.dumps(doc, indent=2) + "\n")
         print(f"wrote baseline {baseline_path}")
     if failed:
         print(f"GATE: worse than baseline by more than {args.gate:g} %: {', '.join(failed)}")

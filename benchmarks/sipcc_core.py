@@ -29,6 +29,7 @@ sys.path.insert(0, str(ROOT / "tests" / "sipcc"))
 
 from problems import ChebyshevProblem, DiskInBowlProblem, DiskInCradleProblem  # noqa: E402
 
+from sipcc_drake._atomic import write_text_atomic  # noqa: E402
 from sipcc_drake.sipcc import (  # noqa: E402
     DeepestPointOracle,
     ExchangeSettings,
@@ -153,12 +154,10 @@ def main() -> int:
     print(_table(rows))
     payload = {"machine": platform.platform(), "python": platform.python_version(), "repeats": args.repeats,
                "cases": rows}
-    RESULTS.parent.mkdir(parents=True, exist_ok=True)
-    RESULTS.write_text(json.dumps(payload, indent=2))
+    write_text_atomic(RESULTS, json.dumps(payload, indent=2))
     print(f"wrote {RESULTS}")
     if args.write_baseline:
-        BASELINE.parent.mkdir(parents=True, exist_ok=True)
-        BASELINE.write_text(json.dumps(payload, indent=2))
+        write_text_atomic(BASELINE, json.dumps(payload, indent=2))
         print(f"wrote {BASELINE}")
     if args.gate:
         problems = _gate(rows, args.slack)

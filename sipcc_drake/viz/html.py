@@ -14,6 +14,7 @@ from typing import Any
 
 from pydrake.geometry import Meshcat
 
+from sipcc_drake._atomic import write_text_atomic
 from sipcc_drake.errors import InputError
 from sipcc_drake.viz.frames import GraspFrame
 from sipcc_drake.viz.meshcat_view import GraspViewer
@@ -83,7 +84,4 @@ def write_result_html(data_or_result: Any, path: str | os.PathLike, *, frames: l
     finally:
         if own:
             del meshcat
-    path = Path(path)
-    path.parent.mkdir(parents=True, exist_ok=True)
-    path.write_text(html)
-    return path
+    return write_text_atomic(path, html)  # a failed write leaves an earlier page whole
