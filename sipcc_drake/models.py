@@ -239,15 +239,26 @@ def _as_obj(path: Path) -> Path:
         return path.resolve()
     digest = hashlib.sha256(path.read_bytes()).hexdigest()[:16]
     out = _cache_dir() / "meshes" / f"{path.stem}-{digest}.obj"
-    if not out.is_file():
-        import trimesh  # only a conversion needs it (~0.5 s to import)
-
-        out.parent.mkdir(parents=True, exist_ok=True)
-        tmp = out.with_suffix(".tmp.obj")
-        trimesh.load(str(path), force="mesh").export(str(tmp))
-        os.replace(tmp, out)
-        logger.info("converted %s to %s", path, out)
+    try:
+        _convert_to_obj(path, out)
+    except OSError as e:  # an unwritable cache: a copy of this process's own, removed at exit
+        _cache.cache_unwritable(out.parent, e)
+        out = _cache.scratch_dir() / out.name
+        _convert_to_obj(path, out)
     return out
+
+
+def _convert_to_obj(path: Path, out: Path) -> None:
+    """Export the mesh at path as the OBJ out, unless out is there already."""
+    if out.is_file():
+        return
+    import trimesh  # only a conversion needs it (~0.5 s to import)
+
+    out.parent.mkdir(parents=True, exist_ok=True)
+    tmp = out.with_suffix(".tmp.obj")
+    trimesh.load(str(path), force="mesh").export(str(tmp))
+    os.replace(tmp, out)
+    logger.info("converted %s to %s", path, out)
 
 
 def _check_mass(mass: object, source: str) -> float:
@@ -470,10 +481,7 @@ def _central_inertia(obj: ObjectModel, cache_dir: str | Path | None) -> np.ndarr
     d = obj.com_O - np.array(m.center_mass)
     I_com = I_centroid + obj.mass * (d @ d * np.eye(3) - np.outer(d, d))  # parallel axis, still valid
     I_com = 0.5 * (I_com + I_com.T)
-    try:
-        _cache.save_npz_atomic(path, I_com=I_com)
-    except OSError as e:  # a read-only cache only costs the computation next time
-        logger.warning("inertia cache %s not written (%s)", path, e)
+    _cache.store_npz(path, I_com=I_com)  # a read-only cache only costs the computation next time
     return I_com
 
 

@@ -2,11 +2,14 @@
 
 from __future__ import annotations
 
+import atexit
+import functools
 import hashlib
 import io
 import logging
 import math
 import os
+import shutil
 import struct
 import tempfile
 import zipfile
@@ -74,6 +77,51 @@ def save_npz_atomic(path: Path, **arrays: np.ndarray) -> None:
         raise
 
 
+#: Cache folders that refused a write in this process, each warned about once; later entries
+#: for them are not attempted (each would fail the same way, maybe after writing megabytes).
+_unwritable: set[Path] = set()
+
+
+def cache_unwritable(folder: Path, error: OSError) -> None:
+    """Log once per folder that the cache cannot be written, why, and that the run goes on."""
+    folder = Path(folder)
+    if folder in _unwritable:
+        return
+    _unwritable.add(folder)
+    if folder.exists() and not folder.is_dir():
+        reason = "it is a file, not a folder"
+    else:
+        reason = error.strerror or str(error)
+    logger.warning(
+        "geometry cache %s cannot be written (%s); carrying on without caching, so what it would "
+        "keep is computed again next run (set SIPCC_DRAKE_CACHE to a writable folder)", folder, reason,
+    )
+
+
+@functools.cache
+def scratch_dir() -> Path:
+    """A folder of this process's own, removed at exit: where what an unwritable cache would
+    hold goes when a file is needed all the same (the OBJ copy of an STL mesh for Drake)."""
+    folder = Path(tempfile.mkdtemp(prefix="sipcc_drake_"))
+    atexit.register(shutil.rmtree, folder, ignore_errors=True)
+    return folder
+
+
+def store_npz(path: Path, **arrays: np.ndarray) -> bool:
+    """save_npz_atomic, or False after a warning (cache_unwritable) when the folder refuses.
+
+    A cache that cannot be written costs time, never the run: the caller has its arrays.
+    """
+    if path.parent in _unwritable:
+        return False
+    try:
+        save_npz_atomic(path, **arrays)
+    except OSError as e:
+        cache_unwritable(path.parent, e)
+        return False
+    return True
+
+
 def try_load_npz(path: Path) -> dict[str, np.ndarray] | None:
     """The arrays of a cached .npz, or None if absent or unreadable (then it is rebuilt).
 
@@ -85,7 +133,10 @@ def try_load_npz(path: Path) -> dict[str, np.ndarray] | None:
     arrays are not aligned (written by np.savez before) is read with np.load and rewritten
     aligned; compressed or unusual members also fall back to np.load.
     """
-    if not path.is_file():
+    try:
+        if not path.is_file():
+            return None
+    except OSError:  # a folder it may not search reads as empty (a write then warns, once)
         return None
     try:
         arrays = _map_npz(path)

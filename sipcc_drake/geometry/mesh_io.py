@@ -183,14 +183,11 @@ def _parse_and_store(path: Path, content: str, entry: Path) -> tuple[trimesh.Tri
     mesh = _parse(path)
     facts = _facts(mesh)
     if _unchanged(path, content):  # else the file changed while parsed: keep no entry
-        try:
-            _cache.save_npz_atomic(
-                entry, vertices=np.asarray(mesh.vertices, dtype=np.float64),
-                faces=np.asarray(mesh.faces, dtype=np.int64), digest=np.array(mesh_digest(mesh)),
-                **{k: np.array(v) for k, v in facts.items()},
-            )
-        except OSError as e:  # a read-only cache only costs the parse next time
-            logger.warning("mesh cache %s not written (%s)", entry, e)
+        _cache.store_npz(  # a read-only cache only costs the parse next time
+            entry, vertices=np.asarray(mesh.vertices, dtype=np.float64),
+            faces=np.asarray(mesh.faces, dtype=np.int64), digest=np.array(mesh_digest(mesh)),
+            **{k: np.array(v) for k, v in facts.items()},
+        )
     return mesh, facts
 
 

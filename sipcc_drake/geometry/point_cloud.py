@@ -233,12 +233,12 @@ def load_point_cloud(
     t0 = time.perf_counter()
     cloud = sample_point_cloud(mesh, spacing, seed=seed)
     build_count += 1
-    _cache.save_npz_atomic(
+    stored = _cache.store_npz(
         path, points=cloud.points, normals=cloud.normals, spacing=np.array(cloud.spacing)
     )
     logger.info(
-        "point cloud of %s sampled (%d points at %.2g m) in %.2f s, cached at %s",
-        name, len(cloud), spacing, time.perf_counter() - t0, path,
+        "point cloud of %s sampled (%d points at %.2g m) in %.2f s, %s %s",
+        name, len(cloud), spacing, time.perf_counter() - t0, "cached at" if stored else "not cached at", path,
     )
     return cloud
 

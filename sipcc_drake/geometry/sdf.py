@@ -373,9 +373,10 @@ def load_signed_distance_field(
     t0 = time.perf_counter()
     sdf = SignedDistanceField.from_mesh(mesh, resolution, margin)
     build_count += 1
-    _cache.save_npz_atomic(path, **sdf.to_arrays())
+    stored = _cache.store_npz(path, **sdf.to_arrays())
     logger.info(
-        "SDF of %s built (%s nodes, %.1f MB) in %.2f s, cached at %s",
-        name, "x".join(map(str, sdf.shape)), sdf.nbytes / 1e6, time.perf_counter() - t0, path,
+        "SDF of %s built (%s nodes, %.1f MB) in %.2f s, %s %s",
+        name, "x".join(map(str, sdf.shape)), sdf.nbytes / 1e6, time.perf_counter() - t0,
+        "cached at" if stored else "not cached at", path,
     )
     return sdf

@@ -99,7 +99,7 @@ def test_unwritable_cache_still_loads(tmp_path, caplog):
     with caplog.at_level(logging.WARNING):
         mesh = load_mesh(path, cache_dir=blocker / "cache")
     assert mesh.is_watertight
-    assert "not written" in caplog.text
+    assert "cannot be written" in caplog.text
 
 
 def test_cached_checks_still_apply(tmp_path, monkeypatch, caplog):
