@@ -9,6 +9,7 @@ keeps nearest-neighbour distances within about 0.85..1.2 spacing (median ~0.95).
 from __future__ import annotations
 
 import logging
+import math
 import os
 import time
 from dataclasses import dataclass, field
@@ -17,6 +18,7 @@ from typing import TYPE_CHECKING
 
 import numpy as np
 
+from sipcc_drake._memory import format_bytes, memory_budget, round_up
 from sipcc_drake.errors import InputError
 from sipcc_drake.geometry import _cache
 from sipcc_drake.geometry.mesh_io import check_mesh, load_mesh, load_mesh_digest, mesh_digest
@@ -160,6 +162,35 @@ def _thin(points: np.ndarray, normals: np.ndarray, radius: float, rng: np.random
         alive[a[win[b]]] = False
 
 
+#: Peak memory of sample_point_cloud, bytes per target point (mesh area / spacing^2): the
+#: oversampled candidates, their triangles and corner normals, the KD-tree and its pairs.
+#: Measured on the sphere (area 0.0498 m^2): 1031 B between 0.5 and 0.35 mm (0.20 and 0.41
+#: million target points, 0.13 and 0.26 million kept: ~1.63 kB per point kept), rounded up.
+#: A whole cold sipcc-grasp run peaks there too (1.60 kB per point kept); a warm one holds
+#: about 0.28 kB per point.
+SAMPLING_BYTES_PER_POINT = 1100
+
+
+def check_sampling_memory(area: float, spacing: float) -> None:
+    """InputError when sampling a surface of area m^2 at spacing m would not fit in memory.
+
+    The message gives the estimate, the budget and the finest spacing that fits (see
+    sipcc_drake._memory for where the budget comes from and SIPCC_DRAKE_MEMORY_LIMIT).
+    """
+    n_target = area / spacing**2
+    need = n_target * SAMPLING_BYTES_PER_POINT
+    budget, source = memory_budget()
+    if budget is None or need <= budget:
+        return
+    finest = round_up(math.sqrt(area * SAMPLING_BYTES_PER_POINT / max(budget, 1)))
+    raise InputError(
+        f"point cloud spacing {spacing:g} m on a surface of {area:.3g} m^2 needs about "
+        f"{format_bytes(need)} of memory to sample (~{n_target:.3g} points at "
+        f"{SAMPLING_BYTES_PER_POINT} B each), more than the budget of {format_bytes(budget)} ({source}); "
+        f"the finest spacing that fits is {finest:.2g} m"
+    )
+
+
 def sample_point_cloud(
     mesh: trimesh.Trimesh, spacing: float = DEFAULT_SPACING, *, seed: int = 0
 ) -> ObjectPointCloud:
@@ -173,11 +204,7 @@ def sample_point_cloud(
     if not np.isfinite(spacing) or spacing <= 0.0:
         raise InputError(f"point cloud spacing must be a positive number of metres, got {spacing!r}")
     n_target = mesh.area / spacing**2
-    if n_target > 5e7:
-        raise InputError(
-            f"spacing {spacing} m on a mesh of area {mesh.area:.3g} m^2 gives ~{n_target:.3g} "
-            "points; use a coarser spacing"
-        )
+    check_sampling_memory(mesh.area, spacing)
     rng = np.random.default_rng(seed)
     n = max(int(np.ceil(_OVERSAMPLING * n_target)), 16)
     area = np.asarray(mesh.area_faces)

@@ -9,6 +9,7 @@ Signed distances are in metres, negative inside the mesh.
 from __future__ import annotations
 
 import logging
+import math
 import os
 import time
 from dataclasses import dataclass
@@ -17,6 +18,7 @@ from typing import TYPE_CHECKING
 
 import numpy as np
 
+from sipcc_drake._memory import format_bytes, memory_budget, round_up
 from sipcc_drake.errors import InputError, MeshError
 from sipcc_drake.geometry import _cache
 from sipcc_drake.geometry.mesh_io import check_mesh, load_mesh, load_mesh_digest, mesh_digest
@@ -260,13 +262,14 @@ class SignedDistanceField:
         mesh = check_mesh(mesh, name="SignedDistanceField.from_mesh")
         lo, hi = np.asarray(mesh.bounds[0], float), np.asarray(mesh.bounds[1], float)
         origin = lo - margin
-        shape = tuple(int(s) for s in np.ceil((hi - lo + 2.0 * margin) / resolution).astype(int) + 1)
+        shape = _grid_shape(hi - lo, resolution, margin)
         n_nodes = int(np.prod(shape))
         if n_nodes > 2e8:
             raise InputError(
                 f"resolution {resolution} m gives {n_nodes} grid nodes for a mesh of extents "
                 f"{np.round(hi - lo, 4).tolist()} m; use a coarser resolution"
             )
+        _check_build_memory(hi - lo, resolution, margin)
         V = np.ascontiguousarray(mesh.vertices, dtype=np.float64)
         F = np.ascontiguousarray(mesh.faces, dtype=np.int64)
         t0 = time.perf_counter()
@@ -314,6 +317,44 @@ class SignedDistanceField:
             a["origin"], float(a["spacing"]), tuple(a["shape"].tolist()), a["values"],
             a["mesh_lower"], a["mesh_upper"], str(a["digest"]),
         )
+
+
+#: Peak memory of building and caching a field, bytes per grid node: the float32 values, and
+#: the copy np.lib.format makes of them when the entry is saved. Measured on the gripper's
+#: palm at 0.6 and 0.4 mm (10.9 and 36.4 million nodes): 3.9 B per node built, 7.8 with the
+#: save, plus ~50 MB for the build's blocks of query points. The field then holds 4 B a node.
+SDF_BUILD_BYTES_PER_NODE = 8
+
+
+def _grid_shape(extents: np.ndarray, resolution: float, margin: float) -> tuple[int, int, int]:
+    """Nodes per axis of a grid over a box of extents (3,) m grown by margin m on every side."""
+    return tuple(int(s) for s in np.ceil((np.asarray(extents) + 2.0 * margin) / resolution).astype(int) + 1)
+
+
+def _check_build_memory(extents: np.ndarray, resolution: float, margin: float) -> None:
+    """Raise InputError when building a field at resolution would not fit in memory.
+
+    The budget is sipcc_drake._memory's; the message names the estimate and the finest
+    resolution that fits.
+    """
+    n_nodes = int(np.prod(_grid_shape(extents, resolution, margin)))
+    need = n_nodes * SDF_BUILD_BYTES_PER_NODE
+    budget, source = memory_budget()
+    if budget is None or need <= budget:
+        return
+    lo, hi = resolution, max(margin, resolution) * 1e3  # bisect on the resolution that fits
+    for _ in range(60):
+        mid = math.sqrt(lo * hi)
+        if np.prod(_grid_shape(extents, mid, max(margin, mid))) * SDF_BUILD_BYTES_PER_NODE <= budget:
+            hi = mid
+        else:
+            lo = mid
+    raise InputError(
+        f"SDF resolution {resolution:g} m on a mesh of extents {np.round(extents, 4).tolist()} m needs "
+        f"about {format_bytes(need)} of memory to build ({n_nodes:.3g} nodes at "
+        f"{SDF_BUILD_BYTES_PER_NODE} B each), more than the budget of {format_bytes(budget)} ({source}); "
+        f"the finest resolution that fits is {round_up(hi):.2g} m"
+    )
 
 
 def _check_resolution(resolution: float, margin: float | None) -> tuple[float, float]:
@@ -371,7 +412,10 @@ def load_signed_distance_field(
     if mesh is None:
         mesh = load_mesh(mesh_or_path, cache_dir=cache_dir)
     t0 = time.perf_counter()
-    sdf = SignedDistanceField.from_mesh(mesh, resolution, margin)
+    try:
+        sdf = SignedDistanceField.from_mesh(mesh, resolution, margin)
+    except InputError as e:  # too fine a grid for this mesh: say which mesh
+        raise InputError(f"{name}: {e}") from e
     build_count += 1
     stored = _cache.store_npz(path, **sdf.to_arrays())
     logger.info(
