@@ -197,6 +197,13 @@ def solve_grasp_with_restarts(
             reason=(f"{len(attempts)} attempt(s), none converged; best iterate from attempt {index}; "
                     f"last attempt: {how}"),
         )
+    elif result.status == "interrupted" and chosen is not result:  # Ctrl-C says so, whichever is returned
+        chosen.sipcc = dataclasses.replace(
+            chosen.sipcc,
+            status=SipccStatus.INTERRUPTED,
+            reason=(f"interrupted in attempt {len(attempts) - 1}; best iterate from attempt {index} "
+                    f"({chosen.sipcc.reason})"),
+        )
     chosen.attempts = attempts
     # the settings asked for (each attempt ran on what was left of the shared limits), and the restarts'
     chosen.settings = {**chosen.settings, "sipcc": dataclasses.asdict(settings),

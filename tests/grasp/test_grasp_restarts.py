@@ -115,3 +115,23 @@ def test_attempts_after_a_stall_use_the_restart_oracle(coarse_sphere, restart_or
     oracles = [a["oracle"] for a in result.attempts]
     assert len(oracles) >= 2 and oracles[0] == "LSO" and set(oracles[1:]) == {later}
     assert result.to_json()["settings"]["restart"]["restart_oracle"] == restart_oracle
+
+
+def test_interrupt_in_a_later_attempt_says_interrupted(coarse_sphere):
+    """Ctrl-C (or SIGTERM) during attempt 1 ends the restarts with status interrupted, whichever
+    attempt's iterate is returned; the attempts list shows both."""
+    prepared, _ = coarse_sphere
+    settings = prepared.solver_settings(max_iters=30)
+    restart = RestartSettings(max_restarts=2, stall_window=1, stall_min_iterations=2, stall_gain=1e-12)
+    starts = []
+
+    def interrupt_attempt_1(record, state):
+        if record.k == 0:
+            starts.append(record)
+        if len(starts) == 2:
+            raise KeyboardInterrupt
+
+    result = solve_grasp_with_restarts(prepared.setup, prepared.q_start, restart=restart, settings=settings,
+                                       callback=interrupt_attempt_1)
+    assert [a["status"] for a in result.attempts] == ["stalled", "interrupted"]
+    assert result.status == "interrupted" and "interrupted" in result.to_json()["reason"]
