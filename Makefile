@@ -3,6 +3,11 @@ VENV := .venv
 PY := $(VENV)/bin/python
 STAMP := $(VENV)/.installed
 
+# Flags for the app a target runs go in ARGS (make eats flags given to make itself):
+#   make table1 ARGS="--only sphere --restarts 0"   make demo ARGS="--out /tmp/demo"
+#   make bench ARGS=--gate   (every benchmark gets ARGS: use the flags they share, --gate, --write-baseline)
+ARGS ?=
+
 .PHONY: test demo table1 bench models chromium
 
 $(PY):
@@ -25,15 +30,15 @@ chromium:
 	else echo "note: chromium missing and not root (try: sudo apt-get install chromium); the browser test will be skipped"; fi
 
 demo: $(STAMP)
-	$(PY) -m apps.demo
+	$(PY) -m apps.demo $(ARGS)
 
 table1: $(STAMP)
-	$(PY) -m apps.table1
+	$(PY) -m apps.table1 $(ARGS)
 
 bench: $(STAMP)
 	@set -e; for f in benchmarks/*.py; do \
 		[ -e "$$f" ] || continue; \
-		echo "== $$f"; $(PY) "$$f"; \
+		echo "== $$f"; $(PY) "$$f" $(ARGS); \
 	done
 
 # Regenerates every mesh and description under models/ (outputs are committed).
