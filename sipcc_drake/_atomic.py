@@ -18,9 +18,14 @@ def write_bytes_atomic(path: str | os.PathLike, data: bytes) -> Path:
     The folder is created if missing; a symbolic link is followed (its target is replaced).
     An existing file keeps its permission bits; a new one gets those open() gives. Raises
     OSError, the old file untouched and no temporary file left, when the folder or the disk
-    refuses.
+    refuses. Something that exists but is no regular file (/dev/null, a pipe) is written in
+    place: a rename would put a file where it was.
     """
     path = Path(path)
+    if path.exists() and not path.is_file():
+        with open(path, "wb") as f:  # a folder raises IsADirectoryError here
+            f.write(data)
+        return path
     if path.is_symlink():
         path = path.resolve()
     path.parent.mkdir(parents=True, exist_ok=True)
@@ -50,7 +55,7 @@ def write_text_atomic(path: str | os.PathLike, text: str, encoding: str = "utf-8
 
 
 def _create_temporary(path: Path) -> tuple[int, Path]:
-    """A new hidden file beside ``path``, opened for writing: (descriptor, its path)."""
+    """Create a new hidden file beside ``path``, open for writing: (descriptor, its path)."""
     flags = os.O_WRONLY | os.O_CREAT | os.O_EXCL | getattr(os, "O_BINARY", 0)
     while True:
         tmp = path.with_name(f".{path.name}.{secrets.token_hex(4)}.tmp")

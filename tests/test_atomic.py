@@ -110,3 +110,16 @@ def test_symlink_target_is_replaced(tmp_path):
     link.symlink_to(target)
     write_text_atomic(link, "new")
     assert link.is_symlink() and target.read_text() == "new"
+
+
+def test_device_is_written_in_place():
+    """/dev/null (no regular file) is written to, not renamed over: it stays a device."""
+    write_text_atomic("/dev/null", "discarded")
+    assert stat.S_ISCHR(os.stat("/dev/null").st_mode)
+
+
+def test_folder_is_an_error(tmp_path):
+    """A folder given as the file to write raises OSError and stays a folder."""
+    with pytest.raises(IsADirectoryError):
+        write_text_atomic(tmp_path, "x")
+    assert tmp_path.is_dir()
