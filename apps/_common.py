@@ -1,14 +1,23 @@
-"""Printing and writing shared by the command-line apps (nothing the library needs)."""
+"""Printing, writing, signals and output-path checks shared by the command-line apps.
+
+Nothing the library needs.
+"""
 
 from __future__ import annotations
 
+import argparse
 import collections
+import contextlib
 import json
 import os
+import signal
 import sys
+import tempfile
+import threading
 from pathlib import Path
 
 from sipcc_drake._atomic import write_text_atomic
+from sipcc_drake.errors import InputError
 
 
 def drop_stdout() -> None:
@@ -28,6 +37,99 @@ def emit(*args, **kwargs) -> None:
         print(*args, **kwargs, flush=True)
     except BrokenPipeError:
         drop_stdout()
+
+
+class StopSignals:
+    """SIGINT and SIGTERM both raise KeyboardInterrupt; the one received sets the exit status.
+
+    SIGTERM is what `timeout`, batch schedulers and `docker stop` send; Python's default ends
+    the process at once (exit 143, nothing written). Within this context it is Ctrl-C: a solve
+    in progress ends with status interrupted and its best iterate is written. Within
+    deferred(), a signal is only noted, so that the files being written are finished. A signal
+    ignored when the process started (nohup, a background job) stays ignored; outside the main
+    thread nothing is installed.
+    """
+
+    def __init__(self) -> None:
+        self.received: int | None = None
+        self._deferring = False
+        self._previous: dict[int, object] = {}
+
+    def __enter__(self) -> StopSignals:
+        if threading.current_thread() is threading.main_thread():
+            for signum in (signal.SIGINT, signal.SIGTERM):
+                if signal.getsignal(signum) is not signal.SIG_IGN:
+                    self._previous[signum] = signal.signal(signum, self._handle)
+        return self
+
+    def __exit__(self, *exc: object) -> None:
+        for signum, handler in self._previous.items():
+            signal.signal(signum, handler)
+        self._previous.clear()
+
+    def _handle(self, signum: int, frame: object) -> None:
+        self.received = signum
+        if not self._deferring:
+            raise KeyboardInterrupt
+
+    @contextlib.contextmanager
+    def deferred(self):
+        """Note a signal arriving in this block instead of raising (see exit_status)."""
+        self._deferring = True
+        try:
+            yield
+        finally:
+            self._deferring = False
+
+    @property
+    def name(self) -> str:
+        """SIGINT or SIGTERM: the signal received (SIGINT for a KeyboardInterrupt raised otherwise)."""
+        return signal.Signals(self.received or signal.SIGINT).name
+
+    @property
+    def exit_status(self) -> int:
+        """128 + the signal's number, as a shell reports a process the signal ended: 130, 143."""
+        return 128 + int(self.received or signal.SIGINT)
+
+
+def nonnegative_int(text: str) -> int:
+    """Parse an integer >= 0 for argparse (a seed: numpy's generators take any such integer)."""
+    try:
+        value = int(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"expected an integer >= 0, got {text!r}") from None
+    if value < 0:
+        raise argparse.ArgumentTypeError(f"expected an integer >= 0, got {text!r}")
+    return value
+
+
+def check_writable(path: Path, flag: str, *, folder: bool = False) -> None:
+    """InputError naming flag and path unless a file (folder=True: a folder) can be written there.
+
+    Run before the work, so that a solve of minutes is not lost to a typo: the path must not be
+    a folder (a file, for folder=True), and the nearest folder on the way that exists must be a
+    folder this process can create a file in (the missing ones are made when the file is written).
+    """
+    path = Path(path)
+    if folder and path.exists() and not path.is_dir():
+        raise InputError(f"{flag} {path}: is a file, not a folder")
+    if not folder and path.is_dir():
+        raise InputError(f"{flag} {path}: is a folder; give the name of a file to write")
+    if not folder and path.exists() and not path.is_file():  # /dev/null, a pipe: written in place
+        if not os.access(path, os.W_OK):
+            raise InputError(f"{flag} {path}: not writable")
+        return
+    existing = path if folder else path.parent
+    while not existing.exists():  # (False too below a file: /etc/passwd/out)
+        existing = existing.parent
+    if not existing.is_dir():
+        raise InputError(f"{flag} {path}: {existing} is a file, not a folder")
+    try:  # a file made and removed says more than os.access (root, read-only mounts, /proc)
+        fd, probe = tempfile.mkstemp(dir=existing, prefix=".sipcc-write-test-")
+    except OSError as e:
+        raise InputError(f"{flag} {path}: cannot create a file in {existing} ({e.strerror or e})") from e
+    os.close(fd)
+    os.unlink(probe)
 
 
 def write_json(data: dict, path: Path) -> None:

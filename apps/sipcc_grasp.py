@@ -1,7 +1,9 @@
 """sipcc-grasp: find a robot pose that holds an object in force and torque balance (SIPCC).
 
 Exit status: 0 converged (the paper's success test holds), 1 not converged
-(the best iterate is still written), 2 bad input.
+(the best iterate is still written; also when Ctrl-C or SIGTERM stopped the solve: status
+interrupted), 2 bad input (named on one line, checked before the solve where it can be),
+130 / 143 Ctrl-C / SIGTERM before the solve (nothing written).
 """
 
 from __future__ import annotations
@@ -12,7 +14,14 @@ import sys
 from pathlib import Path
 
 
-from apps._common import drop_stdout, print_summary, write_json
+from apps._common import (
+    StopSignals,
+    check_writable,
+    drop_stdout,
+    nonnegative_int,
+    print_summary,
+    write_json,
+)
 from sipcc_drake.grasp.case import GraspCase, prepare_case
 from sipcc_drake.errors import InputError, SipccError
 from sipcc_drake.grasp import DiscretizationSettings
@@ -46,7 +55,8 @@ def build_parser() -> argparse.ArgumentParser:
                         help=f"link SDF voxel size, m (default {disc.sdf_resolution}; the robot's own default if it has one)")
     parser.add_argument("--max-iters", type=int, default=solver.termination.max_outer_iterations, help="outer iterations at most")
     parser.add_argument("--time-limit", type=float, default=None, help="wall-clock limit of the solve, s")
-    parser.add_argument("--seed", type=int, default=0, help="seed of the point-cloud sampling")
+    parser.add_argument("--seed", type=nonnegative_int, default=0,
+                        help="seed of the point-cloud sampling and the restarts (an integer >= 0)")
     parser.add_argument("--restarts", type=int, default=RestartSettings().max_restarts,
                         help="fresh attempts from perturbed starts when a run stalls (default %(default)s; "
                              "0: one run); --max-iters and --time-limit hold for all attempts together")
@@ -65,11 +75,24 @@ def build_parser() -> argparse.ArgumentParser:
 
 
 def main(argv: list[str] | None = None) -> int:
-    parser = build_parser()
-    args = parser.parse_args(argv)
+    """Run sipcc-grasp; the exit status (module docstring)."""
+    args = build_parser().parse_args(argv)
+    with StopSignals() as stop:
+        try:
+            return _run(args, stop)
+        except KeyboardInterrupt:  # before the solve (loading, building geometry), or a second one
+            print(f"sipcc-grasp: interrupted ({stop.name}) before a result was ready; nothing written",
+                  file=sys.stderr)
+            return stop.exit_status
+
+
+def _run(args: argparse.Namespace, stop: StopSignals) -> int:
     level = logging.WARNING if args.verbose == 0 else logging.INFO if args.verbose == 1 else logging.DEBUG
     logging.basicConfig(level=level, format="%(levelname)s %(name)s: %(message)s")
     try:
+        for flag, path in (("--json", args.json), ("--html", args.html)):
+            if path is not None:  # before the solve: a typo must not cost its minutes
+                check_writable(path, flag)
         case = GraspCase(
             robot=args.robot,
             object=args.object_name,
@@ -111,34 +134,53 @@ def main(argv: list[str] | None = None) -> int:
     except SipccError as e:
         print(f"sipcc-grasp: error: {e}", file=sys.stderr)
         return 2
-    data = result.to_json()
-    data["settings"]["case"] = inputs.describe()
-    # the files first, so that a reader of stdout that goes away (`| head`) loses no result
-    json_error = None
-    if args.json:
-        try:
-            write_json(data, args.json)
-        except OSError as e:
-            json_error = f"sipcc-grasp: error: cannot write the JSON result to {args.json}: {e}"
-    if args.html:
-        from sipcc_drake.viz import write_result_html
-
-        write_result_html(result, args.html, frames=viewer.frames)
-    try:
-        print_summary(data)
-        if args.json and json_error is None:
-            print(f"result written to {args.json}")
-        if args.html:
-            print(f"HTML written to {args.html}")
-        sys.stdout.flush()
-    except BrokenPipeError:  # stdout's reader went away: the files are written
-        drop_stdout()
-    if json_error is not None:
-        print(json_error, file=sys.stderr)
-        return 2
+    signal_in_solve = stop.received is not None  # the solve stopped early; its result is written as any
+    with stop.deferred():  # a signal now waits for the files: they are what the run was for
+        code = _write_results(args, result, inputs, viewer)
+    if code:
+        return code
+    if stop.received is not None and not signal_in_solve:
+        return stop.exit_status  # the signal came while writing: the files are complete
     if args.meshcat:
         viewer.draw_result(result)
     return 0 if result.converged else 1
+
+
+def _write_results(args: argparse.Namespace, result, inputs, viewer) -> int:
+    """Write --json and --html, then print the summary; 2 when a file could not be written."""
+    data = result.to_json()
+    data["settings"]["case"] = inputs.describe()
+    # the files first, so that a reader of stdout that goes away (`| head`) loses no result
+    errors, written = [], []
+    if args.json:
+        try:
+            write_json(data, args.json)
+            written.append(f"result written to {args.json}")
+        except OSError as e:
+            errors.append(f"sipcc-grasp: error: --json {args.json}: cannot write the result: {_why(e)}")
+    if args.html:
+        from sipcc_drake.viz import write_result_html
+
+        try:
+            write_result_html(result, args.html, frames=viewer.frames)
+            written.append(f"HTML written to {args.html}")
+        except OSError as e:
+            errors.append(f"sipcc-grasp: error: --html {args.html}: cannot write the page: {_why(e)}")
+    try:
+        print_summary(data)
+        for line in written:
+            print(line)
+        sys.stdout.flush()
+    except BrokenPipeError:  # stdout's reader went away: the files are written
+        drop_stdout()
+    for line in errors:
+        print(line, file=sys.stderr)
+    return 2 if errors else 0
+
+
+def _why(error: OSError) -> str:
+    """Give an OSError's reason without the path (the message names it already)."""
+    return error.strerror or str(error)
 
 
 if __name__ == "__main__":

@@ -5,7 +5,8 @@ With --html OUT: writes a self-contained HTML page (works offline; the iteration
 result holds them, are an animation to scrub in the page's Animations controls) and exits;
 add --serve to keep the live view as well.
 The robot is rebuilt from the result's robot.urdf and the object from object.mesh / X_WO.
-Exit status: 0 drawn, 2 unreadable result (missing file, invalid JSON, missing fields, model files gone).
+Exit status: 0 drawn, 2 unreadable result (missing file, invalid JSON, missing fields, model files gone)
+or an --html path that cannot be written, 130 interrupted while loading.
 """
 
 from __future__ import annotations
@@ -16,7 +17,8 @@ import sys
 import time
 from pathlib import Path
 
-from sipcc_drake.errors import SipccError
+from apps._common import check_writable
+from sipcc_drake.errors import InputError, SipccError
 from sipcc_drake.viz import (
     GraspViewer,
     ViewerSettings,
@@ -63,9 +65,14 @@ def main(argv: list[str] | None = None) -> int:
         logging.getLogger("drake").setLevel(logging.WARNING)
     settings = ViewerSettings(force_scale=args.force_scale)
     try:
+        if args.html is not None:
+            check_writable(args.html, "--html")
         data = load_result_json(args.result)
         if args.html is not None:
-            path = write_result_html(data, args.html, settings=settings)
+            try:
+                path = write_result_html(data, args.html, settings=settings)
+            except OSError as e:
+                raise InputError(f"--html {args.html}: cannot write the page: {e.strerror or e}") from e
             print(f"wrote {path} ({path.stat().st_size / 1e6:.1f} MB)")
             if not args.serve:
                 return 0
@@ -79,6 +86,9 @@ def main(argv: list[str] | None = None) -> int:
     except RuntimeError as e:  # Meshcat could not open its port
         print(f"sipcc-view: error: {e}", file=sys.stderr)
         return 2
+    except KeyboardInterrupt:  # while loading or drawing: no traceback
+        print("sipcc-view: interrupted", file=sys.stderr)
+        return 130
     print(f"Meshcat: {viewer.url}  (status {data.get('status', '?')}; Ctrl-C to quit)", flush=True)
     try:
         while True:

@@ -11,7 +11,8 @@ Rows of the group "humanoid" run with --humanoid, or by themselves once the huma
 grasp sidecar (models/humanoid/humanoid.grasp.json) names its starts.
 
 Exit status: 0 every row converged and passed the checker, 1 otherwise,
-2 bad input (cases file, --only, --restarts), 130 interrupted (Ctrl-C: the finished rows are kept).
+2 bad input (cases file, --only, --restarts, an unwritable --out-dir or --summary), 130 interrupted
+(Ctrl-C; 143 for SIGTERM, as `timeout` sends: the finished rows and the summary are kept).
 """
 
 from __future__ import annotations
@@ -26,7 +27,7 @@ import sys
 import time
 from pathlib import Path
 
-from apps._common import emit, write_json
+from apps._common import StopSignals, check_writable, emit, write_json
 from sipcc_drake.errors import InputError, SipccError
 from sipcc_drake.grasp.case import GraspCase, grasp_sidecar_path, prepare_case
 from sipcc_drake.grasp.restarts import RestartSettings, solve_grasp_with_restarts
@@ -154,7 +155,13 @@ def run_case(
     data["settings"]["case"] = inputs.describe()
     data["settings"]["table1_case"] = row["name"]
     path = out_dir / f"{row['name']}.json"
-    write_json(data, path)
+    try:
+        write_json(data, path)
+    except OSError as e:  # a full disk: this row is lost (an earlier file stays whole), not the table
+        out.update(status="error", converged=False, error=f"cannot write {path}: {e.strerror or e}",
+                   check="n/a", check_failures=[])
+        out["wall_s"] = time.perf_counter() - started
+        return out
     m = data["metrics"]
     out.update(
         status=data["status"],
@@ -269,6 +276,15 @@ def _progress(i: int, n: int, r: dict) -> str:
     return line + "".join(f"\n        {f}" for f in r["check_failures"][:4])
 
 
+def _write_summary(summary: dict, path: Path) -> str | None:
+    """Write the summary JSON; None, or why it could not be written."""
+    try:
+        write_json(summary, path)
+    except OSError as e:
+        return e.strerror or str(e)
+    return None
+
+
 def build_parser() -> argparse.ArgumentParser:
     """The command line (defaults: every ungrouped case, results under results/)."""
     parser = argparse.ArgumentParser(
@@ -296,11 +312,19 @@ def build_parser() -> argparse.ArgumentParser:
 def main(argv: list[str] | None = None) -> int:
     """Run the selected cases; the process exit code (see the module docstring)."""
     args = build_parser().parse_args(argv)
+    with StopSignals() as stop:  # SIGTERM (timeout, a batch scheduler) stops as Ctrl-C does
+        return _run(args, stop)
+
+
+def _run(args: argparse.Namespace, stop: StopSignals) -> int:
     level = logging.WARNING if args.verbose == 0 else logging.INFO if args.verbose == 1 else logging.DEBUG
     logging.basicConfig(level=level, format="%(levelname)s %(name)s: %(message)s")
     try:
         if args.restarts < 0:
             raise InputError(f"--restarts must be >= 0, got {args.restarts}")
+        if not args.list:  # before the first case: a typo must not cost the table
+            check_writable(args.out_dir, "--out-dir", folder=True)
+            check_writable(args.summary, "--summary")
         rows = select_cases(
             load_cases(args.cases), humanoid=args.humanoid or humanoid_ready(), only=args.only
         )
@@ -344,18 +368,23 @@ def main(argv: list[str] | None = None) -> int:
         and len(done) == len(rows)
         and all(r["converged"] and r["check"] == "pass" for r in done)
     )
-    write_json(
-        {
-            "schema_version": SUMMARY_VERSION,
-            "time": datetime.datetime.now(datetime.timezone.utc).isoformat(timespec="seconds"),
-            "machine": {"python": platform.python_version(), "platform": platform.platform()},
-            "cases_file": str(args.cases),
-            "rows": done,
-            "interrupted": interrupted,
-            "all_converged_and_checked": passed,
-        },
-        args.summary,
-    )
+    with stop.deferred():  # the summary is finished even when a signal comes now
+        summary_error = _write_summary(
+            {
+                "schema_version": SUMMARY_VERSION,
+                "time": datetime.datetime.now(datetime.timezone.utc).isoformat(timespec="seconds"),
+                "machine": {"python": platform.python_version(), "platform": platform.platform()},
+                "cases_file": str(args.cases),
+                "rows": done,
+                "interrupted": interrupted,
+                "all_converged_and_checked": passed,
+            },
+            args.summary,
+        )
+    if summary_error:
+        print(f"table1: error: --summary {args.summary}: cannot write the summary: {summary_error}",
+              file=sys.stderr)
+        return 2
     emit(
         f"\nsummary written to {args.summary}; "
         + (
@@ -365,8 +394,8 @@ def main(argv: list[str] | None = None) -> int:
             "converged and passed the checker"
         )
     )
-    if interrupted:
-        return 130
+    if interrupted or stop.received is not None:
+        return stop.exit_status  # 130 Ctrl-C, 143 SIGTERM
     return 0 if passed else 1
 
 

@@ -112,9 +112,10 @@ def test_bad_start_file_exits_2(cli, tmp_path, content):
 
 
 def test_unwritable_json_path_exits_2(cli):
-    """A --json path that cannot be created is reported as bad input, after the run."""
-    code, _, err = cli("--max-iters", "1", "--json", "/etc/passwd/out.json", *COARSE)
-    assert_clean_error(code, err, "/etc/passwd/out.json")
+    """A --json path that cannot be created is reported as bad input before the solve."""
+    code, out, err = cli("--max-iters", "1", "--json", "/etc/passwd/out.json", *COARSE)
+    assert_clean_error(code, err, "--json", "/etc/passwd/out.json")
+    assert "status" not in out  # no solve ran
 
 
 def test_not_converged_exits_1_and_writes_the_best_iterate(cli, tmp_path):
