@@ -100,8 +100,11 @@ def cache_unwritable(folder: Path, error: OSError) -> None:
 
 @functools.cache
 def scratch_dir() -> Path:
-    """A folder of this process's own, removed at exit: where what an unwritable cache would
-    hold goes when a file is needed all the same (the OBJ copy of an STL mesh for Drake)."""
+    """Return a folder of this process's own, removed at exit.
+
+    What an unwritable cache would hold goes there when a file is needed all the same (the OBJ
+    copy of an STL mesh for Drake).
+    """
     folder = Path(tempfile.mkdtemp(prefix="sipcc_drake_"))
     atexit.register(shutil.rmtree, folder, ignore_errors=True)
     return folder
