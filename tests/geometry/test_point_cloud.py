@@ -9,6 +9,7 @@ import trimesh
 from geometry_helpers import MESHES, box_mesh, capsule_mesh
 from pydrake.math import RigidTransform, RollPitchYaw
 from scipy.spatial import cKDTree
+from tolerances import DISTANCE_ATOL, assert_k_smallest, assert_selection
 
 from sipcc_drake.errors import InputError
 from sipcc_drake.geometry import (
@@ -116,12 +117,15 @@ def test_bad_spacing(spacing, tmp_path):
 
 
 def test_queries_match_brute_force():
-    """nearest and within_radius return what a brute-force search returns."""
+    """nearest and within_radius return what a brute-force search returns (up to ties within
+    rounding: the KD-tree computes its distances otherwise)."""
     cloud = sample_point_cloud(capsule_mesh(), 2e-3)
     p = np.array([0.01, 0.005, 0.02])
     dist = np.linalg.norm(cloud.points - p, axis=1)
-    np.testing.assert_array_equal(cloud.nearest(p, 50), np.argsort(dist)[:50])
-    np.testing.assert_array_equal(cloud.within_radius(p, 0.006), np.flatnonzero(dist <= 0.006))
+    assert_k_smallest(cloud.nearest(p, 50), dist, 50, DISTANCE_ATOL, ordered=True)
+    within = cloud.within_radius(p, 0.006)
+    assert_selection(within, dist, 0.006, DISTANCE_ATOL)
+    assert np.all(np.diff(within) > 0)  # sorted
     assert cloud.nearest(p, 1).shape == (1,)
     assert cloud.nearest(np.stack([p, -p]), 5).shape == (2, 5)
     assert cloud.tree is cloud.tree  # built once

@@ -14,6 +14,7 @@ from geometry_helpers import (
     toy_plant,
 )
 from pydrake.math import RigidTransform
+from tolerances import DISTANCE_ATOL, SQUARED_DISTANCE_ATOL, assert_k_smallest, assert_selection
 
 from sipcc_drake.errors import InputError
 from sipcc_drake.geometry import (
@@ -81,7 +82,8 @@ def test_toy_gradient_matches_finite_differences(toy):
         links = np.concatenate([np.full(near[0].size, 0), np.full(near[1].size, 1), rng.integers(0, 2, 100)])
         d, d_dq = distance.distances(q, links, points)
         assert d.shape == (links.size,) and d_dq.shape == (links.size, q.size)
-        np.testing.assert_array_equal(d, distance.distances_only(q, links, points))
+        # distances_only may take the one-link path (another frame change): equal to rounding
+        np.testing.assert_allclose(d, distance.distances_only(q, links, points), rtol=0, atol=DISTANCE_ATOL)
         ok = smooth_pairs(distance, q, links, points)
         fd = finite_difference_dq(distance, q, links[ok], points[ok])
         np.testing.assert_allclose(d_dq[ok], fd, atol=2e-6)
@@ -126,20 +128,20 @@ def test_toy_deepest_far_away(toy):
 
 
 def test_points_within_and_neighbourhood(toy):
-    """points_within returns exactly the points within the distance; neighbourhood the k nearest."""
+    """points_within returns the points within the distance; neighbourhood the k nearest, nearest
+    first (both up to ties within rounding: brute force computes its distances otherwise)."""
     distance, _ = toy
     q = next(toy_configurations(1, seed=3))
     all_points = np.arange(len(distance.cloud_W))
     for link in range(2):
         brute = distance.link_distances(q, link, all_points)
         idx, d = distance.points_within(q, link, 0.004)
-        np.testing.assert_array_equal(np.sort(idx), np.flatnonzero(brute <= 0.004))
-        np.testing.assert_allclose(d, brute[idx])
+        assert_selection(idx, brute, 0.004, DISTANCE_ATOL)
+        np.testing.assert_allclose(d, brute[idx], rtol=0, atol=DISTANCE_ATOL)
     idx, d = distance.neighbourhood(q, 1, 10, k=300)
     p = distance.cloud_W.points
-    order = np.argsort(np.linalg.norm(p - p[10], axis=1))[:300]
-    np.testing.assert_array_equal(idx, order)
-    np.testing.assert_allclose(d, distance.link_distances(q, 1, order))
+    assert_k_smallest(idx, np.linalg.norm(p - p[10], axis=1), 300, DISTANCE_ATOL, ordered=True)
+    np.testing.assert_allclose(d, distance.link_distances(q, 1, idx), rtol=0, atol=DISTANCE_ATOL)
 
 
 def test_pose_of_link(toy):
@@ -286,9 +288,9 @@ def test_nearest_points_remembered_answers(toy, monkeypatch):
     p = distance.cloud_W.points
     for point in [5, 9, 5, 12, 40, 77, 5, 9, 9]:
         idx, d2 = distance.nearest_points(point, 50)
-        expected = np.argsort(np.einsum("ij,ij->i", p - p[point], p - p[point]), kind="stable")[:50]
-        np.testing.assert_array_equal(np.sort(idx), np.sort(expected))
-        np.testing.assert_allclose(d2, np.einsum("ij,ij->i", p[idx] - p[point], p[idx] - p[point]), rtol=0, atol=1e-15)
+        d2_all = np.einsum("ij,ij->i", p - p[point], p - p[point])
+        assert_k_smallest(idx, d2_all, 50, SQUARED_DISTANCE_ATOL)
+        np.testing.assert_allclose(d2, d2_all[idx], rtol=0, atol=SQUARED_DISTANCE_ATOL)
         idx[:] = -1  # the caller owns what it got
         d2[:] = np.nan
     assert len(distance._nearest_memo) == 3

@@ -1,5 +1,10 @@
-"""RobotObjectDistance's batched path (packed SDFs, per-body Jacobians cached per q) equals the
-per-link reference: one SDF call and one CalcJacobianTranslationalVelocity per link."""
+"""RobotObjectDistance's batched path (packed SDFs, per-body Jacobians cached per q) agrees with the
+per-link reference: one SDF call and one CalcJacobianTranslationalVelocity per link.
+
+The two paths change frames with different products (numpy's stacked matmul against a 2-D one
+through OpenBLAS), which round differently on some CPUs: values agree to DISTANCE_ATOL (1e-15 m),
+not bit for bit (tests/tolerances.py).
+"""
 
 from __future__ import annotations
 
@@ -9,9 +14,9 @@ import trimesh
 from geometry_helpers import WINEGLASS_OBJ, gripper_plant, requires_gripper, toy_plant
 from pydrake.math import RigidTransform
 from pydrake.multibody.tree import JacobianWrtVariable
+from tolerances import DISTANCE_ATOL, assert_selection
 
 from sipcc_drake.errors import InputError
-
 from sipcc_drake.geometry import (
     RobotObjectDistance,
     SignedDistanceField,
@@ -83,14 +88,17 @@ def check_against_reference(distance, configurations, rng):
         links, points = mixed_pairs(distance, q, rng)
         d, d_dq = distance.distances(q, links, points)
         d_ref, d_dq_ref = reference_distances(distance, q, links, points)
-        np.testing.assert_array_equal(d, d_ref)
-        np.testing.assert_array_equal(distance.distances_only(q, links, points), d_ref)
+        np.testing.assert_allclose(d, d_ref, rtol=0, atol=DISTANCE_ATOL)
+        d_only = distance.distances_only(q, links, points)
+        np.testing.assert_allclose(d_only, d_ref, rtol=0, atol=DISTANCE_ATOL)
+        # gradients sum a Jacobian product per pair: 1e-13 is a few hundred ulps of their O(1) entries
         np.testing.assert_allclose(d_dq, d_dq_ref, rtol=0, atol=1e-13)
         assert np.abs(d_dq_ref).max() > 0.1  # the check is not vacuous
 
 
 def test_toy_batched_equals_reference(toy):
-    """On the toy hand (RPY base, offset mesh), values equal the per-link ones exactly, gradients to 1e-13."""
+    """On the toy hand (RPY base, offset mesh), values agree with the per-link ones to 1e-15 m,
+    gradients to 1e-13."""
     rng = np.random.default_rng(0)
     qs = [np.r_[rng.uniform(-1.2, 1.2, 3), rng.uniform(-0.03, 0.03, 3) + [0, 0, 0.03], rng.uniform(-1, 1)]
           for _ in range(5)]
@@ -107,7 +115,7 @@ def test_cached_jacobians_follow_q(toy):
     for q, (d_ref, d_dq_ref) in [(q1, first[0]), (q1, first[0]), (q2, first[1]), (q1, first[0])]:
         toy.distances_only(q, links[:3], points[:3])  # a value-only call at q first
         d, d_dq = toy.distances(q, links, points)
-        np.testing.assert_array_equal(d, d_ref)
+        np.testing.assert_allclose(d, d_ref, rtol=0, atol=DISTANCE_ATOL)
         np.testing.assert_allclose(d_dq, d_dq_ref, rtol=0, atol=1e-13)
     # a subset of links at q2 first, then all links at q2: the other bodies' Jacobians are computed then
     toy.distances(q2, np.zeros(2, int), points[:2])
@@ -128,25 +136,30 @@ def test_remembered_pair_sets_follow_their_contents(toy):
             q = q1 + 0.01 * (trial + i)
             d_ref, d_dq_ref = reference_distances(toy, q, links, points)
             d, d_dq = toy.distances(q, links, points)
-            np.testing.assert_array_equal(d, d_ref)
+            np.testing.assert_allclose(d, d_ref, rtol=0, atol=DISTANCE_ATOL)
             np.testing.assert_allclose(d_dq, d_dq_ref, rtol=0, atol=1e-13)
-            np.testing.assert_array_equal(toy.distances_only(q, links, points), d_ref)
+            d_only = toy.distances_only(q, links, points)
+            np.testing.assert_allclose(d_only, d_ref, rtol=0, atol=DISTANCE_ATOL)
     links, points = sets[0][0].copy(), sets[0][1].copy()
     toy.distances(q1, links, points)
     points[:] = rng.permutation(points)  # same array objects, new contents
     links[:] = 1 - links
-    np.testing.assert_array_equal(toy.distances(q1, links, points)[0], reference_distances(toy, q1, links, points)[0])
+    np.testing.assert_allclose(
+        toy.distances(q1, links, points)[0], reference_distances(toy, q1, links, points)[0],
+        rtol=0, atol=DISTANCE_ATOL,
+    )
     with pytest.raises(InputError):
         toy.distances(q1, links, points + len(toy.cloud_W))
 
 
 def test_single_link_batch_equals_reference(toy):
-    """A large one-link batch (the LSO neighbourhood path) equals the per-link reference exactly."""
+    """A large one-link batch (the LSO neighbourhood path) agrees with the per-link reference to 1e-15 m."""
     q = np.r_[0.1, 0.2, -0.3, 0.0, 0.0, 0.03, 0.3]
     points = np.arange(len(toy.cloud_W))
     links = np.ones(points.size, dtype=int)
-    np.testing.assert_array_equal(
-        toy.distances_only(q, links, points), reference_distances(toy, q, links, points)[0]
+    np.testing.assert_allclose(
+        toy.distances_only(q, links, points), reference_distances(toy, q, links, points)[0],
+        rtol=0, atol=DISTANCE_ATOL,
     )
 
 
@@ -160,7 +173,7 @@ def test_empty_batch(toy):
 
 @requires_gripper
 def test_gripper_batched_equals_reference(gripper):
-    """On the gripper (13 links, mimic joints), batched distances equal the per-link reference."""
+    """On the gripper (13 links, mimic joints), batched distances agree with the per-link reference."""
     rng = np.random.default_rng(2)
     plant = gripper.plant
     lower, upper = plant.GetPositionLowerLimits(), plant.GetPositionUpperLimits()
@@ -176,8 +189,9 @@ def test_gripper_batched_equals_reference(gripper):
 
 @pytest.mark.parametrize("fixture", ["toy", pytest.param("gripper", marks=requires_gripper)])
 def test_all_link_search_equals_brute_force(fixture, request):
-    """The all-links search (blocks, cells, points pruned by box distance) finds exactly the
-    brute-force points within a distance and the brute-force deepest points, near and far."""
+    """The all-links search (blocks, cells, points pruned by box distance) finds the brute-force
+    points within a distance and the brute-force deepest points, near and far (up to ties within
+    DISTANCE_ATOL: the search and link_distances change frames in batches of other sizes)."""
     distance = request.getfixturevalue(fixture)
     rng = np.random.default_rng(5)
     q0 = np.zeros(distance.nq) if fixture == "gripper" else np.r_[0.2, -0.3, 0.4, 0.01, -0.01, 0.03, 0.5]
@@ -194,12 +208,15 @@ def test_all_link_search_equals_brute_force(fixture, request):
         within = distance.points_within_links(q, links[::-1], 0.02)[::-1]
         for link in links:
             brute = distance.link_distances(q, link, all_points)
-            assert d[link] == brute.min() and brute[index[link]] == d[link]
+            assert abs(d[link] - brute.min()) <= DISTANCE_ATOL
+            assert abs(brute[index[link]] - d[link]) <= DISTANCE_ATOL
             idx, d_within = within[link]
-            np.testing.assert_array_equal(np.sort(idx), np.flatnonzero(brute <= 0.02))
-            np.testing.assert_array_equal(d_within, brute[idx])
-            single = distance.points_within(q, link, 0.02)
-            np.testing.assert_array_equal(single[0], idx)
-            np.testing.assert_array_equal(single[1], d_within)
+            assert_selection(idx, brute, 0.02, DISTANCE_ATOL)
+            np.testing.assert_allclose(d_within, brute[idx], rtol=0, atol=DISTANCE_ATOL)
+            single_idx, single_d = distance.points_within(q, link, 0.02)
+            assert_selection(single_idx, brute, 0.02, DISTANCE_ATOL)
+            np.testing.assert_allclose(single_d, brute[single_idx], rtol=0, atol=DISTANCE_ATOL)
+            # the same points in the same (bucket scan) order, whatever a tie let in or out
+            np.testing.assert_array_equal(single_idx[np.isin(single_idx, idx)], idx[np.isin(idx, single_idx)])
             near += idx.size
     assert near > 0  # some links were near the object

@@ -8,6 +8,7 @@ import numpy as np
 import pytest
 import trimesh
 from geometry_helpers import MESHES, away_from_cell_faces, capsule_mesh
+from tolerances import DISTANCE_ATOL
 
 from sipcc_drake.errors import InputError, MeshError
 from sipcc_drake.geometry import SignedDistanceField, load_signed_distance_field
@@ -74,13 +75,13 @@ def test_gradient_is_near_unit_away_from_surface_features(mesh_and_sdf):
 
 
 def test_distance_and_gradient_agree_with_distance(mesh_and_sdf):
-    """distance_and_gradient returns the same values as distance, inside and outside the grid."""
+    """distance_and_gradient returns distance's values (to rounding), inside and outside the grid."""
     _, sdf = mesh_and_sdf
     rng = np.random.default_rng(4)
     p = rng.uniform(sdf.lower - 0.05, sdf.upper + 0.05, size=(1000, 3))
     d, g = sdf.distance_and_gradient(p)
     assert d.shape == (1000,) and g.shape == (1000, 3)
-    np.testing.assert_array_equal(d, sdf.distance(p))
+    np.testing.assert_allclose(d, sdf.distance(p), rtol=0, atol=DISTANCE_ATOL)
 
 
 def test_outside_grid_is_positive_lower_bound(mesh_and_sdf):

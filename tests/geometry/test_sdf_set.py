@@ -1,10 +1,15 @@
-"""Tests of sipcc_drake.geometry.sdf_set: packed fields equal their SignedDistanceFields bitwise."""
+"""Tests of sipcc_drake.geometry.sdf_set: packed fields give their SignedDistanceFields' values.
+
+The packed evaluation is separate code (the fields' constants gathered per point), so it is held
+to the per-field one within DISTANCE_ATOL and GRADIENT_ATOL (tests/tolerances.py), not bit for bit.
+"""
 
 from __future__ import annotations
 
 import numpy as np
 import pytest
 from geometry_helpers import MESHES
+from tolerances import DISTANCE_ATOL, GRADIENT_ATOL
 
 from sipcc_drake.errors import InputError
 from sipcc_drake.geometry import SignedDistanceField, SignedDistanceFieldSet
@@ -36,18 +41,19 @@ def mixed_points(fields, n, seed):
     return index, p
 
 
-def test_values_and_gradients_equal_per_field_bitwise(fields):
-    """distance and distance_and_gradient equal each field's own evaluation exactly, on and off the grid."""
+def test_values_and_gradients_equal_per_field(fields):
+    """distance and distance_and_gradient equal each field's own evaluation (to rounding), on and
+    off the grid."""
     field_set = SignedDistanceFieldSet(fields)
     index, p = mixed_points(fields, 3000, seed=0)
     d, g = field_set.distance_and_gradient(index, p)
-    np.testing.assert_array_equal(field_set.distance(index, p), d)
+    np.testing.assert_allclose(field_set.distance(index, p), d, rtol=0, atol=DISTANCE_ATOL)
     off_grid = 0
     for i, f in enumerate(fields):
         sel = np.flatnonzero(index == i)
         d_ref, g_ref = f.distance_and_gradient(p[sel])
-        np.testing.assert_array_equal(d[sel], d_ref)
-        np.testing.assert_array_equal(g[sel], g_ref)
+        np.testing.assert_allclose(d[sel], d_ref, rtol=0, atol=DISTANCE_ATOL)
+        np.testing.assert_allclose(g[sel], g_ref, rtol=0, atol=GRADIENT_ATOL)
         off_grid += np.sum(np.any((p[sel] < f.lower) | (p[sel] > f.upper), axis=1))
     assert off_grid > 500 and (d < 0).sum() > 100
 
@@ -58,8 +64,10 @@ def test_small_and_large_batches(fields):
     index, p = mixed_points(fields, 9000, seed=1)  # > one 8192-point block
     d = field_set.distance(index, p)
     for k in (0, 17, 8191, 8500):
-        assert field_set.distance(index[k : k + 1], p[k : k + 1])[0] == d[k]
-    np.testing.assert_array_equal(field_set.distance(2, p[:50]), fields[2].distance(p[:50]))
+        assert abs(field_set.distance(index[k : k + 1], p[k : k + 1])[0] - d[k]) <= DISTANCE_ATOL
+    np.testing.assert_allclose(
+        field_set.distance(2, p[:50]), fields[2].distance(p[:50]), rtol=0, atol=DISTANCE_ATOL
+    )
     assert field_set.distance(np.zeros(0, int), np.zeros((0, 3))).shape == (0,)
 
 
@@ -92,9 +100,10 @@ def test_query_constants_give_the_same_values(fields):
         constants = field_set.query_constants(index)
         d, g = field_set.distance_and_gradient(index, p)
         d_c, g_c = field_set.distance_and_gradient(index, p, constants=constants)
-        np.testing.assert_array_equal(d_c, d)
-        np.testing.assert_array_equal(g_c, g)
-        np.testing.assert_array_equal(field_set.distance(index, p, constants=constants), d)
+        np.testing.assert_allclose(d_c, d, rtol=0, atol=DISTANCE_ATOL)
+        np.testing.assert_allclose(g_c, g, rtol=0, atol=GRADIENT_ATOL)
+        d_only = field_set.distance(index, p, constants=constants)
+        np.testing.assert_allclose(d_only, d, rtol=0, atol=DISTANCE_ATOL)
     with pytest.raises(InputError, match="constants are for 9000 points"):
         field_set.distance(index[:3], p[:3], constants=constants)
     with pytest.raises(InputError, match="\\[0, 3\\)"):

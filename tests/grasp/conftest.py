@@ -1,8 +1,8 @@
 """Shared, session-scoped grasp fixtures.
 
-Coarse cases (3 mm cloud and SDFs, a temporary cache, quick to build) for the formulation
-tests, and one full solve at the paper's resolution (default cache, so warm after the first
-run) for the end-to-end checks.
+Coarse cases (3 mm cloud and SDFs, quick to build) for the formulation tests, and one full
+solve at the paper's resolution for the end-to-end checks; all in the session's temporary
+geometry cache (tests/conftest.py).
 """
 
 from __future__ import annotations
@@ -30,9 +30,9 @@ def load_checker():
 
 
 @pytest.fixture(scope="session")
-def grasp_cache(tmp_path_factory):
-    """A temporary geometry cache shared by the coarse cases of this session."""
-    return tmp_path_factory.mktemp("grasp_cache")
+def grasp_cache(session_cache):
+    """The geometry cache of the grasp cases: the session's temporary one (also $SIPCC_DRAKE_CACHE)."""
+    return session_cache
 
 
 def _coarse(grasp_cache, obj: str, start: str):

@@ -128,9 +128,8 @@ def test_not_converged_exits_1_and_writes_the_best_iterate(cli, tmp_path):
     assert len(data["q_vector"]) == N_Q and not data["metrics"]["success"]
 
 
-def test_converged_exits_0(cli, tmp_path, monkeypatch):
-    """The wine glass from the close start (paper resolution, default cache) converges: exit 0."""
-    monkeypatch.delenv("SIPCC_DRAKE_CACHE")
+def test_converged_exits_0(cli, tmp_path):
+    """The wine glass from the close start (paper resolution) converges: exit 0."""
     out_json = tmp_path / "glass.json"
     code, out, _ = cli("--object", "wineglass", "--start", "close", "--json", out_json)
     data = json.loads(out_json.read_text())

@@ -1,8 +1,8 @@
 """The humanoid holding the big sphere (paper Table I, humanoid rows): sidecar, settings, one solve.
 
-The solve is the close case at the sidecar's resolution (1 mm cloud and SDFs, default cache:
-about 20 s to build once, then warm); the independent checker recomputes its physics from the
-JSON alone, self-collision between unfiltered links included.
+The solve is the close case at the sidecar's resolution (1 mm cloud and SDFs, built once per
+session in the session's geometry cache: about 30 s); the independent checker recomputes its
+physics from the JSON alone, self-collision between unfiltered links included.
 """
 
 from __future__ import annotations
