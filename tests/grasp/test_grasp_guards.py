@@ -4,6 +4,7 @@ import dataclasses
 
 import numpy as np
 import pytest
+from tolerances import DISTANCE_ATOL
 
 from sipcc_drake.errors import InputError
 from sipcc_drake.geometry.mesh_io import load_mesh_volume_and_area
@@ -40,7 +41,11 @@ def test_volume_and_area_of_a_box_mesh(tmp_path):
 
 def test_guards_are_near_capped_closest_and_one_per_cube(coarse_glass):
     """Every guard is within the reach of its link, a link has at most max_per_link, they are the
-    link's closest points of the thinned cloud, and no two share a spacing-sized cube."""
+    link's closest points of the thinned cloud, and no two share a spacing-sized cube.
+
+    Distances are compared up to DISTANCE_ATOL (1e-15 m): guard_points and constraint_values
+    change frames in batches of other sizes, which round differently on some CPUs (a guard was
+    then nearer than itself, by an ulp)."""
     prepared, _ = coarse_glass
     settings = dict(distance=0.03, spacing=0.008, max_per_link=6)
     problem = _with_guards(prepared, **settings)
@@ -49,7 +54,7 @@ def test_guards_are_near_capped_closest_and_one_per_cube(coarse_glass):
     links, points = problem.split(Y)
     assert len(Y) > 0
     g = problem.constraint_values(q, Y)
-    assert np.all(g <= settings["distance"])
+    assert np.all(g <= settings["distance"] + DISTANCE_ATOL)
     _, g_star = problem.deepest_points(q)
     assert set(np.unique(links)) <= set(np.flatnonzero(g_star <= settings["distance"]))
     thinned = problem._thinned_cloud(settings["spacing"])
@@ -58,10 +63,13 @@ def test_guards_are_near_capped_closest_and_one_per_cube(coarse_glass):
         mine = points[links == link]
         assert len(mine) <= settings["max_per_link"] and len(np.unique(mine)) == len(mine)
         assert np.all(np.isin(mine, thinned))
-        # no point of the thinned cloud within reach is closer to the link than the farthest guard
+        # no other point of the thinned cloud is closer to the link than the farthest guard when
+        # the link has max_per_link of them, or within reach when it has fewer
         everything = problem.constraint_values(q, problem.join(np.full(len(thinned), link), thinned))
-        if len(mine) == settings["max_per_link"]:
-            assert np.sum(everything < g[links == link].max()) < settings["max_per_link"]
+        others = everything[~np.isin(thinned, mine)]
+        full = len(mine) == settings["max_per_link"]
+        bound = g[links == link].max() if full else settings["distance"]
+        assert others.min() >= bound - DISTANCE_ATOL
     cells = np.floor((cloud[thinned] - cloud.min(axis=0)) / settings["spacing"]).astype(int)
     assert len(np.unique(cells, axis=0)) == len(thinned)
 
