@@ -24,8 +24,15 @@ def _direct_inertia(mesh: trimesh.Trimesh, mass: float, com: np.ndarray) -> np.n
     return 0.5 * (I_com + I_com.T)
 
 
+def _assert_same_inertia(a: np.ndarray, b: np.ndarray) -> None:
+    """Two computations of one inertia agree to 1e-12 of its largest entry: the library and
+    _direct_inertia are separate code, and on some CPUs separate code rounds otherwise."""
+    np.testing.assert_allclose(a, b, rtol=0, atol=1e-12 * np.abs(b).max())
+
+
 def test_cached_inertia_is_the_computed_one(tmp_path):
-    """The object inertia from a warm cache equals the one computed cold, bit for bit."""
+    """The object inertia from a warm cache is the one stored cold (the same bits, read back from
+    the file), and agrees with the direct computation."""
     cache = tmp_path / "cache"
     robot = resolve_robot("gripper")
     obj = resolve_object("bowl", cache_dir=cache)
@@ -34,7 +41,7 @@ def test_cached_inertia_is_the_computed_one(tmp_path):
     warm = _inertia_of(build_scene(robot, obj, RigidTransform(), cache_dir=cache))
     assert np.array_equal(cold, warm)
     mesh = trimesh.load(str(obj.mesh_path), force="mesh", process=True)
-    assert np.array_equal(_central_inertia(obj, cache), _direct_inertia(mesh, obj.mass, obj.com_O))
+    _assert_same_inertia(_central_inertia(obj, cache), _direct_inertia(mesh, obj.mass, obj.com_O))
 
 
 def test_inertia_entry_follows_mesh_mass_and_com(tmp_path):
@@ -50,7 +57,7 @@ def test_inertia_entry_follows_mesh_mass_and_com(tmp_path):
     assert _central_inertia(shifted, cache)[0, 0] == pytest.approx(first[0, 0] + 0.01)
     trimesh.creation.box(extents=[0.2, 0.2, 0.3]).export(path)  # the file changes
     wider = mesh_io.load_mesh(path, cache_dir=cache)
-    assert np.array_equal(_central_inertia(base, cache), _direct_inertia(wider, 1.0, np.zeros(3)))
+    _assert_same_inertia(_central_inertia(base, cache), _direct_inertia(wider, 1.0, np.zeros(3)))
     assert not np.allclose(_central_inertia(base, cache), first)
 
 

@@ -1,11 +1,16 @@
 """The LSO and GSO oracles' fast internals (precomputed normal wrenches, bucketed k-nearest
-neighbourhoods, score bounds from link boxes) choose exactly the points of the plain
-implementation: score every candidate, take the argmax."""
+neighbourhoods, score bounds from link boxes) choose the points of the plain implementation:
+score every candidate, take the argmax.
+
+The two compute scores and distances along other paths, which round differently on some CPUs:
+a choice is checked up to ties (a point whose plain score is within SCORE_ATOL of the best,
+the k nearest within SQUARED_DISTANCE_ATOL; tests/tolerances.py), never for the same bits."""
 
 from __future__ import annotations
 
 import numpy as np
 import pytest
+from tolerances import SCORE_ATOL, SQUARED_DISTANCE_ATOL, assert_k_smallest
 
 from sipcc_drake.grasp.case import GraspCase, prepare_case
 from sipcc_drake.grasp.oracles import GlobalScoreOracle, LocalScoreOracle
@@ -27,23 +32,38 @@ def reference_scores(problem, settings, x, residual, link, candidates):
     return settings.balance_weight * balance + settings.distance_weight * contact
 
 
-def reference_propose(problem, settings, x, residual, local):
-    """Per link: its deepest point, and the best-scoring point of its neighbourhood (LSO) or cloud (GSO)."""
+def reference_candidates(problem, settings, x, residual, local):
+    """Per link: (link, its deepest point, the candidates of its neighbourhood (LSO) or of the
+    whole cloud (GSO), their plain scores)."""
     Y_star, _ = problem.deepest_points(x)
     cloud = problem.setup.cloud_W
-    rows = []
+    out = []
     for link, point in zip(*problem.split(Y_star)):
-        rows.append((link, point))
         if local:
             k = min(settings.lso_neighbourhood, len(cloud.points))
             candidates = np.atleast_1d(cloud.nearest(cloud.points[point], k)).astype(np.int64)
         else:
             candidates = np.arange(len(cloud.points))
-        scores = reference_scores(problem, settings, x, residual, int(link), candidates)
-        best = int(candidates[int(np.argmax(scores))])
-        if best != point:
-            rows.append((link, best))
-    return np.array(rows, dtype=float)
+        out.append((int(link), int(point), candidates,
+                    reference_scores(problem, settings, x, residual, int(link), candidates)))
+    return out
+
+
+def assert_reference_choice(problem, settings, x, residual, local, proposed):
+    """proposed (oracle rows) are, per link and in link order, its deepest point and, when that
+    is another point, a best-scoring candidate: one whose plain score is within SCORE_ATOL of the
+    best (the plain argmax, up to ties)."""
+    links, points = problem.split(proposed)
+    reference = reference_candidates(problem, settings, x, residual, local)
+    assert list(dict.fromkeys(links.tolist())) == [link for link, *_ in reference]
+    for link, deepest, candidates, scores in reference:
+        mine = points[links == link].tolist()
+        assert len(mine) in (1, 2) and mine[0] == deepest, (link, mine, deepest)
+        chosen = mine[-1]  # the deepest point itself when the oracle added none
+        assert chosen in candidates, f"link {link}: {chosen} is not among its candidates"
+        score = scores[np.flatnonzero(candidates == chosen)[0]]
+        best = scores.max()
+        assert score >= best - SCORE_ATOL, f"link {link}: {chosen} scores {score!r}, the best {best!r}"
 
 
 @pytest.fixture(scope="module")
@@ -78,39 +98,35 @@ def configurations(prepared, n, seed):
     "settings", [OracleSettings(), OracleSettings(distance_scale=0.002, lso_neighbourhood=500)]
 )
 def test_lso_chooses_the_reference_points(case, settings):
-    """LocalScoreOracle.propose equals the plain per-link argmax over each neighbourhood."""
+    """LocalScoreOracle.propose is the plain per-link argmax over each neighbourhood (up to ties)."""
     prepared, problem = case
     oracle = LocalScoreOracle(settings)
     for q, residual in configurations(prepared, 8, seed=0):
         query = OracleQuery(x=q, Y=np.zeros((0, 2)), Z=np.zeros((0, 7)), balance_residual=residual)
-        np.testing.assert_array_equal(
-            oracle.propose(problem, query), reference_propose(problem, settings, q, residual, local=True)
-        )
+        assert_reference_choice(problem, settings, q, residual, True, oracle.propose(problem, query))
 
 
 def test_gso_chooses_the_reference_points(case):
-    """GlobalScoreOracle.propose equals the plain per-link argmax over the whole cloud."""
+    """GlobalScoreOracle.propose is the plain per-link argmax over the whole cloud (up to ties)."""
     prepared, problem = case
     settings = OracleSettings()
     oracle = GlobalScoreOracle(settings)
     for q, residual in configurations(prepared, 3, seed=1):
         query = OracleQuery(x=q, Y=np.zeros((0, 2)), Z=np.zeros((0, 7)), balance_residual=residual)
-        np.testing.assert_array_equal(
-            oracle.propose(problem, query), reference_propose(problem, settings, q, residual, local=False)
-        )
+        assert_reference_choice(problem, settings, q, residual, False, oracle.propose(problem, query))
 
 
 def test_nearest_points_is_the_k_nearest_set(case):
-    """nearest_points returns the KD-tree's k nearest (as a set) with their squared distances."""
+    """nearest_points returns the k nearest (as a set, up to ties) with their squared distances."""
     prepared, _ = case
     distance, cloud = prepared.setup.distance, prepared.setup.cloud_W
     rng = np.random.default_rng(2)
     for point in rng.integers(0, len(cloud), 20):
         for k in (1, 7, 300, 2000):
             idx, d2 = distance.nearest_points(int(point), k)
-            expected = np.atleast_1d(cloud.nearest(cloud.points[point], k))
-            np.testing.assert_array_equal(np.sort(idx), np.sort(expected))
-            np.testing.assert_allclose(d2, np.sum((cloud.points[idx] - cloud.points[point]) ** 2, axis=1))
+            d2_all = np.sum((cloud.points - cloud.points[point]) ** 2, axis=1)
+            assert_k_smallest(idx, d2_all, k, SQUARED_DISTANCE_ATOL)
+            np.testing.assert_allclose(d2, d2_all[idx], rtol=0, atol=SQUARED_DISTANCE_ATOL)
     idx, _ = distance.nearest_points(0, len(cloud) + 5)  # more than the cloud: all of it
     assert np.array_equal(np.sort(idx), np.arange(len(cloud)))
 

@@ -9,10 +9,11 @@ import re
 import numpy as np
 import pytest
 from pydrake.geometry import Meshcat
-from viz_helpers import prepared_case, small_solve
+from viz_helpers import CASE, prepared_case, small_solve
 
 from apps import sipcc_view
 from sipcc_drake.grasp import solve_grasp
+from sipcc_drake.grasp.case import prepare_case
 from sipcc_drake.viz import GraspFrame, GraspViewer, ViewerSettings, write_result_html
 
 
@@ -58,10 +59,15 @@ def test_callback_never_raises_and_never_stops(meshcat, caplog):
 
 
 def test_results_identical_with_and_without_viewer(meshcat):
-    """The viewer's callback changes nothing in the solve: same q, index points, forces and history."""
-    pc = prepared_case()
-    settings = pc.solver_settings(max_iters=2)
+    """The viewer's callback changes nothing in the solve: same q, index points, forces and history.
+
+    Each solve gets a freshly prepared case: the distance queries remember earlier answers and
+    seeds, so a second solve on the same setup may take other (equally exact) code paths, which
+    on some CPUs round otherwise. From the same state, the same computation gives the same bits."""
+    settings = prepared_case().solver_settings(max_iters=2)
+    pc = prepare_case(CASE)
     plain = solve_grasp(pc.setup, pc.q_start, oracle="LSO", settings=settings)
+    pc = prepare_case(CASE)
     viewer = GraspViewer(pc.setup, meshcat=meshcat)
     viewer.start_recording()
     drawn = solve_grasp(pc.setup, pc.q_start, oracle="LSO", settings=settings, callback=viewer.callback)

@@ -13,10 +13,13 @@ REPO = Path(__file__).resolve().parents[2]
 SCREENSHOTS = REPO / "results" / "screenshots"
 
 
+CASE = GraspCase(robot="gripper", object="sphere", start="close")
+
+
 @functools.lru_cache(maxsize=1)
 def prepared_case():
     """The gripper beside the sphere, started close (setup built once)."""
-    return prepare_case(GraspCase(robot="gripper", object="sphere", start="close"))
+    return prepare_case(CASE)
 
 
 @functools.lru_cache(maxsize=None)
