@@ -344,7 +344,8 @@ class RobotObjectDistance:
 
     def _pairs_to_G(self, link_index: np.ndarray, p_W: np.ndarray, R_WG: np.ndarray) -> np.ndarray:
         """(N, 3) p_G of points p_W (N, 3) in their links' G frames; R_WG (N, 3, 3) gathered.
-        A stacked matmul rounds exactly as _to_G's per-link product."""
+        A stacked matmul, not _to_G's 2-D product through BLAS: the two agree to a few ulps
+        (~1e-17 m), and bit for bit only on some CPUs and BLAS kernels."""
         return np.matmul((p_W - self._p_WG.take(link_index, axis=0))[:, None, :], R_WG)[:, 0]
 
     def link_distances(self, q: np.ndarray, link: int, point_index: np.ndarray) -> np.ndarray:
@@ -364,9 +365,10 @@ class RobotObjectDistance:
         self, q: np.ndarray, link: int, point_index: np.ndarray | None = None, *,
         positions: np.ndarray | None = None,
     ) -> np.ndarray:
-        """(M, 3) p_G of the given cloud points in link's geometry frame G, metres: each row
-        bit-identical whatever the other rows (link_distances(q, link, idx) equals
-        sdfs[link].distance of these rows, and field_set.distance with link). The points are
+        """(M, 3) p_G of the given cloud points in link's geometry frame G, metres, by _to_G as
+        link_distances (link_distances(q, link, idx) is sdfs[link].distance of these rows;
+        field_set.distance with link agrees to ~1e-15 m). A row may round otherwise, by a few
+        ulps, in a batch of another size or on another BLAS kernel. The points are
         point_index (cloud indices) or positions (in cloud_order: cloud_order[positions])."""
         self._set_q(q)
         if positions is not None:
@@ -456,7 +458,8 @@ class RobotObjectDistance:
 
     def _link_frames(self, links: np.ndarray, owner: np.ndarray, p_W: np.ndarray) -> np.ndarray:
         """(P, 3) p_G of world points p_W (P, 3) in the frame of links[owner], owner sorted:
-        one (M, 3) @ (3, 3) product per link, so a point's p_G never depends on the batch."""
+        one (M, 3) @ (3, 3) product per link, as _to_G (agreeing with it to a few ulps,
+        ~1e-17 m: BLAS may round a row otherwise in a batch of another size)."""
         p_G = np.empty_like(p_W)
         bounds = np.searchsorted(owner, np.arange(links.size + 1))
         for k in np.flatnonzero(bounds[1:] > bounds[:-1]):
@@ -599,7 +602,7 @@ class RobotObjectDistance:
     def nearest_points(self, point_index: int, k: int) -> tuple[np.ndarray, np.ndarray]:
         """The k cloud points nearest cloud point point_index, as a set: (indices (k,) in no
         particular order, their squared distances (k,) m^2). The same set as
-        cloud_W.nearest(p, k) (up to exact distance ties at the k-th place), from the bucket
+        cloud_W.nearest(p, k) (up to distance ties, within rounding, at the k-th place), from the bucket
         grid instead of a KD-tree walk (several times faster for k in the thousands). The
         last _NEAREST_MEMO answers are kept (LSO asks again for a link's unchanged deepest
         point: 40-60 % of its calls in the Table I solves)."""

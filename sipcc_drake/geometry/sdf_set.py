@@ -4,9 +4,10 @@ The solver asks for small batches of (link, point) pairs spread over all links (
 pairs over 13-43 links); one SignedDistanceField call per link costs far more in numpy
 call overhead than in arithmetic. The set stores every grid in one flat float32 array,
 with per-field origin, spacing, shape, strides and offset gathered per query point, so one
-trilinear evaluation handles all pairs. Values equal SignedDistanceField's exactly (same
-floating-point operations in the same order), including its outside-the-grid lower bound.
-Signed distances are in metres, negative inside.
+trilinear evaluation handles all pairs. Values are SignedDistanceField's, including its
+outside-the-grid lower bound: the same floating-point operations on the same values, which
+agree with it to ~1e-15 m (the tests' tolerance; other memory layouts may let numpy round a
+reduction otherwise). Signed distances are in metres, negative inside.
 """
 
 from __future__ import annotations
@@ -85,7 +86,7 @@ class SignedDistanceFieldSet:
     ) -> np.ndarray:
         """Signed distance (N,) metres of points p_GQ (N, 3) to their fields, negative inside.
 
-        Equal to ``fields[field_index[i]].distance(p_GQ[i])`` for every i. constants:
+        ``fields[field_index[i]].distance(p_GQ[i])`` for every i (to ~1e-15 m). constants:
         query_constants(field_index), for a field_index queried again and again.
         """
         return self._evaluate(field_index, p_GQ, False, constants)[0]
@@ -95,7 +96,7 @@ class SignedDistanceFieldSet:
     ) -> tuple[np.ndarray, np.ndarray]:
         """Signed distance (N,) and its gradient (N, 3) w.r.t. p_GQ, each in its field's G.
 
-        Equal to SignedDistanceField.distance_and_gradient per point (see there for the
+        SignedDistanceField.distance_and_gradient per point, to rounding (see there for the
         outside-the-grid bound). The gradient is a transposed (3, N) buffer, as there.
         constants: as for distance.
         """
@@ -158,8 +159,8 @@ class SignedDistanceFieldSet:
         grad: np.ndarray | None,
     ) -> None:
         """SignedDistanceField._evaluate_chunk with the field constants gathered per point:
-        fc (7, n), ic (13, n), oc (n, 7) (the same operations on the same values, so the
-        results are bitwise equal)."""
+        fc (7, n), ic (13, n), oc (n, 7) (the same operations on the same values: the results
+        agree to rounding)."""
         inv_h = fc[3]
         u = p.T - fc[0:3]
         u *= inv_h  # grid coordinates
