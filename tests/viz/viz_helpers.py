@@ -3,15 +3,10 @@
 from __future__ import annotations
 
 import functools
-from pathlib import Path
 
 from sipcc_drake.grasp import solve_grasp
 from sipcc_drake.grasp.case import GraspCase, prepare_case
 from sipcc_drake.viz import FrameRecorder
-
-REPO = Path(__file__).resolve().parents[2]
-SCREENSHOTS = REPO / "results" / "screenshots"
-
 
 CASE = GraspCase(robot="gripper", object="sphere", start="close")
 
