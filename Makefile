@@ -13,8 +13,18 @@ $(STAMP): pyproject.toml | $(PY)
 	$(PY) -m pip install -e '.[test]'
 	touch $(STAMP)
 
+# The tests that compare numbers computed along two code paths, run a second time under
+# OpenBLAS's Prescott kernel (SSE3, no FMA: runs on every x86-64). Other CPUs get other kernels,
+# which round otherwise; a comparison that holds for one kernel only then fails here, not there.
+# The variable is set explicitly (whatever the environment says); tests/test_blas_kernel.py
+# checks that numpy's OpenBLAS took it. About 45 s on 2 cores.
+BLAS_KERNEL_TESTS := tests/test_blas_kernel.py tests/geometry tests/sipcc tests/test_models_cache.py \
+	tests/grasp/test_grasp_problem.py tests/grasp/test_grasp_guards.py tests/grasp/test_grasp_oracles.py \
+	tests/grasp/test_oracle_choices.py tests/grasp/test_grasp_friction.py
+
 test: $(STAMP) chromium
 	$(PY) -m pytest -q tests
+	OPENBLAS_CORETYPE=Prescott $(PY) -m pytest -q $(BLAS_KERNEL_TESTS)
 
 # Debian's chromium for the browser test (tests/viz/test_browser.py), installed when missing (needs root).
 chromium:
