@@ -88,9 +88,13 @@ class Browser:
         timeout = min(CHROMIUM_TIMEOUT_S, left)
         command = [self.chromium, *CHROMIUM_FLAGS, f"--user-data-dir={self.tmp_path / 'profile'}",
                    f"--window-size={WINDOW[0]},{WINDOW[1]}", f"--screenshot={png}", html.as_uri()]
+        # its caches and settings (dconf, fonts) under tmp_path too, not in the user's folders
+        env = {**os.environ, "XDG_CACHE_HOME": str(self.tmp_path / "xdg_cache"),
+               "XDG_CONFIG_HOME": str(self.tmp_path / "xdg_config")}
         with open(log, "w") as err:
             # its own session, so that on timeout the whole group (its helper processes) is killed
-            process = subprocess.Popen(command, stdout=subprocess.DEVNULL, stderr=err, start_new_session=True)
+            process = subprocess.Popen(command, stdout=subprocess.DEVNULL, stderr=err, env=env,
+                                       start_new_session=True)
             try:
                 process.wait(timeout=timeout)
                 timed_out = False
