@@ -3,20 +3,18 @@
 from __future__ import annotations
 
 import functools
-from pathlib import Path
 
 from sipcc_drake.grasp import solve_grasp
 from sipcc_drake.grasp.case import GraspCase, prepare_case
 from sipcc_drake.viz import FrameRecorder
 
-REPO = Path(__file__).resolve().parents[2]
-SCREENSHOTS = REPO / "results" / "screenshots"
+CASE = GraspCase(robot="gripper", object="sphere", start="close")
 
 
 @functools.lru_cache(maxsize=1)
 def prepared_case():
     """The gripper beside the sphere, started close (setup built once)."""
-    return prepare_case(GraspCase(robot="gripper", object="sphere", start="close"))
+    return prepare_case(CASE)
 
 
 @functools.lru_cache(maxsize=None)
