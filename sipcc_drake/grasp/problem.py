@@ -52,7 +52,7 @@ class GraspProblem(SipccProblem):
         self.num_edges = contact.num_friction_edges
         self.force_dim = self.num_edges + 1
         self.normal_force_index = self.num_edges
-        self._pyramid = pyramid_matrix(setup.friction, self.num_edges)
+        self._pyramid = pyramid_matrix(setup.friction * (1.0 - contact.friction_margin), self.num_edges)
         self._lower, self._upper = setup.scene.joint_limits()
         self._link_columns = self._link_dependencies()
         objective = setup.settings.objective

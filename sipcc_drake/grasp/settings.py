@@ -31,14 +31,20 @@ class ContactSettings:
 
     friction: Coulomb coefficient; None takes the object's default (paper: 0.7).
     num_friction_edges: edges of the friction pyramid (paper: 6).
+    friction_margin: fraction of the coefficient the solver leaves unused (ours; paper: 0): its
+        pyramid uses (1 - margin) * mu, so no loaded contact ends at the edge of the true cone,
+        where a physical contact creeps.
     """
 
     friction: float | None = None
     num_friction_edges: int = 6
+    friction_margin: float = 0.0
 
     def __post_init__(self) -> None:
         if self.friction is not None and not self.friction >= 0:
             raise InputError(f"friction must be >= 0, got {self.friction!r}")
+        if not 0.0 <= self.friction_margin < 1.0:
+            raise InputError(f"friction_margin must be in [0, 1), got {self.friction_margin!r}")
         if self.num_friction_edges < 3:
             raise InputError(
                 f"num_friction_edges must be >= 3, got {self.num_friction_edges!r}"

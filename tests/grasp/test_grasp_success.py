@@ -148,3 +148,19 @@ def test_overlapping_fingers_fail_the_self_penetration_condition(coarse_sphere):
                                   self_penetration=depth)
     failed = {c.name for c in test.conditions(figures) if not c.passed}
     assert "self_penetration" in failed
+
+
+def test_friction_margin_narrows_the_solvers_pyramid(coarse_sphere):
+    """With friction_margin 0.3 the solver's pyramid admits 0.7 mu: a force at the full cone is refused."""
+    prepared, _ = coarse_sphere
+    setup = prepared.setup
+    contact = dataclasses.replace(setup.settings.contact, friction_margin=0.3)
+    narrowed = GraspProblem(dataclasses.replace(setup, settings=dataclasses.replace(setup.settings, contact=contact)),
+                            prepared.q_start)
+    A = narrowed.conic_matrix(np.zeros((1, 2), dtype=int))[0]
+    z = np.zeros(narrowed.force_dim)
+    z[narrowed.normal_force_index] = 1.0
+    z[0] = 0.7 * setup.friction
+    assert A @ z == pytest.approx(0.0, abs=1e-12)  # at the narrowed edge
+    z[0] = setup.friction
+    assert (A @ z).min() < 0  # the true cone's edge is outside
