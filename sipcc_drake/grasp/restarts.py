@@ -45,6 +45,9 @@ class RestartSettings:
     stall_min_iterations: no attempt is stopped before this many outer iterations.
     stall_gain: the best score must fall below stall_gain times its value stall_window
         iterations ago (0.5: halved).
+    stall_rejections: this many consecutive rejected line searches after the approach also
+        stall the attempt (the iterate has not moved: bowl far at seed 0 rejected every step
+        from iteration 24 on, and waited until 34 for the score rule).
     rpy_perturbation: rad, half-width of the uniform turn added to the base roll, pitch, yaw.
     position_perturbation: m, half-width of the uniform shift added to the base x, y, z.
     seed: of the perturbations (attempt i uses seed + i).
@@ -58,6 +61,7 @@ class RestartSettings:
     stall_window: int = 10
     stall_min_iterations: int = 15
     stall_gain: float = 0.5
+    stall_rejections: int = 5
     rpy_perturbation: float = 0.08
     position_perturbation: float = 0.01
     seed: int = 0
@@ -69,6 +73,7 @@ class RestartSettings:
             (self.stall_window >= 1, "stall_window", "must be >= 1"),
             (self.stall_min_iterations >= 1, "stall_min_iterations", "must be >= 1"),
             (0.0 < self.stall_gain <= 1.0, "stall_gain", "must be in (0, 1]"),
+            (self.stall_rejections >= 1, "stall_rejections", "must be >= 1"),
             (self.rpy_perturbation >= 0, "rpy_perturbation", "must be >= 0 (rad)"),
             (self.position_perturbation >= 0, "position_perturbation", "must be >= 0 (m)"),
             (self.restart_oracle is None or self.restart_oracle in ORACLES, "restart_oracle",
@@ -89,6 +94,7 @@ class _StallDetector:
         #: the first iteration whose best score is below the first one (None: still approaching)
         self.since: int | None = None
         self.stalled = self.user_stopped = False
+        self.rejected_in_a_row = 0
 
     def __call__(self, record, state) -> bool:
         if self.user is not None and self.user(record, state) is True:
@@ -99,6 +105,15 @@ class _StallDetector:
         if self.since is None and self.best[-1] < self.best[0]:
             self.since = len(self.best) - 1  # the approach is over: the score has begun to fall
         k, w = len(self.best), self.restart.stall_window
+        self.rejected_in_a_row = 0 if record.accepted else self.rejected_in_a_row + 1
+        if (
+            self.can_stall
+            and self.since is not None
+            and not record.passed
+            and self.rejected_in_a_row >= self.restart.stall_rejections
+        ):
+            self.stalled = True
+            return True
         if (
             self.can_stall
             and self.since is not None

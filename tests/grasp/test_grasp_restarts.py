@@ -19,7 +19,7 @@ from sipcc_drake.grasp.solve import default_grasp_solver_settings
 
 @pytest.mark.parametrize(
     "field, value",
-    [("max_restarts", -1), ("stall_window", 0), ("stall_gain", 0.0), ("stall_gain", 1.5),
+    [("max_restarts", -1), ("stall_window", 0), ("stall_gain", 0.0), ("stall_gain", 1.5), ("stall_rejections", 0),
      ("rpy_perturbation", -0.1), ("position_perturbation", -1.0), ("restart_oracle", "KNN")],
 )
 def test_bad_restart_settings_name_the_field(field, value):
@@ -36,12 +36,29 @@ class _Metrics:
         return self.score
 
 
-def _feed(detector, scores):
-    """Feed scores as outer iterations; the iteration count at which it asked to stop (or None)."""
+def _feed(detector, scores, accepted=None):
+    """Feed scores as outer iterations (line searches accepted unless ``accepted[k]`` is False);
+    the iteration count at which it asked to stop (or None)."""
     for k, score in enumerate(scores):
-        if detector(SimpleNamespace(passed=False), SimpleNamespace(metrics=_Metrics(score))):
+        ok = True if accepted is None else accepted[k]
+        if detector(SimpleNamespace(passed=False, accepted=ok), SimpleNamespace(metrics=_Metrics(score))):
             return k + 1
     return None
+
+
+def test_stall_detector_stops_after_rejected_line_searches_once_the_approach_is_over():
+    """Five rejected line searches in a row stop an attempt after the approach, not during it."""
+    restart = RestartSettings(max_restarts=1, stall_window=10, stall_min_iterations=20, stall_rejections=5)
+    term = default_grasp_solver_settings().termination
+    approaching = _StallDetector(restart, term, None)
+    assert _feed(approaching, [100.0] * 30, accepted=[False] * 30) is None  # score never fell
+    stuck = _StallDetector(restart, term, None)
+    scores = [100.0, 90.0, 80.0] + [70.0] * 20
+    accepted = [True] * 4 + [False] * 19
+    assert _feed(stuck, scores, accepted) == 9 and stuck.stalled  # iterations 5..9 rejected
+    mixed = _StallDetector(restart, term, None)
+    accepted = ([False] * 4 + [True]) * 4
+    assert _feed(mixed, [100.0 * 0.5 ** (k / 5) for k in range(20)], [True] + accepted[1:]) is None
 
 
 def test_stall_detector_stops_a_flat_run_and_spares_an_improving_one():
