@@ -3,6 +3,11 @@ VENV := .venv
 PY := $(VENV)/bin/python
 STAMP := $(VENV)/.installed
 
+# Flags for the app a target runs go in ARGS (make eats flags given to make itself):
+#   make table1 ARGS="--only sphere --restarts 0"   make demo ARGS="--out /tmp/demo"
+#   make bench ARGS=--gate   (every benchmark gets ARGS: use the flags they share, --gate, --write-baseline)
+ARGS ?=
+
 .PHONY: test demo table1 bench models chromium
 
 $(PY):
@@ -13,8 +18,19 @@ $(STAMP): pyproject.toml | $(PY)
 	$(PY) -m pip install -e '.[test]'
 	touch $(STAMP)
 
+# The tests that compare numbers computed along two code paths, run a second time under
+# OpenBLAS's Prescott kernel (SSE3, no FMA: runs on every x86-64). Other CPUs get other kernels,
+# which round otherwise; a comparison that holds for one kernel only then fails here, not there.
+# The variable is set explicitly (whatever the environment says); tests/test_blas_kernel.py
+# checks that numpy's OpenBLAS took it. About 45 s on 2 cores.
+BLAS_KERNEL_TESTS := tests/test_blas_kernel.py tests/geometry tests/sipcc tests/test_models_cache.py \
+	tests/grasp/test_grasp_problem.py tests/grasp/test_grasp_guards.py tests/grasp/test_grasp_oracles.py \
+	tests/grasp/test_oracle_choices.py tests/grasp/test_grasp_friction.py tests/grasp/test_grasp_success.py \
+	tests/test_grasp_checker.py
+
 test: $(STAMP) chromium
 	$(PY) -m pytest -q tests
+	OPENBLAS_CORETYPE=Prescott $(PY) -m pytest -q $(BLAS_KERNEL_TESTS)
 
 # Debian's chromium for the browser test (tests/viz/test_browser.py), installed when missing (needs root).
 chromium:
@@ -25,15 +41,15 @@ chromium:
 	else echo "note: chromium missing and not root (try: sudo apt-get install chromium); the browser test will be skipped"; fi
 
 demo: $(STAMP)
-	$(PY) -m apps.demo
+	$(PY) -m apps.demo $(ARGS)
 
 table1: $(STAMP)
-	$(PY) -m apps.table1
+	$(PY) -m apps.table1 $(ARGS)
 
 bench: $(STAMP)
 	@set -e; for f in benchmarks/*.py; do \
 		[ -e "$$f" ] || continue; \
-		echo "== $$f"; $(PY) "$$f"; \
+		echo "== $$f"; $(PY) "$$f" $(ARGS); \
 	done
 
 # Regenerates every mesh and description under models/ (outputs are committed).

@@ -37,7 +37,8 @@ logger = logging.getLogger(__name__)
 SUPPORTED_SUFFIXES = (".obj", ".stl", ".ply")
 
 #: Bump when what a mesh cache entry holds (or how it is parsed) changes.
-MESH_CACHE_VERSION = 1
+#: 2: a file with non-finite vertices is refused at parse time and gets no entry.
+MESH_CACHE_VERSION = 2
 
 #: metadata key of a mesh that passed the closed-mesh checks: the mesh_digest it had then
 #: (a copy keeps it; any edit of vertices or faces changes the digest, so it is checked again).
@@ -105,21 +106,47 @@ def _entry_as_is(path: Path, cache_dir, require_watertight: bool, flip_inward: b
     return cached[:3]
 
 
+def load_mesh_arrays(
+    path: str | Path, *, cache_dir: str | Path | None = None
+) -> tuple[np.ndarray, np.ndarray]:
+    """(vertices (V, 3) float m, faces (F, 3) int) of a closed mesh file, with load_mesh's checks
+    and errors; from its cache entry when there is one (no trimesh)."""
+    path = Path(path)
+    cached = _entry_as_is(path, cache_dir, True, True)
+    if cached is not None:
+        return np.asarray(cached[0], dtype=float), np.asarray(cached[1], dtype=np.int64)
+    mesh = load_mesh(path, cache_dir=cache_dir)
+    return np.asarray(mesh.vertices, dtype=float), np.asarray(mesh.faces, dtype=np.int64)
+
+
 def load_mesh_volume_and_area(
     path: str | Path, *, cache_dir: str | Path | None = None
 ) -> tuple[float, float]:
     """(enclosed volume m^3, surface area m^2) of a closed mesh file, with load_mesh's checks and
     errors; from its cache entry's arrays when there is one (no trimesh)."""
-    path = Path(path)
-    cached = _entry_as_is(path, cache_dir, True, True)
-    if cached is not None:
-        vertices, faces = np.asarray(cached[0], dtype=float), np.asarray(cached[1], dtype=np.int64)
-    else:
-        mesh = load_mesh(path, cache_dir=cache_dir)
-        vertices, faces = np.asarray(mesh.vertices, dtype=float), np.asarray(mesh.faces, dtype=np.int64)
+    return mesh_volume_and_area(*load_mesh_arrays(path, cache_dir=cache_dir))
+
+
+def mesh_volume_and_area(vertices: np.ndarray, faces: np.ndarray) -> tuple[float, float]:
+    """(enclosed volume m^3, surface area m^2) of a closed triangle mesh: vertices (V, 3), faces (F, 3)."""
     a, b, c = (vertices[faces[:, i]] for i in range(3))
     cross = np.cross(b - a, c - a)
     return abs(float(np.einsum("ij,ij->", a, cross)) / 6.0), 0.5 * float(np.linalg.norm(cross, axis=1).sum())
+
+
+def load_mesh_bounds(
+    path: str | Path, *, cache_dir: str | Path | None = None
+) -> tuple[np.ndarray, np.ndarray]:
+    """(lower, upper) corners, (3,) each, of a closed mesh file's axis-aligned bounding box.
+
+    In the file's own frame (metres), with load_mesh's checks and errors; from its cache entry
+    when there is one (no trimesh).
+    """
+    path = Path(path)
+    cached = _entry_as_is(path, cache_dir, True, True)
+    vertices = cached[0] if cached is not None else load_mesh(path, cache_dir=cache_dir).vertices
+    vertices = np.asarray(vertices, dtype=float)
+    return vertices.min(axis=0), vertices.max(axis=0)
 
 
 def check_mesh(
@@ -183,26 +210,35 @@ def _parse_and_store(path: Path, content: str, entry: Path) -> tuple[trimesh.Tri
     mesh = _parse(path)
     facts = _facts(mesh)
     if _unchanged(path, content):  # else the file changed while parsed: keep no entry
-        try:
-            _cache.save_npz_atomic(
-                entry, vertices=np.asarray(mesh.vertices, dtype=np.float64),
-                faces=np.asarray(mesh.faces, dtype=np.int64), digest=np.array(mesh_digest(mesh)),
-                **{k: np.array(v) for k, v in facts.items()},
-            )
-        except OSError as e:  # a read-only cache only costs the parse next time
-            logger.warning("mesh cache %s not written (%s)", entry, e)
+        _cache.store_npz(  # a read-only cache only costs the parse next time
+            entry, vertices=np.asarray(mesh.vertices, dtype=np.float64),
+            faces=np.asarray(mesh.faces, dtype=np.int64), digest=np.array(mesh_digest(mesh)),
+            **{k: np.array(v) for k, v in facts.items()},
+        )
     return mesh, facts
 
 
 def _parse(path: Path) -> trimesh.Trimesh:
+    """The file's mesh; MeshError when trimesh cannot make triangles of it or a vertex is not finite."""
     import trimesh  # only an uncached file is parsed
 
-    try:
-        loaded = trimesh.load(str(path), force="mesh", process=True)
+    what = f"mesh file {str(path)!r} is not a readable {path.suffix.lstrip('.').upper()} mesh"
+    try:  # unprocessed first: processing drops non-finite vertices, leaving a hole to report
+        loaded = trimesh.load(str(path), force="mesh", process=False)
+    except (UnicodeDecodeError, ImportError) as e:
+        # trimesh reads text formats as UTF-8, then asks charset_normalizer (not installed) to guess
+        raise MeshError(f"{what}: it is neither UTF-8 text nor a binary mesh its reader knows") from e
     except Exception as e:  # trimesh raises many types on bad files
-        raise MeshError(f"mesh file {str(path)!r} could not be read: {e}") from e
+        raise MeshError(f"{what} (the reader stopped with {type(e).__name__}: {e})") from e
     if not isinstance(loaded, trimesh.Trimesh) or len(loaded.faces) == 0:
-        raise MeshError(f"mesh file {str(path)!r} contains no triangles")
+        raise MeshError(f"{what}: it holds no triangles")
+    vertices = np.asarray(loaded.vertices, dtype=float)
+    bad = np.flatnonzero(~np.all(np.isfinite(vertices), axis=1))
+    if len(bad):
+        raise MeshError(f"mesh file {str(path)!r} has {len(bad)} {'vertex' if len(bad) == 1 else 'vertices'} "
+                        f"with a non-finite coordinate (NaN or inf), e.g. {vertices[bad[0]].tolist()}; "
+                        "every coordinate must be a finite number")
+    loaded.process()  # as trimesh.load(..., process=True) does: merge vertices, drop degenerate faces
     return loaded
 
 
@@ -259,7 +295,8 @@ def _check_facts(facts: dict, name: str, require_watertight: bool, flip_inward: 
     if require_watertight and not facts["watertight"]:
         raise MeshError(
             f"{name}: mesh is not watertight (closed, every edge shared by exactly two faces); "
-            "a signed distance needs a closed surface: repair it or pass require_watertight=False"
+            "a signed distance needs a closed surface: close its holes (e.g. trimesh's "
+            "repair.fill_holes, or MeshLab / Blender) and give the repaired file"
         )
     if not facts["watertight"]:
         return False

@@ -19,9 +19,15 @@ from sipcc_drake.errors import InputError
 from sipcc_drake.geometry._recent import RecentResults
 from sipcc_drake.grasp.friction import force_directions, pyramid_matrix
 from sipcc_drake.grasp.setup import GraspSetup
+from sipcc_drake.grasp.success import GraspFigures, GraspSuccessTest
 from sipcc_drake.sipcc.problem import SipccProblem
 
 logger = logging.getLogger(__name__)
+
+#: Gauss-Newton steps of GraspProblem.refine at most (each one exact query per loaded contact)
+_REFINE_STEPS = 4
+#: Levenberg-Marquardt damping of GraspProblem.refine, relative to the largest diagonal of J J^T
+_REFINE_DAMPING = 1e-3
 
 
 class GraspProblem(SipccProblem):
@@ -46,7 +52,7 @@ class GraspProblem(SipccProblem):
         self.num_edges = contact.num_friction_edges
         self.force_dim = self.num_edges + 1
         self.normal_force_index = self.num_edges
-        self._pyramid = pyramid_matrix(setup.friction, self.num_edges)
+        self._pyramid = pyramid_matrix(setup.friction * (1.0 - contact.friction_margin), self.num_edges)
         self._lower, self._upper = setup.scene.joint_limits()
         self._link_columns = self._link_dependencies()
         objective = setup.settings.objective
@@ -55,6 +61,8 @@ class GraspProblem(SipccProblem):
         self._aggregate_memo: RecentResults[tuple[np.ndarray, np.ndarray]] = RecentResults(4)
         #: (spacing, cloud indices) of the last thinned cloud (guard_points)
         self._thinned: tuple[float, np.ndarray] | None = None
+        self._success_test: GraspSuccessTest | None = None
+        self._figures_memo: RecentResults[GraspFigures] = RecentResults(4)
 
     # ----- helpers ----------------------------------------------------------
     def _link_dependencies(self) -> np.ndarray:
@@ -267,6 +275,65 @@ class GraspProblem(SipccProblem):
                 logger.warning("self-collision constraint not added: %s", e)
                 self._collision_constraint = False
         return self._collision_constraint or None
+
+    def success_conditions(self, x, Y, Z):
+        return self.success_test.conditions_with_penetration(self.success_figures(x, Y, Z))
+
+    def refine(self, x, Y, Z):
+        """q moved (damped Gauss-Newton) so that every loaded contact's exact distance to its link
+        is zero and no cloud point is exactly inside a link: the SDF's trilinear error, tenths
+        of a millimetre at coarse grids, then separates neither. Y and Z, and with them the
+        balance (independent of q), are unchanged; the caller re-tests everything. None when
+        nothing is loaded."""
+        Y = np.asarray(Y)
+        if not len(Y):
+            return None
+        Z = np.asarray(Z, dtype=float).reshape(len(Y), self.force_dim)
+        success = self.setup.settings.success
+        loaded = Z[:, self.normal_force_index] > success.loaded_force
+        if not np.any(loaded):
+            return None
+        test = self.success_test
+        cloud = self.setup.cloud_W.points
+        links, points = self.split(Y[loaded])
+        target = 0.1 * success.contact_distance
+        q = np.asarray(x, dtype=float).copy()
+        for _ in range(_REFINE_STEPS):
+            d = test.exact_distances(q, links, cloud[points])
+            if not np.all(np.isfinite(d)):
+                return None
+            # cloud points exactly inside a link are pushed out to its surface as well
+            c_links, c_points = test.penetrating_candidates(self, q)
+            c_d = test.exact_distances(q, c_links, cloud[c_points]) if c_links.size else np.zeros(0)
+            inside = np.isfinite(c_d) & (c_d < -target)
+            if np.max(np.abs(d)) <= target and not np.any(inside):
+                break
+            rows_links = np.concatenate([links, c_links[inside]])
+            rows_points = np.concatenate([points, c_points[inside]])
+            residual = np.concatenate([d, c_d[inside]])
+            _, J = self.constraint(q, self.join(rows_links, rows_points))  # the SDF's gradient
+            # damped least norm: several contacts on one rigid link make J nearly rank-deficient
+            JJt = J @ J.T
+            damping = _REFINE_DAMPING * max(float(np.max(np.diag(JJt))), 1e-12)
+            dq = J.T @ np.linalg.solve(JJt + damping * np.eye(len(residual)), -residual)
+            q = np.clip(q + dq, self._lower, self._upper)
+        return q
+
+    @property
+    def success_test(self) -> GraspSuccessTest:
+        if self._success_test is None:
+            self._success_test = GraspSuccessTest(self.setup)
+        return self._success_test
+
+    def success_figures(self, x, Y, Z) -> GraspFigures:
+        """The figures of the grasp's success conditions at (x, Y, Z) (the last few kept)."""
+        arrays = [np.ascontiguousarray(a, dtype=float) for a in (x, Y, Z)]
+        key = tuple((a.shape, a.tobytes()) for a in arrays)
+        figures = self._figures_memo.get(key)
+        if figures is None:
+            figures = self.success_test.figures(self, *arrays)
+            self._figures_memo.put(key, figures)
+        return figures
 
     def describe_index_points(self, Y: np.ndarray) -> list[str]:
         links, points = self.split(Y)

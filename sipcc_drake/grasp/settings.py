@@ -31,14 +31,20 @@ class ContactSettings:
 
     friction: Coulomb coefficient; None takes the object's default (paper: 0.7).
     num_friction_edges: edges of the friction pyramid (paper: 6).
+    friction_margin: fraction of the coefficient the solver leaves unused (ours; paper: 0): its
+        pyramid uses (1 - margin) * mu, so no loaded contact ends at the edge of the true cone,
+        where a physical contact creeps.
     """
 
     friction: float | None = None
     num_friction_edges: int = 6
+    friction_margin: float = 0.0
 
     def __post_init__(self) -> None:
         if self.friction is not None and not self.friction >= 0:
             raise InputError(f"friction must be >= 0, got {self.friction!r}")
+        if not 0.0 <= self.friction_margin < 1.0:
+            raise InputError(f"friction_margin must be in [0, 1), got {self.friction_margin!r}")
         if self.num_friction_edges < 3:
             raise InputError(
                 f"num_friction_edges must be >= 3, got {self.num_friction_edges!r}"
@@ -127,6 +133,52 @@ class GuardPointSettings:
 
 
 @dataclass(frozen=True)
+class SuccessSettings:
+    """What "converged" promises beyond the paper's absolute tolerances (ours, not the paper's).
+
+    The paper's balance test (1e-2, absolute) is a light object's weight 10 mm off balance, and
+    its gap test lets 10 N stand 1 mm off; results that passed them fell out of the hand in a
+    physics simulation. These conditions scale with the load and hold every loaded contact on
+    its link's surface. m is the object's mass, g = |gravity|, L its bounding-box diagonal.
+
+    relative_force: force residual ||sum f + m g||_2 at most this times m*g (dimensionless).
+    relative_torque: torque residual ||sum (p - c) x f||_2 at most this times m*g*L.
+    contact_distance: m, largest |distance| of a loaded contact to its link's true surface
+        (SceneGraph's exact point query on the registered collision geometry).
+    gap_per_newton: m, complementarity gap at most this times the total normal force.
+    loaded_force: N, a contact whose normal force exceeds this is loaded (the checker's 1e-6).
+    min_loaded_contacts: count; a "grasp" without touching is none.
+    self_penetration: m, deepest overlap allowed between unfiltered link pairs (convex hulls).
+    penetration: m, L1 over links of the deepest exact penetration into the object (paper's eps_p).
+    sdf_error_factor: cloud points the SDF puts within this times its resolution of a link are
+        measured exactly for the penetration (the trilinear error is below half a cell).
+    """
+
+    relative_force: float = 1e-3
+    relative_torque: float = 1e-3
+    contact_distance: float = 2e-4
+    gap_per_newton: float = 2e-4
+    loaded_force: float = 1e-6
+    min_loaded_contacts: int = 1
+    self_penetration: float = 1e-3
+    penetration: float = 1e-3
+    sdf_error_factor: float = 0.5
+
+    def __post_init__(self) -> None:
+        for name in ("relative_force", "relative_torque", "contact_distance", "gap_per_newton",
+                     "self_penetration", "penetration", "sdf_error_factor"):
+            value = getattr(self, name)
+            if not value > 0:
+                raise InputError(f"SuccessSettings.{name} must be > 0, got {value!r}")
+        if not self.loaded_force >= 0:
+            raise InputError(f"SuccessSettings.loaded_force must be >= 0 N, got {self.loaded_force!r}")
+        if self.min_loaded_contacts < 0:
+            raise InputError(
+                f"SuccessSettings.min_loaded_contacts must be >= 0, got {self.min_loaded_contacts!r}"
+            )
+
+
+@dataclass(frozen=True)
 class GraspSettings:
     """Everything that shapes the grasp problem (not the solver's own settings)."""
 
@@ -136,3 +188,4 @@ class GraspSettings:
     self_collision: SelfCollisionSettings = SelfCollisionSettings()
     oracle: OracleSettings = OracleSettings()
     guards: GuardPointSettings = GuardPointSettings()
+    success: SuccessSettings = SuccessSettings()

@@ -85,11 +85,11 @@ def start_values(**changes):
         (["--start", "1,2,3"], ["--start", "17"]),
         (["--start", start_values(a_medial_joint=3.0)], ["joint limits", "a_medial_joint"]),
         (["--start", "/nonexistent/start.json"], ["/nonexistent/start.json", "not found"]),
-        (["--object-pose", "nan", "0", "0", "0", "0", "0"], ["object pose"]),
+        (["--object-pose", "nan", "0", "0", "0", "0", "0"], ["--object-pose"]),
         (["--robot", "/nonexistent/robot.urdf"], ["/nonexistent/robot.urdf"]),
         (["--max-iters", "0"], ["--max-iters"]),
         (["--time-limit", "-1"], ["--time-limit"]),
-        (["--cloud-res", "0"], ["cloud_spacing"]),
+        (["--cloud-res", "0"], ["--cloud-res"]),
         (["--oracle", "XYZ"], ["--oracle", "XYZ"]),
         (["--restarts", "-1"], ["--restarts", "-1"]),
     ],
@@ -112,9 +112,10 @@ def test_bad_start_file_exits_2(cli, tmp_path, content):
 
 
 def test_unwritable_json_path_exits_2(cli):
-    """A --json path that cannot be created is reported as bad input, after the run."""
-    code, _, err = cli("--max-iters", "1", "--json", "/etc/passwd/out.json", *COARSE)
-    assert_clean_error(code, err, "/etc/passwd/out.json")
+    """A --json path that cannot be created is reported as bad input before the solve."""
+    code, out, err = cli("--max-iters", "1", "--json", "/etc/passwd/out.json", *COARSE)
+    assert_clean_error(code, err, "--json", "/etc/passwd/out.json")
+    assert "status" not in out  # no solve ran
 
 
 def test_not_converged_exits_1_and_writes_the_best_iterate(cli, tmp_path):
@@ -128,9 +129,8 @@ def test_not_converged_exits_1_and_writes_the_best_iterate(cli, tmp_path):
     assert len(data["q_vector"]) == N_Q and not data["metrics"]["success"]
 
 
-def test_converged_exits_0(cli, tmp_path, monkeypatch):
-    """The wine glass from the close start (paper resolution, default cache) converges: exit 0."""
-    monkeypatch.delenv("SIPCC_DRAKE_CACHE")
+def test_converged_exits_0(cli, tmp_path):
+    """The wine glass from the close start (paper resolution) converges: exit 0."""
     out_json = tmp_path / "glass.json"
     code, out, _ = cli("--object", "wineglass", "--start", "close", "--json", out_json)
     data = json.loads(out_json.read_text())
@@ -254,3 +254,23 @@ def test_no_guards_turns_the_guard_points_off(cli, tmp_path):
         assert data["settings"]["sipcc"]["guards"]["enabled"] is (not flag)
         counts[bool(flag)] = [h["n_guards"] for h in data["history"]]
     assert sum(counts[False]) > 0 and sum(counts[True]) == 0
+
+
+def test_a_very_light_object_is_not_held_by_nothing(cli, tmp_path):
+    """0.5 g weighs less than the paper's balance tolerance; the run must not call the untouched
+    start converged: converged means at least one loaded contact, and the checker agrees."""
+    out_json = tmp_path / "light.json"
+    code, _, _ = cli("--object", "sphere", "--mass", "0.0005", "--max-iters", "12", "--restarts", "0",
+                     "--json", out_json, *COARSE)
+    data = json.loads(out_json.read_text())
+    assert data["metrics"]["conditions"]["loaded_contacts_missing"]["limit"] == 0.5
+    if data["status"] == "converged":
+        assert code == 0 and data["iterations"] > 1
+        assert data["metrics"]["n_loaded_contacts"] >= 1
+        from conftest import load_checker
+
+        report = load_checker()(data)
+        assert report.passed, report.failures
+    else:
+        assert code == 1
+        assert not data["metrics"]["success"]
