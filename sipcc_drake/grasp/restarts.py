@@ -143,6 +143,28 @@ def _perturbed(setup: GraspSetup, q_start: np.ndarray, restart: RestartSettings,
     return np.clip(q, lower, upper)
 
 
+#: verify(result) -> (accepted, report): a check of a converged attempt beyond the success test
+#: (the apps pass the physics hold check); report is kept as the result's ``verification``.
+Verifier = Callable[[GraspResult], tuple[bool, dict]]
+
+
+def _verified(result: GraspResult, verify: Verifier | None) -> bool:
+    """Run verify on a converged result (recording its report); False when it rejects it."""
+    if verify is None or not result.converged:
+        return result.converged
+    accepted, report = verify(result)
+    result.verification = report
+    return bool(accepted)
+
+
+def _rejected(result: GraspResult, why: str) -> None:
+    """Mark a converged result that its verification rejected: status "rejected"."""
+    result.sipcc = dataclasses.replace(
+        result.sipcc, status=SipccStatus.REJECTED,
+        reason=f"the success test passed ({result.sipcc.reason}) but {why}",
+    )
+
+
 def solve_grasp_with_restarts(
     setup: GraspSetup,
     q_start: np.ndarray,
@@ -151,17 +173,22 @@ def solve_grasp_with_restarts(
     oracle: str = "LSO",
     settings: SipccSettings | None = None,
     callback: Callable | None = None,
+    verify: Verifier | None = None,
 ) -> GraspResult:
     """solve_grasp, then up to restart.max_restarts fresh attempts from perturbed starts.
 
-    Returns the first converged attempt, else the attempt whose returned iterate has the
-    least success-test score; ``result.attempts`` lists every attempt. The limits of
+    Returns the first converged attempt that ``verify`` (when given) accepts, else the attempt
+    whose returned iterate has the least success-test score (status "rejected" when it converged
+    but verify rejected it); ``result.attempts`` lists every attempt. The limits of
     settings.termination (outer iterations, wall clock) hold for all attempts together.
     """
     settings = settings or default_grasp_solver_settings()
     term = settings.termination
     if restart.max_restarts == 0:
-        return solve_grasp(setup, q_start, oracle=oracle, settings=settings, callback=callback)
+        result = solve_grasp(setup, q_start, oracle=oracle, settings=settings, callback=callback)
+        if result.converged and not _verified(result, verify):
+            _rejected(result, "its verification rejected it")
+        return result
     t0 = time.perf_counter()
     attempts: list[dict] = []
     best: tuple[float, int, GraspResult] | None = None
@@ -180,25 +207,34 @@ def solve_grasp_with_restarts(
         )
         sip = result.sipcc
         score = sip.metrics.scaled_violation(term)
+        converged = result.converged
+        accepted = _verified(result, verify)
         attempts.append({
             "attempt": attempt,
-            "status": "stalled" if detector.stalled else result.status,
+            "status": "stalled" if detector.stalled else result.status if accepted or not converged
+            else SipccStatus.REJECTED.value,
             "iterations": int(sip.iterations),
             "time_s": float(sip.total_time_s),
             "score": float(score),
-            "converged": bool(result.converged),
+            "converged": bool(converged),
             "oracle": attempt_oracle,
             "q_initial": [float(v) for v in x0],
+            **({"verified": accepted} if verify is not None and converged else {}),
         })
         logger.info("grasp attempt %d: %s after %d iterations (score %.3g)",
                     attempt, attempts[-1]["status"], sip.iterations, score)
         iterations_left -= sip.iterations
-        if best is None or result.converged or score < best[0]:
-            best = (score, attempt, result)
-        if result.converged or detector.user_stopped or result.status == "interrupted":
+        # a converged attempt that its verification rejected ranks first among the rest
+        rank = (0 if accepted else 1 if converged else 2, score)
+        if best is None or rank < best[0]:
+            best = (rank, attempt, result)
+        if accepted or detector.user_stopped or result.status == "interrupted":
             break
     index, chosen = best[1], best[2]
-    if not chosen.converged and not detector.user_stopped and result.status != "interrupted":
+    if best[0][0] == 1:  # converged, but no attempt passed the verification
+        _rejected(chosen, f"its verification rejected it, as it did every converged attempt of {len(attempts)}; "
+                          f"returned: attempt {index}")
+    elif not chosen.converged and not detector.user_stopped and result.status != "interrupted":
         if detector.stalled:  # the shared budget ran out with a stalled attempt
             out_of_time = time.perf_counter() - t0 >= term.time_limit_s
             status = SipccStatus.TIME_LIMIT if out_of_time else SipccStatus.MAX_ITERATIONS

@@ -157,6 +157,9 @@ class GraspResult:
     iterates: list = dataclasses.field(default_factory=list)
     #: one dict per attempt when restarts were allowed (grasp/restarts.py); empty otherwise.
     attempts: list = dataclasses.field(default_factory=list)
+    #: the verification of the returned iterate the caller asked for (the physics hold check's
+    #: report as a dict, under "hold" in the JSON); None when none was asked for or run.
+    verification: dict | None = None
 
     @property
     def status(self) -> str:
@@ -261,6 +264,7 @@ class GraspResult:
             "attempts": _plain(self.attempts),
             "total_time_s": self.total_time_s,
             "total_iterations": self.total_iterations,
+            **({"hold": _plain(self.verification)} if self.verification is not None else {}),
         }
 
 

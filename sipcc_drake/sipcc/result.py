@@ -23,6 +23,9 @@ class SipccStatus(str, Enum):
     FAILED = "failed"
     STOPPED = "stopped"
     INTERRUPTED = "interrupted"
+    #: the success test passed, but a verification the caller asked for rejected the iterate
+    #: (the grasp: the physics hold check); never set by solve_sipcc itself
+    REJECTED = "rejected"
 
 
 @dataclass(frozen=True)

@@ -152,3 +152,31 @@ def test_interrupt_in_a_later_attempt_says_interrupted(coarse_sphere):
                                        callback=interrupt_attempt_1)
     assert [a["status"] for a in result.attempts] == ["stalled", "interrupted"]
     assert result.status == "interrupted" and "interrupted" in result.to_json()["reason"]
+
+
+def test_a_rejecting_verification_restarts_and_is_reported(coarse_sphere):
+    """A verifier that rejects the first converged attempt makes the next attempt run; one that
+    rejects all makes the result 'rejected' (not converged), with every report kept."""
+    prepared, _ = coarse_sphere
+    calls = []
+
+    def reject_first(result):
+        calls.append(result.total_iterations)
+        return len(calls) > 1, {"held": len(calls) > 1, "call": len(calls)}
+
+    settings = prepared.solver_settings(max_iters=120)
+    restart = RestartSettings(max_restarts=2)
+    result = solve_grasp_with_restarts(prepared.setup, prepared.q_start, restart=restart, settings=settings,
+                                       verify=reject_first)
+    assert len(calls) == 2 and result.converged
+    assert [a["status"] for a in result.attempts][0] == "rejected"
+    assert result.verification == {"held": True, "call": 2}
+    assert result.to_json()["hold"] == {"held": True, "call": 2}
+
+    never = solve_grasp_with_restarts(prepared.setup, prepared.q_start, restart=RestartSettings(max_restarts=1),
+                                      settings=settings, verify=lambda r: (False, {"held": False}))
+    assert never.status == "rejected" and not never.converged
+    assert "verification rejected" in never.sipcc.reason
+    single = solve_grasp_with_restarts(prepared.setup, prepared.q_start, restart=RestartSettings(max_restarts=0),
+                                       settings=settings, verify=lambda r: (False, {"held": False}))
+    assert single.status == "rejected" and single.to_json()["hold"] == {"held": False}
