@@ -28,13 +28,13 @@ import time  # noqa: E402
 import numpy as np  # noqa: E402
 from _report import Metric, finish, make_parser, peak_rss_mb  # noqa: E402
 
-import sipcc_drake.sipcc.mpcc as mpcc_module  # noqa: E402
 import sipcc_drake.sipcc.solver as solver_module  # noqa: E402
 from sipcc_drake.grasp.case import GraspCase, prepare_case  # noqa: E402
 from sipcc_drake.grasp.oracles import LocalScoreOracle  # noqa: E402
 from sipcc_drake.grasp.problem import GraspProblem  # noqa: E402
 from sipcc_drake.grasp.solve import default_grasp_solver_settings, solve_grasp  # noqa: E402
 from sipcc_drake.sipcc.mpcc import build_mpcc, solve_mpcc  # noqa: E402
+from sipcc_drake.sipcc.mpcc.evaluators import ContactEvaluator  # noqa: E402
 from sipcc_drake.sipcc.oracle import OracleQuery  # noqa: E402
 
 
@@ -142,7 +142,7 @@ def main() -> int:
     # ----- one mid-solve MPCC -----------------------------------------------------------
     x, Y, Z, tau, settings, kw = mid_solve_mpcc(prepared, 10)  # settings: MpccSettings
     evaluator_time = [0.0]
-    original_call = mpcc_module._ContactEvaluator.__call__
+    original_call = ContactEvaluator.__call__
 
     def timed_call(self, v):
         t0 = time.process_time()
@@ -152,7 +152,7 @@ def main() -> int:
             evaluator_time[0] += time.process_time() - t0
 
     runs = []
-    mpcc_module._ContactEvaluator.__call__ = timed_call
+    ContactEvaluator.__call__ = timed_call
     try:
         for _ in range(5):
             program = build_mpcc(problem, x, Y, Z, tau, settings, **kw)
@@ -161,7 +161,7 @@ def main() -> int:
             step = solve_mpcc(program, settings)
             runs.append((time.process_time() - t0, evaluator_time[0], step))
     finally:
-        mpcc_module._ContactEvaluator.__call__ = original_call
+        ContactEvaluator.__call__ = original_call
     total, in_evaluator, step = min(runs, key=lambda r: r[0])
     note = (f"N={len(Y)} index points, {program.prog.num_vars()} variables, {step.evaluator_calls} "
             f"evaluator calls, {step.status}")

@@ -18,7 +18,7 @@ def test_solver_core_imports_no_grasp_or_meshcat():
     import pathlib
 
     root = pathlib.Path(sipcc.__file__).parent
-    for path in root.glob("*.py"):
+    for path in root.rglob("*.py"):
         text = path.read_text()
         assert "sipcc_drake.grasp" not in text, path
         assert "Meshcat" not in text, path

@@ -4,177 +4,31 @@ Variables x (n,) and Z (N, r). Constraints: bounds on x (optionally a box around
 the conic rows A_i z_i >= 0 as one sparse linear constraint; the aggregate s = 0 (linear when the
 problem says so, else one custom evaluator); g(x, y_i) >= 0 and g(x, y_i) * z_i[normal] <= tau as
 one evaluator of 2N rows over [x, Z[:, normal]]; the problem's extra constraints on x. Objective:
-one custom cost with its gradient.
-
-Evaluators receive AutoDiffXd from SNOPT (and floats plus AutoDiffXd from Ipopt). Each computes
-its Jacobian with respect to its own bound variables in numpy; when the incoming derivative seed
-is the identity (what both solvers send), the Jacobian is returned as the gradient directly,
-otherwise chained with the seed.
+one custom cost with its gradient. The evaluators are in evaluators.py; solve.py solves the
+program with SNOPT or Ipopt.
 """
 
 from __future__ import annotations
 
-import logging
-import time
 from dataclasses import dataclass, field
 from typing import Any
 
 import numpy as np
 import scipy.sparse as sp
-from pydrake.autodiffutils import AutoDiffXd, ExtractGradient, ExtractValue, InitializeAutoDiff
-from pydrake.solvers import (
-    IpoptSolver,
-    MathematicalProgram,
-    SnoptSolver,
-    SolutionResult,
-    SolverOptions,
-)
+from pydrake.solvers import MathematicalProgram
 
-from sipcc_drake.errors import InputError, SipccError
+from sipcc_drake.errors import InputError
+from sipcc_drake.sipcc.mpcc.evaluators import (
+    AggregateEvaluator,
+    ContactEvaluator,
+    EvaluatorCounter,
+    ObjectiveEvaluator,
+)
 from sipcc_drake.sipcc.problem import SipccProblem
 from sipcc_drake.sipcc.settings import MpccSettings
 
-logger = logging.getLogger(__name__)
-
 #: up to this many index points the conic rows are handed to Drake as a dense block diagonal.
 _DENSE_CONIC_MAX_POINTS = 8
-
-
-def _split(v: np.ndarray) -> tuple[np.ndarray, np.ndarray | None]:
-    """Values and derivative seed of an evaluator input (seed None for floats)."""
-    if v.dtype == object:
-        return ExtractValue(v).ravel(), ExtractGradient(v)
-    return np.asarray(v, dtype=float), None
-
-
-def _is_identity(seed: np.ndarray) -> bool:
-    n, m = seed.shape
-    return n == m and np.count_nonzero(seed) == n and bool(np.all(seed.diagonal() == 1.0))
-
-
-def _pack(values: np.ndarray, jacobian: np.ndarray, seed: np.ndarray | None) -> np.ndarray:
-    """Return floats, or AutoDiffXd carrying J (fast path) or J @ seed."""
-    if seed is None:
-        return values
-    if not _is_identity(seed):
-        jacobian = jacobian @ seed
-    return InitializeAutoDiff(values, jacobian).ravel()
-
-
-class _Counter:
-    """Evaluator calls per evaluator name."""
-
-    def __init__(self) -> None:
-        self.calls: dict[str, int] = {}
-
-    def hit(self, name: str) -> None:
-        self.calls[name] = self.calls.get(name, 0) + 1
-
-    @property
-    def total(self) -> int:
-        return sum(self.calls.values())
-
-
-class _ContactEvaluator:
-    """Rows 0..N-1: g(x, y_i); rows N..2N-1: g(x, y_i) * z_i[normal] (2N rows over [x, zN]).
-
-    Without forces (r = 0) only the first N rows, over x.
-    """
-
-    def __init__(self, problem: SipccProblem, Y: np.ndarray, with_forces: bool, counter: _Counter) -> None:
-        self.problem, self.Y, self.with_forces, self.counter = problem, Y, with_forces, counter
-        self.n, self.N = problem.num_variables, len(Y)
-        #: True when N complementarity slacks follow [x, zN] in the bound variables.
-        self.elastic = False
-
-    def values_and_jacobian(self, v: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-        n, N = self.n, self.N
-        x = v[:n]
-        g, Jg = self.problem.constraint(x, self.Y)
-        g = np.asarray(g, dtype=float).ravel()
-        if not self.with_forces:
-            return g, np.asarray(Jg, dtype=float)
-        zN = v[n : n + N]
-        J = np.zeros((2 * N, n + (2 * N if self.elastic else N)))
-        J[:N, :n] = Jg
-        J[N:, :n] = zN[:, None] * Jg
-        J[N + np.arange(N), n + np.arange(N)] = g
-        product = g * zN
-        if self.elastic:
-            product = product - v[n + N :]
-            J[N + np.arange(N), n + N + np.arange(N)] = -1.0
-        return np.concatenate([g, product]), J
-
-    def __call__(self, v: np.ndarray) -> np.ndarray:
-        self.counter.hit("contact")
-        values, seed = _split(v)
-        out, J = self.values_and_jacobian(values)
-        return _pack(out, J, seed)
-
-    def sparsity_pattern(self) -> list[tuple[int, int]] | None:
-        """Row i depends on the x entries of constraint_sparsity; row N+i also on z_i.
-
-        None when the Jacobian is dense (Drake's default needs no pattern).
-        """
-        S = np.asarray(self.problem.constraint_sparsity(self.Y), dtype=bool)
-        if not self.with_forces and S.all():
-            return None
-        rows, cols = np.nonzero(S)
-        pattern = list(zip(rows.tolist(), cols.tolist()))
-        if self.with_forces:
-            pattern += list(zip((rows + self.N).tolist(), cols.tolist()))
-            pattern += [(self.N + i, self.n + i) for i in range(self.N)]
-            if self.elastic:
-                pattern += [(self.N + i, self.n + self.N + i) for i in range(self.N)]
-        return pattern
-
-
-class _AggregateEvaluator:
-    """s(x, Y, Z) over [x, vec(Z)], for problems whose aggregate is not linear."""
-
-    def __init__(self, problem: SipccProblem, Y: np.ndarray, counter: _Counter) -> None:
-        self.problem, self.Y, self.counter = problem, Y, counter
-        self.n, self.N, self.r = problem.num_variables, len(Y), problem.force_dim
-
-    #: (m, 2m) [I, -I] when the aggregate is elastic (slack variables follow x and Z).
-    slack_matrix: np.ndarray | None = None
-
-    def values_and_jacobian(self, v: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-        nz = self.n + self.N * self.r
-        x, Z = v[: self.n], v[self.n : nz].reshape(self.N, self.r)
-        s, ds_dx, ds_dZ = self.problem.aggregate(x, self.Y, Z)
-        s = np.asarray(s, dtype=float).ravel()
-        J = np.hstack([ds_dx, ds_dZ])
-        if self.slack_matrix is not None:
-            s = s + self.slack_matrix @ v[nz:]
-            J = np.hstack([J, self.slack_matrix])
-        return s, J
-
-    def __call__(self, v: np.ndarray) -> np.ndarray:
-        self.counter.hit("aggregate")
-        values, seed = _split(v)
-        out, J = self.values_and_jacobian(values)
-        return _pack(out, J, seed)
-
-
-class _ObjectiveEvaluator:
-    """f(x, Y, Z) over [x, vec(Z)] with its gradient."""
-
-    def __init__(self, problem: SipccProblem, Y: np.ndarray, counter: _Counter) -> None:
-        self.problem, self.Y, self.counter = problem, Y, counter
-        self.n, self.N, self.r = problem.num_variables, len(Y), problem.force_dim
-
-    def __call__(self, v: np.ndarray) -> Any:
-        self.counter.hit("objective")
-        values, seed = _split(v)
-        x, Z = values[: self.n], values[self.n :].reshape(self.N, self.r)
-        f, df_dx, df_dZ = self.problem.objective(x, self.Y, Z)
-        if seed is None:
-            return float(f)
-        grad = np.concatenate([np.asarray(df_dx, float).ravel(), np.asarray(df_dZ, float).ravel()])
-        if not _is_identity(seed):
-            grad = grad @ seed
-        return AutoDiffXd(float(f), grad)
 
 
 @dataclass
@@ -197,30 +51,11 @@ class MpccProgram:
     Z_k: np.ndarray
     tau: float
     major_iterations: int
-    contact_evaluator: _ContactEvaluator | None = None
-    aggregate_evaluator: _AggregateEvaluator | None = None
-    counter: _Counter = field(default_factory=_Counter)
+    contact_evaluator: ContactEvaluator | None = None
+    aggregate_evaluator: AggregateEvaluator | None = None
+    counter: EvaluatorCounter = field(default_factory=EvaluatorCounter)
     #: (M, p) the guard points of the "guards" binding (M = 0: none).
     guards: np.ndarray = field(default_factory=lambda: np.zeros((0, 0)))
-
-
-@dataclass(frozen=True)
-class MpccStep:
-    """The endpoint (x_d, Z_d) of one MPCC solve, whatever the solver's verdict.
-
-    status: "solved", "iteration_limit", "infeasible" or "failed". info: the solver's code (SNOPT
-    info, Ipopt status). success: the solver claimed a solution. time_s: wall-clock of the solve.
-    evaluator_calls: Python evaluator calls during the solve.
-    """
-
-    x_d: np.ndarray
-    Z_d: np.ndarray
-    status: str
-    info: int
-    success: bool
-    time_s: float
-    evaluator_calls: int
-    solver: str
 
 
 def _x_box(
@@ -236,9 +71,9 @@ def _x_box(
     return lb, ub
 
 
-def _add_distance_rows(prog: MathematicalProgram, evaluator: _ContactEvaluator, lower: np.ndarray,
+def _add_distance_rows(prog: MathematicalProgram, evaluator: ContactEvaluator, lower: np.ndarray,
                        upper: np.ndarray, variables: np.ndarray, name: str):
-    """prog.AddConstraint of a _ContactEvaluator, with its gradient sparsity pattern declared."""
+    """prog.AddConstraint of a ContactEvaluator, with its gradient sparsity pattern declared."""
     binding = prog.AddConstraint(evaluator, lower, upper, variables, name)
     pattern = evaluator.sparsity_pattern()
     if pattern is not None:
@@ -276,7 +111,7 @@ def build_mpcc(
     prog = MathematicalProgram()
     x_vars = prog.NewContinuousVariables(n, "x")
     Z_vars = prog.NewContinuousVariables(N, r, "z") if N * r else np.empty((N, r), dtype=object)
-    counter = _Counter()
+    counter = EvaluatorCounter()
     bindings: dict[str, Any] = {}
 
     # the bounds, tau, the complementarity weight and the warm start are set by _recentre below
@@ -328,7 +163,7 @@ def build_mpcc(
             elif N * r:
                 bindings["aggregate"] = prog.AddLinearEqualityConstraint(B, -s0, z_flat)
         else:
-            aggregate_evaluator = _AggregateEvaluator(problem, Y, counter)
+            aggregate_evaluator = AggregateEvaluator(problem, Y, counter)
             zeros = np.zeros(m)
             agg_vars = np.concatenate([x_vars, z_flat])
             if elastic:
@@ -341,7 +176,7 @@ def build_mpcc(
     contact_evaluator = None
     if N:
         with_forces = r > 0
-        contact_evaluator = _ContactEvaluator(problem, Y, with_forces, counter)
+        contact_evaluator = ContactEvaluator(problem, Y, with_forces, counter)
         if with_forces:
             lower = np.concatenate([np.zeros(N), np.full(N, -np.inf)])
             upper = np.full(2 * N, np.inf)
@@ -362,7 +197,7 @@ def build_mpcc(
     closed_form = problem.objective_closed_form(Y)
     if closed_form is None:
         bindings["objective"] = prog.AddCost(
-            _ObjectiveEvaluator(problem, Y, counter), np.concatenate([x_vars, z_flat])
+            ObjectiveEvaluator(problem, Y, counter), np.concatenate([x_vars, z_flat])
         )
     else:
         Q, b, c, w = closed_form
@@ -379,7 +214,7 @@ def build_mpcc(
     if len(guards):
         # bound to x alone: a guard row costs one value and one Jacobian row per call
         bindings["guards"] = _add_distance_rows(
-            prog, _ContactEvaluator(problem, guards, False, counter),
+            prog, ContactEvaluator(problem, guards, False, counter),
             np.zeros(len(guards)), np.full(len(guards), np.inf), x_vars, "guards",
         )
 
@@ -460,96 +295,3 @@ def rewarm_mpcc(
         return False
     _recentre(mpcc, x_k, Z_k, tau, settings, major_iterations, complementarity_weight, trust_region)
     return True
-
-
-def _status_of(result: Any) -> str:
-    code = result.get_solution_result()
-    if code == SolutionResult.kSolutionFound:
-        return "solved"
-    if code == SolutionResult.kIterationLimit:
-        return "iteration_limit"
-    if code in (SolutionResult.kInfeasibleConstraints, SolutionResult.kInfeasibleOrUnbounded):
-        return "infeasible"
-    return "failed"
-
-
-def _solver_and_options(mpcc: MpccProgram, settings: MpccSettings) -> tuple[Any, SolverOptions]:
-    options = SolverOptions()
-    if settings.solver == "snopt":
-        solver = SnoptSolver()
-        sid = solver.solver_id()
-        options.SetOption(sid, "Major iterations limit", mpcc.major_iterations)
-        options.SetOption(sid, "Iterations limit", settings.minor_iterations_limit)
-        if settings.major_step_limit is not None:
-            options.SetOption(sid, "Major step limit", float(settings.major_step_limit))
-        if settings.feasibility_tolerance is not None:
-            options.SetOption(sid, "Major feasibility tolerance", float(settings.feasibility_tolerance))
-        if settings.optimality_tolerance is not None:
-            options.SetOption(sid, "Major optimality tolerance", float(settings.optimality_tolerance))
-    else:
-        solver = IpoptSolver()
-        sid = solver.solver_id()
-        options.SetOption(sid, "max_iter", mpcc.major_iterations)
-        options.SetOption(sid, "print_level", 0)
-        if settings.feasibility_tolerance is not None:
-            options.SetOption(sid, "constr_viol_tol", float(settings.feasibility_tolerance))
-        if settings.optimality_tolerance is not None:
-            options.SetOption(sid, "tol", float(settings.optimality_tolerance))
-    if not solver.available():
-        raise InputError(f"MpccSettings.solver: {settings.solver!r} is not available in this Drake build")
-    for name, value in settings.solver_options.items():
-        options.SetOption(sid, name, value)
-    return solver, options
-
-
-class _DropIterationLimitWarning(logging.Filter):
-    """Drake warns on every Ipopt iteration limit; the outer loop sets low limits on purpose."""
-
-    def filter(self, record: logging.LogRecord) -> bool:
-        return "maximum iteration limit" not in record.getMessage()
-
-
-_DRAKE_LOGGER = logging.getLogger("drake")
-_ITERATION_LIMIT_FILTER = _DropIterationLimitWarning()
-
-
-def solve_mpcc(mpcc: MpccProgram, settings: MpccSettings) -> MpccStep:
-    """Solve the MPCC; the endpoint is result.GetSolution even on iteration limit or infeasibility."""
-    solver, options = _solver_and_options(mpcc, settings)
-    calls_before = mpcc.counter.total
-    t0 = time.perf_counter()
-    _DRAKE_LOGGER.addFilter(_ITERATION_LIMIT_FILTER)
-    try:
-        result = solver.Solve(mpcc.prog, None, options)
-    except RuntimeError as e:
-        if "KeyboardInterrupt" in str(e):  # Ctrl-C inside a Python evaluator, wrapped by Drake
-            raise KeyboardInterrupt from e
-        raise SipccError(f"solve_mpcc: {settings.solver} raised while solving the MPCC: {e}") from e
-    finally:
-        _DRAKE_LOGGER.removeFilter(_ITERATION_LIMIT_FILTER)
-    elapsed = time.perf_counter() - t0
-    status = _status_of(result)
-    x_d = np.asarray(result.GetSolution(mpcc.x_vars), dtype=float)
-    N, r = mpcc.Z_vars.shape
-    Z_d = mpcc.Z_k
-    if N * r:
-        Z_d = np.asarray(result.GetSolution(mpcc.Z_vars.ravel()), dtype=float).reshape(N, r)
-    if not (np.all(np.isfinite(x_d)) and np.all(np.isfinite(Z_d))):
-        logger.warning("MPCC solve returned non-finite values; the step is discarded")
-        x_d, Z_d, status = mpcc.x_k.copy(), mpcc.Z_k.copy(), "failed"
-    details = result.get_solver_details()
-    info = int(getattr(details, "info", getattr(details, "status", -1)))
-    logger.debug(
-        "MPCC %s: N=%d status=%s info=%d time=%.3fs calls=%d",
-        settings.solver, N, status, info, elapsed, mpcc.counter.total - calls_before,
-    )
-    return MpccStep(
-        x_d=x_d,
-        Z_d=Z_d,
-        status=status,
-        info=info,
-        success=bool(result.is_success()),
-        time_s=elapsed,
-        evaluator_calls=mpcc.counter.total - calls_before,
-        solver=settings.solver,
-    )

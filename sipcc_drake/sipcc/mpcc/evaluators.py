@@ -1,0 +1,140 @@
+"""The MPCC's Python evaluators: contact rows, a nonlinear aggregate, the objective.
+
+Each binds to the variables it uses only ([x, zN] for contact, [x, vec(Z)] for the aggregate
+and the objective) and returns its Jacobian through autodiff.pack_values.
+"""
+
+from __future__ import annotations
+
+from typing import Any
+
+import numpy as np
+from pydrake.autodiffutils import AutoDiffXd
+
+from sipcc_drake.sipcc.mpcc.autodiff import is_identity, pack_values, split_seed
+from sipcc_drake.sipcc.problem import SipccProblem
+
+
+class EvaluatorCounter:
+    """Evaluator calls per evaluator name."""
+
+    def __init__(self) -> None:
+        self.calls: dict[str, int] = {}
+
+    def hit(self, name: str) -> None:
+        """Count one call of the evaluator called name."""
+        self.calls[name] = self.calls.get(name, 0) + 1
+
+    @property
+    def total(self) -> int:
+        """Calls of all evaluators."""
+        return sum(self.calls.values())
+
+
+class ContactEvaluator:
+    """Rows 0..N-1: g(x, y_i); rows N..2N-1: g(x, y_i) * z_i[normal] (2N rows over [x, zN]).
+
+    Without forces (r = 0) only the first N rows, over x.
+    """
+
+    def __init__(
+        self, problem: SipccProblem, Y: np.ndarray, with_forces: bool, counter: EvaluatorCounter
+    ) -> None:
+        self.problem, self.Y, self.with_forces, self.counter = problem, Y, with_forces, counter
+        self.n, self.N = problem.num_variables, len(Y)
+        #: True when N complementarity slacks follow [x, zN] in the bound variables.
+        self.elastic = False
+
+    def values_and_jacobian(self, v: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """The rows (2N,) (N without forces) at the float bound variables v, and their Jacobian."""
+        n, N = self.n, self.N
+        x = v[:n]
+        g, Jg = self.problem.constraint(x, self.Y)
+        g = np.asarray(g, dtype=float).ravel()
+        if not self.with_forces:
+            return g, np.asarray(Jg, dtype=float)
+        zN = v[n : n + N]
+        J = np.zeros((2 * N, n + (2 * N if self.elastic else N)))
+        J[:N, :n] = Jg
+        J[N:, :n] = zN[:, None] * Jg
+        J[N + np.arange(N), n + np.arange(N)] = g
+        product = g * zN
+        if self.elastic:
+            product = product - v[n + N :]
+            J[N + np.arange(N), n + N + np.arange(N)] = -1.0
+        return np.concatenate([g, product]), J
+
+    def __call__(self, v: np.ndarray) -> np.ndarray:
+        """The rows at v (floats, or AutoDiffXd carrying the Jacobian)."""
+        self.counter.hit("contact")
+        values, seed = split_seed(v)
+        out, J = self.values_and_jacobian(values)
+        return pack_values(out, J, seed)
+
+    def sparsity_pattern(self) -> list[tuple[int, int]] | None:
+        """Row i depends on the x entries of constraint_sparsity; row N+i also on z_i.
+
+        None when the Jacobian is dense (Drake's default needs no pattern).
+        """
+        S = np.asarray(self.problem.constraint_sparsity(self.Y), dtype=bool)
+        if not self.with_forces and S.all():
+            return None
+        rows, cols = np.nonzero(S)
+        pattern = list(zip(rows.tolist(), cols.tolist()))
+        if self.with_forces:
+            pattern += list(zip((rows + self.N).tolist(), cols.tolist()))
+            pattern += [(self.N + i, self.n + i) for i in range(self.N)]
+            if self.elastic:
+                pattern += [(self.N + i, self.n + self.N + i) for i in range(self.N)]
+        return pattern
+
+
+class AggregateEvaluator:
+    """s(x, Y, Z) over [x, vec(Z)], for problems whose aggregate is not linear."""
+
+    def __init__(self, problem: SipccProblem, Y: np.ndarray, counter: EvaluatorCounter) -> None:
+        self.problem, self.Y, self.counter = problem, Y, counter
+        self.n, self.N, self.r = problem.num_variables, len(Y), problem.force_dim
+
+    #: (m, 2m) [I, -I] when the aggregate is elastic (slack variables follow x and Z).
+    slack_matrix: np.ndarray | None = None
+
+    def values_and_jacobian(self, v: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """s (m,) at the float bound variables v, and its Jacobian (with the slacks' columns)."""
+        nz = self.n + self.N * self.r
+        x, Z = v[: self.n], v[self.n : nz].reshape(self.N, self.r)
+        s, ds_dx, ds_dZ = self.problem.aggregate(x, self.Y, Z)
+        s = np.asarray(s, dtype=float).ravel()
+        J = np.hstack([ds_dx, ds_dZ])
+        if self.slack_matrix is not None:
+            s = s + self.slack_matrix @ v[nz:]
+            J = np.hstack([J, self.slack_matrix])
+        return s, J
+
+    def __call__(self, v: np.ndarray) -> np.ndarray:
+        """s at v (floats, or AutoDiffXd carrying the Jacobian)."""
+        self.counter.hit("aggregate")
+        values, seed = split_seed(v)
+        out, J = self.values_and_jacobian(values)
+        return pack_values(out, J, seed)
+
+
+class ObjectiveEvaluator:
+    """f(x, Y, Z) over [x, vec(Z)] with its gradient."""
+
+    def __init__(self, problem: SipccProblem, Y: np.ndarray, counter: EvaluatorCounter) -> None:
+        self.problem, self.Y, self.counter = problem, Y, counter
+        self.n, self.N, self.r = problem.num_variables, len(Y), problem.force_dim
+
+    def __call__(self, v: np.ndarray) -> Any:
+        """f at v (a float, or an AutoDiffXd carrying the gradient)."""
+        self.counter.hit("objective")
+        values, seed = split_seed(v)
+        x, Z = values[: self.n], values[self.n :].reshape(self.N, self.r)
+        f, df_dx, df_dZ = self.problem.objective(x, self.Y, Z)
+        if seed is None:
+            return float(f)
+        grad = np.concatenate([np.asarray(df_dx, float).ravel(), np.asarray(df_dZ, float).ravel()])
+        if not is_identity(seed):
+            grad = grad @ seed
+        return AutoDiffXd(float(f), grad)
