@@ -284,7 +284,7 @@ def test_nearest_points_remembered_answers(toy, monkeypatch):
     from sipcc_drake.geometry._recent import RecentResults
 
     distance, _ = toy
-    monkeypatch.setattr(distance, "_nearest_memo", RecentResults(3))
+    monkeypatch.setattr(distance.grid, "_nearest_memo", RecentResults(3))
     p = distance.cloud_W.points
     for point in [5, 9, 5, 12, 40, 77, 5, 9, 9]:
         idx, d2 = distance.nearest_points(point, 50)
@@ -293,7 +293,7 @@ def test_nearest_points_remembered_answers(toy, monkeypatch):
         np.testing.assert_allclose(d2, d2_all[idx], rtol=0, atol=SQUARED_DISTANCE_ATOL)
         idx[:] = -1  # the caller owns what it got
         d2[:] = np.nan
-    assert len(distance._nearest_memo) == 3
+    assert len(distance.grid._nearest_memo) == 3
 
 
 def test_positions_in_cloud_order_name_the_same_points(toy):
