@@ -36,7 +36,7 @@ from pydrake.systems.framework import Diagram, DiagramBuilder
 
 from sipcc_drake._json_file import json_type, read_json_file
 from sipcc_drake.errors import InputError, MeshError, ModelError
-from sipcc_drake.geometry import _cache
+from sipcc_drake.geometry import cache
 from sipcc_drake.geometry.mesh_io import load_mesh, load_mesh_bounds, load_mesh_digest, trimesh_version
 
 logger = logging.getLogger(__name__)
@@ -245,8 +245,8 @@ def _as_obj(path: Path) -> Path:
     try:
         _convert_to_obj(path, out)
     except OSError as e:  # an unwritable cache: a copy of this process's own, removed at exit
-        _cache.cache_unwritable(out.parent, e)
-        out = _cache.scratch_dir() / out.name
+        cache.cache_unwritable(out.parent, e)
+        out = cache.scratch_dir() / out.name
         _convert_to_obj(path, out)
     return out
 
@@ -395,7 +395,7 @@ def resolve_object(name_or_path: str | os.PathLike, mass: float | None = None,
     A description supplies mesh, mass and centre of mass; a bare mesh (OBJ, STL, PLY) needs
     mass, and com defaults to its volume centroid. Arguments given here override the file.
     friction defaults to 0.7. STL/PLY meshes are converted to OBJ in the cache directory; the
-    mesh's parse is cached in cache_dir (default _cache.default_cache_dir()).
+    mesh's parse is cached in cache_dir (default cache.default_cache_dir()).
     Raises ModelError / MeshError (unknown name, missing file, unsupported suffix, mesh not
     watertight) and InputError (mass <= 0, friction < 0, com not 3 finite numbers or outside the
     mesh's bounding box, give or take COM_BOX_MARGIN). An InputError about an argument given here
@@ -527,10 +527,10 @@ def _central_inertia(obj: ObjectModel, cache_dir: str | Path | None) -> np.ndarr
     scaled density), a third of building the scene; the mesh is loaded only on a miss.
     """
     digest = load_mesh_digest(obj.mesh_path, require_watertight=False, cache_dir=cache_dir)
-    key = _cache.cache_key("inertia", digest, float(obj.mass), tuple(float(c) for c in obj.com_O),
+    key = cache.cache_key("inertia", digest, float(obj.mass), tuple(float(c) for c in obj.com_O),
                            trimesh_version(), INERTIA_CACHE_VERSION)
-    path = _cache.resolve_cache_dir(cache_dir) / f"inertia_{key}.npz"
-    arrays = _cache.try_load_npz(path)
+    path = cache.resolve_cache_dir(cache_dir) / f"inertia_{key}.npz"
+    arrays = cache.try_load_npz(path)
     if arrays is not None and arrays.get("I_com", np.empty(0)).shape == (3, 3):
         return np.array(arrays["I_com"], dtype=float)
     m = load_mesh(obj.mesh_path, require_watertight=False, cache_dir=cache_dir).copy()
@@ -539,7 +539,7 @@ def _central_inertia(obj: ObjectModel, cache_dir: str | Path | None) -> np.ndarr
     d = obj.com_O - np.array(m.center_mass)
     I_com = I_centroid + obj.mass * (d @ d * np.eye(3) - np.outer(d, d))  # parallel axis, still valid
     I_com = 0.5 * (I_com + I_com.T)
-    _cache.store_npz(path, I_com=I_com)  # a read-only cache only costs the computation next time
+    cache.store_npz(path, I_com=I_com)  # a read-only cache only costs the computation next time
     return I_com
 
 
@@ -566,7 +566,7 @@ def build_scene(robot: RobotModel, obj: ObjectModel, X_WO: RigidTransform | None
     register_object_collision (so robot self-collision queries do not see it by default).
     Gravity is -9.8 m/s^2 along world z. The plant is finalized and the diagram built.
     cache_dir: where the object's parsed mesh and inertia are cached (default as for
-    _cache.default_cache_dir()).
+    cache.default_cache_dir()).
     """
     X_WO = RigidTransform() if X_WO is None else X_WO
     builder = DiagramBuilder()

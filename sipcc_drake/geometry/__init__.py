@@ -1,9 +1,12 @@
 """Geometry: mesh I/O, object point clouds, link signed distance fields, robot-object distances."""
 
-from sipcc_drake.geometry._cache import default_cache_dir
+from sipcc_drake.geometry.cache import default_cache_dir
+from sipcc_drake.geometry.cloud_grid import CloudGrid
+from sipcc_drake.geometry.link_kinematics import LinkKinematics
 from sipcc_drake.geometry.mesh_io import SUPPORTED_SUFFIXES, check_mesh, load_mesh, mesh_digest
 from sipcc_drake.geometry.plant_links import CollisionMeshLink, collision_mesh_links
 from sipcc_drake.geometry.point_cloud import ObjectPointCloud, load_point_cloud, sample_point_cloud
+from sipcc_drake.geometry.recent import RecentResults
 from sipcc_drake.geometry.robot_distance import RobotObjectDistance
 from sipcc_drake.geometry.sdf import (
     SignedDistanceField,
@@ -14,8 +17,11 @@ from sipcc_drake.geometry.sdf_set import SignedDistanceFieldSet
 
 __all__ = [
     "SUPPORTED_SUFFIXES",
+    "CloudGrid",
     "CollisionMeshLink",
+    "LinkKinematics",
     "ObjectPointCloud",
+    "RecentResults",
     "RobotObjectDistance",
     "SignedDistanceField",
     "SignedDistanceFieldSet",

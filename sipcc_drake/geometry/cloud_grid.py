@@ -10,7 +10,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from sipcc_drake.geometry._recent import RecentResults
+from sipcc_drake.geometry.recent import RecentResults
 
 #: Slack on box-prefilter comparisons, metres (covers float32 rounding of grid values).
 BOX_SLACK = 1e-6

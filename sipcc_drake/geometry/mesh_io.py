@@ -6,7 +6,7 @@ closed, outward-wound mesh, so this module checks that once, at load time.
 Parsing a file (trimesh's OBJ reader: ~30 ms for the 15k-face bowl) and checking it
 (watertightness and volume: ~17 ms) cost more than the rest of a warm grasp setup, so
 load_mesh keeps the parsed vertices and faces and the check's facts in the cache directory
-(see _cache.py), keyed by the file's bytes: editing the file makes a new entry.
+(see cache.py), keyed by the file's bytes: editing the file makes a new entry.
 
 Importing trimesh costs ~0.5 s (it pulls in much of scipy), more than a whole warm grasp
 setup, so this module imports it only where a trimesh.Trimesh is really built: load_mesh,
@@ -26,7 +26,7 @@ from typing import TYPE_CHECKING
 import numpy as np
 
 from sipcc_drake.errors import MeshError
-from sipcc_drake.geometry import _cache
+from sipcc_drake.geometry import cache
 
 if TYPE_CHECKING:
     import trimesh
@@ -58,13 +58,13 @@ def load_mesh(
     flipped with a warning, or raise MeshError if not flip_inward. Raises MeshError for a
     missing file, an unsupported suffix, an unreadable or empty file, a mesh that is not
     watertight (if require_watertight), or a mesh of zero volume. The parse is cached in
-    cache_dir (default: _cache.default_cache_dir()) under the sha256 of the file's bytes.
+    cache_dir (default: cache.default_cache_dir()) under the sha256 of the file's bytes.
     """
     import trimesh  # the caller wants a Trimesh; see the module docstring for why not above
 
     path = Path(path)
     content, entry = _entry_of(path, cache_dir)
-    cached = _from_entry(_cache.try_load_npz(entry), entry)
+    cached = _from_entry(cache.try_load_npz(entry), entry)
     if cached is not None:
         vertices, faces, digest, facts = cached
         mesh = trimesh.Trimesh(vertices, faces, process=False)
@@ -100,7 +100,7 @@ def _entry_as_is(path: Path, cache_dir, require_watertight: bool, flip_inward: b
     """(vertices, faces, digest) of path's cache entry when it passes load_mesh's checks with no
     flip (MeshError when it fails them), else None: the caller then goes through load_mesh."""
     _, entry = _entry_of(path, cache_dir)
-    cached = _from_entry(_cache.try_load_npz(entry), entry)
+    cached = _from_entry(cache.try_load_npz(entry), entry)
     if cached is None or _check_facts(cached[3], str(path), require_watertight, flip_inward):
         return None
     return cached[:3]
@@ -201,8 +201,8 @@ def _entry_of(path: Path, cache_dir: str | Path | None) -> tuple[str, Path]:
         content = hashlib.sha256(path.read_bytes()).hexdigest()
     except OSError as e:
         raise MeshError(f"mesh file {str(path)!r} could not be read: {e}") from e
-    key = _cache.cache_key("mesh", content, suffix, trimesh_version(), MESH_CACHE_VERSION)
-    return content, _cache.resolve_cache_dir(cache_dir) / f"mesh_{key}.npz"
+    key = cache.cache_key("mesh", content, suffix, trimesh_version(), MESH_CACHE_VERSION)
+    return content, cache.resolve_cache_dir(cache_dir) / f"mesh_{key}.npz"
 
 
 def _parse_and_store(path: Path, content: str, entry: Path) -> tuple[trimesh.Trimesh, dict[str, object]]:
@@ -210,7 +210,7 @@ def _parse_and_store(path: Path, content: str, entry: Path) -> tuple[trimesh.Tri
     mesh = _parse(path)
     facts = _facts(mesh)
     if _unchanged(path, content):  # else the file changed while parsed: keep no entry
-        _cache.store_npz(  # a read-only cache only costs the parse next time
+        cache.store_npz(  # a read-only cache only costs the parse next time
             entry, vertices=np.asarray(mesh.vertices, dtype=np.float64),
             faces=np.asarray(mesh.faces, dtype=np.int64), digest=np.array(mesh_digest(mesh)),
             **{k: np.array(v) for k, v in facts.items()},

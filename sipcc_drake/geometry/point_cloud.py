@@ -20,7 +20,7 @@ import numpy as np
 
 from sipcc_drake._memory import format_bytes, memory_budget, round_up
 from sipcc_drake.errors import InputError
-from sipcc_drake.geometry import _cache
+from sipcc_drake.geometry import cache
 from sipcc_drake.geometry.mesh_io import check_mesh, load_mesh, load_mesh_digest, mesh_digest
 
 if TYPE_CHECKING:
@@ -249,9 +249,9 @@ def load_point_cloud(
     else:
         mesh, name = check_mesh(mesh_or_path), "mesh"
         digest = mesh_digest(mesh)
-    key = _cache.cache_key("cloud", digest, spacing, int(seed), CLOUD_FORMAT_VERSION)
-    path = _cache.resolve_cache_dir(cache_dir) / f"cloud_{key}.npz"
-    arrays = _cache.try_load_npz(path)
+    key = cache.cache_key("cloud", digest, spacing, int(seed), CLOUD_FORMAT_VERSION)
+    path = cache.resolve_cache_dir(cache_dir) / f"cloud_{key}.npz"
+    arrays = cache.try_load_npz(path)
     if arrays is not None and {"points", "normals", "spacing"} <= arrays.keys():
         logger.info("point cloud of %s loaded from %s", name, path)
         return ObjectPointCloud(arrays["points"], arrays["normals"], float(arrays["spacing"]))
@@ -260,7 +260,7 @@ def load_point_cloud(
     t0 = time.perf_counter()
     cloud = sample_point_cloud(mesh, spacing, seed=seed)
     build_count += 1
-    stored = _cache.store_npz(
+    stored = cache.store_npz(
         path, points=cloud.points, normals=cloud.normals, spacing=np.array(cloud.spacing)
     )
     logger.info(

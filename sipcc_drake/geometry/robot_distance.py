@@ -22,10 +22,10 @@ from pydrake.math import RigidTransform
 from pydrake.multibody.plant import MultibodyPlant
 
 from sipcc_drake.errors import InputError
-from sipcc_drake.geometry._recent import RecentResults
 from sipcc_drake.geometry.cloud_grid import BOX_SLACK, CloudGrid, concatenated_ranges
 from sipcc_drake.geometry.link_kinematics import LinkKinematics
 from sipcc_drake.geometry.point_cloud import ObjectPointCloud
+from sipcc_drake.geometry.recent import RecentResults
 from sipcc_drake.geometry.sdf import SignedDistanceField
 from sipcc_drake.geometry.sdf_set import QueryConstants, SignedDistanceFieldSet
 

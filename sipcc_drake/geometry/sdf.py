@@ -20,7 +20,7 @@ import numpy as np
 
 from sipcc_drake._memory import format_bytes, memory_budget, round_up
 from sipcc_drake.errors import InputError, MeshError
-from sipcc_drake.geometry import _cache
+from sipcc_drake.geometry import cache
 from sipcc_drake.geometry.mesh_io import check_mesh, load_mesh, load_mesh_digest, mesh_digest
 
 if TYPE_CHECKING:
@@ -38,10 +38,10 @@ DEFAULT_RESOLUTION = 8e-4
 _BUILD_CHUNK = 1 << 18
 
 #: Points per vectorized block in queries (temporaries stay in L2 cache).
-_QUERY_CHUNK = 8192
+QUERY_CHUNK = 8192
 
 #: Corner order of a cell: bit 2 -> +x, bit 1 -> +y, bit 0 -> +z.
-_CORNERS = np.array([[(c >> 2) & 1, (c >> 1) & 1, c & 1] for c in range(8)], dtype=np.int64)
+CORNERS = np.array([[(c >> 2) & 1, (c >> 1) & 1, c & 1] for c in range(8)], dtype=np.int64)
 
 
 def default_margin(resolution: float) -> float:
@@ -117,7 +117,7 @@ class SignedDistanceField:
         self.mesh_upper = np.asarray(self.mesh_upper, dtype=np.float64).reshape(3)
         nx, ny, nz = self.shape
         self._strides = np.array([ny * nz, nz, 1], dtype=np.int64)
-        self._offsets = (_CORNERS @ self._strides).astype(np.int64)
+        self._offsets = (CORNERS @ self._strides).astype(np.int64)
         self._offsets_col = self._offsets[:, None]
         self._inv_h = 1.0 / self.spacing
         self._origin_col = self.origin[:, None]
@@ -183,8 +183,8 @@ class SignedDistanceField:
         d = np.empty(n)
         grad = np.empty((3, n)) if want_gradient else None
         # chunks small enough for the temporaries to stay in cache
-        for start in range(0, n, _QUERY_CHUNK):
-            stop = min(start + _QUERY_CHUNK, n)
+        for start in range(0, n, QUERY_CHUNK):
+            stop = min(start + QUERY_CHUNK, n)
             self._evaluate_chunk(
                 p[start:stop], d[start:stop], None if grad is None else grad[:, start:stop]
             )
@@ -398,9 +398,9 @@ def load_signed_distance_field(
     else:
         mesh, name = check_mesh(mesh_or_path), "mesh"
         digest = mesh_digest(mesh)
-    key = _cache.cache_key("sdf", digest, resolution, margin, SDF_FORMAT_VERSION)
-    path = _cache.resolve_cache_dir(cache_dir) / f"sdf_{key}.npz"
-    arrays = _cache.try_load_npz(path)
+    key = cache.cache_key("sdf", digest, resolution, margin, SDF_FORMAT_VERSION)
+    path = cache.resolve_cache_dir(cache_dir) / f"sdf_{key}.npz"
+    arrays = cache.try_load_npz(path)
     if arrays is not None:
         try:
             sdf = SignedDistanceField.from_arrays(arrays)
@@ -417,7 +417,7 @@ def load_signed_distance_field(
     except InputError as e:  # too fine a grid for this mesh: say which mesh
         raise InputError(f"{name}: {e}") from e
     build_count += 1
-    stored = _cache.store_npz(path, **sdf.to_arrays())
+    stored = cache.store_npz(path, **sdf.to_arrays())
     logger.info(
         "SDF of %s built (%s nodes, %.1f MB) in %.2f s, %s %s",
         name, "x".join(map(str, sdf.shape)), sdf.nbytes / 1e6, time.perf_counter() - t0,

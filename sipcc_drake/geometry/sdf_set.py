@@ -18,7 +18,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from sipcc_drake.errors import InputError
-from sipcc_drake.geometry.sdf import _CORNERS, _QUERY_CHUNK, SignedDistanceField, interpolate_corners
+from sipcc_drake.geometry.sdf import CORNERS, QUERY_CHUNK, SignedDistanceField, interpolate_corners
 
 
 class SignedDistanceFieldSet:
@@ -52,7 +52,7 @@ class SignedDistanceFieldSet:
         # per-field constants, laid out (K, L) so one gather gives them all as (K, N) rows:
         # floats: origin (3), 1 / spacing, last node index (3); ints: the 8 corner offsets
         # into `values`, the x and y strides, the last cell index (3)
-        corners = (_CORNERS @ strides.T) + self.offsets[None, :]  # (8, L)
+        corners = (CORNERS @ strides.T) + self.offsets[None, :]  # (8, L)
         self._float_constants = np.vstack(
             [
                 np.array([f.origin for f in fields]).T,
@@ -142,11 +142,11 @@ class SignedDistanceFieldSet:
             )
         d = np.empty(n)
         grad = np.empty((3, n)) if want_gradient else None
-        if n <= _QUERY_CHUNK:
+        if n <= QUERY_CHUNK:
             self._evaluate_chunk(constants.float_rows, constants.int_rows, constants.outside_rows, p, d, grad)
         else:
-            for start in range(0, n, _QUERY_CHUNK):
-                stop = min(start + _QUERY_CHUNK, n)
+            for start in range(0, n, QUERY_CHUNK):
+                stop = min(start + QUERY_CHUNK, n)
                 self._evaluate_chunk(
                     constants.float_rows[:, start:stop], constants.int_rows[:, start:stop],
                     constants.outside_rows[start:stop], p[start:stop], d[start:stop],

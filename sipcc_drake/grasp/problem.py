@@ -16,7 +16,7 @@ import numpy as np
 from pydrake.multibody.inverse_kinematics import MinimumDistanceLowerBoundConstraint
 
 from sipcc_drake.errors import InputError
-from sipcc_drake.geometry._recent import RecentResults
+from sipcc_drake.geometry.recent import RecentResults
 from sipcc_drake.grasp.friction import force_directions, pyramid_matrix
 from sipcc_drake.grasp.setup import GraspSetup
 from sipcc_drake.grasp.success import GraspFigures, GraspSuccessTest

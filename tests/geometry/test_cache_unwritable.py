@@ -1,4 +1,4 @@
-"""A geometry cache that cannot be written costs time, never the run (sipcc_drake.geometry._cache).
+"""A geometry cache that cannot be written costs time, never the run (sipcc_drake.geometry.cache).
 
 Running as root, a chmod'ed read-only folder is still writable, so the folder here is a regular
 file, or the write itself is made to fail.
@@ -14,7 +14,7 @@ import pytest
 import trimesh
 from geometry_helpers import box_mesh
 
-from sipcc_drake.geometry import _cache
+from sipcc_drake.geometry import cache
 from sipcc_drake.geometry.point_cloud import load_point_cloud
 from sipcc_drake.geometry.sdf import load_signed_distance_field
 from sipcc_drake.models import resolve_object
@@ -23,7 +23,7 @@ from sipcc_drake.models import resolve_object
 @pytest.fixture(autouse=True)
 def fresh_warnings(monkeypatch):
     """Each test starts with no folder remembered as unwritable."""
-    monkeypatch.setattr(_cache, "_unwritable", set())
+    monkeypatch.setattr(cache, "_unwritable", set())
 
 
 def _cache_warnings(caplog) -> list[str]:
@@ -58,18 +58,18 @@ def test_cache_that_is_a_file_warns_once_and_builds(tmp_path, box_obj, caplog):
 def test_failing_write_warns_with_its_reason(tmp_path, box_obj, monkeypatch, caplog):
     """A write the disk refuses (here: full) is one warning with the system's reason; the cloud
     and SDF still come back, and no entry is left behind."""
-    cache = tmp_path / "cache"
+    folder = tmp_path / "cache"
 
     def full(path, **arrays):
         raise OSError(errno.ENOSPC, "No space left on device", str(path))
 
-    monkeypatch.setattr(_cache, "save_npz_atomic", full)
+    monkeypatch.setattr(cache, "save_npz_atomic", full)
     with caplog.at_level(logging.WARNING):
-        load_point_cloud(box_obj, 4e-3, cache_dir=cache)
-        load_signed_distance_field(box_obj, 4e-3, cache_dir=cache)
+        load_point_cloud(box_obj, 4e-3, cache_dir=folder)
+        load_signed_distance_field(box_obj, 4e-3, cache_dir=folder)
     warnings = _cache_warnings(caplog)
-    assert len(warnings) == 1 and "No space left on device" in warnings[0] and str(cache) in warnings[0]
-    assert not list(cache.glob("*.npz"))
+    assert len(warnings) == 1 and "No space left on device" in warnings[0] and str(folder) in warnings[0]
+    assert not list(folder.glob("*.npz"))
 
 
 def test_permission_denied_write_warns(tmp_path, box_obj, monkeypatch, caplog):
@@ -77,7 +77,7 @@ def test_permission_denied_write_warns(tmp_path, box_obj, monkeypatch, caplog):
     def denied(path, **arrays):
         raise PermissionError(errno.EACCES, "Permission denied", str(path))
 
-    monkeypatch.setattr(_cache, "save_npz_atomic", denied)
+    monkeypatch.setattr(cache, "save_npz_atomic", denied)
     with caplog.at_level(logging.WARNING):
         load_signed_distance_field(box_obj, 4e-3, cache_dir=tmp_path / "ro")
     assert "Permission denied" in _cache_warnings(caplog)[0]
@@ -88,8 +88,8 @@ def test_unsearchable_folder_reads_as_empty(tmp_path, monkeypatch):
     def refuse(self):
         raise PermissionError(errno.EACCES, "Permission denied", str(self))
 
-    monkeypatch.setattr(_cache.Path, "is_file", refuse)
-    assert _cache.try_load_npz(tmp_path / "x" / "entry.npz") is None
+    monkeypatch.setattr(cache.Path, "is_file", refuse)
+    assert cache.try_load_npz(tmp_path / "x" / "entry.npz") is None
 
 
 def test_stl_object_with_unwritable_cache_gets_a_private_obj(tmp_path, monkeypatch, caplog):
@@ -103,5 +103,5 @@ def test_stl_object_with_unwritable_cache_gets_a_private_obj(tmp_path, monkeypat
     with caplog.at_level(logging.WARNING):
         obj = resolve_object(stl, mass=1.0, cache_dir=blocker)
     assert obj.mesh_path.is_file() and obj.mesh_path.suffix == ".obj"
-    assert obj.mesh_path.parent == _cache.scratch_dir()
+    assert obj.mesh_path.parent == cache.scratch_dir()
     assert _cache_warnings(caplog)

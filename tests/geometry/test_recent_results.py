@@ -2,7 +2,7 @@
 
 import pytest
 
-from sipcc_drake.geometry._recent import RecentResults
+from sipcc_drake.geometry.recent import RecentResults
 
 
 def test_keeps_the_most_recently_used_keys():

@@ -281,7 +281,7 @@ def test_wineglass_cloud_normals_outward(gripper):
 def test_nearest_points_remembered_answers(toy, monkeypatch):
     """Repeated nearest_points queries (served from memory, also past its capacity) give the
     k nearest set of a fresh query, whatever the caller did to an earlier answer."""
-    from sipcc_drake.geometry._recent import RecentResults
+    from sipcc_drake.geometry.recent import RecentResults
 
     distance, _ = toy
     monkeypatch.setattr(distance.grid, "_nearest_memo", RecentResults(3))
