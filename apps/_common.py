@@ -16,7 +16,7 @@ import tempfile
 import threading
 from pathlib import Path
 
-from sipcc_drake._atomic import write_text_atomic
+from sipcc_drake.atomic import write_text_atomic
 from sipcc_drake.errors import InputError
 
 

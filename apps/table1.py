@@ -28,10 +28,10 @@ import time
 from pathlib import Path
 
 from apps._common import StopSignals, check_writable, emit, write_json
-from sipcc_drake._json_file import json_type, read_json_file
 from sipcc_drake.errors import InputError, SipccError
 from sipcc_drake.grasp.case import GraspCase, grasp_sidecar_path, prepare_case
 from sipcc_drake.grasp.restarts import RestartSettings, solve_grasp_with_restarts
+from sipcc_drake.json_file import json_type, read_json_file
 
 REPO = Path(__file__).resolve().parents[1]
 CASES_FILE = Path(__file__).resolve().with_name("table1_cases.json")

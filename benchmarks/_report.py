@@ -25,7 +25,7 @@ import sys
 from dataclasses import dataclass
 from pathlib import Path
 
-from sipcc_drake._atomic import write_text_atomic
+from sipcc_drake.atomic import write_text_atomic
 
 HERE = Path(__file__).resolve().parent
 RESULTS_DIR = HERE / "results"

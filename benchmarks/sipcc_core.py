@@ -29,7 +29,7 @@ sys.path.insert(0, str(ROOT / "tests" / "sipcc"))
 
 from problems import ChebyshevProblem, DiskInBowlProblem, DiskInCradleProblem  # noqa: E402
 
-from sipcc_drake._atomic import write_text_atomic  # noqa: E402
+from sipcc_drake.atomic import write_text_atomic  # noqa: E402
 from sipcc_drake.sipcc import (  # noqa: E402
     DeepestPointOracle,
     ExchangeSettings,

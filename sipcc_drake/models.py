@@ -34,10 +34,10 @@ from pydrake.multibody.tree import (
 )
 from pydrake.systems.framework import Diagram, DiagramBuilder
 
-from sipcc_drake._json_file import json_type, read_json_file
 from sipcc_drake.errors import InputError, MeshError, ModelError
 from sipcc_drake.geometry import cache
 from sipcc_drake.geometry.mesh_io import load_mesh, load_mesh_bounds, load_mesh_digest, trimesh_version
+from sipcc_drake.json_file import json_type, read_json_file
 
 logger = logging.getLogger(__name__)
 

@@ -1,4 +1,4 @@
-"""Results are replaced whole (sipcc_drake._atomic): a failed write keeps the earlier file."""
+"""Results are replaced whole (sipcc_drake.atomic): a failed write keeps the earlier file."""
 
 from __future__ import annotations
 
@@ -11,8 +11,8 @@ import stat
 import pytest
 
 from apps._common import write_json
-from sipcc_drake import _atomic
-from sipcc_drake._atomic import write_text_atomic
+from sipcc_drake import atomic
+from sipcc_drake.atomic import write_text_atomic
 
 
 def _leftovers(folder) -> list[str]:
@@ -50,9 +50,9 @@ def test_full_disk_keeps_the_old_file(tmp_path, monkeypatch, stage):
         raise OSError(errno.ENOSPC, "No space left on device")
 
     if stage == "write":
-        monkeypatch.setattr(_atomic.os, "fdopen", lambda fd, mode: _FailingFile(fd))
+        monkeypatch.setattr(atomic.os, "fdopen", lambda fd, mode: _FailingFile(fd))
     else:
-        monkeypatch.setattr(_atomic.os, stage, full)
+        monkeypatch.setattr(atomic.os, stage, full)
     with pytest.raises(OSError, match="No space left"):
         write_text_atomic(path, "x" * 100_000)
     assert path.read_text() == '{"old": true}'
@@ -87,7 +87,7 @@ def test_interrupt_while_writing_keeps_the_old_file(tmp_path, monkeypatch):
     def interrupt(fd):
         raise KeyboardInterrupt
 
-    monkeypatch.setattr(_atomic.os, "fsync", interrupt)
+    monkeypatch.setattr(atomic.os, "fsync", interrupt)
     with pytest.raises(KeyboardInterrupt):
         write_text_atomic(path, "new")
     assert path.read_text() == "old" and _leftovers(tmp_path) == []

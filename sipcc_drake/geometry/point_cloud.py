@@ -18,10 +18,10 @@ from typing import TYPE_CHECKING
 
 import numpy as np
 
-from sipcc_drake._memory import format_bytes, memory_budget, round_up
 from sipcc_drake.errors import InputError
 from sipcc_drake.geometry import cache
 from sipcc_drake.geometry.mesh_io import check_mesh, load_mesh, load_mesh_digest, mesh_digest
+from sipcc_drake.memory import format_bytes, memory_budget, round_up
 
 if TYPE_CHECKING:
     import trimesh
@@ -175,7 +175,7 @@ def check_sampling_memory(area: float, spacing: float) -> None:
     """InputError when sampling a surface of area m^2 at spacing m would not fit in memory.
 
     The message gives the estimate, the budget and the finest spacing that fits (see
-    sipcc_drake._memory for where the budget comes from and SIPCC_DRAKE_MEMORY_LIMIT).
+    sipcc_drake.memory for where the budget comes from and SIPCC_DRAKE_MEMORY_LIMIT).
     """
     n_target = area / spacing**2
     need = n_target * SAMPLING_BYTES_PER_POINT

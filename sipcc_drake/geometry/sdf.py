@@ -18,10 +18,10 @@ from typing import TYPE_CHECKING
 
 import numpy as np
 
-from sipcc_drake._memory import format_bytes, memory_budget, round_up
 from sipcc_drake.errors import InputError, MeshError
 from sipcc_drake.geometry import cache
 from sipcc_drake.geometry.mesh_io import check_mesh, load_mesh, load_mesh_digest, mesh_digest
+from sipcc_drake.memory import format_bytes, memory_budget, round_up
 
 if TYPE_CHECKING:
     import trimesh
@@ -334,7 +334,7 @@ def _grid_shape(extents: np.ndarray, resolution: float, margin: float) -> tuple[
 def _check_build_memory(extents: np.ndarray, resolution: float, margin: float) -> None:
     """Raise InputError when building a field at resolution would not fit in memory.
 
-    The budget is sipcc_drake._memory's; the message names the estimate and the finest
+    The budget is sipcc_drake.memory's; the message names the estimate and the finest
     resolution that fits.
     """
     n_nodes = int(np.prod(_grid_shape(extents, resolution, margin)))

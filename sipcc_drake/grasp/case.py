@@ -10,14 +10,14 @@ from pathlib import Path
 import numpy as np
 from pydrake.math import RigidTransform, RollPitchYaw
 
-from sipcc_drake._json_file import json_type, read_json_file
 from sipcc_drake.errors import InputError, ModelError
-from sipcc_drake.grasp.settings import DiscretizationSettings, GraspSettings, ContactSettings
+from sipcc_drake.grasp.settings import ContactSettings, DiscretizationSettings, GraspSettings
 from sipcc_drake.grasp.setup import GraspSetup, build_grasp_setup
+from sipcc_drake.grasp.solve import default_grasp_solver_settings
 from sipcc_drake.grasp.starts import PalmSpec, StartSettings, start_configuration
+from sipcc_drake.json_file import json_type, read_json_file
 from sipcc_drake.models import resolve_object, resolve_robot
 from sipcc_drake.sipcc.settings import SipccSettings
-from sipcc_drake.grasp.solve import default_grasp_solver_settings
 
 
 @dataclass(frozen=True)

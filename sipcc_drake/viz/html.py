@@ -14,7 +14,7 @@ from typing import Any
 
 from pydrake.geometry import Meshcat
 
-from sipcc_drake._atomic import write_text_atomic
+from sipcc_drake.atomic import write_text_atomic
 from sipcc_drake.errors import InputError
 from sipcc_drake.viz.frames import GraspFrame
 from sipcc_drake.viz.meshcat_view import GraspViewer

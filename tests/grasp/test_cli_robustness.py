@@ -221,7 +221,7 @@ def test_write_failing_after_the_solve_is_one_line(cli, tmp_path, monkeypatch):
     the path and the reason; an earlier result at that path is untouched."""
     out_json = tmp_path / "r.json"
     out_json.write_text('{"earlier": true}')
-    import sipcc_drake._atomic as atomic
+    import sipcc_drake.atomic as atomic
 
     def full(fd):
         raise OSError(errno.ENOSPC, "No space left on device")
@@ -298,10 +298,10 @@ def test_cache_that_is_a_file_costs_one_warning(tmp_path):
 @pytest.fixture
 def plenty_of_memory(monkeypatch):
     """The machine's own memory out of the way: the budget is SIPCC_DRAKE_MEMORY_LIMIT."""
-    from sipcc_drake import _memory
+    from sipcc_drake import memory
 
-    monkeypatch.setattr(_memory, "_meminfo_available", lambda: 1 << 50)
-    monkeypatch.setattr(_memory, "_cgroup_room", lambda: None)
+    monkeypatch.setattr(memory, "_meminfo_available", lambda: 1 << 50)
+    monkeypatch.setattr(memory, "_cgroup_room", lambda: None)
 
 
 def test_cloud_too_fine_for_memory_is_refused(cli, monkeypatch, plenty_of_memory):
