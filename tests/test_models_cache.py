@@ -8,7 +8,7 @@ import trimesh
 from pydrake.math import RigidTransform
 
 from sipcc_drake.geometry import mesh_io
-from sipcc_drake.models import ObjectModel, _central_inertia, build_scene, resolve_object, resolve_robot
+from sipcc_drake.models import ObjectModel, build_scene, central_inertia, resolve_object, resolve_robot
 
 
 def _inertia_of(scene) -> np.ndarray:
@@ -41,7 +41,7 @@ def test_cached_inertia_is_the_computed_one(tmp_path):
     warm = _inertia_of(build_scene(robot, obj, RigidTransform(), cache_dir=cache))
     assert np.array_equal(cold, warm)
     mesh = trimesh.load(str(obj.mesh_path), force="mesh", process=True)
-    _assert_same_inertia(_central_inertia(obj, cache), _direct_inertia(mesh, obj.mass, obj.com_O))
+    _assert_same_inertia(central_inertia(obj, cache), _direct_inertia(mesh, obj.mass, obj.com_O))
 
 
 def test_inertia_entry_follows_mesh_mass_and_com(tmp_path):
@@ -50,15 +50,15 @@ def test_inertia_entry_follows_mesh_mass_and_com(tmp_path):
     path = tmp_path / "box.obj"
     trimesh.creation.box(extents=[0.1, 0.2, 0.3]).export(path)
     base = ObjectModel(name="box", mesh_path=path, description_path=None, mass=1.0, com_O=np.zeros(3))
-    first = _central_inertia(base, cache)
+    first = central_inertia(base, cache)
     heavier = ObjectModel(name="box", mesh_path=path, description_path=None, mass=2.0, com_O=np.zeros(3))
-    assert np.allclose(_central_inertia(heavier, cache), 2.0 * first)
+    assert np.allclose(central_inertia(heavier, cache), 2.0 * first)
     shifted = ObjectModel(name="box", mesh_path=path, description_path=None, mass=1.0, com_O=[0.0, 0.0, 0.1])
-    assert _central_inertia(shifted, cache)[0, 0] == pytest.approx(first[0, 0] + 0.01)
+    assert central_inertia(shifted, cache)[0, 0] == pytest.approx(first[0, 0] + 0.01)
     trimesh.creation.box(extents=[0.2, 0.2, 0.3]).export(path)  # the file changes
     wider = mesh_io.load_mesh(path, cache_dir=cache)
-    _assert_same_inertia(_central_inertia(base, cache), _direct_inertia(wider, 1.0, np.zeros(3)))
-    assert not np.allclose(_central_inertia(base, cache), first)
+    _assert_same_inertia(central_inertia(base, cache), _direct_inertia(wider, 1.0, np.zeros(3)))
+    assert not np.allclose(central_inertia(base, cache), first)
 
 
 def test_edited_object_mesh_reaches_the_scene(tmp_path):
