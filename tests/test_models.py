@@ -361,3 +361,16 @@ def test_paths_are_absolute():
     """Resolved model paths are absolute, so they work from any working directory."""
     assert resolve_robot("gripper").description_path.is_absolute()
     assert Path(resolve_object("bowl").mesh_path).is_absolute()
+
+
+def test_contact_links_are_the_plant_links_of_the_robot(gripper_scene):
+    """The scene's contact links are collision_mesh_links of the robot's bodies, in that order."""
+    from sipcc_drake.geometry.plant_links import collision_mesh_links
+
+    plant = gripper_scene.plant
+    bodies = [plant.get_body(index) for index in plant.GetBodyIndices(gripper_scene.robot_instance)]
+    found = collision_mesh_links(plant, gripper_scene.scene_graph, bodies)
+    assert [(link.body.index(), link.mesh_path) for link in found] == [
+        (link.body.index(), link.mesh_path) for link in gripper_scene.contact_links
+    ]
+    assert all(link.X_BG.IsExactlyIdentity() for link in found)

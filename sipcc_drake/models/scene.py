@@ -14,7 +14,7 @@ from pathlib import Path
 from typing import NamedTuple
 
 import numpy as np
-from pydrake.geometry import Convex, Mesh, SceneGraph
+from pydrake.geometry import Mesh, SceneGraph
 from pydrake.math import RigidTransform, RollPitchYaw, RotationMatrix
 from pydrake.multibody.parsing import Parser
 from pydrake.multibody.plant import AddMultibodyPlantSceneGraph, CoulombFriction, MultibodyPlant
@@ -27,6 +27,7 @@ from pydrake.multibody.tree import (
 from pydrake.systems.framework import Diagram, DiagramBuilder
 
 from sipcc_drake.errors import ModelError
+from sipcc_drake.geometry.plant_links import collision_mesh_links
 from sipcc_drake.models.objects import ObjectModel, spatial_inertia
 from sipcc_drake.models.robots import RobotModel
 
@@ -122,6 +123,9 @@ def build_scene(robot: RobotModel, obj: ObjectModel, X_WO: RigidTransform | None
     The object's mesh is always visual geometry and is collision geometry only when
     register_object_collision (so robot self-collision queries do not see it by default).
     Gravity is -9.8 m/s^2 along world z. The plant is finalized and the diagram built.
+    contact_links: the robot's mesh (or convex) collision geometries in body index order, read
+    off the plant by geometry.plant_links.collision_mesh_links (ModelError for an in-memory
+    mesh; a mesh's scale is not carried, so a scaled collision mesh's SDF is built unscaled).
     cache_dir: where the object's parsed mesh and inertia are cached (default as for
     cache.default_cache_dir()).
     """
@@ -167,15 +171,9 @@ def build_scene(robot: RobotModel, obj: ObjectModel, X_WO: RigidTransform | None
     plant.mutable_gravity_field().set_gravity_vector(np.array(GRAVITY_W))
     plant.Finalize()
     diagram = builder.Build()
-    inspector = scene_graph.model_inspector()
-    contact_links = []
-    for index in plant.GetBodyIndices(robot_instance):
-        body = plant.get_body(index)
-        for geometry_id in plant.GetCollisionGeometriesForBody(body):
-            shape = inspector.GetShape(geometry_id)
-            if isinstance(shape, (Mesh, Convex)) and shape.source().is_path():
-                contact_links.append(ContactLink(body, Path(shape.source().path()),
-                                                 inspector.GetPoseInFrame(geometry_id)))
+    robot_bodies = [plant.get_body(index) for index in plant.GetBodyIndices(robot_instance)]
+    contact_links = [ContactLink(link.body, link.mesh_path, link.X_BG)
+                     for link in collision_mesh_links(plant, scene_graph, robot_bodies)]
     return Scene(diagram=diagram, plant=plant, scene_graph=scene_graph, robot_instance=robot_instance,
                  object_instance=object_instance, robot=robot, object=obj, X_WO=X_WO,
                  contact_links=contact_links, base_body=base, object_body=object_body)
