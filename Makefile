@@ -8,7 +8,7 @@ STAMP := $(VENV)/.installed
 #   make bench ARGS=--gate   (every benchmark gets ARGS: use the flags they share, --gate, --write-baseline)
 ARGS ?=
 
-.PHONY: test demo table1 bench models chromium
+.PHONY: test lint demo table1 bench models chromium
 
 $(PY):
 	python3 -m venv $(VENV)
@@ -28,9 +28,14 @@ BLAS_KERNEL_TESTS := tests/test_blas_kernel.py tests/geometry tests/sipcc tests/
 	tests/grasp/test_oracle_choices.py tests/grasp/test_grasp_friction.py tests/grasp/test_grasp_success.py \
 	tests/test_grasp_checker.py
 
+# ruff first (config in pyproject.toml): a lint failure stops the run before the suite starts.
 test: $(STAMP) chromium
+	$(PY) -m ruff check .
 	$(PY) -m pytest -q tests
 	OPENBLAS_CORETYPE=Prescott $(PY) -m pytest -q $(BLAS_KERNEL_TESTS)
+
+lint: $(STAMP)
+	$(PY) -m ruff check .
 
 # Debian's chromium for the browser test (tests/viz/test_browser.py), installed when missing (needs root).
 chromium:

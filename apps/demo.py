@@ -13,6 +13,7 @@ from apps import sipcc_grasp
 
 
 def main(argv: list[str] | None = None) -> int:
+    """Run sipcc-grasp on the demo case; its exit status."""
     parser = argparse.ArgumentParser(description=__doc__)
     parser.add_argument("--out", default="results/demo", help="path stem of the .json and .html written")
     args = parser.parse_args(argv)

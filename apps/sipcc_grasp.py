@@ -13,7 +13,6 @@ import logging
 import sys
 from pathlib import Path
 
-
 from apps._common import (
     StopSignals,
     check_writable,
@@ -22,9 +21,9 @@ from apps._common import (
     print_summary,
     write_json,
 )
-from sipcc_drake.grasp.case import GraspCase, prepare_case
 from sipcc_drake.errors import InputError, SipccError
 from sipcc_drake.grasp import DiscretizationSettings
+from sipcc_drake.grasp.case import GraspCase, prepare_case
 from sipcc_drake.grasp.oracles import ORACLES
 from sipcc_drake.grasp.restarts import RestartSettings, solve_grasp_with_restarts
 from sipcc_drake.grasp.solve import default_grasp_solver_settings
@@ -54,27 +53,37 @@ def error_text(e: SipccError) -> str:
 
 
 def build_parser() -> argparse.ArgumentParser:
+    """The command line, its defaults read from the settings dataclasses."""
     disc = DiscretizationSettings()
     solver = default_grasp_solver_settings()
     parser = argparse.ArgumentParser(prog="sipcc-grasp", description=__doc__,
                                      formatter_class=argparse.RawDescriptionHelpFormatter)
-    parser.add_argument("--robot", default="gripper", help="built-in name (gripper, humanoid) or a URDF/SDFormat path")
+    parser.add_argument("--robot", default="gripper",
+                        help="built-in name (gripper, humanoid) or a URDF/SDFormat path")
     parser.add_argument("--object", default="sphere", dest="object_name",
-                        help="built-in name (sphere, wineglass, bowl, big_sphere), a model file (.sdf/.urdf) or a bare mesh (.obj/.stl/.ply)")
+                        help="built-in name (sphere, wineglass, bowl, big_sphere), a model file (.sdf/.urdf) "
+                             "or a bare mesh (.obj/.stl/.ply)")
     parser.add_argument("--mass", type=float, help="object mass, kg (required for a bare mesh)")
-    parser.add_argument("--com", type=float, nargs=3, metavar=("X", "Y", "Z"), help="object centre of mass in its frame, m")
-    parser.add_argument("--friction", type=float, help="Coulomb friction coefficient (default: the object's, 0.7)")
+    parser.add_argument("--com", type=float, nargs=3, metavar=("X", "Y", "Z"),
+                        help="object centre of mass in its frame, m")
+    parser.add_argument("--friction", type=float,
+                        help="Coulomb friction coefficient (default: the object's, 0.7)")
     parser.add_argument("--object-pose", type=float, nargs=6, metavar=("X", "Y", "Z", "ROLL", "PITCH", "YAW"),
-                        help="pose of the object frame in world, m and rad (default: the case's, else identity)")
+                        help="pose of the object frame in world, m and rad "
+                             "(default: the case's, else identity)")
     parser.add_argument("--start", default="close",
-                        help="close | far | comma-separated q values | a JSON file ({'q': {name: value}} or a list)")
+                        help="close | far | comma-separated q values | "
+                             "a JSON file ({'q': {name: value}} or a list)")
     parser.add_argument("--oracle", default="LSO", type=str.upper, choices=sorted(ORACLES))
     parser.add_argument("--solver", default=solver.mpcc.solver, choices=["snopt", "ipopt"])
     parser.add_argument("--cloud-res", type=float, default=None,
-                        help=f"object cloud spacing, m (default {disc.cloud_spacing}; the robot's own default if it has one)")
+                        help=f"object cloud spacing, m (default {disc.cloud_spacing}; "
+                             "the robot's own default if it has one)")
     parser.add_argument("--sdf-res", type=float, default=None,
-                        help=f"link SDF voxel size, m (default {disc.sdf_resolution}; the robot's own default if it has one)")
-    parser.add_argument("--max-iters", type=int, default=solver.termination.max_outer_iterations, help="outer iterations at most")
+                        help=f"link SDF voxel size, m (default {disc.sdf_resolution}; "
+                             "the robot's own default if it has one)")
+    parser.add_argument("--max-iters", type=int, default=solver.termination.max_outer_iterations,
+                        help="outer iterations at most")
     parser.add_argument("--time-limit", type=float, default=None, help="wall-clock limit of the solve, s")
     parser.add_argument("--seed", type=nonnegative_int, default=0,
                         help="seed of the point-cloud sampling and the restarts (an integer >= 0)")
@@ -85,13 +94,15 @@ def build_parser() -> argparse.ArgumentParser:
                         choices=[*sorted(ORACLES), "SAME"],
                         help="oracle of the attempts after a stall (default %(default)s; SAME: --oracle's)")
     parser.add_argument("--no-guards", action="store_true",
-                        help="no guard points in the MPCC, as in the paper (default: guards for thin-walled objects)")
+                        help="no guard points in the MPCC, as in the paper "
+                             "(default: guards for thin-walled objects)")
     parser.add_argument("--json", type=Path, help="write the JSON result here")
     parser.add_argument("--meshcat", action="store_true",
                         help="show the optimization live in Drake's Meshcat (prints its localhost URL)")
     parser.add_argument("--html", type=Path,
                         help="write a standalone HTML of the result (scrubbable iterations, final forces)")
-    parser.add_argument("-v", "--verbose", action="count", default=0, help="-v: a line per iteration; -vv: debug")
+    parser.add_argument("-v", "--verbose", action="count", default=0,
+                        help="-v: a line per iteration; -vv: debug")
     return parser
 
 
@@ -128,7 +139,8 @@ def _run(args: argparse.Namespace, stop: StopSignals) -> int:
         )
         inputs = prepare_case(case)
         settings = inputs.solver_settings(
-            solver=args.solver, max_iters=args.max_iters, time_limit=args.time_limit, guards=not args.no_guards
+            solver=args.solver, max_iters=args.max_iters, time_limit=args.time_limit,
+            guards=not args.no_guards,
         )
         callback, viewer = None, None
         if args.meshcat or args.html:

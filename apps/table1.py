@@ -309,7 +309,8 @@ def build_parser() -> argparse.ArgumentParser:
     parser.add_argument("--max-iters", type=int, default=None, help="per-case outer iterations at most")
     parser.add_argument("--restarts", type=int, default=RestartSettings().max_restarts,
                         help="fresh attempts after a stall, as sipcc-grasp (default %(default)s; 0: one run)")
-    parser.add_argument("--no-guards", action="store_true", help="no guard points, as in the paper (sipcc-grasp --no-guards)")
+    parser.add_argument("--no-guards", action="store_true",
+                        help="no guard points, as in the paper (sipcc-grasp --no-guards)")
     parser.add_argument("--no-check", action="store_true", help="skip the independent checker (then exit 1)")
     parser.add_argument("--list", action="store_true", help="list the selected cases and exit")
     parser.add_argument("-v", "--verbose", action="count", default=0, help="-v: solver progress; -vv: debug")

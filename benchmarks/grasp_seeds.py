@@ -19,7 +19,10 @@ ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT))
 
 from sipcc_drake.grasp.restarts import RestartSettings  # noqa: E402
-CASES = [("wineglass", "close"), ("wineglass", "far"), ("bowl", "close"), ("bowl", "far"), ("sphere", "close")]
+
+CASES = [
+    ("wineglass", "close"), ("wineglass", "far"), ("bowl", "close"), ("bowl", "far"), ("sphere", "close"),
+]
 
 _ONE_RUN = """
 import json, sys, time
@@ -31,7 +34,8 @@ t = time.perf_counter()
 r = solve_grasp_with_restarts(case.setup, case.q_start, settings=case.solver_settings(),
                               restart=RestartSettings(max_restarts=restarts, seed=seed))
 m = r.metrics
-print(json.dumps({"status": r.status, "iterations": r.total_iterations, "attempts": max(1, len(r.attempts)), "time_s": time.perf_counter() - t,
+print(json.dumps({"status": r.status, "iterations": r.total_iterations, "attempts": max(1, len(r.attempts)),
+                  "time_s": time.perf_counter() - t,
                   "penetration_m": m.penetration_m, "complementarity_gap": m.complementarity_gap,
                   "balance_residual": m.balance_residual}))
 """
@@ -57,12 +61,12 @@ def main() -> int:
     t0 = time.perf_counter()
     with ThreadPoolExecutor(max_workers=args.jobs) as pool:
         runs = list(pool.map(lambda job: _run(*job), jobs))
-    print(f"{'object':10s} {'start':6s} {'seed':>4s}  {'status':15s} {'iters':>5s} {'tries':>5s} {'time s':>7s}  "
-          f"{'pen m':>8s} {'gap':>8s} {'bal':>8s}")
+    print(f"{'object':10s} {'start':6s} {'seed':>4s}  {'status':15s} {'iters':>5s} {'tries':>5s} "
+          f"{'time s':>7s}  {'pen m':>8s} {'gap':>8s} {'bal':>8s}")
     for r in runs:
-        print(f"{r['object']:10s} {r['start']:6s} {r['seed']:4d}  {r['status']:15s} {r['iterations']:5d} {r['attempts']:5d} "
-              f"{r['time_s']:7.2f}  {r['penetration_m']:8.1e} {r['complementarity_gap']:8.1e} "
-              f"{r['balance_residual']:8.1e}")
+        print(f"{r['object']:10s} {r['start']:6s} {r['seed']:4d}  {r['status']:15s} {r['iterations']:5d} "
+              f"{r['attempts']:5d} {r['time_s']:7.2f}  {r['penetration_m']:8.1e} "
+              f"{r['complementarity_gap']:8.1e} {r['balance_residual']:8.1e}")
     converged = [r for r in runs if r["status"] == "converged"]
     metrics = [
         Metric("converged_runs", float(len(converged)), "runs", "higher", f"of {len(runs)}"),

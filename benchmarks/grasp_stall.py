@@ -75,7 +75,8 @@ def main() -> int:
         result = solve_grasp(case.setup, case.q_start, settings=case.solver_settings())
     finally:
         solver_module._line_search = original
-    print(f"{args.object} {args.start} seed {args.seed}: {result.status} after {result.sipcc.iterations} iterations")
+    print(f"{args.object} {args.start} seed {args.seed}: {result.status} "
+          f"after {result.sipcc.iterations} iterations")
     print(f"{'k':>3s} {'alpha':>6s} {'|dx|':>6s} {'phi0':>8s} {'phi(1)':>8s} {'grew most':>9s} "
           f"{'depth mm':>8s} {'from idx mm':>11s} {'bal(1) cleaned':>14s}")
     grew = Counter()

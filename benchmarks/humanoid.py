@@ -60,7 +60,8 @@ def one_run(row: dict, cloud_res: float | None, sdf_res: float | None) -> tuple[
     inputs = prepare_case(_case(row, cloud_res, sdf_res))
     t1 = time.perf_counter()
     cpu0 = time.process_time()
-    result = solve_grasp(inputs.setup, inputs.q_start, oracle=row["oracle"], settings=inputs.solver_settings())
+    result = solve_grasp(inputs.setup, inputs.q_start, oracle=row["oracle"],
+                         settings=inputs.solver_settings())
     cpu = time.process_time() - cpu0
     t2 = time.perf_counter()
     data = result.to_json()
@@ -118,7 +119,8 @@ def main() -> int:
             "phases_median_s": phases,
             "converged_fraction": float(np.mean([r["converged"] for r in runs])),
             "checker_passed": bool(report.passed),
-            "checker": {"penetration_m": report.penetration_m, "complementarity_gap": report.complementarity_gap,
+            "checker": {"penetration_m": report.penetration_m,
+                        "complementarity_gap": report.complementarity_gap,
                         "balance_residual": report.balance_residual,
                         "max_self_penetration_m": report.max_self_penetration_m,
                         "self_pairs_checked": len(report.self_penetration_m),
@@ -130,13 +132,15 @@ def main() -> int:
         note = f"{args.repeats} warm runs, {runs[0]['n_cloud_points']} cloud points"
         metrics += [
             Metric(f"{name}_solve_s", entry["solve_median_s"], "s", "lower", f"median solve, {note}"),
-            Metric(f"{name}_solve_cpu_s", entry["solve_cpu_median_s"], "s", "lower", "median CPU time of the solve"),
+            Metric(f"{name}_solve_cpu_s", entry["solve_cpu_median_s"], "s", "lower",
+                   "median CPU time of the solve"),
             *(Metric(f"{name}_{p}_s", v, "s", None, "median phase time") for p, v in phases.items()),
             Metric(f"{name}_iterations", float(np.median([r["iterations"] for r in runs])), "", None),
             Metric(f"{name}_converged", entry["converged_fraction"], "fraction", "higher"),
             Metric(f"{name}_checker_passed", float(report.passed), "bool", "higher", "last run"),
         ]
-        print(f"{name}: solve median {entry['solve_median_s']:.2f} s (min {solve.min():.2f}, max {solve.max():.2f}; "
+        print(f"{name}: solve median {entry['solve_median_s']:.2f} s "
+              f"(min {solve.min():.2f}, max {solve.max():.2f}; "
               f"CPU {entry['solve_cpu_median_s']:.2f} s), converged {entry['converged_fraction']:.0%}, "
               f"checker {'passed' if report.passed else 'FAILED'}", flush=True)
     metrics.append(Metric("peak_rss_mb", peak_rss_mb(), "MB", "lower"))
@@ -150,8 +154,9 @@ def main() -> int:
             e["case"], f"{sum(r['converged'] for r in e['runs'])}/{len(e['runs'])}",
             f"{np.median([r['iterations'] for r in e['runs']]):g}", f"{e['solve_median_s']:.2f}",
             f"{e['solve_cpu_median_s']:.2f}", *(f"{e['phases_median_s'][p]:.2f}" for p in PHASES),
-            f"{last['complementarity_gap']:.1e}", f"{last['balance_residual']:.1e}", f"{last['penetration_m']:.1e}",
-            str(last["n_contacts"]), f"{last['avg_index_points']:.1f}", f"{last['avg_active_index_points']:.1f}",
+            f"{last['complementarity_gap']:.1e}", f"{last['balance_residual']:.1e}",
+            f"{last['penetration_m']:.1e}", str(last["n_contacts"]), f"{last['avg_index_points']:.1f}",
+            f"{last['avg_active_index_points']:.1f}",
             "pass" if e["checker_passed"] else "FAIL", "yes" if e["target_met"] else "NO",
         ))
     widths = [max(len(x[i]) for x in [header, *lines]) for i in range(len(header))]

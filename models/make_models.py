@@ -90,7 +90,8 @@ def rounded_box(lo: np.ndarray, hi: np.ndarray, edge_radius: float, subdivisions
 
 
 def phalanx(length: float, base_radius: float, tip_radius: float, base_width: float, tip_width: float,
-            n_ring: int, subdivisions: int, pad: tuple[float, float, float, float] | None = None) -> trimesh.Trimesh:
+            n_ring: int, subdivisions: int,
+            pad: tuple[float, float, float, float] | None = None) -> trimesh.Trimesh:
     """Capsule-ended phalanx along +z in its link frame (origin on the joint axis, axis = y).
 
     Profile in the x-z plane: a circle of base_radius around the joint axis (z = 0) and one of
@@ -101,7 +102,8 @@ def phalanx(length: float, base_radius: float, tip_radius: float, base_width: fl
     e = EDGE_RADIUS
     centers = []
     angles = np.linspace(0.0, 2.0 * np.pi, n_ring, endpoint=False)
-    for z_center, radius, width in ((0.0, base_radius, base_width), (length - tip_radius, tip_radius, tip_width)):
+    ends = ((0.0, base_radius, base_width), (length - tip_radius, tip_radius, tip_width))
+    for z_center, radius, width in ends:
         for y in (-(width / 2 - e), width / 2 - e):
             for a in angles:
                 centers.append([(radius - e) * np.cos(a), y, z_center + (radius - e) * np.sin(a)])
@@ -176,7 +178,8 @@ def _fmt(v) -> str:
 
 def _inertial_xml(com, inertia, mass) -> str:
     i = inertia
-    return (f'    <inertial>\n      <origin xyz="{_fmt(com)}" rpy="0 0 0"/>\n      <mass value="{mass:.6g}"/>\n'
+    return (f'    <inertial>\n      <origin xyz="{_fmt(com)}" rpy="0 0 0"/>\n'
+            f'      <mass value="{mass:.6g}"/>\n'
             f'      <inertia ixx="{i[0, 0]:.6g}" ixy="{i[0, 1]:.6g}" ixz="{i[0, 2]:.6g}" iyy="{i[1, 1]:.6g}" '
             f'iyz="{i[1, 2]:.6g}" izz="{i[2, 2]:.6g}"/>\n    </inertial>\n')
 
@@ -203,7 +206,8 @@ def write_gripper() -> None:
                 f'</geometry>\n    </collision>\n  </link>\n')
 
     def joint(name, kind, parent, child, xyz, rpy=(0, 0, 0), axis=None, limits=None, mimic=None) -> str:
-        s = f'  <joint name="{name}" type="{kind}">\n    <parent link="{parent}"/>\n    <child link="{child}"/>\n'
+        s = (f'  <joint name="{name}" type="{kind}">\n    <parent link="{parent}"/>\n'
+             f'    <child link="{child}"/>\n')
         s += f'    <origin xyz="{_fmt(xyz)}" rpy="{_fmt(rpy)}"/>\n'
         if axis is not None:
             s += f'    <axis xyz="{_fmt(axis)}"/>\n'
@@ -240,7 +244,8 @@ def write_gripper() -> None:
                       (0, 0, PROXIMAL_LENGTH), axis=(0, 1, 0), limits=LIMITS_DEG["medial"])
         body += joint(f"{f}_distal_joint", "revolute", f"{f}_medial", f"{f}_distal",
                       (0, 0, MEDIAL_LENGTH), axis=(0, 1, 0), limits=LIMITS_DEG["distal"])
-    members = "".join(f'    <drake:member link="{n}"/>\n' for n in ("palm", "a_knuckle", "b_knuckle", "c_knuckle"))
+    members = "".join(f'    <drake:member link="{n}"/>\n'
+                      for n in ("palm", "a_knuckle", "b_knuckle", "c_knuckle"))
     body += ('  <!-- The palm and the three knuckles never touch each other in use. -->\n'
              '  <drake:collision_filter_group name="palm_and_knuckles">\n' + members +
              '    <drake:ignored_collision_filter_group name="palm_and_knuckles"/>\n'
@@ -293,8 +298,12 @@ def revolve(profile: np.ndarray, n_theta: int) -> trimesh.Trimesh:
     rings = profile[1:-1]
     theta = np.linspace(0.0, 2.0 * np.pi, n_theta, endpoint=False)
     c, s = np.cos(theta), np.sin(theta)
-    ring_vertices = np.stack([rings[:, :1] * c, rings[:, :1] * s, np.repeat(rings[:, 1:2], n_theta, 1)], axis=2)
-    vertices = np.vstack([[0.0, 0.0, profile[0, 1]], ring_vertices.reshape(-1, 3), [0.0, 0.0, profile[-1, 1]]])
+    ring_vertices = np.stack(
+        [rings[:, :1] * c, rings[:, :1] * s, np.repeat(rings[:, 1:2], n_theta, 1)], axis=2
+    )
+    vertices = np.vstack(
+        [[0.0, 0.0, profile[0, 1]], ring_vertices.reshape(-1, 3), [0.0, 0.0, profile[-1, 1]]]
+    )
     m = len(rings)
     last = len(vertices) - 1
 
@@ -333,9 +342,11 @@ def wineglass_profile() -> np.ndarray:
     z_join = np.interp(r_stem, cup_outer[: stem_top + 1, 0], cup_outer[: stem_top + 1, 1])
     foot_edge = [[r_foot - t_foot / 2 + t_foot / 2 * math.sin(a), t_foot / 2 - t_foot / 2 * math.cos(a)]
                  for a in np.linspace(0.0, np.pi, 7)]
-    profile = ([[0.0, 0.0]] + resample(np.array([[0.0, 0.0], [r_foot - t_foot / 2, 0.0]]), 0.006)[1:-1].tolist()
+    profile = ([[0.0, 0.0]]
+               + resample(np.array([[0.0, 0.0], [r_foot - t_foot / 2, 0.0]]), 0.006)[1:-1].tolist()
                + foot_edge
-               + resample(np.array([[r_foot - t_foot / 2, t_foot], [r_stem + 0.004, 0.010]]), 0.006)[1:].tolist()
+               + resample(np.array([[r_foot - t_foot / 2, t_foot], [r_stem + 0.004, 0.010]]),
+                          0.006)[1:].tolist()
                + [[r_stem + 0.0015, 0.0125], [r_stem, z_stem0]]
                + resample(np.array([[r_stem, z_stem0], [r_stem, z_join]]), 0.008)[1:-1].tolist()
                + [[r_stem, z_join]]
@@ -386,7 +397,8 @@ def write_object(name: str, mesh: trimesh.Trimesh, mass: float, note: str) -> No
            f'      </inertial>\n'
            f'      <visual name="visual">\n        <geometry><mesh><uri>{name}.obj</uri></mesh></geometry>\n'
            f'      </visual>\n'
-           f'      <collision name="collision">\n        <geometry><mesh><uri>{name}.obj</uri></mesh></geometry>\n'
+           f'      <collision name="collision">\n'
+           f'        <geometry><mesh><uri>{name}.obj</uri></mesh></geometry>\n'
            f'        <surface><friction><ode><mu>0.7</mu><mu2>0.7</mu2></ode></friction></surface>\n'
            f'      </collision>\n    </link>\n  </model>\n</sdf>\n')
     (OBJECTS_DIR / f"{name}.sdf").write_text(sdf)

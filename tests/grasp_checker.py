@@ -95,7 +95,8 @@ class CheckReport:
 
     @property
     def failure_categories(self) -> set[str]:
-        """Categories of the failures: balance, friction, distance, complementarity, penetration, self_collision, metrics, input."""
+        """Categories of the failures: balance, friction, distance, complementarity, penetration,
+        self_collision, metrics, input."""
         return {failure.split(":", 1)[0] for failure in self.failures}
 
     def summary(self) -> str:
@@ -104,7 +105,8 @@ class CheckReport:
             f"result: {self.path or '<dict>'}  status: {self.status}",
             f"contacts: {self.n_contacts} ({self.n_force_contacts} carrying force)",
             f"balance residual (L1): {self.balance_residual:.3e}  "
-            f"(|sum F| {np.linalg.norm(self.net_force_W):.3e} N, |sum T| {np.linalg.norm(self.net_torque_W):.3e} N*m)",
+            f"(|sum F| {np.linalg.norm(self.net_force_W):.3e} N, "
+            f"|sum T| {np.linalg.norm(self.net_torque_W):.3e} N*m)",
             f"min friction-cone margin: {self.min_cone_margin:.3e} N",
             f"max |contact distance to link|: {self.max_contact_distance * 1e3:.3f} mm",
             f"complementarity gap: {self.complementarity_gap:.3e} N*m "
@@ -115,7 +117,8 @@ class CheckReport:
         if deep:
             lines.append("  per link [mm]: " + ", ".join(f"{k} {v * 1e3:.3f}" for k, v in deep.items()))
         lines.append(
-            f"max self-penetration: {self.max_self_penetration_m * 1e3:.3f} mm over {len(self.self_penetration_m)} pairs"
+            f"max self-penetration: {self.max_self_penetration_m * 1e3:.3f} mm "
+            f"over {len(self.self_penetration_m)} pairs"
         )
         lines.append(
             f"exact signed-distance queries: {self.n_signed_distance_queries} "
@@ -161,7 +164,8 @@ def _to_world(X_WF: np.ndarray, p_F: np.ndarray) -> np.ndarray:
 
 
 def sample_surface_lattice(vertices: np.ndarray, faces: np.ndarray, spacing: float) -> np.ndarray:
-    """Deterministic surface samples: each triangle's barycentric lattice with edges <= spacing, plus vertices.
+    """Deterministic surface samples: each triangle's barycentric lattice with edges <= spacing,
+    plus vertices.
 
     vertices: (V, 3) m; faces: (F, 3) int. Returns (N, 3) m; every surface point is within about
     spacing / sqrt(3) of a sample (points on shared edges appear more than once).
@@ -202,7 +206,8 @@ class _PosedMesh:
             self._hull = None
 
     def candidates_inside(self, p_W: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-        """Indices of the points (N, 3) in W that may lie inside the mesh, and those points in the mesh frame."""
+        """Indices of the points (N, 3) in W that may lie inside the mesh, and those points in the
+        mesh frame."""
         lo, hi = self.aabb_W[0] - self._eps, self.aabb_W[1] + self._eps
         idx = np.flatnonzero(np.all((p_W >= lo) & (p_W <= hi), axis=1))
         if idx.size == 0:
@@ -290,7 +295,8 @@ def check_grasp_result(
     link_parts: dict[str, list[_PosedMesh]] = {}
     for k, entry in enumerate(result.get("links", [])):
         name = str(entry["name"])
-        posed = _PosedMesh(name, _load_mesh(entry["mesh"], base_dir, meshes), _pose(entry["X_WL"], f"links[{k}] ({name}).X_WL"))
+        posed = _PosedMesh(name, _load_mesh(entry["mesh"], base_dir, meshes),
+                           _pose(entry["X_WL"], f"links[{k}] ({name}).X_WL"))
         link_parts.setdefault(name, []).append(posed)
 
     contacts_in = result.get("contacts", [])
@@ -301,7 +307,9 @@ def check_grasp_result(
         failures.append("input: a contact's point_W, normal_W or force_W is not finite")
     norms = np.linalg.norm(normals, axis=1)
     for i in np.flatnonzero(np.abs(norms - 1.0) > 1e-3):
-        failures.append(f"input: contact {i} (link {contacts_in[i]['link']}): |normal_W| = {norms[i]:.4f}, expected 1")
+        failures.append(
+            f"input: contact {i} (link {contacts_in[i]['link']}): |normal_W| = {norms[i]:.4f}, expected 1"
+        )
     unit_normals = normals / np.where(norms > 0, norms, 1.0)[:, None]
 
     # ---- (a) balance
@@ -311,7 +319,8 @@ def check_grasp_result(
     balance_l2 = float(np.linalg.norm(np.concatenate([net_force, net_torque])))
     if not balance < balance_limit:
         failures.append(
-            f"balance: L1 residual {balance:.3e} >= {balance_limit:g} (|sum F + m g| = {np.linalg.norm(net_force):.3e} N, "
+            f"balance: L1 residual {balance:.3e} >= {balance_limit:g} "
+            f"(|sum F + m g| = {np.linalg.norm(net_force):.3e} N, "
             f"|sum (p - com) x F| = {np.linalg.norm(net_torque):.3e} N*m)"
         )
     weight = mass * float(np.linalg.norm(gravity_W))
@@ -319,11 +328,13 @@ def check_grasp_result(
     force_limit, torque_limit = relative_force_limit * weight, relative_torque_limit * weight * size
     if not np.linalg.norm(net_force) <= force_limit:
         failures.append(
-            f"balance: force residual {np.linalg.norm(net_force):.3e} N > {relative_force_limit:g} * m g = {force_limit:.3e} N"
+            f"balance: force residual {np.linalg.norm(net_force):.3e} N > {relative_force_limit:g} * m g "
+            f"= {force_limit:.3e} N"
         )
     if not np.linalg.norm(net_torque) <= torque_limit:
         failures.append(
-            f"balance: torque residual {np.linalg.norm(net_torque):.3e} N*m > {relative_torque_limit:g} * m g L = "
+            f"balance: torque residual {np.linalg.norm(net_torque):.3e} N*m > "
+            f"{relative_torque_limit:g} * m g L = "
             f"{torque_limit:.3e} N*m (L = {size:.3f} m)"
         )
 
@@ -339,24 +350,32 @@ def check_grasp_result(
         if fn < -cone_tolerance:
             failures.append(f"friction: {label}: normal force {fn:.4g} N < 0 (the robot pulls on the object)")
         elif ft > mu * fn + cone_tolerance:
-            failures.append(f"friction: {label}: tangential force {ft:.4g} N > mu * normal force = {mu * fn:.4g} N")
+            failures.append(
+                f"friction: {label}: tangential force {ft:.4g} N > mu * normal force = {mu * fn:.4g} N"
+            )
         if "normal_force" in c and abs(float(c["normal_force"]) - fn) > 1e-6 + 1e-4 * abs(fn):
-            failures.append(f"metrics: {label}: reported normal_force {float(c['normal_force']):.6g} N != -force . normal = {fn:.6g} N")
+            failures.append(f"metrics: {label}: reported normal_force {float(c['normal_force']):.6g} N "
+                            f"!= -force . normal = {fn:.6g} N")
 
         parts = link_parts.get(link_name)
         if parts is None:
             failures.append(f"input: {label}: link is not in the result's links list")
             distance = float("nan")
         else:  # the nearest of the body's geometries
-            distance = min(float(part.signed_distance_local(_to_frame(part.X_W, points[i : i + 1]))[0]) for part in parts)
+            distance = min(
+                float(part.signed_distance_local(_to_frame(part.X_W, points[i : i + 1]))[0]) for part in parts
+            )
             n_queries += len(parts)
         reported = c.get("distance")
         reported = None if reported is None else float(reported)
         if fn > force_threshold and not abs(distance) <= contact_tolerance:
-            failures.append(f"distance: {label}: point is {distance * 1e3:.3f} mm from its link (limit {contact_tolerance * 1e3:g} mm)")
-        if reported is not None and np.isfinite(distance) and abs(reported - distance) > reported_distance_tolerance:
+            failures.append(f"distance: {label}: point is {distance * 1e3:.3f} mm from its link "
+                            f"(limit {contact_tolerance * 1e3:g} mm)")
+        if (reported is not None and np.isfinite(distance)
+                and abs(reported - distance) > reported_distance_tolerance):
             failures.append(
-                f"distance: {label}: reported distance {reported * 1e3:.3f} mm, recomputed {distance * 1e3:.3f} mm "
+                f"distance: {label}: reported distance {reported * 1e3:.3f} mm, "
+                f"recomputed {distance * 1e3:.3f} mm "
                 f"(tolerance {reported_distance_tolerance * 1e3:g} mm)"
             )
         p_O = _to_frame(X_WO, points[i : i + 1])
@@ -365,24 +384,33 @@ def check_grasp_result(
         n_O = object_posed.mesh.face_normals[int(triangle[0])] @ X_WO[:3, :3].T
         angle = float(np.degrees(np.arccos(np.clip(n_O @ unit_normals[i], -1.0, 1.0))))
         if object_distance > object_surface_tolerance:
-            failures.append(f"distance: {label}: point is {object_distance * 1e3:.3f} mm off the object surface")
-        contact_checks.append(ContactCheck(i, link_name, fn, ft, margin, distance, reported, object_distance, angle))
+            failures.append(
+                f"distance: {label}: point is {object_distance * 1e3:.3f} mm off the object surface"
+            )
+        contact_checks.append(
+            ContactCheck(i, link_name, fn, ft, margin, distance, reported, object_distance, angle)
+        )
 
     force_contacts = [cc for cc in contact_checks if cc.normal_force > force_threshold]
-    gap = float(sum(max(cc.normal_force, 0.0) * abs(cc.distance_to_link) for cc in contact_checks if np.isfinite(cc.distance_to_link)))
+    gap = float(sum(max(cc.normal_force, 0.0) * abs(cc.distance_to_link)
+                    for cc in contact_checks if np.isfinite(cc.distance_to_link)))
     gap_reported = float(
-        sum(max(cc.normal_force, 0.0) * abs(cc.reported_distance) for cc in contact_checks if cc.reported_distance is not None)
+        sum(max(cc.normal_force, 0.0) * abs(cc.reported_distance)
+            for cc in contact_checks if cc.reported_distance is not None)
     )
     if not gap < gap_limit:
         failures.append(f"complementarity: gap (exact distances) {gap:.3e} N*m >= {gap_limit:g}")
     total_normal = float(sum(max(cc.normal_force, 0.0) for cc in contact_checks))
     if not gap <= gap_per_newton_limit * total_normal + 1e-12:
         failures.append(
-            f"complementarity: gap (exact distances) {gap:.3e} N*m > {gap_per_newton_limit * 1e3:g} mm times the "
+            f"complementarity: gap (exact distances) {gap:.3e} N*m > "
+            f"{gap_per_newton_limit * 1e3:g} mm times the "
             f"total normal force {total_normal:.3e} N"
         )
     if not force_contacts:
-        failures.append(f"balance: no contact carries force (normal force > {force_threshold:g} N): nothing is held")
+        failures.append(
+            f"balance: no contact carries force (normal force > {force_threshold:g} N): nothing is held"
+        )
 
     # ---- (d) penetration of the posed links into the object
     link_penetration: dict[str, float] = {}
@@ -400,7 +428,9 @@ def check_grasp_result(
         used = np.unique(object_posed.mesh.faces[near])
         remap = -np.ones(len(object_posed.mesh.vertices), dtype=int)
         remap[used] = np.arange(len(used))
-        samples_O = sample_surface_lattice(object_posed.mesh.vertices[used], remap[object_posed.mesh.faces[near]], cloud_spacing)
+        samples_O = sample_surface_lattice(
+            object_posed.mesh.vertices[used], remap[object_posed.mesh.faces[near]], cloud_spacing
+        )
         samples_W = _to_world(X_WO, samples_O)
         n_object_points += len(samples_W)
         depth, queries = link.penetration_of(samples_W)
@@ -409,7 +439,8 @@ def check_grasp_result(
     penetration = float(sum(link_penetration.values()))
     if not penetration < penetration_limit:
         deep = ", ".join(f"{k} {v * 1e3:.3f} mm" for k, v in link_penetration.items() if v > 0)
-        failures.append(f"penetration: L1 over links {penetration * 1e3:.3f} mm >= {penetration_limit * 1e3:g} mm ({deep})")
+        failures.append(f"penetration: L1 over links {penetration * 1e3:.3f} mm "
+                        f">= {penetration_limit * 1e3:g} mm ({deep})")
 
     # ---- (e) self-collision
     filtered = {frozenset(map(str, pair)) for pair in result.get("self_collision_filtered_pairs", [])}
@@ -428,7 +459,9 @@ def check_grasp_result(
                             continue
                         for src, dst in ((la, lb), (lb, la)):
                             if id(src) not in link_samples:
-                                local = sample_surface_lattice(src.mesh.vertices, src.mesh.faces, cloud_spacing)
+                                local = sample_surface_lattice(
+                                    src.mesh.vertices, src.mesh.faces, cloud_spacing
+                                )
                                 link_samples[id(src)] = _to_world(src.X_W, local)
                             depth, queries = dst.penetration_of(link_samples[id(src)])
                             n_queries += queries
@@ -443,21 +476,28 @@ def check_grasp_result(
 
     # ---- (f) reported metrics
     metrics = dict(result.get("metrics", {}))
-    if "balance_residual" in metrics and abs(float(metrics["balance_residual"]) - balance) > metrics_balance_tolerance:
-        failures.append(f"metrics: reported balance_residual {float(metrics['balance_residual']):.3e}, recomputed {balance:.3e}")
-    if "penetration_m" in metrics and abs(float(metrics["penetration_m"]) - penetration) > metrics_penetration_tolerance:
+    if ("balance_residual" in metrics
+            and abs(float(metrics["balance_residual"]) - balance) > metrics_balance_tolerance):
+        failures.append(f"metrics: reported balance_residual {float(metrics['balance_residual']):.3e}, "
+                        f"recomputed {balance:.3e}")
+    if ("penetration_m" in metrics
+            and abs(float(metrics["penetration_m"]) - penetration) > metrics_penetration_tolerance):
         failures.append(
-            f"metrics: reported penetration_m {float(metrics['penetration_m']) * 1e3:.3f} mm, recomputed {penetration * 1e3:.3f} mm"
+            f"metrics: reported penetration_m {float(metrics['penetration_m']) * 1e3:.3f} mm, "
+            f"recomputed {penetration * 1e3:.3f} mm"
         )
     if "complementarity_gap" in metrics and contacts_in and all("distance" in c for c in contacts_in):
         reported_gap = float(metrics["complementarity_gap"])
         # Index points without force contribute nothing, so the contacts' sum is the whole gap.
         if abs(reported_gap - gap_reported) > 1e-5 + 1e-2 * abs(gap_reported):
             failures.append(
-                f"metrics: reported complementarity_gap {reported_gap:.3e} N*m, sum of normal_force * |distance| "
+                f"metrics: reported complementarity_gap {reported_gap:.3e} N*m, "
+                f"sum of normal_force * |distance| "
                 f"over contacts {gap_reported:.3e}"
             )
-    if "success" in metrics and all(k in metrics for k in ("penetration_m", "complementarity_gap", "balance_residual")):
+    if "success" in metrics and all(
+        k in metrics for k in ("penetration_m", "complementarity_gap", "balance_residual")
+    ):
         expected = (
             float(metrics["penetration_m"]) < PAPER_PENETRATION_LIMIT_M
             and float(metrics["complementarity_gap"]) < PAPER_GAP_LIMIT_NM
@@ -466,7 +506,9 @@ def check_grasp_result(
         conditions = metrics.get("conditions") or {}
         expected = expected and all(bool(c.get("passed")) for c in conditions.values())
         if bool(metrics["success"]) and not expected:
-            failures.append(f"metrics: reported success {metrics['success']} contradicts the reported metrics")
+            failures.append(
+                f"metrics: reported success {metrics['success']} contradicts the reported metrics"
+            )
     if str(result.get("status")) == "converged" and not bool(metrics.get("success", False)):
         failures.append("metrics: status 'converged' but metrics.success is not true")
 
@@ -499,9 +541,12 @@ def check_grasp_result(
 
 def main(argv: list[str] | None = None) -> int:
     """Print the report for each JSON path; exit 0 if all passed, 1 if any failed, 2 if unreadable."""
-    parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    parser = argparse.ArgumentParser(
+        description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter
+    )
     parser.add_argument("results", nargs="+", type=Path, help="sipcc-grasp JSON result files")
-    parser.add_argument("--cloud-spacing", type=float, default=1e-3, help="surface sampling spacing, m (default 1e-3)")
+    parser.add_argument("--cloud-spacing", type=float, default=1e-3,
+                        help="surface sampling spacing, m (default 1e-3)")
     parser.add_argument("--contact-tolerance", type=float, default=CONTACT_DISTANCE_LIMIT_M,
                         help="max |distance| of a loaded contact to its link, m (default 2e-4)")
     parser.add_argument("--no-self-collision", action="store_true", help="skip the link-link check")

@@ -14,7 +14,6 @@ from pathlib import Path
 import numpy as np
 import pytest
 import trimesh
-
 from grasp_checker import CheckReport, check_grasp_result, main, sample_surface_lattice
 
 RADIUS = 0.05
@@ -67,7 +66,8 @@ def _write(mesh: trimesh.Trimesh, path: Path) -> str:
 
 
 def _reference_result(tmp_path: Path, *, squeeze: float = 2.0, offsets_mm=(0.0, 0.0, 0.0)) -> dict:
-    """A balanced three-contact grasp; offsets_mm moves each box outward (+) or inward (-) along its normal."""
+    """A balanced three-contact grasp;
+    offsets_mm moves each box outward (+) or inward (-) along its normal."""
     sphere = trimesh.creation.icosphere(subdivisions=4, radius=RADIUS)
     box = trimesh.creation.box(extents=BOX_EXTENTS)
     sphere_path = _write(sphere, tmp_path / "sphere.obj")
@@ -101,7 +101,8 @@ def _reference_result(tmp_path: Path, *, squeeze: float = 2.0, offsets_mm=(0.0, 
         "status": "converged",
         "links": links,
         "self_collision_filtered_pairs": [],
-        "object": {"name": "sphere", "mesh": sphere_path, "X_WO": X_WO.tolist(), "mass": MASS, "com_W": CENTRE_W.tolist()},
+        "object": {"name": "sphere", "mesh": sphere_path, "X_WO": X_WO.tolist(), "mass": MASS,
+                   "com_W": CENTRE_W.tolist()},
         "gravity_W": GRAVITY.tolist(),
         "friction": MU,
         "contacts": contacts,
@@ -124,7 +125,8 @@ def _categories(report: CheckReport) -> set[str]:
 
 
 def test_reference_grasp_passes(reference: dict) -> None:
-    """A balanced grasp inside the friction cone with tangent, non-penetrating links passes with no failures."""
+    """A balanced grasp inside the friction cone with tangent,
+    non-penetrating links passes with no failures."""
     report = check_grasp_result(reference)
     assert report.failures == []
     assert report.passed
@@ -156,7 +158,8 @@ def test_unbalanced_force_fails_balance(reference: dict) -> None:
 
 
 def test_torque_imbalance_fails_balance(reference: dict) -> None:
-    """Equal and opposite vertical forces at two contacts keep the net force zero but leave a net torque that fails."""
+    """Equal and opposite vertical forces at two contacts keep the net force zero,
+    but leave a net torque that fails."""
     bad = copy.deepcopy(reference)
     for i, sign in ((0, 1.0), (1, -1.0)):
         f = np.asarray(bad["contacts"][i]["force_W"])
@@ -169,7 +172,8 @@ def test_torque_imbalance_fails_balance(reference: dict) -> None:
 
 
 def test_force_outside_friction_cone_fails(tmp_path: Path) -> None:
-    """A balanced grasp squeezing too lightly (tangential > mu * normal) fails the friction cone at every contact."""
+    """A balanced grasp squeezing too lightly
+    (tangential > mu * normal) fails the friction cone at every contact."""
     bad = _reference_result(tmp_path, squeeze=0.1)
     report = check_grasp_result(bad)
     assert _categories(report) == {"friction"}
@@ -235,7 +239,8 @@ def test_filtered_pair_is_exempt_from_self_collision(reference: dict, tmp_path: 
 
 
 def test_stale_reported_metrics_fail(reference: dict) -> None:
-    """Reported metrics that disagree with the recomputed ones (balance, penetration, gap) each fail under metrics."""
+    """Reported metrics that disagree with the recomputed ones (balance, penetration,
+    gap) each fail under metrics."""
     bad = copy.deepcopy(reference)
     bad["metrics"].update(balance_residual=0.5, penetration_m=0.01, complementarity_gap=0.2)
     report = check_grasp_result(bad)
@@ -272,7 +277,8 @@ def test_lattice_sampling_covers_triangles_at_spacing() -> None:
 
 
 def test_main_exit_codes(reference: dict, tmp_path: Path) -> None:
-    """Run as a command, the checker exits 0 for a passing result, 1 for a failing one and 2 for a missing file."""
+    """Run as a command, the checker exits 0 for a passing result,
+    1 for a failing one and 2 for a missing file."""
     good = tmp_path / "good.json"
     good.write_text(json.dumps(reference))
     bad_result = copy.deepcopy(reference)
@@ -284,7 +290,8 @@ def test_main_exit_codes(reference: dict, tmp_path: Path) -> None:
 
 
 def test_small_torque_that_the_paper_test_lets_through_fails(reference: dict) -> None:
-    """A torque of 1e-3 N*m is under the paper's 1e-2 (L1) but over 1e-3 m g L for this 0.1 kg sphere: it fails."""
+    """A torque of 1e-3 N*m is under the paper's 1e-2 (L1)
+    but over 1e-3 m g L for this 0.1 kg sphere: it fails."""
     bad = copy.deepcopy(reference)
     for i, sign in ((0, 1.0), (1, -1.0)):
         f = np.asarray(bad["contacts"][i]["force_W"])
@@ -304,12 +311,15 @@ def test_loaded_contact_half_a_millimetre_off_fails(tmp_path: Path) -> None:
 
 def test_gap_scales_with_the_load(tmp_path: Path) -> None:
     """With the distance limit widened, 0.5 mm under 2 N still fails the gap of 2e-4 m per newton of load."""
-    report = check_grasp_result(_reference_result(tmp_path, offsets_mm=(0.5, 0.5, 0.5)), contact_tolerance=1e-3)
-    assert any(f.startswith("complementarity") and "per" not in f and "total normal force" in f for f in report.failures)
+    report = check_grasp_result(_reference_result(tmp_path, offsets_mm=(0.5, 0.5, 0.5)),
+                                contact_tolerance=1e-3)
+    assert any(f.startswith("complementarity") and "per" not in f and "total normal force" in f
+               for f in report.failures)
 
 
 def test_nothing_held_fails(reference: dict) -> None:
-    """A result with no contact at all fails even for an object light enough to pass the paper's balance test."""
+    """A result with no contact at all fails,
+    even for an object light enough to pass the paper's balance test."""
     bad = copy.deepcopy(reference)
     bad["object"]["mass"] = 5e-4
     bad["contacts"] = []

@@ -142,7 +142,8 @@ def test_gripper_flexion_and_scissor_directions(gripper_scene):
 
 
 def test_gripper_meshes_closed_convex_and_sized():
-    """Every gripper link mesh is closed, outward-wound and small; collision meshes are convex; sizes match."""
+    """Every gripper link mesh is closed, outward-wound and small; collision meshes are convex;
+    sizes match."""
     mesh_dir = models_dir() / "gripper" / "meshes"
     paths = sorted(mesh_dir.glob("*.obj"))
     assert len(paths) == 10
@@ -181,15 +182,18 @@ def test_sphere_meshes(name, radius):
     assert obj.mass == 1.0 and np.allclose(obj.com_O, 0.0, atol=1e-9)
 
 
-@pytest.mark.parametrize("name, width, height, mass", [("wineglass", 0.18, 0.27, 0.1), ("bowl", 0.26, 0.16, 0.1)])
+@pytest.mark.parametrize("name, width, height, mass",
+                         [("wineglass", 0.18, 0.27, 0.1), ("bowl", 0.26, 0.16, 0.1)])
 def test_revolved_object_meshes(name, width, height, mass):
-    """Glass and bowl are closed, stand on z = 0 around the z axis, match the facts' size, and are open cups."""
+    """Glass and bowl are closed, stand on z = 0 around the z axis, match the facts' size,
+    and are open cups."""
     obj = resolve_object(name)
     mesh = trimesh.load(obj.mesh_path, force="mesh")
     assert mesh.is_watertight and mesh.is_winding_consistent and mesh.volume > 0
     assert len(mesh.faces) <= 20000
     assert mesh.bounds[0][2] == pytest.approx(0.0, abs=1e-9)
-    assert mesh.extents[0] == pytest.approx(width, abs=3 * MM) and mesh.extents[1] == pytest.approx(width, abs=3 * MM)
+    assert mesh.extents[0] == pytest.approx(width, abs=3 * MM)
+    assert mesh.extents[1] == pytest.approx(width, abs=3 * MM)
     assert mesh.extents[2] == pytest.approx(height, abs=3 * MM)
     assert obj.mass == mass
     assert obj.com_O == pytest.approx(mesh.center_mass, abs=1e-6)
@@ -213,7 +217,8 @@ def test_object_descriptions_agree_with_sidecars():
 
 @pytest.mark.parametrize("name", sorted(OBJECTS))
 def test_build_scene_with_each_object(name):
-    """The gripper and each object build into one scene; the object is welded at X_WO, visual only by default."""
+    """The gripper and each object build into one scene;
+    the object is welded at X_WO, visual only by default."""
     X_WO = RigidTransform(RollPitchYaw(0.1, 0.2, 0.3), [0.1, -0.2, 0.3])
     scene = build_scene(resolve_robot("gripper"), resolve_object(name), X_WO)
     plant = scene.plant
@@ -223,7 +228,8 @@ def test_build_scene_with_each_object(name):
     assert plant.gravity_field().gravity_vector() == pytest.approx([0.0, 0.0, -9.8])
     assert plant.GetCollisionGeometriesForBody(scene.object_body) == []
     inspector = scene.scene_graph.model_inspector()
-    assert len(inspector.GetGeometries(plant.GetBodyFrameIdOrThrow(scene.object_body.index()), Role.kIllustration)) == 1
+    object_frame = plant.GetBodyFrameIdOrThrow(scene.object_body.index())
+    assert len(inspector.GetGeometries(object_frame, Role.kIllustration)) == 1
 
 
 def test_build_scene_object_collision_on_request():

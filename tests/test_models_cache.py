@@ -1,4 +1,5 @@
-"""Tests of what sipcc_drake.models caches (object mesh parse, object inertia): same scene, fresh on change."""
+"""Tests of what sipcc_drake.models caches (object mesh parse, object inertia):
+same scene, fresh on change."""
 
 from __future__ import annotations
 

@@ -379,7 +379,7 @@ def contact_links(tree: Tree | None = None) -> list[str]:
     tree = tree or build_tree()
     leg_or_head = ("pelvis", "neck", "head",
                    "hip_yaw_link", "hip_roll_link", "thigh", "shank", "ankle_link", "foot")
-    return [k.name for k in tree.links if not k.name.removeprefix("l_").removeprefix("r_") in leg_or_head]
+    return [k.name for k in tree.links if k.name.removeprefix("l_").removeprefix("r_") not in leg_or_head]
 
 
 # ----------------------------------------------------------------------------------------

@@ -278,7 +278,8 @@ def _from_entry(arrays: dict[str, np.ndarray] | None, entry: Path):
         if digest != str(arrays["digest"]):
             raise ValueError("digest does not match the arrays")
         facts: dict[str, object] = {"n_faces": int(arrays["n_faces"])}
-        for name, kind in (("watertight", bool), ("winding_consistent", bool), ("volume", float), ("scale", float)):
+        for name, kind in (("watertight", bool), ("winding_consistent", bool), ("volume", float),
+                           ("scale", float)):
             if name in arrays:
                 facts[name] = kind(arrays[name])
     except (KeyError, ValueError, TypeError, IndexError) as e:

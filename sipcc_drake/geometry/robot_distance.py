@@ -220,9 +220,10 @@ class RobotObjectDistance:
     ) -> np.ndarray:
         """(M, 3) p_G of the given cloud points in link's geometry frame G, metres, by
         LinkKinematics.to_G as link_distances (link_distances(q, link, idx) is
-        sdfs[link].distance of these rows; field_set.distance with link agrees to ~1e-15 m). A row may round otherwise, by a few
-        ulps, in a batch of another size or on another BLAS kernel. The points are
-        point_index (cloud indices) or positions (in cloud_order: cloud_order[positions])."""
+        sdfs[link].distance of these rows; field_set.distance with link agrees to ~1e-15 m).
+        A row may round otherwise, by a few ulps, in a batch of another size or on another
+        BLAS kernel. The points are point_index (cloud indices) or positions (in cloud_order:
+        cloud_order[positions])."""
         self.kinematics.set_q(q)
         if positions is not None:
             p_W = self.grid.points.take(np.asarray(positions, dtype=np.int64).reshape(-1), axis=0)

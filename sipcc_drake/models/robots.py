@@ -67,7 +67,8 @@ def _couplings_of(path: Path) -> tuple[Coupling, ...]:
                                     float(child.get("multiplier", 1.0)), float(child.get("offset", 0.0))))
             except (KeyError, ValueError) as e:
                 raise ModelError(f"description {str(path)!r}: joint {joint.get('name')!r} has a bad "
-                                 f"mimic element {child.attrib}: needs joint=, numeric multiplier=/offset=") from e
+                                 f"mimic element {child.attrib}: "
+                                 "needs joint=, numeric multiplier=/offset=") from e
     return tuple(out)
 
 

@@ -137,8 +137,8 @@ def build_scene(robot: RobotModel, obj: ObjectModel, X_WO: RigidTransform | None
     except Exception as e:  # Drake reports parse errors as RuntimeError with its own message
         raise ModelError(f"robot description {str(robot.description_path)!r} could not be parsed: {e}") from e
     if len(instances) != 1:
-        raise ModelError(f"robot description {str(robot.description_path)!r} defines {len(instances)} models; "
-                         "exactly one is accepted")
+        raise ModelError(f"robot description {str(robot.description_path)!r} defines "
+                         f"{len(instances)} models; exactly one is accepted")
     robot_instance = instances[0]
     base = _base_body(plant, robot_instance, robot.description_path)
     if robot.floating_base:
@@ -163,8 +163,8 @@ def build_scene(robot: RobotModel, obj: ObjectModel, X_WO: RigidTransform | None
     object_instance = plant.AddModelInstance(instance_name)
     object_body = plant.AddRigidBody(obj.name, object_instance, spatial_inertia(obj, cache_dir))
     plant.WeldFrames(plant.world_frame(), object_body.body_frame(), X_WO)
-    plant.RegisterVisualGeometry(object_body, RigidTransform(), Mesh(str(obj.mesh_path)), f"{obj.name}_visual",
-                                 np.array([0.75, 0.8, 0.9, 0.6]))
+    plant.RegisterVisualGeometry(object_body, RigidTransform(), Mesh(str(obj.mesh_path)),
+                                 f"{obj.name}_visual", np.array([0.75, 0.8, 0.9, 0.6]))
     if register_object_collision:
         plant.RegisterCollisionGeometry(object_body, RigidTransform(), Mesh(str(obj.mesh_path)),
                                         f"{obj.name}_collision", CoulombFriction(obj.friction, obj.friction))

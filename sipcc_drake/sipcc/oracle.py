@@ -44,5 +44,6 @@ class DeepestPointOracle(Oracle):
     name = "MVO"
 
     def propose(self, problem: SipccProblem, query: OracleQuery) -> np.ndarray:
+        """The deepest point of each group at query.x (the query's own when it has them)."""
         Y_star, _ = query.deepest if query.deepest is not None else problem.deepest_points(query.x)
         return Y_star

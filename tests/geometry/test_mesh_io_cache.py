@@ -177,5 +177,6 @@ def test_cloud_and_sdf_by_path_need_no_mesh_when_warm(tmp_path, monkeypatch):
     monkeypatch.setattr(mesh_io, "load_mesh", lambda *a, **k: pytest.fail("built a mesh"))
     warm_cloud = load_point_cloud(path, 0.004, seed=1, cache_dir=cache)
     warm_sdf = load_signed_distance_field(path, 0.004, cache_dir=cache)
-    assert np.array_equal(warm_cloud.points, cloud.points) and np.array_equal(warm_cloud.normals, cloud.normals)
+    assert np.array_equal(warm_cloud.points, cloud.points)
+    assert np.array_equal(warm_cloud.normals, cloud.normals)
     assert np.array_equal(warm_sdf.values, sdf.values) and warm_sdf.digest == sdf.digest

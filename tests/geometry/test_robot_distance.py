@@ -110,7 +110,8 @@ def test_toy_deepest_points_repeated_and_alternating_q(toy):
     q1, q2 = toy_configurations(2, seed=5)
     for q in (q1, q1, q2, q1, q2.copy(), q2):
         index, d = distance.deepest_points(q)
-        brute = np.array([distance.link_distances(q, link, all_points).min() for link in range(distance.num_links)])
+        brute = np.array([distance.link_distances(q, link, all_points).min()
+                          for link in range(distance.num_links)])
         np.testing.assert_allclose(d, brute, atol=1e-12)
         index[:] = -1  # the caller owns what it got: the next call is not affected
         d[:] = np.nan

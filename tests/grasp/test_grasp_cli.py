@@ -248,7 +248,8 @@ def test_no_guards_turns_the_guard_points_off(cli, tmp_path):
     counts = {}
     for flag in ((), ("--no-guards",)):
         out_json = tmp_path / f"glass{len(flag)}.json"
-        cli("--object", "wineglass", "--max-iters", "2", "--restarts", "0", "--json", out_json, *flag, *COARSE)
+        cli("--object", "wineglass", "--max-iters", "2", "--restarts", "0", "--json", out_json,
+            *flag, *COARSE)
         data = json.loads(out_json.read_text())
         assert data["object"]["wall_thickness"] < 5e-3
         assert data["settings"]["sipcc"]["guards"]["enabled"] is (not flag)

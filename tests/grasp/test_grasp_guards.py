@@ -22,13 +22,15 @@ def _with_guards(prepared, **fields):
 
 
 def test_wall_thickness_tells_thin_walls_from_solids(coarse_glass, coarse_sphere):
-    """2 V / A: a solid ball of radius r gives 2r/3 (the sphere: r = 63 mm); the wine glass's wall, a few mm."""
+    """2 V / A: a solid ball of radius r gives 2r/3 (the sphere: r = 63 mm);
+    the wine glass's wall, a few mm."""
     assert coarse_sphere[0].setup.wall_thickness == pytest.approx(2 * 0.063 / 3, rel=0.01)
     assert 1e-3 < coarse_glass[0].setup.wall_thickness < 5e-3
 
 
 def test_volume_and_area_of_a_box_mesh(tmp_path):
-    """A 0.1 x 0.2 x 0.3 m box: volume 6e-3 m^3, area 0.22 m^2, from the file and again from its cache entry."""
+    """A 0.1 x 0.2 x 0.3 m box: volume 6e-3 m^3, area 0.22 m^2,
+    from the file and again from its cache entry."""
     import trimesh
 
     path = tmp_path / "box.obj"

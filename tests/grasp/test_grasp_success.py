@@ -30,7 +30,8 @@ def test_limits_scale_with_the_objects_weight_and_size(coarse_sphere):
 
 
 def test_a_light_object_is_not_held_by_nothing(coarse_sphere):
-    """With 0.5 g the start (no contact) passes the paper's balance test, but not ours: nothing carries force."""
+    """With 0.5 g the start (no contact) passes the paper's balance test, but not ours:
+    nothing carries force."""
     prepared, _ = coarse_sphere
     light = GraspProblem(dataclasses.replace(prepared.setup, mass=5e-4), prepared.q_start)
     term = default_grasp_solver_settings().termination
@@ -155,8 +156,8 @@ def test_friction_margin_narrows_the_solvers_pyramid(coarse_sphere):
     prepared, _ = coarse_sphere
     setup = prepared.setup
     contact = dataclasses.replace(setup.settings.contact, friction_margin=0.3)
-    narrowed = GraspProblem(dataclasses.replace(setup, settings=dataclasses.replace(setup.settings, contact=contact)),
-                            prepared.q_start)
+    settings = dataclasses.replace(setup.settings, contact=contact)
+    narrowed = GraspProblem(dataclasses.replace(setup, settings=settings), prepared.q_start)
     A = narrowed.conic_matrix(np.zeros((1, 2), dtype=int))[0]
     z = np.zeros(narrowed.force_dim)
     z[narrowed.normal_force_index] = 1.0

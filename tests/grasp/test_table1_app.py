@@ -188,4 +188,5 @@ def test_reader_closing_stdout_keeps_every_case(tmp_path):
     _, err = proc.communicate(timeout=300)
     assert proc.returncode == 1 and "Traceback" not in err, err
     assert len(json.loads(summary.read_text())["rows"]) == 2
-    assert {p.name for p in (tmp_path / "t").iterdir()} == {"gripper_sphere_close.json", "gripper_wineglass_far.json"}
+    written = {p.name for p in (tmp_path / "t").iterdir()}
+    assert written == {"gripper_sphere_close.json", "gripper_wineglass_far.json"}

@@ -82,7 +82,8 @@ def test_elastic_complementarity_adds_slacks_whose_pattern_covers_the_jacobian()
     j = rng.choice(len(problem.points), 4, replace=False)
     Y = np.column_stack([problem.points[j], rng.integers(0, 2, 4)])
     Z = rng.uniform(0.1, 1.0, (4, 3))
-    mpcc = build_mpcc(problem, np.array([0.0, -0.12]), Y, Z, 1e-3, MpccSettings(), complementarity_weight=50.0)
+    mpcc = build_mpcc(problem, np.array([0.0, -0.12]), Y, Z, 1e-3, MpccSettings(),
+                      complementarity_weight=50.0)
     assert "complementarity_slack_cost" in mpcc.bindings
     evaluator = mpcc.contact_evaluator
     assert evaluator.elastic
@@ -106,7 +107,8 @@ def test_force_support_zeroes_forces_at_points_apart():
     Z = np.array([[1.0, 0.1, 0.0], [1.0, 0.0, 0.1]])
     ev = evaluate_point(problem, x, Y, Z, ExtraConstraints(problem))
     assert ev.g[0] < 1e-3 < ev.g[1]
-    Z_kept, ev_kept = _supported(problem, ExtraConstraints(problem), TerminationSettings(force_support_distance=1e-3), ev)
+    termination = TerminationSettings(force_support_distance=1e-3)
+    Z_kept, ev_kept = _supported(problem, ExtraConstraints(problem), termination, ev)
     assert np.array_equal(Z_kept[0], Z[0]) and np.all(Z_kept[1] == 0.0)
     assert not np.allclose(ev_kept.s, ev.s)
 

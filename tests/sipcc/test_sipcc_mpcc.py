@@ -2,9 +2,9 @@
 
 import numpy as np
 import pytest
+from problems import ChebyshevProblem, DiskInBowlProblem, DiskInCradleProblem
 from pydrake.autodiffutils import ExtractGradient, ExtractValue, InitializeAutoDiff
 from pydrake.solvers import LinearConstraint, LinearEqualityConstraint
-from problems import ChebyshevProblem, DiskInBowlProblem, DiskInCradleProblem
 
 from sipcc_drake.sipcc import MpccSettings, build_mpcc, rewarm_mpcc, solve_mpcc
 
@@ -143,7 +143,8 @@ def test_trust_region_box_intersects_the_bounds():
 
 @pytest.mark.parametrize("solver", ["snopt", "ipopt"])
 def test_rewarmed_program_solves_like_a_fresh_build(solver):
-    """Re-centred on a new iterate, tau, weight and limit, a program has the fresh build's bounds and endpoint."""
+    """Re-centred on a new iterate, tau, weight and limit,
+    a program has the fresh build's bounds and endpoint."""
     problem, x1, Y, Z1 = _bowl_setup()
     x2, Z2 = problem.centre_at_angle(0.25, 0.004), 0.5 * Z1[::-1]
     settings = MpccSettings(solver=solver, trust_region=0.01)
@@ -166,7 +167,8 @@ def test_rewarmed_program_solves_like_a_fresh_build(solver):
 
 
 def test_rewarm_refuses_a_change_of_structure():
-    """Switching the elastic complementarity on or off needs a new program: rewarm says no and changes nothing."""
+    """Switching the elastic complementarity on or off needs a new program:
+    rewarm says no and changes nothing."""
     problem, x, Y, Z = _bowl_setup()
     settings = MpccSettings()
     plain = build_mpcc(problem, x, Y, Z, 1e-2, settings)

@@ -17,7 +17,9 @@ from sipcc_drake.sipcc import (
     solve_sipcc,
 )
 
-SETTINGS = SipccSettings(termination=TerminationSettings(complementarity_gap_tolerance=1e-4, max_outer_iterations=15))
+SETTINGS = SipccSettings(
+    termination=TerminationSettings(complementarity_gap_tolerance=1e-4, max_outer_iterations=15)
+)
 
 
 class _ApexBelow(DiskInCradleProblem):
@@ -62,7 +64,8 @@ def test_balance_residual_is_l1():
 
 
 def test_a_failing_condition_keeps_the_run_from_converging():
-    """The cradle converges without the extra condition; with an unreachable one it never reports converged."""
+    """The cradle converges without the extra condition;
+    with an unreachable one it never reports converged."""
     start = np.array([0.0, -0.12])
     plain = solve_sipcc(DiskInCradleProblem(), start, DeepestPointOracle(), SETTINGS)
     assert plain.status is SipccStatus.CONVERGED
@@ -83,7 +86,8 @@ def test_a_condition_that_holds_changes_nothing():
 
 
 def test_refinement_is_asked_only_when_enabled_and_adopted_only_if_it_passes():
-    """With refinement on, refine is called when only the problem's condition fails; its x (no better) is not adopted."""
+    """With refinement on, refine is called when only the problem's condition fails;
+    its x (no better) is not adopted."""
     start = np.array([0.0, -0.12])
     off = _RefinedApex(margin=0.5)
     solve_sipcc(off, start, DeepestPointOracle(), SETTINGS)

@@ -103,8 +103,9 @@ def test_recorder_labels_the_attempts_of_a_restarted_solve():
     (record,) = result.sipcc.history[-1:]
     recorder = viz.FrameRecorder(pc.setup)
     for k in (0, 1, 2, 0, 1, 0):
-        recorder(dataclasses.replace(record, k=k), SipccState(k=k, x=pc.q_start, Y=np.zeros((0, 2)),
-                                                              Z=np.zeros((0, 7)), metrics=result.sipcc.metrics))
+        state = SipccState(k=k, x=pc.q_start, Y=np.zeros((0, 2)), Z=np.zeros((0, 7)),
+                           metrics=result.sipcc.metrics)
+        recorder(dataclasses.replace(record, k=k), state)
     labels = [f.label.splitlines()[0] for f in recorder.frames]
     assert [lab.split("  MERIT")[0] for lab in labels] == [
         "K 0", "K 1", "K 2", "TRY 2  K 0", "TRY 2  K 1", "TRY 3  K 0"]
