@@ -52,6 +52,7 @@ class PreparedCase:
     robot_defaults: dict
 
     def describe(self) -> dict:
+        """The case's fields as a plain dict (the JSON's settings.case)."""
         return dataclasses.asdict(self.case)
 
     def solver_settings(self, *, solver: str = "snopt", max_iters: int | None = None,
@@ -161,7 +162,8 @@ def prepare_case(case: GraspCase, *, cache_dir: str | Path | None = None) -> Pre
     cloud_res, sdf_res = _resolution(case.cloud_res, "cloud_res"), _resolution(case.sdf_res, "sdf_res")
     X_WO = object_pose(case.object_pose)
     robot = resolve_robot(case.robot)
-    obj = resolve_object(case.object, mass=case.mass, com=case.com, friction=case.friction, cache_dir=cache_dir)
+    obj = resolve_object(case.object, mass=case.mass, com=case.com, friction=case.friction,
+                         cache_dir=cache_dir)
     sidecar = grasp_sidecar_path(robot.description_path)
     defaults = _read_sidecar(sidecar)
     # Palm fields are optional: a robot with only named starts (the humanoid) has none.

@@ -123,7 +123,8 @@ class _GraspOracle(Oracle):
                 first.append((top, p_G[top]))
             else:
                 bounds.append(None)
-                first.append((np.arange(len(c)), distance.points_in_link_frame(x, int(link), c, positions=pos)))
+                p_G = distance.points_in_link_frame(x, int(link), c, positions=pos)
+                first.append((np.arange(len(c)), p_G))
             scores.append(np.full(len(c), np.nan))
         self._score_rounds(problem, links, first, balances, scores)
         keeps, second = [], []

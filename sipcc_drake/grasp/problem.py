@@ -105,27 +105,33 @@ class GraspProblem(SipccProblem):
 
     # ----- SipccProblem -----------------------------------------------------
     def variable_bounds(self) -> tuple[np.ndarray, np.ndarray]:
+        """The joint limits of q, (nq,) each (copies)."""
         return self._lower.copy(), self._upper.copy()
 
     def constraint(self, x: np.ndarray, Y: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """Signed distances (N,) m of the index points to their links at q = x, and d/dq (N, nq)."""
         links, points = self.split(Y)
         return self.setup.distance.distances(x, links, points)
 
     def constraint_values(self, x: np.ndarray, Y: np.ndarray) -> np.ndarray:
+        """The signed distances of constraint, without the gradient."""
         links, points = self.split(Y)
         return self.setup.distance.distances_only(x, links, points)
 
     def constraint_sparsity(self, Y: np.ndarray) -> np.ndarray:
+        """(N, nq) bool: the entries of q that move each index point's link."""
         links, _ = self.split(Y)
         return self._link_columns[links]
 
     def deepest_points(self, x: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """Each link's deepest cloud point at q = x: index points (L, 2) and their distances (L,) m."""
         points, values = self.setup.distance.deepest_points(x)
         links = np.arange(len(points))
         return self.join(links, points), np.asarray(values, dtype=float)
 
     def violating_points(self, x: np.ndarray, threshold: float, max_per_group: int) -> np.ndarray:
-        """Per link, up to max_per_group cloud points at or below threshold, spread by farthest-point order."""
+        """Per link, up to max_per_group cloud points at or below threshold, spread by
+        farthest-point order."""
         links, points = [], []
         distance = self.setup.distance
         cloud = self.setup.cloud_W.points
@@ -181,6 +187,7 @@ class GraspProblem(SipccProblem):
         return self._thinned[1]
 
     def index_distance(self, Y_a: np.ndarray, Y_b: np.ndarray) -> np.ndarray:
+        """(N_a, N_b) distances in m between the index points' cloud points; inf across links."""
         links_a, points_a = self.split(Y_a)
         links_b, points_b = self.split(Y_b)
         cloud = self.setup.cloud_W.points
@@ -190,9 +197,11 @@ class GraspProblem(SipccProblem):
         return dist
 
     def conic_matrix(self, Y: np.ndarray) -> np.ndarray:
+        """The friction pyramid's rows for each index point, (N, m_h, r)."""
         return np.broadcast_to(self._pyramid, (len(Y),) + self._pyramid.shape).copy()
 
     def aggregate_linear(self, Y: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """The balance s = s0 + B vec(Z): s0 (6,) the weight's wrench, B (6, N r) the unit wrenches."""
         s0, B = self._aggregate_matrices(Y)
         return s0.copy(), B.copy(order="K")  # the layout of B (a transposed view) kept
 
@@ -211,11 +220,14 @@ class GraspProblem(SipccProblem):
         return s0, B
 
     def aggregate(self, x, Y, Z):
+        """The balance residual s (6,), N and N*m, with ds/dx (zero) and ds/dZ."""
         s0, B = self._aggregate_matrices(Y)
         s = s0 + B @ np.asarray(Z, dtype=float).ravel()
         return s, np.zeros((6, self.num_variables)), B.copy(order="K")
 
     def objective(self, x, Y, Z):
+        """The weighted squared distance from the start plus the weighted normal forces, with its
+        gradients in x and vec(Z)."""
         dq = np.asarray(x, dtype=float) - self.q_start
         Z = np.asarray(Z, dtype=float)
         f = self._start_weight * float(dq @ dq)
@@ -227,6 +239,7 @@ class GraspProblem(SipccProblem):
         return f, grad_x, grad_z
 
     def objective_closed_form(self, Y):
+        """objective as (Q, b, c, w): x^T Q x / 2 + b . x + c + w . vec(Z)."""
         n = self.num_variables
         w = self._start_weight
         Q = 2.0 * w * np.eye(n)
@@ -237,6 +250,7 @@ class GraspProblem(SipccProblem):
         return Q, b, c, weights.ravel()
 
     def add_extra_constraints(self, prog, x_vars):
+        """The mimic couplings as linear equalities and, when enabled, the self-collision bound."""
         bindings = []
         for joint, mimicked, multiplier, offset in self.setup.scene.robot.couplings:
             plant = self.setup.plant
@@ -277,6 +291,7 @@ class GraspProblem(SipccProblem):
         return self._collision_constraint or None
 
     def success_conditions(self, x, Y, Z):
+        """The grasp's success conditions at (x, Y, Z), penetration included."""
         return self.success_test.conditions_with_penetration(self.success_figures(x, Y, Z))
 
     def refine(self, x, Y, Z):
@@ -321,6 +336,7 @@ class GraspProblem(SipccProblem):
 
     @property
     def success_test(self) -> GraspSuccessTest:
+        """The grasp's success test, built on first use."""
         if self._success_test is None:
             self._success_test = GraspSuccessTest(self.setup)
         return self._success_test
@@ -336,5 +352,6 @@ class GraspProblem(SipccProblem):
         return figures
 
     def describe_index_points(self, Y: np.ndarray) -> list[str]:
+        """"link:point" for each index point."""
         links, points = self.split(Y)
-        return [f"{self.setup.link_names[l]}:{p}" for l, p in zip(links, points)]
+        return [f"{self.setup.link_names[link]}:{p}" for link, p in zip(links, points)]

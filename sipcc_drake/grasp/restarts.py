@@ -3,15 +3,16 @@
 A run that stalls is caught in a local minimum of the merit: typically the contacts lie
 nearly on a line and the residual is a torque no force at the current contacts can cancel
 (see the README, "How the solver departs from the paper"). No step of the local method leaves
-it; a slightly different start, searched more widely, often does not enter it. So an attempt is stopped once its
-best success-test score (the sum of the test's quantities over their tolerances) has not
+it; a slightly different start, searched more widely, often does not enter it. So an attempt
+is stopped once its best success-test score (the sum of the test's quantities over their tolerances) has not
 improved by the factor ``stall_gain`` within ``stall_window`` outer iterations, counted from
 the end of the approach (while no contact carries force the score does not move, however well
 the approach goes: bowl, close start, 20 such iterations before converging), and the next one starts
 from the user's start turned and shifted at random, by default with the global score oracle
 (GSO: the whole cloud, where the first attempt's LSO searched near each link's closest point).
-The user's start stays the reference of the objective. The outer-iteration and wall-clock limits are shared by all attempts; the last
-one is never cut short, so its status is the solver's own.
+The user's start stays the reference of the objective. The outer-iteration and wall-clock
+limits are shared by all attempts; the last one is never cut short, so its status is the
+solver's own.
 """
 
 from __future__ import annotations
@@ -82,7 +83,8 @@ class RestartSettings:
 class _StallDetector:
     """Callback that asks the solver to stop once the best score stops improving."""
 
-    def __init__(self, restart: RestartSettings, termination, user: Callable | None, can_stall: bool = True) -> None:
+    def __init__(self, restart: RestartSettings, termination, user: Callable | None,
+                 can_stall: bool = True) -> None:
         self.restart, self.termination, self.user = restart, termination, user
         self.can_stall = can_stall  # False for the last attempt: it runs to the limits
         self.best: list[float] = []  # best score after each outer iteration

@@ -160,10 +160,12 @@ class GraspResult:
 
     @property
     def status(self) -> str:
+        """The solver's status as a string ("converged", "max_iterations", ...)."""
         return _plain(self.sipcc.status)
 
     @property
     def converged(self) -> bool:
+        """The solver converged and the grasp's success test holds."""
         return self.status == "converged" and self.metrics.success
 
     @property
@@ -205,7 +207,9 @@ class GraspResult:
         history = [_plain(dataclasses.asdict(r)) for r in sip.history]
         for entry, (q_k, Y_k, Z_k) in zip(history, self.iterates):
             entry["q_vector"] = [float(v) for v in q_k]
-            entry["index_points"] = [_plain(dataclasses.asdict(c)) for c in index_point_list(self.problem, q_k, Y_k, Z_k)]
+            entry["index_points"] = [
+                _plain(dataclasses.asdict(c)) for c in index_point_list(self.problem, q_k, Y_k, Z_k)
+            ]
         for entry in history:  # the documented names (docs/result_schema.md), in seconds
             for name in ("mpcc_time", "oracle_time", "line_search_time"):
                 if name in entry:

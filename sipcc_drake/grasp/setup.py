@@ -10,11 +10,11 @@ from pathlib import Path
 import numpy as np
 from pydrake.math import RigidTransform
 
+from sipcc_drake.errors import ModelError
 from sipcc_drake.geometry.mesh_io import load_mesh_arrays, mesh_volume_and_area
 from sipcc_drake.geometry.point_cloud import ObjectPointCloud, load_point_cloud
 from sipcc_drake.geometry.robot_distance import RobotObjectDistance
 from sipcc_drake.geometry.sdf import SignedDistanceField, load_signed_distance_field
-from sipcc_drake.errors import ModelError
 from sipcc_drake.grasp.settings import GraspSettings
 from sipcc_drake.models import ObjectModel, RobotModel, Scene, build_scene
 
@@ -52,10 +52,12 @@ class GraspSetup:
 
     @property
     def plant(self):
+        """The scene's MultibodyPlant."""
         return self.scene.plant
 
     @property
     def num_links(self) -> int:
+        """Number of contact links L."""
         return len(self.link_names)
 
 
@@ -98,7 +100,8 @@ def build_grasp_setup(
         unknown = sorted(set(contact_link_names) - known)
         if unknown:
             raise ModelError(
-                f"contact links {unknown} are not collision-mesh links of {robot.name}; known: {sorted(known)}"
+                f"contact links {unknown} are not collision-mesh links of {robot.name}; "
+                f"known: {sorted(known)}"
             )
         wanted = set(contact_link_names)
         candidates = [link for link in candidates if link.body.name() in wanted]

@@ -59,6 +59,7 @@ class PalmSpec:
 
     @staticmethod
     def load(path: Path) -> "PalmSpec":
+        """The palm of a robot from its grasp sidecar; ModelError if missing or malformed."""
         path = Path(path)
         if not path.is_file():
             raise ModelError(f"grasp sidecar {path} not found: it says where the palm is")
@@ -87,7 +88,8 @@ def _unit(v) -> np.ndarray:
     return v / np.linalg.norm(v)
 
 
-def palm_pose(points_W: np.ndarray, com_W: np.ndarray, palm: PalmSpec, approach_W, standoff: float) -> RigidTransform:
+def palm_pose(points_W: np.ndarray, com_W: np.ndarray, palm: PalmSpec, approach_W,
+              standoff: float) -> RigidTransform:
     """Pose X_WB of the root so the palm faces the object at ``standoff`` in front of it."""
     a = _unit(approach_W)
     up = np.array([0.0, 0.0, 1.0])

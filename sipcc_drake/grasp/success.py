@@ -113,7 +113,8 @@ class GraspSuccessTest:
         out = np.full(len(points_W), np.inf)
         for i, (link, p_W) in enumerate(zip(links, points_W)):
             wanted = self._link_geometries[int(link)]
-            for hit in query.ComputeSignedDistanceToPoint(np.asarray(p_W, dtype=float), _POINT_QUERY_DISTANCE):
+            hits = query.ComputeSignedDistanceToPoint(np.asarray(p_W, dtype=float), _POINT_QUERY_DISTANCE)
+            for hit in hits:
                 if hit.id_G in wanted:
                     out[i] = min(out[i], float(hit.distance))
         return out
@@ -225,7 +226,8 @@ class GraspSuccessTest:
             SuccessCondition("force_residual", figures.force_residual, self.force_limit, "N"),
             SuccessCondition("torque_residual", figures.torque_residual, self.torque_limit, "N*m"),
             SuccessCondition(
-                "loaded_contacts_missing", float(max(st.min_loaded_contacts - figures.n_loaded, 0)), 0.5, "count"
+                "loaded_contacts_missing", float(max(st.min_loaded_contacts - figures.n_loaded, 0)),
+                0.5, "count",
             ),
             SuccessCondition("contact_distance", figures.max_contact_distance, st.contact_distance, "m"),
             SuccessCondition(

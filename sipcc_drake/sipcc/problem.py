@@ -46,6 +46,7 @@ class SuccessCondition:
 
     @property
     def passed(self) -> bool:
+        """value <= limit."""
         return bool(self.value <= self.limit)
 
     @property

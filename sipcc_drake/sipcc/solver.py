@@ -48,7 +48,12 @@ from sipcc_drake.sipcc.result import (
     evaluate_success,
     metrics_from_evaluation,
 )
-from sipcc_drake.sipcc.settings import ExchangeSettings, LineSearchSettings, SipccSettings, TerminationSettings
+from sipcc_drake.sipcc.settings import (
+    ExchangeSettings,
+    LineSearchSettings,
+    SipccSettings,
+    TerminationSettings,
+)
 
 logger = logging.getLogger(__name__)
 
