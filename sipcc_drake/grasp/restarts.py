@@ -234,8 +234,8 @@ def solve_grasp_with_restarts(
             break
     index, chosen = best[1], best[2]
     if best[0][0] == 1:  # converged, but no attempt passed the verification
-        _rejected(chosen, f"its verification rejected it, as it did every converged attempt of {len(attempts)}; "
-                          f"returned: attempt {index}")
+        _rejected(chosen, f"its verification rejected it, as it did every converged attempt of "
+                          f"{len(attempts)}; returned: attempt {index}")
     elif not chosen.converged and not detector.user_stopped and result.status != "interrupted":
         if detector.stalled:  # the shared budget ran out with a stalled attempt
             out_of_time = time.perf_counter() - t0 >= term.time_limit_s

@@ -19,8 +19,8 @@ from sipcc_drake.grasp.solve import default_grasp_solver_settings
 
 @pytest.mark.parametrize(
     "field, value",
-    [("max_restarts", -1), ("stall_window", 0), ("stall_gain", 0.0), ("stall_gain", 1.5), ("stall_rejections", 0),
-     ("rpy_perturbation", -0.1), ("position_perturbation", -1.0), ("restart_oracle", "KNN")],
+    [("max_restarts", -1), ("stall_window", 0), ("stall_gain", 0.0), ("stall_gain", 1.5),
+     ("stall_rejections", 0), ("rpy_perturbation", -0.1), ("position_perturbation", -1.0), ("restart_oracle", "KNN")],
 )
 def test_bad_restart_settings_name_the_field(field, value):
     """Each out-of-range setting raises InputError naming that field."""
@@ -173,10 +173,12 @@ def test_a_rejecting_verification_restarts_and_is_reported(coarse_sphere):
     assert result.verification == {"held": True, "call": 2}
     assert result.to_json()["hold"] == {"held": True, "call": 2}
 
-    never = solve_grasp_with_restarts(prepared.setup, prepared.q_start, restart=RestartSettings(max_restarts=1),
-                                      settings=settings, verify=lambda r: (False, {"held": False}))
+    never = solve_grasp_with_restarts(prepared.setup, prepared.q_start, settings=settings,
+                                      restart=RestartSettings(max_restarts=1),
+                                      verify=lambda r: (False, {"held": False}))
     assert never.status == "rejected" and not never.converged
     assert "verification rejected" in never.sipcc.reason
-    single = solve_grasp_with_restarts(prepared.setup, prepared.q_start, restart=RestartSettings(max_restarts=0),
-                                       settings=settings, verify=lambda r: (False, {"held": False}))
+    single = solve_grasp_with_restarts(prepared.setup, prepared.q_start, settings=settings,
+                                       restart=RestartSettings(max_restarts=0),
+                                       verify=lambda r: (False, {"held": False}))
     assert single.status == "rejected" and single.to_json()["hold"] == {"held": False}
