@@ -20,7 +20,8 @@ from sipcc_drake.grasp.solve import default_grasp_solver_settings
 @pytest.mark.parametrize(
     "field, value",
     [("max_restarts", -1), ("stall_window", 0), ("stall_gain", 0.0), ("stall_gain", 1.5),
-     ("stall_rejections", 0), ("rpy_perturbation", -0.1), ("position_perturbation", -1.0), ("restart_oracle", "KNN")],
+     ("stall_rejections", 0), ("rpy_perturbation", -0.1), ("position_perturbation", -1.0),
+     ("restart_oracle", "KNN")],
 )
 def test_bad_restart_settings_name_the_field(field, value):
     """Each out-of-range setting raises InputError naming that field."""
