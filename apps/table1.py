@@ -28,10 +28,10 @@ import time
 from pathlib import Path
 
 from apps._common import StopSignals, check_writable, emit, write_json
-from sipcc_drake._json_file import json_type, read_json_file
 from sipcc_drake.errors import InputError, SipccError
 from sipcc_drake.grasp.case import GraspCase, grasp_sidecar_path, prepare_case
 from sipcc_drake.grasp.restarts import RestartSettings, solve_grasp_with_restarts
+from sipcc_drake.json_file import json_type, read_json_file
 
 REPO = Path(__file__).resolve().parents[1]
 CASES_FILE = Path(__file__).resolve().with_name("table1_cases.json")
@@ -309,7 +309,8 @@ def build_parser() -> argparse.ArgumentParser:
     parser.add_argument("--max-iters", type=int, default=None, help="per-case outer iterations at most")
     parser.add_argument("--restarts", type=int, default=RestartSettings().max_restarts,
                         help="fresh attempts after a stall, as sipcc-grasp (default %(default)s; 0: one run)")
-    parser.add_argument("--no-guards", action="store_true", help="no guard points, as in the paper (sipcc-grasp --no-guards)")
+    parser.add_argument("--no-guards", action="store_true",
+                        help="no guard points, as in the paper (sipcc-grasp --no-guards)")
     parser.add_argument("--no-check", action="store_true", help="skip the independent checker (then exit 1)")
     parser.add_argument("--list", action="store_true", help="list the selected cases and exit")
     parser.add_argument("-v", "--verbose", action="count", default=0, help="-v: solver progress; -vv: debug")

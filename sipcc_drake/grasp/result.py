@@ -157,13 +157,18 @@ class GraspResult:
     iterates: list = dataclasses.field(default_factory=list)
     #: one dict per attempt when restarts were allowed (grasp/restarts.py); empty otherwise.
     attempts: list = dataclasses.field(default_factory=list)
+    #: the verification of the returned iterate the caller asked for (the physics hold check's
+    #: report as a dict, under "hold" in the JSON); None when none was asked for or run.
+    verification: dict | None = None
 
     @property
     def status(self) -> str:
+        """The solver's status as a string ("converged", "max_iterations", ...)."""
         return _plain(self.sipcc.status)
 
     @property
     def converged(self) -> bool:
+        """The solver converged and the grasp's success test holds."""
         return self.status == "converged" and self.metrics.success
 
     @property
@@ -205,7 +210,9 @@ class GraspResult:
         history = [_plain(dataclasses.asdict(r)) for r in sip.history]
         for entry, (q_k, Y_k, Z_k) in zip(history, self.iterates):
             entry["q_vector"] = [float(v) for v in q_k]
-            entry["index_points"] = [_plain(dataclasses.asdict(c)) for c in index_point_list(self.problem, q_k, Y_k, Z_k)]
+            entry["index_points"] = [
+                _plain(dataclasses.asdict(c)) for c in index_point_list(self.problem, q_k, Y_k, Z_k)
+            ]
         for entry in history:  # the documented names (docs/result_schema.md), in seconds
             for name in ("mpcc_time", "oracle_time", "line_search_time"):
                 if name in entry:
@@ -261,6 +268,7 @@ class GraspResult:
             "attempts": _plain(self.attempts),
             "total_time_s": self.total_time_s,
             "total_iterations": self.total_iterations,
+            **({"hold": _plain(self.verification)} if self.verification is not None else {}),
         }
 
 

@@ -110,7 +110,8 @@ def test_toy_deepest_points_repeated_and_alternating_q(toy):
     q1, q2 = toy_configurations(2, seed=5)
     for q in (q1, q1, q2, q1, q2.copy(), q2):
         index, d = distance.deepest_points(q)
-        brute = np.array([distance.link_distances(q, link, all_points).min() for link in range(distance.num_links)])
+        brute = np.array([distance.link_distances(q, link, all_points).min()
+                          for link in range(distance.num_links)])
         np.testing.assert_allclose(d, brute, atol=1e-12)
         index[:] = -1  # the caller owns what it got: the next call is not affected
         d[:] = np.nan
@@ -281,10 +282,10 @@ def test_wineglass_cloud_normals_outward(gripper):
 def test_nearest_points_remembered_answers(toy, monkeypatch):
     """Repeated nearest_points queries (served from memory, also past its capacity) give the
     k nearest set of a fresh query, whatever the caller did to an earlier answer."""
-    from sipcc_drake.geometry._recent import RecentResults
+    from sipcc_drake.geometry.recent import RecentResults
 
     distance, _ = toy
-    monkeypatch.setattr(distance, "_nearest_memo", RecentResults(3))
+    monkeypatch.setattr(distance.grid, "_nearest_memo", RecentResults(3))
     p = distance.cloud_W.points
     for point in [5, 9, 5, 12, 40, 77, 5, 9, 9]:
         idx, d2 = distance.nearest_points(point, 50)
@@ -293,7 +294,7 @@ def test_nearest_points_remembered_answers(toy, monkeypatch):
         np.testing.assert_allclose(d2, d2_all[idx], rtol=0, atol=SQUARED_DISTANCE_ATOL)
         idx[:] = -1  # the caller owns what it got
         d2[:] = np.nan
-    assert len(distance._nearest_memo) == 3
+    assert len(distance.grid._nearest_memo) == 3
 
 
 def test_positions_in_cloud_order_name_the_same_points(toy):
