@@ -102,6 +102,9 @@ def run_hold(scene: HoldScene | dict, settings: HoldSettings, *, feed_forward: b
     }
     diagnostics = _contact_diagnostics(hold, data, ms.max_contacts_reported)
     diagnostics["max_joint_deflection"] = _joint_deflection(hold, data)
+    if diagnostics["max_joint_deflection"] > ms.unstable_deflection:
+        notes.append(f"WARNING: a joint ended the settle {diagnostics['max_joint_deflection']:.3g} "
+                     "(rad or m) from its q: the PD hold was overwhelmed or unstable")
     diagnostics["feed_forward_tau"] = tau[hold.robot_dofs].tolist()
     settle_s = time.perf_counter() - settle_start
 
@@ -214,7 +217,7 @@ class _Simulation:
         for k in range(1, steps + 1):
             mujoco.mj_step(model, data)
             pose = self.object_pose()
-            if not np.all(np.isfinite(pose)) or bad_qacc.number > bad_before:
+            if bad_qacc.number > bad_before or not np.isfinite(data.qpos).all():
                 blew_up = True
                 poses[k] = poses[k - 1]
                 done = k

@@ -32,6 +32,7 @@ import numpy as np
 from sipcc_drake.errors import InputError, ModelError
 from sipcc_drake.physics.coacd_pieces import ConvexPieces, convex_pieces
 from sipcc_drake.physics.mujoco_settings import MujocoSettings
+from sipcc_drake.physics.mujoco_surface_prisms import surface_prisms
 from sipcc_drake.physics.scene import HoldScene
 from sipcc_drake.physics.settings import HoldSettings
 
@@ -107,15 +108,9 @@ def build_hold_model(scene: HoldScene, settings: HoldSettings, mujoco_settings: 
             actuator.ctrllimited = mujoco.mjtLimited.mjLIMITED_FALSE
             actuator.forcelimited = mujoco.mjtLimited.mjLIMITED_FALSE
 
-    pieces = convex_pieces(scene.object.mesh_path, mujoco_settings.coacd, cache_dir=cache_dir,
-                           allow_decompose=mujoco_settings.allow_decompose)
+    pieces = object_pieces(scene, mujoco_settings, cache_dir=cache_dir)
     _add_object(spec, scene, pieces, contact)
-    if pieces.convex:
-        notes.append(f"object {scene.object.name}: convex, its own mesh is its collision shape")
-    else:
-        notes.append(f"object {scene.object.name}: {len(pieces.pieces)} CoACD pieces (threshold "
-                     f"{mujoco_settings.coacd.threshold}, from {pieces.source}"
-                     + (f", {pieces.seconds:.0f} s" if pieces.seconds else "") + ")")
+    notes.append(_pieces_note(scene.object.name, pieces, mujoco_settings))
     try:
         model = spec.compile()
     except Exception as e:  # mujoco raises ValueError with the compiler's message
@@ -154,6 +149,32 @@ def build_hold_model(scene: HoldScene, settings: HoldSettings, mujoco_settings: 
                      "base welded, gravity compensated (gravcomp), joint limits off")
     return MujocoHoldModel(model, qpos_start, object_body, object_qpos, object_dofs, robot_dofs, targets,
                            link_bodies, pieces, notes, xml)
+
+
+def object_pieces(scene: HoldScene, mujoco_settings: MujocoSettings, *,
+                  cache_dir: str | Path | None = None) -> ConvexPieces:
+    """The object's convex pieces as mujoco_settings.object_pieces asks ("coacd" or "prisms")."""
+    if mujoco_settings.object_pieces == "coacd":
+        return convex_pieces(scene.object.mesh_path, mujoco_settings.coacd, cache_dir=cache_dir,
+                             allow_decompose=mujoco_settings.allow_decompose)
+    if mujoco_settings.object_pieces == "prisms":
+        return surface_prisms(scene.object.mesh_path, mujoco_settings.prisms, cache_dir=cache_dir)
+    raise InputError(f"mujoco object_pieces {mujoco_settings.object_pieces!r}: accepted 'coacd', 'prisms'")
+
+
+def _pieces_note(name: str, pieces: ConvexPieces, ms: MujocoSettings) -> str:
+    if pieces.convex:
+        return f"object {name}: convex, its own mesh is its collision shape"
+    if ms.object_pieces == "prisms":
+        return (f"object {name}: {len(pieces.pieces)} surface prisms (the exact surface; depth "
+                f"{pieces.fit.get('min_depth_m', 0) * 1e3:.2f}-{ms.prisms.max_depth_m * 1e3:g} mm, "
+                f"median {pieces.fit.get('median_depth_m', 0) * 1e3:.2f} mm; {pieces.source})")
+    fit = pieces.fit
+    proud = (f"; they stand up to {fit['outside_max_m'] * 1e3:.2f} mm proud of the surface "
+             f"(99 %: {fit['outside_p99_m'] * 1e3:.2f} mm)") if "outside_max_m" in fit else ""
+    took = f", CoACD {pieces.seconds:.0f} s" if pieces.seconds else ""
+    return (f"object {name}: {len(pieces.pieces)} CoACD pieces (threshold {ms.coacd.threshold}, from "
+            f"{pieces.source}{took}){proud}")
 
 
 def _robot_spec(urdf: Path):
@@ -203,14 +224,20 @@ def _set_options(spec, scene: HoldScene, settings: HoldSettings, ms: MujocoSetti
     integrators = {"euler": mujoco.mjtIntegrator.mjINT_EULER, "rk4": mujoco.mjtIntegrator.mjINT_RK4,
                    "implicit": mujoco.mjtIntegrator.mjINT_IMPLICIT,
                    "implicitfast": mujoco.mjtIntegrator.mjINT_IMPLICITFAST}
+    if hasattr(mujoco.mjtIntegrator, "mjINT_DISCRETE"):  # MuJoCo >= 3.13: implicit in stiffness too
+        integrators["discrete"] = mujoco.mjtIntegrator.mjINT_DISCRETE
     cones = {"elliptic": mujoco.mjtCone.mjCONE_ELLIPTIC, "pyramidal": mujoco.mjtCone.mjCONE_PYRAMIDAL}
-    if ms.integrator.lower() not in integrators:
+    integrator = ms.integrator.lower()
+    if integrator == "discrete" and integrator not in integrators:
+        notes.append(f"mujoco {mujoco.__version__} has no discrete integrator (3.13+): implicitfast instead")
+        integrator = "implicitfast"
+    if integrator not in integrators:
         raise InputError(f"mujoco integrator {ms.integrator!r}: accepted {sorted(integrators)}")
     if ms.friction_cone not in cones:
         raise InputError(f"mujoco friction_cone {ms.friction_cone!r}: accepted {sorted(cones)}")
     if ms.condim not in (3, 4):
         raise InputError(f"mujoco condim {ms.condim}: accepted 3 or 4")
-    option.integrator = integrators[ms.integrator.lower()]
+    option.integrator = integrators[integrator]
     option.cone = cones[ms.friction_cone]
     option.impratio = ms.impratio
     option.iterations = ms.solver_iterations
@@ -219,7 +246,7 @@ def _set_options(spec, scene: HoldScene, settings: HoldSettings, ms: MujocoSetti
     if not ms.multiccd:
         option.disableflags |= mujoco.mjtDisableBit.mjDSBL_MULTICCD
     spec.compiler.autolimits = True
-    notes.append(f"mujoco {mujoco.__version__}: step {settings.time_step_s:g} s, {ms.integrator}, "
+    notes.append(f"mujoco {mujoco.__version__}: step {settings.time_step_s:g} s, {integrator} integrator, "
                  f"{ms.friction_cone} cone, impratio {ms.impratio:g}, condim {ms.condim}, "
                  f"multiccd {'on' if ms.multiccd else 'off'}, noslip {ms.noslip_iterations}")
 
@@ -269,26 +296,42 @@ def _add_object(spec, scene: HoldScene, pieces: ConvexPieces, contact: dict) -> 
 
 
 def _keep_near_contact_geoms(model, qpos, object_body: int, distance: float, notes: list[str]) -> None:
-    """Switch off contact for robot geoms farther than distance from every object geom at qpos."""
+    """Contact only between geoms that are within distance of each other at qpos.
+
+    A robot geom farther than distance from every object geom loses its contype; an object geom
+    whose bounding sphere is farther than distance from every kept robot geom's loses its
+    conaffinity (with thousands of object pieces, that keeps MuJoCo's collision work small). Both
+    could touch only after the object moved by about distance: a failed hold by then.
+    """
     import mujoco
 
     data = mujoco.MjData(model)
     data.qpos[:] = qpos
     mujoco.mj_kinematics(model, data)
-    object_geoms = [g for g in range(model.ngeom) if model.geom_bodyid[g] == object_body]
+    object_geoms = np.array([g for g in range(model.ngeom) if model.geom_bodyid[g] == object_body], dtype=int)
     robot_geoms = [g for g in range(model.ngeom)
                    if model.geom_bodyid[g] != object_body and model.geom_contype[g]]
+    centres = data.geom_xpos[object_geoms]
+    radii = model.geom_rbound[object_geoms]
+    near_object = np.zeros(len(object_geoms), dtype=bool)
     kept_bodies, all_bodies = set(), set()
     for g in robot_geoms:
         body = int(model.geom_bodyid[g])
         all_bodies.add(body)
-        near = any(mujoco.mj_geomDistance(model, data, g, o, distance, None) < distance for o in object_geoms)
-        if near:
+        gaps = np.linalg.norm(centres - data.geom_xpos[g], axis=1) - radii - model.geom_rbound[g]
+        candidates = np.flatnonzero(gaps < distance)
+        candidates = candidates[np.argsort(gaps[candidates])]
+        if any(mujoco.mj_geomDistance(model, data, g, int(object_geoms[k]), distance, None) < distance
+               for k in candidates):
             kept_bodies.add(body)
+            near_object[candidates] = True
         else:
             model.geom_contype[g] = 0
+    model.geom_conaffinity[object_geoms[~near_object]] = 0
     notes.append(f"{len(kept_bodies)} of {len(all_bodies)} links given contact geometry "
-                 f"(within {distance * 1e3:g} mm of the object at the start)")
+                 f"(within {distance * 1e3:g} mm of the object at the start)"
+                 + (f"; {int(near_object.sum())} of {len(object_geoms)} object pieces near them"
+                    if len(object_geoms) > 1 else ""))
 
 
 def _check_kinematics(model, qpos, robot, link_bodies: dict[str, int], collision_origins: dict,

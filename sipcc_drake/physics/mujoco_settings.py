@@ -6,6 +6,7 @@ import dataclasses
 from dataclasses import dataclass, field
 
 from sipcc_drake.physics.coacd_pieces import CoacdSettings
+from sipcc_drake.physics.mujoco_surface_prisms import SurfacePrismSettings
 from sipcc_drake.physics.settings import HoldSettings
 
 
@@ -36,22 +37,33 @@ class MujocoSettings:
         flat on a face gets a patch of points instead of one, so it resists tilting.
 
     Solver and integrator:
-    integrator: "implicitfast" (implicit in the joint dampers and actuator kv; the joint PD is
-        stiff) or "Euler", "RK4", "implicit".
+    integrator: "discrete" (MuJoCo >= 3.13: the velocity update implicit in damping AND stiffness,
+        the position actuators' kp included, merged with the constraint solve), "implicitfast"
+        (implicit in damping only), "implicit", "Euler" or "RK4". "discrete" because the joint PD
+        is stiff: with implicitfast at 1 ms, kp = 4e4 blew the humanoid's fingers up, and the
+        verdicts of the wine glass (close) and the humanoid (close, no feed-forward) differed from
+        those at 0.25 ms steps, which "discrete" at 1 ms reproduces.
     solver_iterations, solver_tolerance: MuJoCo's Newton solver iterations and tolerance.
     noslip_iterations: MuJoCo's post-solve no-slip iterations (0: off, the default).
     joint_armature: added to every robot joint's armature, kg*m^2 (0: the URDF's inertia only).
 
-    Object geometry:
-    coacd: the CoACD parameters for a non-convex object (coacd_pieces.py).
-    allow_decompose: False: a non-convex object without cached pieces is an error, not a 15-min
-        CoACD run.
+    Object geometry (a convex object is always its own mesh):
+    object_pieces: how a non-convex object becomes convex pieces: "coacd" (CoACD,
+        coacd_pieces.py; ~150-200 pieces for the bowl or the glass, standing up to 2.7 mm proud of
+        their 3 mm walls) or "prisms" (one thin prism under each triangle,
+        mujoco_surface_prisms.py: the exact surface, 15-18 thousand geoms, ~5-10x slower).
+    coacd: the CoACD parameters (object_pieces "coacd").
+    allow_decompose: False: a non-convex object without cached CoACD pieces is an error, not a
+        15-min CoACD run.
+    prisms: the prism depths (object_pieces "prisms").
 
     Run:
     lost_factor: the settle stops early when the object has moved more than this many times
         the settle's translation limit (it fell); None: always the full duration.
     max_contacts_reported: at most this many contacts at the end of the settle are listed in
         the result's "mujoco" diagnostics.
+    unstable_deflection: a joint this far from its q at the end of the settle (rad or m) gets a
+        warning note (0.1; a held joint deflects by about 1e-4).
     """
 
     contact_time_constant_s: float = 0.005
@@ -62,15 +74,18 @@ class MujocoSettings:
     condim: int = 3
     torsional_friction_m: float = 0.005
     multiccd: bool = True
-    integrator: str = "implicitfast"
+    integrator: str = "discrete"
     solver_iterations: int = 100
     solver_tolerance: float = 1e-10
     noslip_iterations: int = 0
     joint_armature: float = 0.0
+    object_pieces: str = "coacd"
     coacd: CoacdSettings = field(default_factory=CoacdSettings)
     allow_decompose: bool = True
+    prisms: SurfacePrismSettings = field(default_factory=SurfacePrismSettings)
     lost_factor: float | None = 10.0
     max_contacts_reported: int = 40
+    unstable_deflection: float = 0.1
 
     @classmethod
     def from_hold_settings(cls, settings: HoldSettings) -> MujocoSettings:

@@ -54,8 +54,11 @@ def test_bowl_is_far_from_convex():
 
 @pytest.mark.parametrize("name", ["bowl", "wineglass"])
 def test_committed_pieces_match_the_meshes(tmp_path, name):
-    """The committed sidecar of each non-convex built-in object answers the current mesh and default
-    CoACD parameters (a fresh machine needs no 15-min decomposition), and is a few hundred KB."""
+    """The committed sidecar of each non-convex built-in object answers the current mesh.
+
+    With the default CoACD parameters, so a fresh machine needs no 15-min decomposition; it is a few
+    hundred KB, and its pieces cover the surface, standing at most a few millimetres proud of it.
+    """
     pieces = convex_pieces(OBJECTS / f"{name}.obj", cache_dir=tmp_path, allow_decompose=False)
     assert pieces.source == "sidecar" and not pieces.convex
     assert 20 < len(pieces.pieces) < 400
@@ -66,8 +69,11 @@ def test_committed_pieces_match_the_meshes(tmp_path, name):
 
 
 def test_coacd_splits_a_non_convex_mesh_and_caches_the_pieces(tmp_path):
-    """An L prism is split into convex pieces whose hulls fill its volume; the second call reads the
-    cache (same pieces), and without cache or decomposition allowed a miss is a LookupError."""
+    """An L prism is split into convex pieces whose hulls fill its volume, then read from the cache.
+
+    The second call reads the cache (same pieces); with neither cache nor decomposition allowed a
+    miss is a LookupError.
+    """
     pytest.importorskip("coacd", reason="CoACD (pip coacd, extra 'physics') splits non-convex meshes")
     import trimesh
 
@@ -90,3 +96,30 @@ def test_pieces_key_changes_with_the_parameters():
     """A different threshold (or mesh) is a different cache entry."""
     assert pieces_key("abc", CoacdSettings()) != pieces_key("abc", CoacdSettings(threshold=0.05))
     assert pieces_key("abc", CoacdSettings()) != pieces_key("abd", CoacdSettings())
+
+
+def test_surface_prisms_follow_the_surface_and_stay_inside(tmp_path):
+    """One prism per triangle, its outer face the triangle itself and its inner face inside the solid.
+
+    The inner vertices lie inside by at least 5 % of their depth, and the depths respect the settings.
+    """
+    import igl
+
+    from sipcc_drake.geometry import load_mesh
+    from sipcc_drake.physics.mujoco_surface_prisms import SurfacePrismSettings, surface_prisms
+
+    mesh_path = _l_prism(tmp_path / "ell.obj")
+    settings = SurfacePrismSettings(max_depth_m=0.004)
+    pieces = surface_prisms(mesh_path, settings, cache_dir=tmp_path)
+    mesh = load_mesh(mesh_path, cache_dir=tmp_path)
+    assert not pieces.convex and len(pieces.pieces) == len(mesh.faces)
+    prisms = np.stack([v for v, _ in pieces.pieces])
+    np.testing.assert_array_equal(prisms[:, :3], np.asarray(mesh.vertices)[np.asarray(mesh.faces)])
+    inner = prisms[:, 3:].reshape(-1, 3)
+    depth = np.linalg.norm(prisms[:, :3] - prisms[:, 3:], axis=2).ravel()
+    signed = igl.signed_distance(inner, np.asarray(mesh.vertices, float), np.asarray(mesh.faces, np.int64))[0]
+    assert (signed <= -0.05 * depth + 1e-12).all()
+    assert depth.max() <= 0.004 + 1e-12 and depth.min() > 0.0
+    again = surface_prisms(mesh_path, settings, cache_dir=tmp_path)
+    assert again.source == "prisms (cache)"
+    np.testing.assert_array_equal(np.stack([v for v, _ in again.pieces]), prisms)

@@ -259,3 +259,23 @@ def test_pinched_cube_falls_without_the_feed_forward(tmp_path):
     out = run_hold(scene, HoldSettings(), feed_forward=False, push=False, cache_dir=tmp_path)
     assert not out["feed_forward"]
     assert not out["settle"]["passed"]
+
+
+@pytest.mark.parametrize("pieces", ["coacd", "prisms"])
+def test_non_convex_object_rests_on_a_plate_in_either_piece_model(tmp_path, pieces):
+    """An L-shaped prism lying on a fixed plate stays, as CoACD pieces or as surface prisms."""
+    if pieces == "coacd":
+        pytest.importorskip("coacd", reason="CoACD (pip coacd, extra 'physics') splits non-convex meshes")
+    from test_mujoco_coacd_pieces import _l_prism
+
+    urdf = tmp_path / "plate.urdf"
+    urdf.write_text(f'<robot name="plate"><link name="plate">{_inertial(1.0)}'
+                    f'{_box_collision((0.02, 0.02, -0.005), (0, 0, 0), (0.1, 0.1, 0.01))}</link></robot>')
+    ell = make_object("ell", _l_prism(tmp_path / "ell.obj"), np.eye(4), 0.1)
+    scene = HoldScene(object=ell, robot=HoldRobot(urdf=urdf, X_WBase=np.eye(4), joint_positions={}),
+                      gravity_W=np.array([0.0, 0.0, -G]), friction=0.5)
+    out = run_hold(scene, HoldSettings(settle_duration_s=0.5, drift_window_s=0.2), feed_forward=False,
+                   push=False, mujoco_settings=MujocoSettings(object_pieces=pieces), cache_dir=tmp_path)
+    assert out["settle"]["passed"] and out["settle"]["translation_m"] < 2e-4, out["settle"]
+    np.testing.assert_allclose(out["mujoco"]["net_contact_force_W"], [0.0, 0.0, 0.1 * G], atol=1e-3)
+    assert any(("CoACD pieces" if pieces == "coacd" else "surface prisms") in n for n in out["notes"])

@@ -34,8 +34,10 @@ def coarse_sphere_result(tmp_path_factory):
 
 
 def test_mujoco_kinematics_match_the_result(coarse_sphere_result):
-    """MuJoCo's compile of the gripper URDF, welded at the result's base and set to its q, puts every
-    link where the result's X_WL says (the mimic joint included)."""
+    """MuJoCo's gripper, welded at the result's base and set to its q, has every link at its X_WL.
+
+    The mimic joint included: MuJoCo compiles the URDF's mimic tag as a joint equality.
+    """
     result, cache = coarse_sphere_result
     hold = build_hold_model(scene_from_result(result), HoldSettings(), MujocoSettings(), cache_dir=cache)
     agree = [n for n in hold.notes if n.startswith("link poses at q agree")]
@@ -43,8 +45,11 @@ def test_mujoco_kinematics_match_the_result(coarse_sphere_result):
 
 
 def test_feed_forward_is_the_virtual_work_of_the_contact_forces(coarse_sphere_result):
-    """tau_j = sum_i f_i . d p_i / d q_j, with p_i fixed on its link, by central differences of MuJoCo's
-    own forward kinematics (not its Jacobian)."""
+    """The feed-forward is the virtual work of the result's forces: tau_j = sum_i f_i . d p_i / d q_j.
+
+    p_i fixed on its link, differentiated by central differences of MuJoCo's own forward
+    kinematics (not its Jacobian).
+    """
     result, cache = coarse_sphere_result
     scene = scene_from_result(result)
     hold = build_hold_model(scene, HoldSettings(), MujocoSettings(), cache_dir=cache)
@@ -78,8 +83,11 @@ def test_feed_forward_is_the_virtual_work_of_the_contact_forces(coarse_sphere_re
 
 
 def test_hold_of_a_real_result_runs_to_the_contract(coarse_sphere_result):
-    """A result dict goes through the engine: a settle of the full 2 s or a reported early stop, finite
-    figures, the contract's fields, and the notes of how the robot was modelled."""
+    """A result dict goes through the engine and comes back as the contract's dict.
+
+    A settle of the full 2 s or a reported early stop, finite figures, and the notes of how the
+    robot was modelled.
+    """
     result, cache = coarse_sphere_result
     out = run_hold(result, HoldSettings(), feed_forward=True, push=False, cache_dir=cache)
     settle = out["settle"]
