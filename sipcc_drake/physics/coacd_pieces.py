@@ -8,10 +8,10 @@ the object as convex pieces:
   (the sphere, the big sphere);
 - any other mesh is split by CoACD (Wei et al., SIGGRAPH 2022; pip ``coacd``), threshold 0.02
   by default. That takes 770-850 s for the wine glass or the bowl on this project's machines,
-  so the pieces are cached: first in the geometry cache folder (sipcc_drake/geometry/_cache.py,
-  $SIPCC_DRAKE_CACHE), then in a committed sidecar next to the mesh
-  (``<mesh stem>.coacd.npz``, made by models/make_coacd.py), both keyed on the mesh's content
-  digest, the CoACD parameters and this module's format version.
+  so the pieces are kept: in a committed sidecar next to the mesh (``<mesh stem>.coacd.npz``,
+  made by models/make_coacd.py) for the built-in objects, and in the geometry cache folder
+  (sipcc_drake/geometry/_cache.py, $SIPCC_DRAKE_CACHE) for any other, both keyed on the mesh's
+  content digest, the CoACD parameters and this module's format version.
 
 coacd is imported only when a decomposition is really run.
 """
@@ -127,9 +127,10 @@ def convex_pieces(
 ) -> ConvexPieces:
     """The convex pieces of the closed mesh at mesh_path (see the module docstring).
 
-    Looks in the cache folder, then the committed sidecar; runs CoACD (slow) only on a miss,
-    and stores the result in the cache folder. allow_decompose=False raises LookupError on a
-    miss instead (for tests and callers with a time budget).
+    Looks in the committed sidecar, then the cache folder (each used only when its key matches);
+    runs CoACD (slow) only on a miss, and stores the result in the cache folder.
+    allow_decompose=False raises LookupError on a miss instead (for tests and callers with a
+    time budget).
     """
     settings = settings or CoacdSettings()
     mesh = load_mesh(mesh_path, cache_dir=cache_dir)
@@ -141,7 +142,7 @@ def convex_pieces(
     if ratio >= settings.convex_volume_ratio:
         return ConvexPieces([(vertices, faces)], True, "convex", digest, key, 0.0)
     entry = _cache.resolve_cache_dir(cache_dir) / "coacd" / f"{key}.npz"
-    for source, path in (("cache", entry), ("sidecar", sidecar_path(mesh_path))):
+    for source, path in (("sidecar", sidecar_path(mesh_path)), ("cache", entry)):  # both keyed
         stored = _read_pieces(path, key)
         if stored is not None:
             logger.debug("convex pieces of %s from %s (%s)", mesh_path, source, path)

@@ -51,6 +51,23 @@ def run_hold(scene: HoldScene | dict, settings: HoldSettings, *, feed_forward: b
     """
     import mujoco
 
+    previous = mujoco.get_mju_user_warning()
+    mujoco.set_mju_user_warning(_log_mujoco_warning)  # not MuJoCo's MUJOCO_LOG.TXT in the cwd
+    try:
+        return _run_hold(scene, settings, feed_forward=feed_forward, push=push,
+                         mujoco_settings=mujoco_settings, cache_dir=cache_dir)
+    finally:
+        mujoco.set_mju_user_warning(previous)
+
+
+def _log_mujoco_warning(message: str) -> None:
+    logger.warning("mujoco: %s", message.strip())
+
+
+def _run_hold(scene, settings: HoldSettings, *, feed_forward: bool, push: bool,
+              mujoco_settings: MujocoSettings | None, cache_dir) -> dict:
+    import mujoco
+
     start = time.perf_counter()
     if isinstance(scene, dict):
         scene = scene_from_result(scene)

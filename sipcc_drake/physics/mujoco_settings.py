@@ -21,8 +21,8 @@ class MujocoSettings:
     Contact (MuJoCo's soft constraints, one set for every robot-object pair):
     contact_time_constant_s: solref[0], the time constant of the contact's spring-damper, s
         (0.005 here, MuJoCo's default 0.02; raised to 2 time steps when smaller, as MuJoCo
-        advises). It sets how far a pressed contact sinks: at 1 ms steps and 0.005 s, a 1 kg
-        sphere resting on one contact sinks about 0.2 mm.
+        advises). It sets how far a pressed contact sinks: at 1 ms steps and 0.005 s, the 1 kg
+        sphere resting on a plate sinks 0.013 mm.
     contact_damping_ratio: solref[1] (1: critical).
     contact_solimp: solimp (d0, dwidth, width m, midpoint, power): impedance 0.95 at zero
         penetration rising to 0.99 at 1 mm (MuJoCo's default is 0.9 -> 0.95).
