@@ -102,8 +102,13 @@ def build_parser() -> argparse.ArgumentParser:
     parser.add_argument("--html", type=Path,
                         help="write a standalone HTML of the result (scrubbable iterations, final forces)")
     parser.add_argument("--hold-check", action="store_true",
-                        help="then simulate the hold (sipcc-hold's default check, Drake) "
-                             "and add it as 'hold' to the JSON")
+                        help="converged must also hold in physics (sipcc-hold's settle test): an attempt "
+                             "whose object falls is retried, and a run where none holds ends 'rejected'; "
+                             "the last check's report is the JSON's 'hold'")
+    parser.add_argument("--hold-engine", choices=("drake", "mujoco", "both"), default="drake",
+                        help="engine of --hold-check (default drake)")
+    parser.add_argument("--hold-push", action="store_true",
+                        help="--hold-check also pushes the settled object six ways (sipcc-hold --push)")
     parser.add_argument("-v", "--verbose", action="count", default=0,
                         help="-v: a line per iteration; -vv: debug")
     return parser
@@ -163,17 +168,21 @@ def _run(args: argparse.Namespace, stop: StopSignals) -> int:
             max_restarts=args.restarts, seed=args.seed,
             restart_oracle=None if args.restart_oracle == "SAME" else args.restart_oracle,
         )
+        verify = None
+        if args.hold_check:
+            from sipcc_drake.physics import hold_verifier
+
+            verify = hold_verifier(engine=args.hold_engine, push=args.hold_push, case=inputs.describe())
         result = solve_grasp_with_restarts(  # with --restarts 0, the single solve_grasp run
             inputs.setup, inputs.q_start, restart=restart, oracle=args.oracle, settings=settings,
-            callback=callback,
+            callback=callback, verify=verify,
         )
     except SipccError as e:
         print(f"sipcc-grasp: error: {error_text(e)}", file=sys.stderr)
         return 2
     signal_in_solve = stop.received is not None  # the solve stopped early; its result is written as any
-    hold = _hold_check(result, inputs) if args.hold_check and not signal_in_solve else None
     with stop.deferred():  # a signal now waits for the files: they are what the run was for
-        code = _write_results(args, result, inputs, viewer, hold)
+        code = _write_results(args, result, inputs, viewer, result.verification)
     if code:
         return code
     if stop.received is not None and not signal_in_solve:
@@ -183,24 +192,10 @@ def _run(args: argparse.Namespace, stop: StopSignals) -> int:
     return 0 if result.converged else 1
 
 
-def _hold_check(result, inputs) -> dict:
-    """Run the physics hold check of the result (docs/hold_schema.md); {"error": ...} if it cannot run."""
-    from sipcc_drake.physics import hold_check
-
-    data = result.to_json()
-    data["settings"]["case"] = inputs.describe()
-    try:
-        return hold_check(data).to_json()
-    except SipccError as e:
-        return {"error": str(e)}
-
-
 def _write_results(args: argparse.Namespace, result, inputs, viewer, hold: dict | None = None) -> int:
     """Write --json and --html, then print the summary; 2 when a file could not be written."""
     data = result.to_json()
     data["settings"]["case"] = inputs.describe()
-    if hold is not None:
-        data["hold"] = hold
     # the files first, so that a reader of stdout that goes away (`| head`) loses no result
     errors, written = [], []
     if args.json:

@@ -121,10 +121,14 @@ def run_case(
     max_iters: int | None,
     restarts: int = RestartSettings().max_restarts,
     guards: bool = True,
+    hold_engine: str | None = None,
 ) -> dict:
     """Solve one row (with up to `restarts` fresh attempts after a stall), write its JSON, check it.
 
     guards False: no guard points in the MPCCs (the paper's; sipcc-grasp --no-guards).
+    hold_engine: the physics hold check's engine ("drake", "mujoco", "both"), or None for none.
+    With one, converged also means the object settles in that physics (an attempt whose object
+    falls is retried, as sipcc-grasp --hold-check), and the pushes are run for the table.
 
     The table row's iterations and time are those of all attempts together (error rows carry 'error').
     """
@@ -151,8 +155,14 @@ def run_case(
             guards=guards,
         )
         restart = RestartSettings(max_restarts=restarts, seed=case.seed)
+        verify = None
+        if hold_engine is not None:
+            from sipcc_drake.physics import hold_verifier
+
+            verify = hold_verifier(engine=hold_engine, push=True, case=inputs.describe())
         result = solve_grasp_with_restarts(
-            inputs.setup, inputs.q_start, restart=restart, oracle=row["oracle"], settings=settings
+            inputs.setup, inputs.q_start, restart=restart, oracle=row["oracle"], settings=settings,
+            verify=verify,
         )
     except SipccError as e:
         out.update(status="error", converged=False, error=str(e), check="n/a", check_failures=[])
@@ -186,6 +196,7 @@ def run_case(
         avg_index_points=data["avg_index_points"],
         avg_active_index_points=data["avg_active_index_points"],
         setup_s=sum(v for k, v in data["timings"].items() if k.startswith("setup_")),
+        **_hold_columns(data.get("hold")),
     )
     if checker is None:
         out.update(check="n/a", check_failures=["tests/grasp_checker.py not found"])
@@ -194,6 +205,32 @@ def run_case(
         out.update(check="pass" if report.passed else "FAIL", check_failures=list(report.failures))
     out["wall_s"] = time.perf_counter() - started
     return out
+
+
+def _hold_columns(hold: dict | None) -> dict:
+    """The table's "holds" and "pushes" entries from a result's hold report (engine -> verdict)."""
+    if not hold or "engines" not in hold:
+        return {"holds": None, "pushes_passed": None, "hold_error": (hold or {}).get("error")}
+    holds, pushes = {}, {}
+    for name, verdict in hold["engines"].items():
+        judged = next(r for r in verdict["runs"] if r["feed_forward"] == verdict["judged_feed_forward"])
+        holds[name] = bool(judged["settle"]["passed"])
+        pushes[name] = [int(sum(p["passed"] for p in judged["pushes"])), len(judged["pushes"])]
+    return {"holds": holds, "pushes_passed": pushes, "hold_time_s": hold.get("wall_time_s")}
+
+
+def _holds_text(r: dict) -> str:
+    holds = r.get("holds")
+    if holds is None:
+        return "-"
+    return " ".join(f"{name[0]}:{'yes' if ok else 'NO'}" for name, ok in holds.items())
+
+
+def _pushes_text(r: dict) -> str:
+    pushes = r.get("pushes_passed")
+    if pushes is None:
+        return "-"
+    return " ".join(f"{name[0]}:{a}/{b}" for name, (a, b) in pushes.items())
 
 
 def _num(value, fmt: str) -> str:
@@ -221,6 +258,8 @@ def format_table(rows: list[dict]) -> str:
         "avg active",
         "status",
         "check",
+        "holds",
+        "pushes",
     )
     lines = []
     for r in rows:
@@ -245,6 +284,8 @@ def format_table(rows: list[dict]) -> str:
                     "-",
                     "error",
                     r["check"],
+                    "-",
+                    "-",
                 )
             )
             continue
@@ -266,6 +307,8 @@ def format_table(rows: list[dict]) -> str:
                 _num(r["avg_active_index_points"], ".1f"),
                 r["status"],
                 r["check"],
+                _holds_text(r),
+                _pushes_text(r),
             )
         )
     widths = [max(len(x[i]) for x in [header, *lines]) for i in range(len(header))]
@@ -278,7 +321,9 @@ def _progress(i: int, n: int, r: dict) -> str:
         return f"[{i}/{n}] {r['name']}: error: {r['error']}"
     line = (
         f"[{i}/{n}] {r['name']}: {r['status']} in {r['time_s']:.2f} s ({r['iterations']} iterations, "
-        f"{r['n_contacts']} contacts), checker {r['check']}  -> {r['json']}"
+        f"{r['n_contacts']} contacts), checker {r['check']}"
+        + (f", holds {_holds_text(r)}, pushes {_pushes_text(r)}" if r.get("holds") is not None else "")
+        + f"  -> {r['json']}"
     )
     return line + "".join(f"\n        {f}" for f in r["check_failures"][:4])
 
@@ -312,6 +357,11 @@ def build_parser() -> argparse.ArgumentParser:
     parser.add_argument("--no-guards", action="store_true",
                         help="no guard points, as in the paper (sipcc-grasp --no-guards)")
     parser.add_argument("--no-check", action="store_true", help="skip the independent checker (then exit 1)")
+    parser.add_argument("--hold-engine", choices=("drake", "mujoco", "both"), default="both",
+                        help="physics of the hold check (default both): converged also means the object "
+                             "settles there (a falling attempt is retried); the pushes fill the table")
+    parser.add_argument("--no-hold-check", action="store_true",
+                        help="no physics hold check (the 'holds' and 'pushes' columns stay empty)")
     parser.add_argument("--list", action="store_true", help="list the selected cases and exit")
     parser.add_argument("-v", "--verbose", action="count", default=0, help="-v: solver progress; -vv: debug")
     return parser
@@ -362,6 +412,7 @@ def _run(args: argparse.Namespace, stop: StopSignals) -> int:
                 max_iters=args.max_iters,
                 restarts=args.restarts,
                 guards=not args.no_guards,
+                hold_engine=None if args.no_hold_check else args.hold_engine,
             )
             done.append(r)
             emit(_progress(i, len(rows), r))

@@ -16,6 +16,7 @@ from sipcc_drake.physics.scene import (
     scene_from_result,
 )
 from sipcc_drake.physics.settings import HoldSettings
+from sipcc_drake.physics.verify import hold_verifier
 
 __all__ = [
     "ENGINES",
@@ -25,6 +26,7 @@ __all__ = [
     "PushVerdict",
     "SettleVerdict",
     "hold_check",
+    "hold_verifier",
     "HoldContact",
     "HoldLink",
     "HoldObject",

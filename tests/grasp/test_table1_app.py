@@ -190,3 +190,22 @@ def test_reader_closing_stdout_keeps_every_case(tmp_path):
     assert len(json.loads(summary.read_text())["rows"]) == 2
     written = {p.name for p in (tmp_path / "t").iterdir()}
     assert written == {"gripper_sphere_close.json", "gripper_wineglass_far.json"}
+
+
+def test_hold_columns_read_each_engines_judged_run():
+    """The 'holds' and 'pushes' columns come from each engine's judged run of the hold report."""
+    def run(ff, settled, pushes):
+        return {"feed_forward": ff, "settle": {"passed": settled},
+                "pushes": [{"passed": p} for p in pushes]}
+
+    hold = {"wall_time_s": 3.0, "engines": {
+        "drake": {"judged_feed_forward": True,
+                  "runs": [run(True, True, [1, 1, 0, 0, 1, 1]), run(False, False, [])]},
+        "mujoco": {"judged_feed_forward": True, "runs": [run(True, False, [0] * 6)]},
+    }}
+    columns = table1._hold_columns(hold)
+    assert columns["holds"] == {"drake": True, "mujoco": False}
+    assert columns["pushes_passed"] == {"drake": [4, 6], "mujoco": [0, 6]}
+    assert table1._holds_text(columns) == "d:yes m:NO" and table1._pushes_text(columns) == "d:4/6 m:0/6"
+    assert table1._hold_columns(None)["holds"] is None
+    assert table1._hold_columns({"error": "hold check not run: x"})["hold_error"] == "hold check not run: x"

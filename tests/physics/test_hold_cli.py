@@ -97,32 +97,32 @@ def test_cli_missing_engine_is_bad_input(cli, coarse_result):
     assert_clean_error(*cli(path, "--engine", "mujoco")[::2], "mujoco", "not available")
 
 
-def test_grasp_cli_hold_check_adds_the_report(coarse_result, tmp_path, monkeypatch, capsys):
-    """sipcc-grasp --hold-check writes the hold report under 'hold' in its result JSON."""
+def test_grasp_cli_hold_check_judges_the_converged_result(coarse_result, tmp_path, monkeypatch, capsys):
+    """sipcc-grasp --hold-check runs the hold check on the converged result: the report is the JSON's
+    'hold', and the run is 'converged' only when the object settled (else 'rejected', exit 1)."""
     from apps.sipcc_grasp import main as grasp_main
 
     monkeypatch.setenv("SIPCC_DRAKE_CACHE", str(coarse_result[0].parent / "cache"))  # warm from the fixture
     out = tmp_path / "r.json"
     code = grasp_main(
-        [
-            "--object",
-            "sphere",
-            "--start",
-            "close",
-            "--cloud-res",
-            "3e-3",
-            "--sdf-res",
-            "3e-3",
-            "--max-iters",
-            "3",
-            "--restarts",
-            "0",
-            "--json",
-            str(out),
-            "--hold-check",
-        ]
+        ["--object", "sphere", "--start", "close", "--cloud-res", "3e-3", "--sdf-res", "3e-3",
+         "--max-iters", "60", "--restarts", "0", "--json", str(out),
+         "--hold-check", "--hold-engine", "mujoco"]
     )
-    assert code in (0, 1)
-    hold = json.loads(out.read_text())["hold"]
-    assert hold["schema_version"] == 1 and "drake" in hold["engines"]
+    data = json.loads(out.read_text())
+    assert data["status"] in ("converged", "rejected"), data["reason"]
+    hold = data["hold"]
+    assert hold["schema_version"] == 1 and "mujoco" in hold["engines"]
+    assert hold["accepted_on"] == "settle"
+    assert (data["status"] == "converged") == hold["settled"]
+    assert code == (0 if hold["settled"] else 1)
     assert "hold check" in capsys.readouterr().out
+
+
+def test_hold_verifier_refuses_an_unknown_engine_before_any_solve():
+    """hold_verifier names a bad engine at once, not after a solve."""
+    from sipcc_drake.errors import InputError
+    from sipcc_drake.physics import hold_verifier
+
+    with pytest.raises(InputError, match="bullet"):
+        hold_verifier(engine="bullet")
