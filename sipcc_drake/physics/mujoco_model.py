@@ -21,6 +21,7 @@ How the scene becomes a model (mujoco_engine.py simulates it):
 
 from __future__ import annotations
 
+import dataclasses
 import logging
 import math
 import xml.etree.ElementTree as ET
@@ -108,6 +109,7 @@ def build_hold_model(scene: HoldScene, settings: HoldSettings, mujoco_settings: 
             actuator.ctrllimited = mujoco.mjtLimited.mjLIMITED_FALSE
             actuator.forcelimited = mujoco.mjtLimited.mjLIMITED_FALSE
 
+    mujoco_settings = resolved_pieces(scene, mujoco_settings)
     pieces = object_pieces(scene, mujoco_settings, cache_dir=cache_dir)
     _add_object(spec, scene, pieces, contact)
     notes.append(_pieces_note(scene.object.name, pieces, mujoco_settings))
@@ -153,13 +155,35 @@ def build_hold_model(scene: HoldScene, settings: HoldSettings, mujoco_settings: 
 
 def object_pieces(scene: HoldScene, mujoco_settings: MujocoSettings, *,
                   cache_dir: str | Path | None = None) -> ConvexPieces:
-    """The object's convex pieces as mujoco_settings.object_pieces asks ("coacd" or "prisms")."""
+    """The object's convex pieces as mujoco_settings.object_pieces asks ("coacd", "prisms", "auto")."""
+    mujoco_settings = resolved_pieces(scene, mujoco_settings)
     if mujoco_settings.object_pieces == "coacd":
         return convex_pieces(scene.object.mesh_path, mujoco_settings.coacd, cache_dir=cache_dir,
                              allow_decompose=mujoco_settings.allow_decompose)
     if mujoco_settings.object_pieces == "prisms":
         return surface_prisms(scene.object.mesh_path, mujoco_settings.prisms, cache_dir=cache_dir)
-    raise InputError(f"mujoco object_pieces {mujoco_settings.object_pieces!r}: accepted 'coacd', 'prisms'")
+    raise InputError(
+        f"mujoco object_pieces {mujoco_settings.object_pieces!r}: accepted 'coacd', 'prisms', 'auto'")
+
+
+def resolved_pieces(scene: HoldScene, mujoco_settings: MujocoSettings) -> MujocoSettings:
+    """mujoco_settings with object_pieces "auto" made "prisms" (thin-walled object) or "coacd"."""
+    if mujoco_settings.object_pieces != "auto":
+        return mujoco_settings
+    kind = "prisms" if _thin_walled(scene.object.mesh_path) else "coacd"
+    return dataclasses.replace(mujoco_settings, object_pieces=kind)
+
+
+#: an object whose 2 * volume / area is below this (m) is thin-walled: "auto" gives it prisms
+THIN_WALL_M = 0.01
+
+
+def _thin_walled(mesh_path) -> bool:
+    """2 * volume / area of the closed mesh below THIN_WALL_M (the bowl 3 mm, the sphere 42 mm)."""
+    from sipcc_drake.geometry.mesh_io import load_mesh_arrays, mesh_volume_and_area
+
+    volume, area = mesh_volume_and_area(*load_mesh_arrays(mesh_path))
+    return 2.0 * volume / area < THIN_WALL_M
 
 
 def _pieces_note(name: str, pieces: ConvexPieces, ms: MujocoSettings) -> str:

@@ -50,8 +50,11 @@ class MujocoSettings:
     Object geometry (a convex object is always its own mesh):
     object_pieces: how a non-convex object becomes convex pieces: "coacd" (CoACD,
         coacd_pieces.py; ~150-200 pieces for the bowl or the glass, standing up to 2.7 mm proud of
-        their 3 mm walls) or "prisms" (one thin prism under each triangle,
-        mujoco_surface_prisms.py: the exact surface, 15-18 thousand geoms, ~5-10x slower).
+        their 3 mm walls), "prisms" (one thin prism under each triangle,
+        mujoco_surface_prisms.py: the exact surface, 15-18 thousand geoms, ~5-10x slower), or
+        "auto" (the default): prisms for a thin-walled object (2 volume / area under 1 cm), CoACD
+        otherwise. On Table I's bowl close grasp CoACD's pieces, proud of the wall, dropped the
+        bowl (50 mm) where prisms and Drake's exact mesh hold it (0.36 and 0.30 mm).
     coacd: the CoACD parameters (object_pieces "coacd").
     allow_decompose: False: a non-convex object without cached CoACD pieces is an error, not a
         15-min CoACD run.
@@ -79,7 +82,7 @@ class MujocoSettings:
     solver_tolerance: float = 1e-10
     noslip_iterations: int = 0
     joint_armature: float = 0.0
-    object_pieces: str = "coacd"
+    object_pieces: str = "auto"
     coacd: CoacdSettings = field(default_factory=CoacdSettings)
     allow_decompose: bool = True
     prisms: SurfacePrismSettings = field(default_factory=SurfacePrismSettings)
