@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import dataclasses
+import logging
 import math
 from dataclasses import dataclass
 from pathlib import Path
@@ -15,9 +16,13 @@ from sipcc_drake.grasp.settings import ContactSettings, DiscretizationSettings, 
 from sipcc_drake.grasp.setup import GraspSetup, build_grasp_setup
 from sipcc_drake.grasp.solve import default_grasp_solver_settings
 from sipcc_drake.grasp.starts import PalmSpec, StartSettings, start_configuration
+from sipcc_drake.grasp.sweep_starts import MAX_GAP_M, circle_reference, circle_start
 from sipcc_drake.json_file import json_type, read_json_file
 from sipcc_drake.models import resolve_object, resolve_robot
+from sipcc_drake.models.base_reference import base_pose_in_world, rebase, reference_matrix, steep
 from sipcc_drake.sipcc.settings import SipccSettings
+
+logger = logging.getLogger(__name__)
 
 
 @dataclass(frozen=True)
@@ -25,7 +30,8 @@ class GraspCase:
     """Everything that names one grasp problem; None fields take the robot's or object's defaults.
 
     object_pose: (x, y, z, roll, pitch, yaw) of the object frame in world, m and rad.
-    start: "close", "far", comma-separated q values, or a JSON file path.
+    start: "close", "far", "circle:ANGLE_DEG:GAP_M" (grasp.sweep_starts), a named start of the
+    robot's grasp sidecar, comma-separated q values, or a JSON file path.
     cloud_res, sdf_res: m.
     """
 
@@ -176,12 +182,71 @@ def prepare_case(case: GraspCase, *, cache_dir: str | Path | None = None) -> Pre
         else defaults.get("sdf_resolution", paper.sdf_resolution),
     )
     settings = GraspSettings(discretization=disc, contact=ContactSettings(friction=case.friction))
-    setup = build_grasp_setup(
-        robot, obj, X_WO, settings, cache_dir=cache_dir, seed=case.seed,
-        contact_link_names=defaults.get("contact_links"),
-    )
+
+    def build(reference):
+        return build_grasp_setup(
+            robot, obj, X_WO, settings, cache_dir=cache_dir, seed=case.seed,
+            contact_link_names=defaults.get("contact_links"), base_reference_R_W=reference,
+        )
+
+    reference = start_reference(case.start, robot, palm) if robot.floating_base else None
+    setup = build(reference)
     q_start = resolve_start(case.start, setup, palm, defaults)
+    if robot.floating_base and steep(q_start[:6]):
+        # a start facing steeply down or up: its base angles measured about its own orientation
+        R_WF, _ = base_pose_in_world(q_start[:6], reference)
+        logger.info("start %r has base pitch %.3g rad: its base is measured about its own orientation",
+                    case.start, q_start[1])
+        setup = build(R_WF)
+        q_start = q_start.copy()
+        q_start[:6] = rebase(q_start[:6], reference, setup.scene.base_reference_R_W)
     return PreparedCase(case=case, setup=setup, q_start=q_start, palm=palm, robot_defaults=defaults)
+
+
+def parse_circle_start(text: str) -> tuple[float, float] | None:
+    """(angle_deg, gap_m) of a start ``circle:ANGLE_DEG:GAP_M``; None if it is not ``circle:...``.
+
+    InputError (field ``start``) naming what is accepted when it starts with ``circle`` but is
+    not two finite numbers with 0 <= GAP_M <= MAX_GAP_M.
+    """
+    text = str(text).strip()
+    if text.split(":", 1)[0].strip().lower() != "circle":
+        return None
+    accepted = (f"circle:ANGLE_DEG:GAP_M, with ANGLE_DEG a finite number of degrees (0 = palm facing "
+                f"+x with the lone finger on top, 90 = palm above facing down) and GAP_M the gap from "
+                f"the object to the nearest link in metres, 0 <= GAP_M <= {MAX_GAP_M:g} "
+                f"(e.g. circle:90:0.005)")
+    parts = text.split(":")
+    try:
+        if len(parts) != 3:
+            raise ValueError(text)
+        angle, gap = float(parts[1]), float(parts[2])
+    except ValueError as e:
+        raise InputError(f"{text!r} is not {accepted}", field="start") from e
+    if not (math.isfinite(angle) and math.isfinite(gap) and 0.0 <= gap <= MAX_GAP_M):
+        raise InputError(f"{text!r} is not {accepted}", field="start")
+    return angle, gap
+
+
+def start_reference(start: str, robot, palm: PalmSpec | None) -> np.ndarray | None:
+    """The base reference R_WP a start asks for before the scene is built (None: world).
+
+    A circle start: its own orientation (grasp.sweep_starts), so its base angles are 0. A JSON
+    start file with ``base_reference_R_W`` (a result of a run that had one): that reference, so
+    its q_vector continues exactly. Every other start: None (a steep one is re-expressed after it
+    is resolved, see prepare_case).
+    """
+    circle = parse_circle_start(start)
+    if circle is not None:
+        return None if palm is None else reference_matrix(
+            circle_reference(robot.base_frame_rpy, palm, circle[0]), "circle start reference")
+    path = Path(str(start).strip())
+    if path.suffix.lower() == ".json" and path.is_file():
+        data = read_json_file(path, "start file")
+        if isinstance(data, dict) and data.get("base_reference_R_W") is not None:
+            where = f"start file {str(path)!r}: base_reference_R_W"
+            return reference_matrix(data["base_reference_R_W"], where)
+    return None
 
 
 def _read_sidecar(path: Path) -> dict:
@@ -195,14 +260,21 @@ def _read_sidecar(path: Path) -> dict:
 
 
 def resolve_start(start: str, setup: GraspSetup, palm: PalmSpec | None, defaults: dict) -> np.ndarray:
-    """q of a start given as close/far, inline values or a JSON file."""
+    """q of a start given as close/far/circle, a named start, inline values or a JSON file.
+
+    The base entries of the result are measured about the setup's base reference. Inline values
+    and named starts give them in world terms (no reference); a JSON file about its
+    ``base_reference_R_W`` (world if it has none); both are converted (the same pose in world).
+    """
     scene = setup.scene
     names = scene.q_names()
     text = str(start).strip()
     named = defaults.get("starts", {})
     if text in named:
-        return _named_start(scene, named[text], f"start {text!r} of {scene.robot.name}")
-    if text in ("close", "far"):
+        q = _named_start(scene, named[text], f"start {text!r} of {scene.robot.name}")
+        return _in_scene_reference(scene, q)
+    circle = parse_circle_start(text)
+    if text in ("close", "far") or circle is not None:
         if palm is None:
             sidecar = grasp_sidecar_path(scene.robot.description_path)
             state = "lacks them" if sidecar.is_file() else "is absent"
@@ -211,6 +283,8 @@ def resolve_start(start: str, setup: GraspSetup, palm: PalmSpec | None, defaults
                 f"of its grasp sidecar {str(sidecar)!r}, which {state}; "
                 f"give the start as {len(names)} comma-separated values or a JSON file"
             )
+        if circle is not None:
+            return circle_start(setup, palm, *circle)
         start_settings = StartSettings(
             standoff=float(defaults.get("standoff", StartSettings.standoff)),
             far_extra_standoff=float(defaults.get("far_extra_standoff", StartSettings.far_extra_standoff)),
@@ -220,8 +294,10 @@ def resolve_start(start: str, setup: GraspSetup, palm: PalmSpec | None, defaults
     path = Path(text)
     if path.suffix.lower() == ".json" or path.exists():
         data = read_json_file(path, "start file")
+        source_reference = None
         if isinstance(data, dict):
             _check_start_robot(data, path, scene)
+            source_reference = _start_file_reference(data, path, scene)
         if isinstance(data, dict) and "q_vector" in data:
             values = data["q_vector"]
         elif isinstance(data, dict) and "q" in data:
@@ -234,18 +310,47 @@ def resolve_start(start: str, setup: GraspSetup, palm: PalmSpec | None, defaults
                 if name not in names:
                     raise InputError(f"start file {path}: unknown position {name!r}; known: {names}")
                 q[names.index(name)] = _number(value, f"start file {path}: position {name!r}")
-            return _finite(q, f"start file {path}")
-        return _finite(_vector(values, len(names), f"start file {path}"), f"start file {path}")
+        else:
+            q = _vector(values, len(names), f"start file {path}")
+        q = _finite(q, f"start file {path}")
+        if source_reference is not None or scene.base_reference_R_W is not None:
+            q = q.copy()  # the same base pose in world, measured about this scene's reference
+            q[:6] = rebase(q[:6], source_reference, scene.base_reference_R_W)
+        return q
     try:
         values = [float(v) for v in text.replace(",", " ").split()]
     except ValueError as e:
-        choices = ", ".join(["close", "far", *sorted(named)])
+        choices = ", ".join(["close", "far", "circle:ANGLE_DEG:GAP_M", *sorted(named)])
         raise InputError(
             f"{text!r} is none of: {choices}, {len(names)} comma-separated numbers, a JSON file",
             field="start",
         ) from e
     q = _vector(values, len(names), "start", field="start")
-    return _finite(q, "start", field="start")
+    return _in_scene_reference(scene, _finite(q, "start", field="start"))
+
+
+def _in_scene_reference(scene, q: np.ndarray) -> np.ndarray:
+    """q whose base entries are in world terms, converted to the scene's base reference (if any)."""
+    if scene.base_reference_R_W is None:
+        return q
+    q = q.copy()
+    q[:6] = rebase(q[:6], None, scene.base_reference_R_W)
+    return q
+
+
+def _start_file_reference(data: dict, path: Path, scene) -> np.ndarray | None:
+    """The start file's ``base_reference_R_W`` (None: absent, null or the identity).
+
+    InputError if it is malformed, or set (not the identity) for a robot without a floating base.
+    """
+    value = data.get("base_reference_R_W")
+    if value is None:
+        return None
+    reference = reference_matrix(value, f"start file {str(path)!r}: base_reference_R_W")
+    if reference is not None and not scene.robot.floating_base:
+        raise InputError(f"start file {str(path)!r} has a base_reference_R_W, but robot "
+                         f"{scene.robot.name!r} has no floating base to measure about it")
+    return reference
 
 
 def _check_start_robot(data: dict, path: Path, scene) -> None:
@@ -320,6 +425,8 @@ def back_off(setup: GraspSetup, q: np.ndarray, settings: StartSettings, max_step
     """
     approach = np.asarray(settings.approach_W, dtype=float)
     approach = approach / np.linalg.norm(approach)
+    if setup.scene.base_reference_R_W is not None:  # base x, y, z are measured in the reference
+        approach = setup.scene.base_reference_R_W.T @ approach
     base = [i for i, name in enumerate(setup.scene.q_names()) if name in ("base_x", "base_y", "base_z")]
     if len(base) != 3:
         return q

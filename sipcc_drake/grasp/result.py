@@ -245,6 +245,8 @@ class GraspResult:
             "q_start": [float(v) for v in self.problem.q_start],
             "q_names": list(names),
             "q_vector": [float(v) for v in self.q],
+            "base_reference_R_W": (np.eye(3) if scene.base_reference_R_W is None
+                                   else np.asarray(scene.base_reference_R_W)).tolist(),
             "links": links,
             "self_collision_filtered_pairs": _filtered_pairs(scene, setup.link_names),
             "object": {

@@ -70,11 +70,16 @@ def build_grasp_setup(
     cache_dir: str | Path | None = None,
     seed: int = 0,
     contact_link_names: list[str] | None = None,
+    base_reference_R_W: np.ndarray | None = None,
 ) -> GraspSetup:
-    """Load the models, sample the object, and build (or load cached) link SDFs."""
+    """Load the models, sample the object, and build (or load cached) link SDFs.
+
+    base_reference_R_W: (3, 3) rotation the floating base's angles are measured about
+    (models.build_scene; None: world).
+    """
     times: dict[str, float] = {}
     t0 = time.perf_counter()
-    scene = build_scene(robot, obj, X_WO, cache_dir=cache_dir)
+    scene = build_scene(robot, obj, X_WO, cache_dir=cache_dir, base_reference_R_W=base_reference_R_W)
     times["scene_s"] = time.perf_counter() - t0
 
     t0 = time.perf_counter()

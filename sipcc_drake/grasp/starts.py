@@ -141,7 +141,10 @@ def _axis_angle(axis: np.ndarray, angle: float) -> np.ndarray:
 
 
 def configuration_from(scene, X_WB: RigidTransform, joint_values: dict[str, float]) -> np.ndarray:
-    """q with the floating base at X_WB and the named joints set (others at their defaults)."""
+    """q with the root body at X_WB in world and the named joints set (others at their defaults).
+
+    The base entries are measured about the scene's base reference (if it has one).
+    """
     plant = scene.plant
     context = plant.CreateDefaultContext()
     base = [
@@ -151,9 +154,14 @@ def configuration_from(scene, X_WB: RigidTransform, joint_values: dict[str, floa
     ]
     if len(base) != 1:
         raise ModelError("a start from a palm pose needs exactly one RpyFloatingJoint base")
-    # The joint moves a frame F fixed on the root body B (see RobotModel.base_frame_rpy).
+    # The joint moves a frame F fixed on the root body B (see RobotModel.base_frame_rpy)
+    # relative to its parent P: world, or the scene's base reference frame fixed on world.
     X_BF = base[0].frame_on_child().GetFixedPoseInBodyFrame()
-    base[0].SetPose(context, X_WB.multiply(X_BF))
+    X_PF = X_WB.multiply(X_BF)  # = X_WF
+    parent = base[0].frame_on_parent()
+    if parent.index() != plant.world_frame().index():
+        X_PF = parent.CalcPoseInWorld(context).InvertAndCompose(X_PF)
+    base[0].SetPose(context, X_PF)
     q = plant.GetPositions(context)
     for name, value in joint_values.items():
         if not plant.HasJointNamed(name):

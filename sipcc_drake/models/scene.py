@@ -2,7 +2,9 @@
 
 Frames: the robot's base body B (the gripper's palm) gets a free-floating
 RpyFloatingJoint to world, q = [roll, pitch, yaw, x, y, z] first, then the robot's own joints
-in Drake's order. An object O is welded to world at X_WO. Units are SI (metres, kilograms).
+in Drake's order. With a base reference R_WP (models.base_reference) the joint's parent is a
+frame P fixed on world, turned by R_WP, and the base entries are measured about it. An object
+O is welded to world at X_WO. Units are SI (metres, kilograms).
 The robot's contact links are its collision meshes (geometry.plant_links).
 """
 
@@ -28,6 +30,7 @@ from pydrake.systems.framework import Diagram, DiagramBuilder
 
 from sipcc_drake.errors import ModelError
 from sipcc_drake.geometry.plant_links import collision_mesh_links
+from sipcc_drake.models.base_reference import reference_matrix
 from sipcc_drake.models.objects import ObjectModel, spatial_inertia
 from sipcc_drake.models.robots import RobotModel
 
@@ -55,7 +58,8 @@ class Scene:
     """A built Drake diagram holding the robot and the object welded to world at X_WO.
 
     The plant's position vector q is the robot's (the welded object adds none): with a floating
-    base it starts [roll, pitch, yaw, x, y, z] (rad, m) of the base body in world.
+    base it starts [roll, pitch, yaw, x, y, z] (rad, m) of the base frame in world, or about
+    the world-fixed frame turned by base_reference_R_W when that is set.
     """
 
     diagram: Diagram
@@ -69,6 +73,8 @@ class Scene:
     contact_links: list[ContactLink]
     base_body: RigidBody
     object_body: RigidBody
+    #: (3, 3) R_WP of the frame the floating base's rpy and xyz are measured about; None: world.
+    base_reference_R_W: np.ndarray | None = None
 
     def q_names(self) -> list[str]:
         """Names of the entries of q in order: base_roll..base_z (if floating), then joint names."""
@@ -117,7 +123,8 @@ def _base_body(plant: MultibodyPlant, instance: ModelInstanceIndex, path: Path) 
 
 def build_scene(robot: RobotModel, obj: ObjectModel, X_WO: RigidTransform | None = None, *,
                 time_step: float = 0.0, register_object_collision: bool = False,
-                cache_dir: str | Path | None = None) -> Scene:
+                cache_dir: str | Path | None = None,
+                base_reference_R_W: np.ndarray | None = None) -> Scene:
     """Build plant + scene graph with the robot (floating if asked) and the object welded at X_WO.
 
     The object's mesh is always visual geometry and is collision geometry only when
@@ -128,8 +135,13 @@ def build_scene(robot: RobotModel, obj: ObjectModel, X_WO: RigidTransform | None
     mesh; a mesh's scale is not carried, so a scaled collision mesh's SDF is built unscaled).
     cache_dir: where the object's parsed mesh and inertia are cached (default as for
     cache.default_cache_dir()).
+    base_reference_R_W: (3, 3) rotation R_WP; the floating joint's parent becomes the frame
+    ``base_reference`` fixed on world at the origin with that orientation, so q's base entries
+    are measured about it (models.base_reference). None (or the identity): the parent is world.
     """
     X_WO = RigidTransform() if X_WO is None else X_WO
+    if base_reference_R_W is not None:
+        base_reference_R_W = reference_matrix(base_reference_R_W, "base_reference_R_W")
     builder = DiagramBuilder()
     plant, scene_graph = AddMultibodyPlantSceneGraph(builder, time_step)
     try:
@@ -151,12 +163,19 @@ def build_scene(robot: RobotModel, obj: ObjectModel, X_WO: RigidTransform | None
             child = plant.AddFrame(FixedOffsetFrame(
                 "floating_base_frame", base.body_frame(),
                 RigidTransform(RotationMatrix(RollPitchYaw(robot.base_frame_rpy)), np.zeros(3))))
-        joint = plant.AddJoint(RpyFloatingJoint(FLOATING_JOINT_NAME, plant.world_frame(), child))
+        parent = plant.world_frame()
+        if base_reference_R_W is not None:
+            parent = plant.AddFrame(FixedOffsetFrame(
+                "base_reference", plant.world_frame(),
+                RigidTransform(RotationMatrix(base_reference_R_W), np.zeros(3))))
+        joint = plant.AddJoint(RpyFloatingJoint(FLOATING_JOINT_NAME, parent, child))
         pitch = math.pi / 2 - BASE_PITCH_MARGIN
         joint.set_position_limits([-BASE_ANGLE_LIMIT, -pitch, -BASE_ANGLE_LIMIT, -np.inf, -np.inf, -np.inf],
                                   [BASE_ANGLE_LIMIT, pitch, BASE_ANGLE_LIMIT, np.inf, np.inf, np.inf])
     elif base is not None:
         plant.WeldFrames(plant.world_frame(), base.body_frame())
+    if not robot.floating_base:
+        base_reference_R_W = None
     if base is None:  # attached to world by its own description: report its first body
         base = plant.get_body(plant.GetBodyIndices(robot_instance)[0])
     instance_name = obj.name if not plant.HasModelInstanceNamed(obj.name) else f"{obj.name}_object"
@@ -176,4 +195,5 @@ def build_scene(robot: RobotModel, obj: ObjectModel, X_WO: RigidTransform | None
                      for link in collision_mesh_links(plant, scene_graph, robot_bodies)]
     return Scene(diagram=diagram, plant=plant, scene_graph=scene_graph, robot_instance=robot_instance,
                  object_instance=object_instance, robot=robot, object=obj, X_WO=X_WO,
-                 contact_links=contact_links, base_body=base, object_body=object_body)
+                 contact_links=contact_links, base_body=base, object_body=object_body,
+                 base_reference_R_W=base_reference_R_W)

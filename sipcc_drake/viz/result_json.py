@@ -2,7 +2,8 @@
 
 Only the fields drawing needs are required: robot.urdf, object.mesh, object.X_WO, q_names,
 q_vector, contacts (and object.mass, to rebuild the scene). Optional fields used when present:
-top-level ``q_start`` (the start configuration) and, per ``history`` entry, ``q_vector`` and
+top-level ``q_start`` (the start configuration), ``base_reference_R_W`` (what the base
+entries of every q are measured about; the identity without it) and, per ``history`` entry, ``q_vector`` and
 ``index_points`` (a list like ``contacts``, for every index point of that iteration): with them
 the recording animates every outer iteration; without them it shows the start (if known) and
 the final pose.
@@ -21,6 +22,7 @@ from pydrake.math import RigidTransform
 
 from sipcc_drake.errors import InputError
 from sipcc_drake.models import Scene, build_scene, resolve_object, resolve_robot
+from sipcc_drake.models.base_reference import reference_matrix
 from sipcc_drake.viz.frames import GraspFrame, frame_from_contacts, iteration_label
 
 REQUIRED_FIELDS = ("robot.urdf", "object.mesh", "object.X_WO", "q_names", "q_vector", "contacts")
@@ -144,7 +146,10 @@ def scene_from_result_json(data: dict) -> Scene:
         if e.field not in fields:
             raise
         raise InputError(f"result's {e.named(fields[e.field])}") from e
-    scene = build_scene(robot, obj, object_pose(data))
+    reference = data.get("base_reference_R_W")
+    if reference is not None:
+        reference = reference_matrix(reference, "result's base_reference_R_W")
+    scene = build_scene(robot, obj, object_pose(data), base_reference_R_W=reference)
     if list(scene.q_names()) != list(data["q_names"]):
         raise InputError(f"result's q_names {data['q_names']} do not match the positions of the robot "
                          f"{data['robot']['urdf']} ({scene.q_names()})")

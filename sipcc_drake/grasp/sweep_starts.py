@@ -1,0 +1,137 @@
+"""Starts of the paper's Table II sweep (Fig. 4): the palm on a circle around the object.
+
+The circle lies in the vertical x-z plane of world through the object's centre of mass c and
+is swept by turning about the world y axis (right-handed) by the angle a, in degrees:
+
+* the palm faces c along the approach direction u(a) = R_y(a) x_W = (cos a, 0, -sin a),
+  its face centre on the line through c along u;
+* its lone finger (the palm's closing axis, see grasp.starts) points along
+  w(a) = R_y(a) z_W = (sin a, 0, cos a).
+
+So 0 deg is the ``close`` start's orientation (palm on the -x side facing +x, lone finger on
+top), 90 deg the palm above the object facing down, 180 deg the palm on the +x side facing -x
+with the lone finger underneath, 270 deg the palm below facing up; for a in (90, 270) the lone
+finger is underneath (w has a negative z component). The root's orientation is
+R_WB(a) = R_y(a) R_WB(0). The joints are the ``close`` start's.
+
+Distance. The paper gives 0.06 to 0.12 m "from the centre to the palm plane", which would put
+our palm face inside the 63 mm sphere (the fingers stand 0.06 m or more in front of the
+face). Here a start is placed by its **gap**: the least signed distance from the object's
+surface to any contact link, as the solver measures it (the object's cloud points in the
+links' signed distance fields, RobotObjectDistance.deepest_points; at the paper's 1 mm cloud
+and 0.8 mm SDFs this is within a fraction of a millimetre of the exact distance). The palm is
+brought in from beyond the robot's reach along u, each step moving it by the current gap minus
+the target: a distance changes no faster than the motion (and the SDF's value beyond its grid
+is a lower bound), so the steps never overshoot into the object and stop at the first pose
+along the line with the target gap. The sweep's four distances are SWEEP_GAPS_M, 5 to 65 mm
+(the paper's 60 mm span).
+
+Base reference. The floating base's roll, pitch and yaw are measured about the start's own
+orientation (``circle_reference``, models.base_reference), so every circle start has base
+angles 0, far from the RPY singularity at pitch +/-90 deg that the 90 and 270 deg starts would
+hit in world angles.
+"""
+
+from __future__ import annotations
+
+import logging
+import math
+
+import numpy as np
+from pydrake.math import RigidTransform, RollPitchYaw, RotationMatrix
+
+from sipcc_drake.errors import InputError
+from sipcc_drake.grasp.starts import PalmSpec, configuration_from
+
+logger = logging.getLogger(__name__)
+
+#: The sweep's angles, degrees: 0 to 345 in steps of 15 (the paper's 2 pi / 24).
+SWEEP_ANGLES_DEG = tuple(range(0, 360, 15))
+#: The sweep's gaps from the object to the nearest link, m.
+SWEEP_GAPS_M = (0.005, 0.025, 0.045, 0.065)
+#: Largest gap accepted, m.
+MAX_GAP_M = 0.3
+#: How close the placed gap is to the target, m.
+GAP_TOLERANCE_M = 1e-5
+
+
+def approach_direction(angle_deg: float) -> np.ndarray:
+    """u(a) = (cos a, 0, -sin a): the way the palm faces the object at angle a (deg), world."""
+    a = math.radians(angle_deg)
+    return np.array([math.cos(a), 0.0, -math.sin(a)])
+
+
+def lone_finger_direction(angle_deg: float) -> np.ndarray:
+    """w(a) = (sin a, 0, cos a): the way the palm's closing axis (lone finger) points, world."""
+    a = math.radians(angle_deg)
+    return np.array([math.sin(a), 0.0, math.cos(a)])
+
+
+def circle_rotation(palm: PalmSpec, angle_deg: float) -> RotationMatrix:
+    """R_WB of the robot's root at angle a (deg): palm normal along u(a), closing axis along w(a)."""
+    u, w = approach_direction(angle_deg), lone_finger_direction(angle_deg)
+    R_W_target = np.column_stack([u, w, np.cross(u, w)])
+    R_B_source = np.column_stack([palm.normal_B, palm.closing_B, np.cross(palm.normal_B, palm.closing_B)])
+    return RotationMatrix.ProjectToRotationMatrix(R_W_target @ R_B_source.T)
+
+
+def circle_reference(base_frame_rpy, palm: PalmSpec, angle_deg: float) -> np.ndarray:
+    """(3, 3) R_WF of the floating joint's frame F at angle a: the start's base reference.
+
+    base_frame_rpy: the robot's RobotModel.base_frame_rpy (R_BF of F on the root body B).
+    """
+    R_BF = RollPitchYaw(np.asarray(base_frame_rpy, dtype=float)).ToRotationMatrix()
+    return (circle_rotation(palm, angle_deg) @ R_BF).matrix()
+
+
+def circle_start(setup, palm: PalmSpec, angle_deg: float, gap_m: float,
+                 joints: dict[str, float] | None = None, max_steps: int = 200) -> np.ndarray:
+    """q of the circle start at angle a (deg) with the nearest link gap_m (m) off the object.
+
+    setup: a GraspSetup (its scene, cloud, centre of mass and distance queries); the base
+    entries of q are measured about its scene's base reference. joints: joint values (default
+    the palm's ``close`` ones). InputError if the angle is not finite or the gap not in
+    [0, MAX_GAP_M]; the target is met to GAP_TOLERANCE_M (a warning if max_steps did not do).
+    """
+    if not math.isfinite(angle_deg):
+        raise InputError(f"must be a finite number of degrees, got {angle_deg!r}", field="angle_deg")
+    if not (0.0 <= gap_m <= MAX_GAP_M):
+        raise InputError(f"must be a gap in metres in [0, {MAX_GAP_M:g}], got {gap_m!r}", field="gap_m")
+    scene = setup.scene
+    joints = palm.joints["close"] if joints is None else joints
+    u = approach_direction(angle_deg)
+    R_WB = circle_rotation(palm, angle_deg)
+    centre = np.asarray(setup.com_W, dtype=float)
+    # the object's extent toward the palm, and the robot's beyond its palm face (link boxes)
+    extent = float(np.max((centre - setup.cloud_W.points) @ u))
+    face_W = centre - extent * u
+    q = configuration_from(scene, RigidTransform(R_WB, face_W - palm.face_offset * (R_WB @ palm.normal_B)),
+                           joints)
+    reach = max(0.0, _reach_beyond(setup, q, face_W, u))
+    names = scene.q_names()
+    xyz = [names.index(n) for n in ("base_x", "base_y", "base_z")]
+    R_WP = np.eye(3) if scene.base_reference_R_W is None else scene.base_reference_R_W
+    u_P = R_WP.T @ u  # the approach in the frame the base's x, y, z are measured in
+    q[xyz] -= (reach + gap_m + 0.01) * u_P  # every link beyond the object's extent
+    for _ in range(max_steps):
+        gap = float(np.min(setup.distance.deepest_points(q)[1]))
+        if gap - gap_m <= GAP_TOLERANCE_M:
+            break
+        q[xyz] += (gap - gap_m) * u_P
+    else:
+        logger.warning("circle start %g deg: the gap is %.4g m after %d steps, not %.4g m", angle_deg,
+                       gap, max_steps, gap_m)
+    return q
+
+
+def _reach_beyond(setup, q: np.ndarray, face_W: np.ndarray, u: np.ndarray) -> float:
+    """How far, m, the contact links' mesh boxes reach beyond the palm face along u at q."""
+    reach = -np.inf
+    for link, sdf in enumerate(setup.sdfs):
+        X_WG = setup.distance.pose_of_link(q, link)
+        lower, upper = np.asarray(sdf.mesh_lower), np.asarray(sdf.mesh_upper)
+        corners_G = np.array([[x, y, z] for x in (lower[0], upper[0]) for y in (lower[1], upper[1])
+                              for z in (lower[2], upper[2])])
+        corners_W = X_WG.multiply(corners_G.T).T
+        reach = max(reach, float(np.max((corners_W - face_W) @ u)))
+    return reach
