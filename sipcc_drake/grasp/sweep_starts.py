@@ -16,15 +16,15 @@ R_WB(a) = R_y(a) R_WB(0). The joints are the ``close`` start's.
 
 Distance. The paper gives 0.06 to 0.12 m "from the centre to the palm plane", which would put
 our palm face inside the 63 mm sphere (the fingers stand 0.06 m or more in front of the
-face). Here a start is placed by its **gap**: the least signed distance from the object's
-surface to any contact link, as the solver measures it (the object's cloud points in the
-links' signed distance fields, RobotObjectDistance.deepest_points; at the paper's 1 mm cloud
-and 0.8 mm SDFs this is within a fraction of a millimetre of the exact distance). The palm is
-brought in from beyond the robot's reach along u, each step moving it by the current gap minus
-the target: a distance changes no faster than the motion (and the SDF's value beyond its grid
-is a lower bound), so the steps never overshoot into the object and stop at the first pose
-along the line with the target gap. The sweep's four distances are SWEEP_GAPS_M, 5 to 65 mm
-(the paper's 60 mm span).
+face). Here a start is placed by its **gap**: the least exact distance from the object's
+surface samples (its cloud) to any robot collision geometry (SceneGraph's point query, exact
+for the convex links; ``StartGap``). The palm is brought in from beyond the robot's reach along
+u, each step moving it by the current gap minus the target: a distance changes no faster than
+the motion, so the steps never overshoot into the object and stop at the first pose along the
+line with the target gap (a step back, if the gap is short, does not overshoot either). The
+steps first use the links' signed distance fields (a lower bound beyond their grids, a few
+millimetres round each link), then the exact gap. The sweep's four distances are
+SWEEP_GAPS_M, 5 to 65 mm (the paper's 60 mm span).
 
 Base reference. The floating base's roll, pitch and yaw are measured about the start's own
 orientation (``circle_reference``, models.base_reference), so every circle start has base
@@ -113,15 +113,55 @@ def circle_start(setup, palm: PalmSpec, angle_deg: float, gap_m: float,
     R_WP = np.eye(3) if scene.base_reference_R_W is None else scene.base_reference_R_W
     u_P = R_WP.T @ u  # the approach in the frame the base's x, y, z are measured in
     q[xyz] -= (reach + gap_m + 0.01) * u_P  # every link beyond the object's extent
-    for _ in range(max_steps):
-        gap = float(np.min(setup.distance.deepest_points(q)[1]))
-        if gap - gap_m <= GAP_TOLERANCE_M:
-            break
-        q[xyz] += (gap - gap_m) * u_P
-    else:
-        logger.warning("circle start %g deg: the gap is %.4g m after %d steps, not %.4g m", angle_deg,
-                       gap, max_steps, gap_m)
+    exact = StartGap(setup)
+    for measure in (lambda q: float(np.min(setup.distance.deepest_points(q)[1])), exact):
+        for _ in range(max_steps):
+            gap = measure(q)
+            if abs(gap - gap_m) <= GAP_TOLERANCE_M:
+                break
+            q[xyz] += (gap - gap_m) * u_P
+        else:
+            logger.warning("circle start %g deg: the gap is %.4g m after %d steps, not %.4g m", angle_deg,
+                           gap, max_steps, gap_m)
     return q
+
+
+class StartGap:
+    """The exact gap of a setup's robot at q: least distance, m, from the object's cloud points to
+    any robot collision geometry (SceneGraph point queries; negative if a point is inside one).
+
+    Cloud points are pruned with the links' signed distance fields: only those whose SDF value is
+    within the best exact distance found plus one SDF voxel (the fields' interpolation error) are
+    queried.
+    """
+
+    def __init__(self, setup) -> None:
+        self.setup = setup
+        scene = setup.scene
+        self._plant, self._scene_graph = scene.plant, scene.scene_graph
+        self._context = scene.diagram.CreateDefaultContext()
+        self._plant_context = self._plant.GetMyMutableContextFromRoot(self._context)
+        self._sg_context = self._scene_graph.GetMyContextFromRoot(self._context)
+        self._robot = {geometry for index in self._plant.GetBodyIndices(scene.robot_instance)
+                       for geometry in self._plant.GetCollisionGeometriesForBody(self._plant.get_body(index))}
+        self._slack = float(setup.settings.discretization.sdf_resolution) + 1e-4
+
+    def _nearest(self, query, p_W: np.ndarray, threshold: float) -> float:
+        hits = query.ComputeSignedDistanceToPoint(np.asarray(p_W, dtype=float), threshold)
+        return min((float(h.distance) for h in hits if h.id_G in self._robot), default=np.inf)
+
+    def __call__(self, q: np.ndarray) -> float:
+        """The exact gap, m, at q."""
+        distance, points = self.setup.distance, self.setup.cloud_W.points
+        self._plant.SetPositions(self._plant_context, np.asarray(q, dtype=float))
+        query = self._scene_graph.get_query_output_port().Eval(self._sg_context)
+        index, d = distance.deepest_points(q)
+        best = self._nearest(query, points[index[np.argmin(d)]], np.inf)  # an upper bound
+        found = distance.points_within_links(q, range(distance.num_links), best + self._slack)
+        candidates = np.unique(np.concatenate([idx for idx, _ in found]))
+        for i in candidates:
+            best = min(best, self._nearest(query, points[i], best))
+        return best
 
 
 def _reach_beyond(setup, q: np.ndarray, face_W: np.ndarray, u: np.ndarray) -> float:
