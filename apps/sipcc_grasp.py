@@ -101,6 +101,14 @@ def build_parser() -> argparse.ArgumentParser:
                         help="show the optimization live in Drake's Meshcat (prints its localhost URL)")
     parser.add_argument("--html", type=Path,
                         help="write a standalone HTML of the result (scrubbable iterations, final forces)")
+    parser.add_argument("--hold-check", action="store_true",
+                        help="converged must also hold in physics (sipcc-hold's settle test): an attempt "
+                             "whose object falls is retried, and a run where none holds ends 'rejected'; "
+                             "the last check's report is the JSON's 'hold'")
+    parser.add_argument("--hold-engine", choices=("drake", "mujoco", "both"), default="drake",
+                        help="engine of --hold-check (default drake)")
+    parser.add_argument("--hold-push", action="store_true",
+                        help="--hold-check also pushes the settled object six ways (sipcc-hold --push)")
     parser.add_argument("-v", "--verbose", action="count", default=0,
                         help="-v: a line per iteration; -vv: debug")
     return parser
@@ -160,16 +168,21 @@ def _run(args: argparse.Namespace, stop: StopSignals) -> int:
             max_restarts=args.restarts, seed=args.seed,
             restart_oracle=None if args.restart_oracle == "SAME" else args.restart_oracle,
         )
+        verify = None
+        if args.hold_check:
+            from sipcc_drake.physics import hold_verifier
+
+            verify = hold_verifier(engine=args.hold_engine, push=args.hold_push, case=inputs.describe())
         result = solve_grasp_with_restarts(  # with --restarts 0, the single solve_grasp run
             inputs.setup, inputs.q_start, restart=restart, oracle=args.oracle, settings=settings,
-            callback=callback,
+            callback=callback, verify=verify,
         )
     except SipccError as e:
         print(f"sipcc-grasp: error: {error_text(e)}", file=sys.stderr)
         return 2
     signal_in_solve = stop.received is not None  # the solve stopped early; its result is written as any
     with stop.deferred():  # a signal now waits for the files: they are what the run was for
-        code = _write_results(args, result, inputs, viewer)
+        code = _write_results(args, result, inputs, viewer, result.verification)
     if code:
         return code
     if stop.received is not None and not signal_in_solve:
@@ -179,7 +192,7 @@ def _run(args: argparse.Namespace, stop: StopSignals) -> int:
     return 0 if result.converged else 1
 
 
-def _write_results(args: argparse.Namespace, result, inputs, viewer) -> int:
+def _write_results(args: argparse.Namespace, result, inputs, viewer, hold: dict | None = None) -> int:
     """Write --json and --html, then print the summary; 2 when a file could not be written."""
     data = result.to_json()
     data["settings"]["case"] = inputs.describe()
@@ -201,6 +214,9 @@ def _write_results(args: argparse.Namespace, result, inputs, viewer) -> int:
             errors.append(f"sipcc-grasp: error: --html {args.html}: cannot write the page: {_why(e)}")
     try:
         print_summary(data)
+        if hold is not None:
+            verdict = hold["error"] if "error" in hold else "held" if hold["held"] else "did not hold"
+            print(f"hold check  {verdict}")
         for line in written:
             print(line)
         sys.stdout.flush()
