@@ -122,6 +122,7 @@ def run_case(
     restarts: int = RestartSettings().max_restarts,
     guards: bool = True,
     hold_engine: str | None = None,
+    cross_check: str | None = None,
 ) -> dict:
     """Solve one row (with up to `restarts` fresh attempts after a stall), write its JSON, check it.
 
@@ -129,6 +130,8 @@ def run_case(
     hold_engine: the physics hold check's engine ("drake", "mujoco", "both"), or None for none.
     With one, converged also means the object settles in that physics (an attempt whose object
     falls is retried, as sipcc-grasp --hold-check), and the pushes are run for the table.
+    cross_check: another engine that then simulates the returned result once (settle and
+    pushes), for the engines' agreement; it decides nothing.
 
     The table row's iterations and time are those of all attempts together (error rows carry 'error').
     """
@@ -179,6 +182,15 @@ def run_case(
                    check="n/a", check_failures=[])
         out["wall_s"] = time.perf_counter() - started
         return out
+    if cross_check is not None and data.get("hold") and "engines" in data["hold"]:
+        from sipcc_drake.physics import hold_check
+
+        try:
+            extra = hold_check(data, None, cross_check, control=False, push=True).to_json()
+            data["hold"].setdefault("cross_check", {})[cross_check] = extra["engines"][cross_check]
+            write_json(data, path)
+        except (SipccError, OSError) as e:
+            data["hold"]["cross_check_error"] = str(e)
     m = data["metrics"]
     out.update(
         status=data["status"],
@@ -212,7 +224,7 @@ def _hold_columns(hold: dict | None) -> dict:
     if not hold or "engines" not in hold:
         return {"holds": None, "pushes_passed": None, "hold_error": (hold or {}).get("error")}
     holds, pushes = {}, {}
-    for name, verdict in hold["engines"].items():
+    for name, verdict in {**hold["engines"], **hold.get("cross_check", {})}.items():
         judged = next(r for r in verdict["runs"] if r["feed_forward"] == verdict["judged_feed_forward"])
         holds[name] = bool(judged["settle"]["passed"])
         pushes[name] = [int(sum(p["passed"] for p in judged["pushes"])), len(judged["pushes"])]
@@ -357,9 +369,12 @@ def build_parser() -> argparse.ArgumentParser:
     parser.add_argument("--no-guards", action="store_true",
                         help="no guard points, as in the paper (sipcc-grasp --no-guards)")
     parser.add_argument("--no-check", action="store_true", help="skip the independent checker (then exit 1)")
-    parser.add_argument("--hold-engine", choices=("drake", "mujoco", "both"), default="both",
-                        help="physics of the hold check (default both): converged also means the object "
+    parser.add_argument("--hold-engine", choices=("drake", "mujoco", "both"), default="drake",
+                        help="physics of the hold check (default drake): converged also means the object "
                              "settles there (a falling attempt is retried); the pushes fill the table")
+    parser.add_argument("--cross-check", choices=("drake", "mujoco", "none"), default="mujoco",
+                        help="another engine that simulates each returned result once, for agreement "
+                             "(default mujoco; none: skip)")
     parser.add_argument("--no-hold-check", action="store_true",
                         help="no physics hold check (the 'holds' and 'pushes' columns stay empty)")
     parser.add_argument("--list", action="store_true", help="list the selected cases and exit")
@@ -413,6 +428,8 @@ def _run(args: argparse.Namespace, stop: StopSignals) -> int:
                 restarts=args.restarts,
                 guards=not args.no_guards,
                 hold_engine=None if args.no_hold_check else args.hold_engine,
+                cross_check=None if args.no_hold_check or args.cross_check in ("none", args.hold_engine)
+                else args.cross_check,
             )
             done.append(r)
             emit(_progress(i, len(rows), r))
