@@ -5,10 +5,11 @@ STAMP := $(VENV)/.installed
 
 # Flags for the app a target runs go in ARGS (make eats flags given to make itself):
 #   make table1 ARGS="--only sphere --restarts 0"   make demo ARGS="--out /tmp/demo"
+#   make table2 ARGS="--angles 0 180 --gaps 0.005 --modes LSO --cloud-res 3e-3 --sdf-res 3e-3"
 #   make bench ARGS=--gate   (every benchmark gets ARGS: use the flags they share, --gate, --write-baseline)
 ARGS ?=
 
-.PHONY: test lint demo table1 bench models chromium
+.PHONY: test lint demo table1 table2 bench models chromium
 
 $(PY):
 	python3 -m venv $(VENV)
@@ -50,6 +51,10 @@ demo: $(STAMP)
 
 table1: $(STAMP)
 	$(PY) -m apps.table1 $(ARGS)
+
+# Paper Table II / Fig. 4: the sphere sweep (sipcc-sweep; the full grid takes hours).
+table2: $(STAMP)
+	$(PY) -m apps.sipcc_sweep $(ARGS)
 
 bench: $(STAMP)
 	@set -e; for f in benchmarks/*.py; do \
