@@ -247,9 +247,17 @@ def _gap(text: str) -> float:
     return value
 
 
+class _Parser(argparse.ArgumentParser):
+    """argparse, whose errors are one line (no usage block): exit 2."""
+
+    def error(self, message: str):
+        """Print `sipcc-sweep: error: MESSAGE (see --help)` and exit 2."""
+        self.exit(2, f"{self.prog}: error: {message} (see --help)\n")
+
+
 def build_parser() -> argparse.ArgumentParser:
     """The command line (defaults: the paper's full grid, results under results/)."""
-    parser = argparse.ArgumentParser(
+    parser = _Parser(
         prog="sipcc-sweep", description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter
     )
     parser.add_argument("--angles", type=_angle, nargs="+", default=[float(a) for a in SWEEP_ANGLES_DEG],
