@@ -274,7 +274,7 @@ def test_starts_within_limits_and_collision_free(humanoid, start):
 def test_base_places_sphere_at_origin(humanoid):
     """The documented base pose puts the sphere centre at the world origin, 1.1 m above the soles."""
     sphere = humanoid.starts["sphere"]
-    assert sphere["radius"] == BIG_SPHERE_RADIUS
+    assert sphere["radius"] == pytest.approx(BIG_SPHERE_RADIUS, rel=1e-12)
     base = np.array(humanoid.starts["base"])
     assert np.allclose(base[:3], 0.0) and np.allclose(base[3:], -np.array(sphere["p_PelvisSphere"]))
     humanoid.set({})

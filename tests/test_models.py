@@ -18,7 +18,6 @@ from sipcc_drake.errors import InputError, MeshError, ModelError
 from sipcc_drake.models import (
     OBJECTS,
     ROBOTS,
-    Coupling,
     build_scene,
     models_dir,
     resolve_object,
@@ -104,7 +103,9 @@ def test_gripper_joint_limits_match_facts(gripper_scene):
 def test_gripper_couplings(caplog):
     """The scissor coupling is exposed as data; Drake parses it silently into one coupler constraint."""
     robot = resolve_robot("gripper")
-    assert robot.couplings == (Coupling("scissor_c", "scissor_b", -1.0, 0.0),)
+    (coupling,) = robot.couplings
+    assert (coupling.joint, coupling.mimicked_joint) == ("scissor_c", "scissor_b")
+    assert (coupling.multiplier, coupling.offset) == pytest.approx((-1.0, 0.0), abs=1e-12)
     plant = MultibodyPlant(0.0)
     with caplog.at_level(logging.WARNING, logger="drake"):
         Parser(plant).AddModels(str(robot.description_path))
@@ -179,7 +180,7 @@ def test_sphere_meshes(name, radius):
     mesh = trimesh.load(obj.mesh_path, force="mesh")
     assert mesh.is_watertight and mesh.volume > 0
     assert np.linalg.norm(mesh.vertices, axis=1) == pytest.approx(radius, abs=1e-6)
-    assert obj.mass == 1.0 and np.allclose(obj.com_O, 0.0, atol=1e-9)
+    assert obj.mass == pytest.approx(1.0, rel=1e-12) and np.allclose(obj.com_O, 0.0, atol=1e-9)
 
 
 @pytest.mark.parametrize("name, width, height, mass",
@@ -195,7 +196,7 @@ def test_revolved_object_meshes(name, width, height, mass):
     assert mesh.extents[0] == pytest.approx(width, abs=3 * MM)
     assert mesh.extents[1] == pytest.approx(width, abs=3 * MM)
     assert mesh.extents[2] == pytest.approx(height, abs=3 * MM)
-    assert obj.mass == mass
+    assert obj.mass == pytest.approx(mass, rel=1e-12)
     assert obj.com_O == pytest.approx(mesh.center_mass, abs=1e-6)
     assert abs(obj.com_O[0]) < 1e-9 and abs(obj.com_O[1]) < 1e-9
     # Thin-walled and open: the solid is a small part of its convex hull, and a point just
@@ -253,9 +254,9 @@ def test_bare_stl_mesh_converted_with_defaults(tmp_path, monkeypatch):
     assert obj.mesh_path.suffix == ".obj" and obj.mesh_path.is_file()
     assert str(obj.mesh_path).startswith(str(tmp_path / "cache"))
     assert obj.com_O == pytest.approx([0.01, 0.02, 0.03], abs=1e-6)  # STL stores float32
-    assert obj.friction == 0.7 and obj.description_path is None
+    assert obj.friction == pytest.approx(0.7, rel=1e-12) and obj.description_path is None
     override = resolve_object(stl, mass=2.0, com=[0, 0, 0], friction=0.3)
-    assert override.com_O == pytest.approx([0, 0, 0]) and override.friction == 0.3
+    assert override.com_O == pytest.approx([0, 0, 0]) and override.friction == pytest.approx(0.3, rel=1e-12)
     with pytest.raises(ValueError):
         obj.com_O[0] = 1.0  # read-only
 
@@ -268,7 +269,8 @@ def test_custom_sdf_description(tmp_path):
         "<mass>0.3</mass></inertial><collision name='c'><geometry><mesh><uri>ball.obj</uri></mesh></geometry>"
         "<surface><friction><ode><mu>0.4</mu></ode></friction></surface></collision></link></model></sdf>")
     obj = resolve_object(tmp_path / "ball.sdf")
-    assert obj.mass == 0.3 and obj.com_O == pytest.approx([0, 0, 0.001]) and obj.friction == 0.4
+    assert obj.mass == pytest.approx(0.3, rel=1e-12) and obj.com_O == pytest.approx([0, 0, 0.001])
+    assert obj.friction == pytest.approx(0.4, rel=1e-12)
     assert obj.mesh_path == (tmp_path / "ball.obj").resolve()
 
 

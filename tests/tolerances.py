@@ -24,6 +24,9 @@ SQUARED_DISTANCE_ATOL = 1e-15
 GRADIENT_ATOL = 1e-12
 #: Oracle scores (order 1: balance and contact terms of unit weight).
 SCORE_ATOL = 1e-12
+#: Program data of order 1 (bounds, initial guesses, forces, configurations) that a test compares
+#: with the values it was built from, or with a second build along another path.
+VALUE_ATOL = 1e-12
 
 
 def assert_selection(found: np.ndarray, values: np.ndarray, threshold: float, atol: float) -> None:

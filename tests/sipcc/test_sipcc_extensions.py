@@ -5,6 +5,7 @@ import math
 
 import numpy as np
 from problems import DiskInCradleProblem
+from tolerances import VALUE_ATOL
 
 from sipcc_drake.sipcc import (
     ComplementaritySchedule,
@@ -109,7 +110,8 @@ def test_force_support_zeroes_forces_at_points_apart():
     assert ev.g[0] < 1e-3 < ev.g[1]
     termination = TerminationSettings(force_support_distance=1e-3)
     Z_kept, ev_kept = _supported(problem, ExtraConstraints(problem), termination, ev)
-    assert np.array_equal(Z_kept[0], Z[0]) and np.all(Z_kept[1] == 0.0)
+    np.testing.assert_allclose(Z_kept[0], Z[0], rtol=0, atol=VALUE_ATOL)
+    assert np.all(Z_kept[1] == 0.0)  # zeroed: exactly 0 on every machine
     assert not np.allclose(ev_kept.s, ev.s)
 
 
@@ -123,10 +125,11 @@ def test_line_search_can_refuse_a_step_that_only_makes_things_worse():
     start = evaluate_point(problem, x, Y, Z, extra, with_gradient=True)
     x_d = x + np.array([0.0, 0.04])  # apex pushed up into the disk
     stay = _line_search(problem, extra, LineSearchSettings(stay_on_failure=True), start, x_d, Z, 1.0)
-    assert not stay.accepted and stay.alpha == 0.0 and np.array_equal(stay.x, x)
+    assert not stay.accepted and stay.alpha == 0.0
+    np.testing.assert_allclose(stay.x, x, rtol=0, atol=VALUE_ATOL)
     assert stay.full_step is not None and stay.full_step.g_star.min() < -0.01
     move = _line_search(problem, extra, LineSearchSettings(), start, x_d, Z, 1.0)
-    assert not move.accepted and move.alpha > 0.0 and not np.array_equal(move.x, x)
+    assert not move.accepted and move.alpha > 0.0 and np.abs(move.x - x).max() > VALUE_ATOL
 
 
 def test_cradle_converges_to_the_closed_form_with_the_grasp_extensions():
@@ -164,10 +167,10 @@ def test_polished_forces_are_put_exactly_inside_the_cones():
     Z[:20, :edges] *= 1e-3  # these are inside their cones already
     out = _into_cones(A, Z, edges)
     assert np.all(np.einsum("iar,ir->ia", A, out) >= 0.0)
-    np.testing.assert_array_equal(out[:, edges], Z[:, edges])
+    np.testing.assert_allclose(out[:, edges], Z[:, edges], rtol=0, atol=VALUE_ATOL)
     inside = np.einsum("iar,ir->ia", A, Z)[:, 0] >= 0
-    np.testing.assert_array_equal(out[inside], Z[inside])
+    np.testing.assert_allclose(out[inside], Z[inside], rtol=0, atol=VALUE_ATOL)
     assert np.all(out[~inside, :edges] <= Z[~inside, :edges])
     zero_friction = _into_cones(np.broadcast_to(np.array([[-1.0, -1.0, 0.0]]), (3, 1, 3)).copy(),
                                 np.array([[1e-9, 2e-9, 1.0]] * 3), 2)
-    np.testing.assert_array_equal(zero_friction[:, :2], 0.0)
+    np.testing.assert_allclose(zero_friction[:, :2], 0.0, rtol=0, atol=VALUE_ATOL)

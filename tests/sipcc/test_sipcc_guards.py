@@ -3,6 +3,7 @@
 import numpy as np
 import pytest
 from problems import ChebyshevProblem
+from tolerances import VALUE_ATOL
 
 from sipcc_drake.errors import InputError
 from sipcc_drake.sipcc import (
@@ -74,9 +75,10 @@ def test_guard_binding_is_g_over_x_alone():
     assert binding.variables().size == problem.num_variables
     x = np.array([0.3, 0.1, -0.2, 0.4])
     np.testing.assert_allclose(binding.evaluator().Eval(x), problem.constraint_values(x, GUARDS), atol=1e-12)
-    np.testing.assert_array_equal(binding.evaluator().lower_bound(), np.zeros(len(GUARDS)))
+    lower = binding.evaluator().lower_bound()
+    np.testing.assert_allclose(lower, np.zeros(len(GUARDS)), rtol=0, atol=VALUE_ATOL)
     assert np.all(np.isinf(binding.evaluator().upper_bound()))
-    np.testing.assert_array_equal(mpcc.guards, GUARDS)
+    np.testing.assert_allclose(mpcc.guards, GUARDS, rtol=0, atol=VALUE_ATOL)
 
 
 def test_solver_dedups_guards_against_the_index_set_and_records_their_count():

@@ -5,6 +5,7 @@ import pytest
 from problems import ChebyshevProblem, DiskInBowlProblem, DiskInCradleProblem
 from pydrake.autodiffutils import ExtractGradient, ExtractValue, InitializeAutoDiff
 from pydrake.solvers import LinearConstraint, LinearEqualityConstraint
+from tolerances import VALUE_ATOL
 
 from sipcc_drake.sipcc import MpccSettings, build_mpcc, rewarm_mpcc, solve_mpcc
 
@@ -124,8 +125,8 @@ def test_structure_of_the_built_program():
     assert isinstance(mpcc.bindings["aggregate"].evaluator(), LinearEqualityConstraint)
     contact = mpcc.bindings["contact"].evaluator()
     assert contact.num_constraints() == 10
-    np.testing.assert_array_equal(contact.upper_bound()[5:], 1e-2)
-    np.testing.assert_array_equal(mpcc.prog.GetInitialGuess(mpcc.x_vars), x)
+    np.testing.assert_allclose(contact.upper_bound()[5:], 1e-2, rtol=0, atol=VALUE_ATOL)
+    np.testing.assert_allclose(mpcc.prog.GetInitialGuess(mpcc.x_vars), x, rtol=0, atol=VALUE_ATOL)
 
     bowl, xb, Yb, Zb = _bowl_setup()
     mpcc_b = build_mpcc(bowl, xb, Yb, Zb, 1e-2, MpccSettings())
@@ -155,11 +156,12 @@ def test_rewarmed_program_solves_like_a_fresh_build(solver):
     for name in ("x_bounds", "contact", "complementarity_slack_cost"):
         a, b = mpcc.bindings[name].evaluator(), fresh.bindings[name].evaluator()
         if name.endswith("cost"):
-            np.testing.assert_array_equal(a.a(), b.a())
+            np.testing.assert_allclose(a.a(), b.a(), rtol=0, atol=VALUE_ATOL)
         else:
-            np.testing.assert_array_equal(a.lower_bound(), b.lower_bound())
-            np.testing.assert_array_equal(a.upper_bound(), b.upper_bound())
-    np.testing.assert_array_equal(mpcc.prog.GetInitialGuess(mpcc.Z_vars.ravel()), Z2.ravel())
+            np.testing.assert_allclose(a.lower_bound(), b.lower_bound(), rtol=0, atol=VALUE_ATOL)
+            np.testing.assert_allclose(a.upper_bound(), b.upper_bound(), rtol=0, atol=VALUE_ATOL)
+    guess = mpcc.prog.GetInitialGuess(mpcc.Z_vars.ravel())
+    np.testing.assert_allclose(guess, Z2.ravel(), rtol=0, atol=VALUE_ATOL)
     step, step_fresh = solve_mpcc(mpcc, settings), solve_mpcc(fresh, settings)
     assert step.status == step_fresh.status
     np.testing.assert_allclose(step.x_d, step_fresh.x_d, rtol=0, atol=1e-12)
@@ -173,7 +175,7 @@ def test_rewarm_refuses_a_change_of_structure():
     settings = MpccSettings()
     plain = build_mpcc(problem, x, Y, Z, 1e-2, settings)
     assert not rewarm_mpcc(plain, x + 0.001, Z, 1e-3, settings, complementarity_weight=10.0)
-    np.testing.assert_array_equal(plain.prog.GetInitialGuess(plain.x_vars), x)
+    np.testing.assert_allclose(plain.prog.GetInitialGuess(plain.x_vars), x, rtol=0, atol=VALUE_ATOL)
     elastic = build_mpcc(problem, x, Y, Z, 1e-2, settings, complementarity_weight=10.0)
     assert not rewarm_mpcc(elastic, x, Z, 1e-3, settings)
 
