@@ -62,6 +62,14 @@ class SipccMetrics:
         """Every problem-specific condition holds (True when there are none)."""
         return all(c.passed for c in self.conditions)
 
+    def paper_test_passed(self, termination: TerminationSettings) -> bool:
+        """The paper's three figures under their tolerances (the problem's own conditions aside)."""
+        return (
+            self.penetration < termination.penetration_tolerance
+            and self.complementarity_gap < termination.complementarity_gap_tolerance
+            and self.balance_residual < termination.balance_tolerance
+        )
+
     def failed_conditions(self) -> list[str]:
         """Names of the problem-specific conditions that do not hold."""
         return [c.name for c in self.conditions if not c.passed]
@@ -105,9 +113,7 @@ def metrics_from_evaluation(
         step_norm=float(step_norm),
     )
     passed = (
-        metrics.penetration < termination.penetration_tolerance
-        and metrics.complementarity_gap < termination.complementarity_gap_tolerance
-        and metrics.balance_residual < termination.balance_tolerance
+        metrics.paper_test_passed(termination)
         and (not math.isfinite(termination.extra_constraint_tolerance)
              or metrics.extra_violation < termination.extra_constraint_tolerance)
         and (not math.isfinite(termination.step_tolerance)

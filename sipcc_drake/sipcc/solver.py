@@ -194,15 +194,6 @@ def _supported(
     return Z, evaluate(problem, ev.x, ev.Y, Z, extra, deepest=(ev.Y_star, ev.g_star))
 
 
-def _paper_test_passed(metrics: SipccMetrics, term: TerminationSettings) -> bool:
-    """The paper's three figures under their tolerances (the problem's own conditions aside)."""
-    return (
-        metrics.penetration < term.penetration_tolerance
-        and metrics.complementarity_gap < term.complementarity_gap_tolerance
-        and metrics.balance_residual < term.balance_tolerance
-    )
-
-
 def _line_search(
     problem: SipccProblem,
     extra: ExtraConstraints,
@@ -422,7 +413,7 @@ def solve_sipcc(
                         Z, ev, metrics, passed = polished.Z, ev_p, metrics_p, True
                     else:
                         refinable = (polished.Z, metrics_p)
-            if settings.refinement.enabled and not passed and _paper_test_passed(refinable[1], term):
+            if settings.refinement.enabled and not passed and refinable[1].paper_test_passed(term):
                 # only the problem's own conditions failed: try its nearby x with the same Y and Z
                 Z_r = refinable[0]
                 x_r = clock.problem_call(problem.refine, x, Y, Z_r)
