@@ -174,6 +174,14 @@ def run_case(
     data = result.to_json()
     data["settings"]["case"] = inputs.describe()
     data["settings"]["table1_case"] = row["name"]
+    if cross_check is not None and data.get("hold") and "engines" in data["hold"]:
+        from sipcc_drake.physics import hold_check
+
+        try:  # before the write: the file then holds the cross-check (or why it failed)
+            extra = hold_check(data, None, cross_check, control=False, push=True).to_json()
+            data["hold"].setdefault("cross_check", {})[cross_check] = extra["engines"][cross_check]
+        except (SipccError, OSError) as e:
+            data["hold"]["cross_check_error"] = str(e)
     path = out_dir / f"{row['name']}.json"
     try:
         write_json(data, path)
@@ -182,15 +190,6 @@ def run_case(
                    check="n/a", check_failures=[])
         out["wall_s"] = time.perf_counter() - started
         return out
-    if cross_check is not None and data.get("hold") and "engines" in data["hold"]:
-        from sipcc_drake.physics import hold_check
-
-        try:
-            extra = hold_check(data, None, cross_check, control=False, push=True).to_json()
-            data["hold"].setdefault("cross_check", {})[cross_check] = extra["engines"][cross_check]
-            write_json(data, path)
-        except (SipccError, OSError) as e:
-            data["hold"]["cross_check_error"] = str(e)
     m = data["metrics"]
     out.update(
         status=data["status"],
