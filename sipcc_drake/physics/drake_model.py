@@ -55,6 +55,7 @@ from pydrake.systems.framework import DiagramBuilder
 from sipcc_drake.errors import InputError, ModelError
 from sipcc_drake.physics.scene import HoldLink, HoldScene, links_near_object
 from sipcc_drake.physics.settings import HoldSettings
+from sipcc_drake.physics.urdf import read_urdf
 
 logger = logging.getLogger(__name__)
 
@@ -349,13 +350,8 @@ def _stripped_urdf(urdf: Path, *, keep_visuals: bool) -> tuple[str, str]:
 
     Mesh paths become file:// URIs (a model parsed from a string has no directory of its own).
     """
-    try:
-        tree = ET.parse(urdf)
-    except (OSError, ET.ParseError) as e:
-        raise ModelError(f"robot.urdf: cannot read {urdf}: {e}") from e
+    tree = read_urdf(urdf)
     root = tree.getroot()
-    if root.tag != "robot":
-        raise ModelError(f"robot.urdf: {urdf} is not a URDF (root element <{root.tag}>, expected <robot>)")
     for link in root.findall("link"):
         for tag in ("collision",) if keep_visuals else ("collision", "visual"):
             for element in link.findall(tag):

@@ -36,6 +36,7 @@ from sipcc_drake.physics.mujoco_settings import MujocoSettings
 from sipcc_drake.physics.mujoco_surface_prisms import surface_prisms
 from sipcc_drake.physics.scene import HoldScene
 from sipcc_drake.physics.settings import HoldSettings
+from sipcc_drake.physics.urdf import read_urdf
 
 logger = logging.getLogger(__name__)
 
@@ -206,13 +207,8 @@ def _robot_spec(urdf: Path):
     import mujoco
 
     urdf = Path(urdf)
-    try:
-        tree = ET.parse(urdf)
-    except (OSError, ET.ParseError) as e:
-        raise ModelError(f"{urdf}: cannot read the URDF: {e}") from e
+    tree = read_urdf(urdf)
     root = tree.getroot()
-    if root.tag != "robot":
-        raise ModelError(f"{urdf}: the root element is <{root.tag}>, a URDF's is <robot>")
     for mesh in root.iter("mesh"):
         filename = mesh.get("filename", "")
         if filename.startswith("package://"):
