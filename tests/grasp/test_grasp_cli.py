@@ -14,6 +14,7 @@ import sys
 
 import numpy as np
 import pytest
+from cli_checks import assert_clean_error
 from conftest import REPO
 
 from apps.sipcc_grasp import main
@@ -36,15 +37,6 @@ def cli(grasp_cache, monkeypatch, capsys):
         return code, out, err
 
     return run
-
-
-def assert_clean_error(code, err, *words):
-    """Exit 2 with one error line naming the problem, and no traceback."""
-    assert code == 2, err
-    assert "Traceback" not in err
-    lines = [line for line in err.strip().splitlines() if "error" in line]
-    assert len(lines) == 1, err
-    assert all(w.lower() in lines[0].lower() for w in words), lines[0]
 
 
 def start_values(**changes):

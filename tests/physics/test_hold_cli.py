@@ -9,6 +9,7 @@ import importlib.util
 import json
 
 import pytest
+from cli_checks import assert_clean_error
 
 from apps.sipcc_hold import main
 
@@ -24,15 +25,6 @@ def cli(capsys):
         return code, out, err
 
     return run
-
-
-def assert_clean_error(code, err, *words):
-    """Exit 2 with one error line naming the problem, and no traceback."""
-    assert code == 2, err
-    assert "Traceback" not in err
-    lines = [line for line in err.strip().splitlines() if "error" in line]
-    assert len(lines) == 1, err
-    assert all(w.lower() in lines[0].lower() for w in words), lines[0]
 
 
 def test_cli_on_a_real_result_writes_the_documented_report(cli, coarse_result, tmp_path):
