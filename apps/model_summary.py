@@ -13,6 +13,7 @@ import numpy as np
 from pydrake.math import RigidTransform
 
 from sipcc_drake.geometry import load_mesh, load_point_cloud
+from sipcc_drake.grasp.settings import DiscretizationSettings
 from sipcc_drake.models import OBJECTS, build_scene, resolve_object, resolve_robot
 
 
@@ -21,7 +22,9 @@ def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(description=__doc__)
     parser.add_argument("--robot", default="gripper", help="built-in robot name or .urdf/.sdf path")
     parser.add_argument("--object", default="wineglass", help=f"one of {', '.join(OBJECTS)} or a file")
-    parser.add_argument("--spacing", type=float, default=0.001, help="point cloud spacing, m (paper: 1 mm)")
+    parser.add_argument("--cloud-res", "--spacing", dest="cloud_res", type=float,
+                        default=DiscretizationSettings().cloud_res,
+                        help="point cloud spacing, m (paper: 1 mm; --spacing is the older spelling)")
     args = parser.parse_args(argv)
 
     robot = resolve_robot(args.robot)
@@ -45,12 +48,12 @@ def main(argv: list[str] | None = None) -> int:
         print(f"  coupling: {c.joint} = {c.multiplier:g} * {c.mimicked_joint} + {c.offset:g}")
 
     mesh = load_mesh(obj.mesh_path)
-    cloud = load_point_cloud(obj.mesh_path, args.spacing)
+    cloud = load_point_cloud(obj.mesh_path, args.cloud_res)
     print(f"object {obj.name}: {obj.mesh_path}")
     print(f"  mass {obj.mass:g} kg, com_O {np.round(obj.com_O, 5).tolist()} m, friction {obj.friction:g}")
     print(f"  size (x, y, z) {np.round(mesh.extents, 4).tolist()} m, {len(mesh.faces)} faces, "
           f"area {mesh.area:.4f} m^2, volume {mesh.volume:.3e} m^3, watertight {mesh.is_watertight}")
-    print(f"  point cloud: {len(cloud)} points at {args.spacing * 1000:g} mm spacing")
+    print(f"  point cloud: {len(cloud)} points at {args.cloud_res * 1000:g} mm spacing")
     return 0
 
 

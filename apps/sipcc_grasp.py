@@ -77,10 +77,10 @@ def build_parser() -> argparse.ArgumentParser:
     parser.add_argument("--oracle", default="LSO", type=str.upper, choices=sorted(ORACLES))
     parser.add_argument("--solver", default=solver.mpcc.solver, choices=["snopt", "ipopt"])
     parser.add_argument("--cloud-res", type=float, default=None,
-                        help=f"object cloud spacing, m (default {disc.cloud_spacing}; "
+                        help=f"object cloud spacing, m (default {disc.cloud_res}; "
                              "the robot's own default if it has one)")
     parser.add_argument("--sdf-res", type=float, default=None,
-                        help=f"link SDF voxel size, m (default {disc.sdf_resolution}; "
+                        help=f"link SDF voxel size, m (default {disc.sdf_res}; "
                              "the robot's own default if it has one)")
     parser.add_argument("--max-iters", type=int, default=solver.termination.max_outer_iterations,
                         help="outer iterations at most")

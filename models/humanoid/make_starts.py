@@ -40,8 +40,8 @@ ARM = ("shoulder_pitch", "shoulder_roll", "shoulder_yaw", "elbow_pitch", "wrist_
 FINGERS = ("index", "middle", "ring", "little")
 
 # Grasp sidecar (humanoid.grasp.json): resolutions and humanoid-specific solver settings.
-CLOUD_SPACING = 1e-3  # m
-SDF_RESOLUTION = 1e-3  # m
+CLOUD_RES = 1e-3  # m
+SDF_RES = 1e-3  # m
 RESOLUTION_NOTE = (
     "Defaults here: 1 mm cloud and 1 mm SDF (at 2 mm the SDF still errs by about 0.15 mm per "
     "fingertip, and one of three cloud seeds of the close case then failed the exact check); "
@@ -250,8 +250,8 @@ def write_grasp_sidecar(starts: dict) -> None:
             + " solver_overrides (applied by sipcc_drake.grasp.case.apply_overrides): "
             + OVERRIDES_NOTE
         ),
-        "cloud_spacing": CLOUD_SPACING,
-        "sdf_resolution": SDF_RESOLUTION,
+        "cloud_res": CLOUD_RES,
+        "sdf_res": SDF_RES,
         "contact_links": contact_links,
         "starts": {
             name: {"base": starts["base"], "joints": starts[name]} for name in ("close", "far")

@@ -32,8 +32,8 @@ logger = logging.getLogger(__name__)
 #: Bump when the sampling changes (invalidates cached clouds).
 CLOUD_FORMAT_VERSION = 2
 
-#: Default spacing, metres (the paper's 1 mm).
-DEFAULT_SPACING = 1e-3
+#: Default cloud resolution (target spacing of the samples), metres (the paper's 1 mm).
+DEFAULT_CLOUD_RES = 1e-3
 
 #: Candidates per final point before thinning, and the exclusion radius / spacing.
 _OVERSAMPLING = 2.5
@@ -48,12 +48,13 @@ class ObjectPointCloud:
     """Surface samples of an object in some frame F (object frame O, or world W).
 
     points: (N, 3) float64, metres. normals: (N, 3) float64 unit outward normals.
-    spacing: target distance between neighbouring samples, metres.
+    cloud_res: the cloud resolution, the target distance between neighbouring samples, metres
+    (the same name from sipcc-grasp's ``--cloud-res`` down to here).
     """
 
     points: np.ndarray
     normals: np.ndarray
-    spacing: float
+    cloud_res: float
     _tree: cKDTree | None = field(default=None, init=False, repr=False)
 
     def __post_init__(self) -> None:
@@ -64,7 +65,7 @@ class ObjectPointCloud:
                 f"ObjectPointCloud: points {self.points.shape} and normals "
                 f"{self.normals.shape} must have the same (N, 3) shape"
             )
-        self.spacing = float(self.spacing)
+        self.cloud_res = float(self.cloud_res)
 
     def __len__(self) -> int:
         return self.points.shape[0]
@@ -94,7 +95,7 @@ class ObjectPointCloud:
         """The same cloud expressed in W, given the pose X_WF of its frame (RigidTransform or 4x4)."""
         T = X_WF.GetAsMatrix4() if hasattr(X_WF, "GetAsMatrix4") else np.asarray(X_WF, float)
         R, t = T[:3, :3], T[:3, 3]
-        return ObjectPointCloud(self.points @ R.T + t, self.normals @ R.T, self.spacing)
+        return ObjectPointCloud(self.points @ R.T + t, self.normals @ R.T, self.cloud_res)
 
 
 def _corner_normals(mesh: trimesh.Trimesh) -> np.ndarray:
@@ -162,7 +163,7 @@ def _thin(points: np.ndarray, normals: np.ndarray, radius: float, rng: np.random
         alive[a[win[b]]] = False
 
 
-#: Peak memory of sample_point_cloud, bytes per target point (mesh area / spacing^2): the
+#: Peak memory of sample_point_cloud, bytes per target point (mesh area / cloud_res^2): the
 #: oversampled candidates, their triangles and corner normals, the KD-tree and its pairs.
 #: Measured on the sphere (area 0.0498 m^2): 1031 B between 0.5 and 0.35 mm (0.20 and 0.41
 #: million target points, 0.13 and 0.26 million kept: ~1.63 kB per point kept), rounded up.
@@ -171,20 +172,20 @@ def _thin(points: np.ndarray, normals: np.ndarray, radius: float, rng: np.random
 SAMPLING_BYTES_PER_POINT = 1100
 
 
-def check_sampling_memory(area: float, spacing: float) -> None:
-    """InputError when sampling a surface of area m^2 at spacing m would not fit in memory.
+def check_sampling_memory(area: float, cloud_res: float) -> None:
+    """InputError when sampling a surface of area m^2 at cloud_res m would not fit in memory.
 
     The message gives the estimate, the budget and the finest spacing that fits (see
     sipcc_drake.memory for where the budget comes from and SIPCC_DRAKE_MEMORY_LIMIT).
     """
-    n_target = area / spacing**2
+    n_target = area / cloud_res**2
     need = n_target * SAMPLING_BYTES_PER_POINT
     budget, source = memory_budget()
     if budget is None or need <= budget:
         return
     finest = round_up(math.sqrt(area * SAMPLING_BYTES_PER_POINT / max(budget, 1)))
     raise InputError(
-        f"point cloud spacing {spacing:g} m on a surface of {area:.3g} m^2 needs about "
+        f"point cloud spacing {cloud_res:g} m on a surface of {area:.3g} m^2 needs about "
         f"{format_bytes(need)} of memory to sample (~{n_target:.3g} points at "
         f"{SAMPLING_BYTES_PER_POINT} B each), more than the budget of {format_bytes(budget)} ({source}); "
         f"the finest spacing that fits is {finest:.2g} m"
@@ -192,19 +193,20 @@ def check_sampling_memory(area: float, spacing: float) -> None:
 
 
 def sample_point_cloud(
-    mesh: trimesh.Trimesh, spacing: float = DEFAULT_SPACING, *, seed: int = 0
+    mesh: trimesh.Trimesh, cloud_res: float = DEFAULT_CLOUD_RES, *, seed: int = 0
 ) -> ObjectPointCloud:
     """Near-uniform surface samples of a closed mesh, in the mesh frame.
 
-    spacing: target nearest-neighbour distance, metres (> 0). Normals are interpolated
+    cloud_res: the cloud resolution, target nearest-neighbour distance, metres (> 0). Normals are interpolated
     from vertex normals on smooth parts and follow each face across creases sharper than
     30 degrees. Deterministic for a given seed.
     """
-    spacing = float(spacing)
-    if not np.isfinite(spacing) or spacing <= 0.0:
-        raise InputError(f"point cloud spacing must be a positive number of metres, got {spacing!r}")
-    n_target = mesh.area / spacing**2
-    check_sampling_memory(mesh.area, spacing)
+    cloud_res = float(cloud_res)
+    if not np.isfinite(cloud_res) or cloud_res <= 0.0:
+        raise InputError(f"cloud_res (the point cloud spacing) must be a positive number of metres, "
+                         f"got {cloud_res!r}")
+    n_target = mesh.area / cloud_res**2
+    check_sampling_memory(mesh.area, cloud_res)
     rng = np.random.default_rng(seed)
     n = max(int(np.ceil(_OVERSAMPLING * n_target)), 16)
     area = np.asarray(mesh.area_faces)
@@ -217,8 +219,8 @@ def sample_point_cloud(
     points = np.einsum("nc,nck->nk", bary, tri)
     normals = np.einsum("nc,nck->nk", bary, _corner_normals(mesh)[face])
     normals /= np.linalg.norm(normals, axis=1, keepdims=True)
-    keep = _thin(points, normals, _EXCLUSION * spacing, rng)
-    return ObjectPointCloud(points[keep], normals[keep], spacing)
+    keep = _thin(points, normals, _EXCLUSION * cloud_res, rng)
+    return ObjectPointCloud(points[keep], normals[keep], cloud_res)
 
 
 #: Number of clouds sampled (not loaded) by load_point_cloud in this process.
@@ -227,20 +229,21 @@ build_count = 0
 
 def load_point_cloud(
     mesh_or_path: trimesh.Trimesh | str | Path,
-    spacing: float = DEFAULT_SPACING,
+    cloud_res: float = DEFAULT_CLOUD_RES,
     *,
     seed: int = 0,
     cache_dir: str | Path | None = None,
 ) -> ObjectPointCloud:
-    """sample_point_cloud, cached as .npz keyed by (mesh digest, spacing, seed, version).
+    """sample_point_cloud, cached as .npz keyed by (mesh digest, cloud_res, seed, version).
 
     A path is loaded as by load_mesh (its parse cached in cache_dir too). cache_dir defaults
     as for load_signed_distance_field. Logs at INFO built or loaded.
     """
     global build_count
-    spacing = float(spacing)
-    if not np.isfinite(spacing) or spacing <= 0.0:
-        raise InputError(f"point cloud spacing must be a positive number of metres, got {spacing!r}")
+    cloud_res = float(cloud_res)
+    if not np.isfinite(cloud_res) or cloud_res <= 0.0:
+        raise InputError(f"cloud_res (the point cloud spacing) must be a positive number of metres, "
+                         f"got {cloud_res!r}")
     # a path is keyed by its digest from the mesh cache: its Trimesh is built only to sample
     mesh = None
     if isinstance(mesh_or_path, (str, os.PathLike)):
@@ -249,23 +252,25 @@ def load_point_cloud(
     else:
         mesh, name = check_mesh(mesh_or_path), "mesh"
         digest = mesh_digest(mesh)
-    key = cache.cache_key("cloud", digest, spacing, int(seed), CLOUD_FORMAT_VERSION)
+    key = cache.cache_key("cloud", digest, cloud_res, int(seed), CLOUD_FORMAT_VERSION)
     path = cache.resolve_cache_dir(cache_dir) / f"cloud_{key}.npz"
     arrays = cache.try_load_npz(path)
+    # the cache file's key stays "spacing" (a file format: renaming it would orphan every cache)
     if arrays is not None and {"points", "normals", "spacing"} <= arrays.keys():
         logger.info("point cloud of %s loaded from %s", name, path)
         return ObjectPointCloud(arrays["points"], arrays["normals"], float(arrays["spacing"]))
     if mesh is None:
         mesh = load_mesh(mesh_or_path, cache_dir=cache_dir)
     t0 = time.perf_counter()
-    cloud = sample_point_cloud(mesh, spacing, seed=seed)
+    cloud = sample_point_cloud(mesh, cloud_res, seed=seed)
     build_count += 1
     stored = cache.store_npz(
-        path, points=cloud.points, normals=cloud.normals, spacing=np.array(cloud.spacing)
+        path, points=cloud.points, normals=cloud.normals, spacing=np.array(cloud.cloud_res)
     )
     logger.info(
         "point cloud of %s sampled (%d points at %.2g m) in %.2f s, %s %s",
-        name, len(cloud), spacing, time.perf_counter() - t0, "cached at" if stored else "not cached at", path,
+        name, len(cloud), cloud_res, time.perf_counter() - t0,
+        "cached at" if stored else "not cached at", path,
     )
     return cloud
 

@@ -76,7 +76,7 @@ class RobotObjectDistance:
     cloud_W: the object's point cloud in world.
     q everywhere is the plant's full position vector, (nq,).
     kinematics: the links' LinkKinematics; grid: the cloud's CloudGrid (cells of bucket_size m,
-    default max(4 x cloud spacing, 2 mm)).
+    default max(4 x cloud_res, 2 mm)).
     """
 
     def __init__(
@@ -109,7 +109,7 @@ class RobotObjectDistance:
         self.cloud_W = cloud_W
         self.nq = plant.num_positions()
         if bucket_size is None:
-            bucket_size = max(4.0 * cloud_W.spacing, 2e-3)
+            bucket_size = max(4.0 * cloud_W.cloud_res, 2e-3)
         self.grid = CloudGrid(cloud_W.points, bucket_size)
         # per-link constants in G: mesh box centre and half extents
         self._box_center_G = np.array([s.center for s in self.sdfs])

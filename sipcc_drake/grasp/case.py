@@ -153,7 +153,7 @@ def object_pose(values) -> RigidTransform:
 
 
 def _resolution(value, field: str) -> float | None:
-    """A cloud or SDF spacing given in the case (None: the default): a finite number > 0, m."""
+    """A cloud_res or sdf_res given in the case (None: the default): a finite number > 0, m."""
     if value is None:
         return None
     metres = _number(value, field, field=field)
@@ -176,10 +176,10 @@ def prepare_case(case: GraspCase, *, cache_dir: str | Path | None = None) -> Pre
     palm = PalmSpec.from_dict(defaults, sidecar) if "palm_normal_B" in defaults else None
     paper = DiscretizationSettings()
     disc = DiscretizationSettings(
-        cloud_spacing=cloud_res if cloud_res is not None
-        else defaults.get("cloud_spacing", paper.cloud_spacing),
-        sdf_resolution=sdf_res if sdf_res is not None
-        else defaults.get("sdf_resolution", paper.sdf_resolution),
+        cloud_res=cloud_res if cloud_res is not None
+        else _sidecar_value(defaults, "cloud_res", sidecar, paper.cloud_res),
+        sdf_res=sdf_res if sdf_res is not None
+        else _sidecar_value(defaults, "sdf_res", sidecar, paper.sdf_res),
     )
     settings = GraspSettings(discretization=disc, contact=ContactSettings(friction=case.friction))
 
@@ -247,6 +247,22 @@ def start_reference(start: str, robot, palm: PalmSpec | None) -> np.ndarray | No
             where = f"start file {str(path)!r}: base_reference_R_W"
             return reference_matrix(data["base_reference_R_W"], where)
     return None
+
+
+#: Sidecar keys read under an older name too (sidecars written before the names were unified).
+SIDECAR_OLD_NAMES = {"cloud_res": "cloud_spacing", "sdf_res": "sdf_resolution"}
+
+
+def _sidecar_value(defaults: dict, key: str, path: Path, default):
+    """The sidecar's ``key`` (or its older name, see SIDECAR_OLD_NAMES), else ``default``.
+
+    ModelError naming the file when both names are given with different values.
+    """
+    old = SIDECAR_OLD_NAMES.get(key)
+    if old in defaults and key in defaults and defaults[old] != defaults[key]:
+        raise ModelError(f"grasp sidecar {str(path)!r} gives {key} = {defaults[key]!r} and its older "
+                         f"name {old} = {defaults[old]!r}: keep {key} only")
+    return defaults.get(key, defaults.get(old, default))
 
 
 def _read_sidecar(path: Path) -> dict:

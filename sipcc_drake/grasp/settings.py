@@ -11,15 +11,17 @@ from sipcc_drake.errors import InputError
 class DiscretizationSettings:
     """Resolutions of the object point cloud and of the link signed distance fields.
 
-    cloud_spacing: m, spacing of object surface samples (paper: 1e-3; 4e-3 humanoid).
-    sdf_resolution: m, voxel size of the link SDF grids (paper: 8e-4; 4e-3 humanoid).
+    cloud_res: m, spacing of object surface samples (paper: 1e-3; 4e-3 humanoid).
+    sdf_res: m, voxel size of the link SDF grids (paper: 8e-4; 4e-3 humanoid).
+    The names are those of the command line (``--cloud-res``, ``--sdf-res``), of GraspCase and
+    of the robot's grasp sidecar, so one quantity has one name from the CLI to the sampler.
     """
 
-    cloud_spacing: float = 1e-3
-    sdf_resolution: float = 8e-4
+    cloud_res: float = 1e-3
+    sdf_res: float = 8e-4
 
     def __post_init__(self) -> None:
-        for name in ("cloud_spacing", "sdf_resolution"):
+        for name in ("cloud_res", "sdf_res"):
             value = getattr(self, name)
             if not value > 0:
                 raise InputError(f"{name} must be > 0 metres, got {value!r}")

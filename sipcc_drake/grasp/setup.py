@@ -85,7 +85,7 @@ def build_grasp_setup(
     t0 = time.perf_counter()
     disc = settings.discretization
     # by path: a warm cache then needs no parsed mesh (load_point_cloud checks it, watertight)
-    cloud_O = load_point_cloud(obj.mesh_path, disc.cloud_spacing, seed=seed, cache_dir=cache_dir)
+    cloud_O = load_point_cloud(obj.mesh_path, disc.cloud_res, seed=seed, cache_dir=cache_dir)
     cloud_W = cloud_O.transformed(X_WO)
     vertices, faces = load_mesh_arrays(obj.mesh_path, cache_dir=cache_dir)
     volume, area = mesh_volume_and_area(vertices, faces)
@@ -117,7 +117,7 @@ def build_grasp_setup(
     for body, mesh_path, X_BG in candidates:
         key = Path(mesh_path)
         if key not in fields:
-            fields[key] = load_signed_distance_field(key, disc.sdf_resolution, cache_dir=cache_dir)
+            fields[key] = load_signed_distance_field(key, disc.sdf_res, cache_dir=cache_dir)
         sdfs.append(fields[key])
         links.append((body, X_BG))
         names.append(body.name())

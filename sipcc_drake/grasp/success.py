@@ -169,7 +169,7 @@ class GraspSuccessTest:
         """(links (M,), cloud indices (M,)): per link, the cloud points the SDF puts within its own
         error (sdf_error_factor times its resolution) of the link or inside it, deepest first,
         at most _PENETRATION_CANDIDATES."""
-        band = self.settings.sdf_error_factor * self.setup.settings.discretization.sdf_resolution
+        band = self.settings.sdf_error_factor * self.setup.settings.discretization.sdf_res
         distance = self.setup.distance
         _, g_star = distance.deepest_points(q)
         near = np.flatnonzero(np.asarray(g_star) <= band)

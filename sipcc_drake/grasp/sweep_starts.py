@@ -144,7 +144,7 @@ class StartGap:
         self._sg_context = self._scene_graph.GetMyContextFromRoot(self._context)
         self._robot = {geometry for index in self._plant.GetBodyIndices(scene.robot_instance)
                        for geometry in self._plant.GetCollisionGeometriesForBody(self._plant.get_body(index))}
-        self._slack = float(setup.settings.discretization.sdf_resolution) + 1e-4
+        self._slack = float(setup.settings.discretization.sdf_res) + 1e-4
 
     def _nearest(self, query, p_W: np.ndarray, threshold: float) -> float:
         hits = query.ComputeSignedDistanceToPoint(np.asarray(p_W, dtype=float), threshold)

@@ -142,7 +142,7 @@ def test_transformed():
     )
     again = cloud.transformed(X_WO.GetAsMatrix4())
     np.testing.assert_array_equal(again.points, world.points)
-    assert world.spacing == cloud.spacing
+    assert world.cloud_res == cloud.cloud_res
 
 
 def test_shape_mismatch():

@@ -173,11 +173,11 @@ def test_bad_file_names_the_file(run_app, tmp_path, name):
 def test_bad_value_names_the_flag(run_app, argv, words):
     """A value outside what is accepted is blamed on the flag that gave it, saying what is accepted.
 
-    Not on the object's file, nor on a library field such as cloud_spacing; and the check comes
+    Not on the object's file, nor on a library field such as cloud_res; and the check comes
     before the value could overflow (no RuntimeWarning).
     """
     code, err = run_app(sipcc_grasp, *COARSE, *argv)
-    assert_one_line(code, err, *words, absent=["sphere.json", "cloud_spacing", "sdf_resolution", "Warning"])
+    assert_one_line(code, err, *words, absent=["sphere.json", "cloud_res", "sdf_res", "Warning"])
 
 
 def test_a_start_file_of_the_same_robot_is_accepted(run_app, tmp_path):

@@ -45,7 +45,7 @@ def test_sidecar_matches_the_model_files():
     assert len(SIDECAR["contact_links"]) == 43
     for name in ("close", "far"):
         assert SIDECAR["starts"][name] == {"base": starts["base"], "joints": starts[name]}
-    assert SIDECAR["cloud_spacing"] == 1e-3 and SIDECAR["sdf_resolution"] == 1e-3
+    assert SIDECAR["cloud_res"] == 1e-3 and SIDECAR["sdf_res"] == 1e-3
 
 
 def test_apply_overrides_replaces_nested_fields_only():
@@ -78,8 +78,8 @@ def test_humanoid_case_takes_its_sidecar(close_case):
     """The prepared case has the sidecar's resolutions, 43 links, its named start and its solver overrides."""
     setup = close_case.setup
     assert close_case.palm is None  # no palm fields: named starts only
-    assert setup.settings.discretization.cloud_spacing == SIDECAR["cloud_spacing"]
-    assert setup.settings.discretization.sdf_resolution == SIDECAR["sdf_resolution"]
+    assert setup.settings.discretization.cloud_res == SIDECAR["cloud_res"]
+    assert setup.settings.discretization.sdf_res == SIDECAR["sdf_res"]
     assert setup.link_names == SIDECAR["contact_links"]
     names = setup.scene.q_names()
     assert len(names) == 63
