@@ -205,7 +205,9 @@ class GraspResult:
             setup.distance.bodies, setup.distance.X_BG, setup.link_names, setup.link_meshes
         ):
             X_WG = plant.EvalBodyPoseInWorld(context, body).multiply(X_BG)
-            links.append({"name": name, "mesh": str(mesh), "X_WL": X_WG.GetAsMatrix4().tolist()})
+            pose = X_WG.GetAsMatrix4().tolist()
+            # X_WG: the mesh (geometry) frame G in W, Drake's name; X_WL: the same, kept for compatibility
+            links.append({"name": name, "mesh": str(mesh), "X_WL": pose, "X_WG": pose})
         sip = self.sipcc
         history = [_plain(dataclasses.asdict(r)) for r in sip.history]
         for entry, (q_k, Y_k, Z_k) in zip(history, self.iterates):

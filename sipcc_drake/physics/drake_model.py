@@ -125,7 +125,7 @@ def build_hold_model(
         plant.set_gravity_enabled(robot_instance, False)
         for link in near:
             body = plant.GetBodyByName(link.name, robot_instance)
-            X_BL = kinematics.X_WB(link.name).inverse().multiply(RigidTransform(link.X_WL))
+            X_BG = kinematics.X_WB(link.name).inverse().multiply(RigidTransform(link.X_WG))
             props = ProximityProperties()
             AddContactMaterial(
                 dissipation=settings.drake_hunt_crossley_dissipation_s_per_m,
@@ -138,7 +138,7 @@ def build_hold_model(
             if settings.drake_margin_m > 0.0:
                 props.AddProperty("hydroelastic", "margin", settings.drake_margin_m)
             plant.RegisterCollisionGeometry(
-                body, X_BL, Convex(str(_drake_mesh_path(link.mesh_path))), f"hold_{link.name}", props
+                body, X_BG, Convex(str(_drake_mesh_path(link.mesh_path))), f"hold_{link.name}", props
             )
         actuated = _add_actuators(plant, robot_instance, settings)
     obj = scene.object

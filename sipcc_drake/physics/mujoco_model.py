@@ -356,7 +356,7 @@ def _keep_near_contact_geoms(model, qpos, object_body: int, distance: float, not
 
 def _check_kinematics(model, qpos, robot, link_bodies: dict[str, int], collision_origins: dict,
                       notes: list[str]) -> None:
-    """Compare MuJoCo's link poses at q with the scene's X_WL (the solver's own kinematics)."""
+    """Compare MuJoCo's link poses at q with the scene's X_WG (the solver's own kinematics)."""
     import mujoco
 
     if not robot.links:
@@ -372,18 +372,18 @@ def _check_kinematics(model, qpos, robot, link_bodies: dict[str, int], collision
         X_WB = np.eye(4)
         X_WB[:3, :3] = data.xmat[body].reshape(3, 3)
         X_WB[:3, 3] = data.xpos[body]
-        X_WL = X_WB @ collision_origins.get(link.name, np.eye(4))
-        error_m = float(np.linalg.norm(X_WL[:3, 3] - link.X_WL[:3, 3]))
-        cos = (np.trace(X_WL[:3, :3].T @ link.X_WL[:3, :3]) - 1.0) / 2.0
+        X_WG = X_WB @ collision_origins.get(link.name, np.eye(4))
+        error_m = float(np.linalg.norm(X_WG[:3, 3] - link.X_WG[:3, 3]))
+        cos = (np.trace(X_WG[:3, :3].T @ link.X_WG[:3, :3]) - 1.0) / 2.0
         error_deg = math.degrees(math.acos(min(1.0, max(-1.0, cos))))
         if error_m + error_deg * 1e-3 > worst_m + worst_deg * 1e-3:
             worst_m, worst_deg, worst_link = error_m, error_deg, link.name
     if worst_m > 1e-5 or worst_deg > 1e-3:
-        notes.append(f"WARNING: MuJoCo's link poses at q differ from the result's X_WL (worst {worst_link}: "
+        notes.append(f"WARNING: MuJoCo's link poses at q differ from the result's X_WG (worst {worst_link}: "
                      f"{worst_m * 1e3:.3f} mm, {worst_deg:.3f} deg): the model is not the solver's")
         logger.warning(notes[-1])
     else:
-        notes.append(f"link poses at q agree with the result's X_WL ({worst_m:.1e} m, {worst_deg:.1e} deg)")
+        notes.append(f"link poses at q agree with the result's X_WG ({worst_m:.1e} m, {worst_deg:.1e} deg)")
 
 
 def _urdf_origin(origin) -> np.ndarray:

@@ -50,13 +50,14 @@ class HoldLink:
     """A robot link that may touch the object: its collision mesh and where it is.
 
     name: the link's (body's) name in the URDF.
-    mesh_path: closed triangle mesh of the link, vertices in the link's mesh frame L.
-    X_WL: (4, 4) pose of L in W at q (with the body's pose X_WB, X_BL = X_WB^-1 X_WL).
+    mesh_path: closed triangle mesh of the link, vertices in the link's geometry (mesh) frame G.
+    X_WG: (4, 4) pose of G in W at q (with the body's pose X_WB, X_BG = X_WB^-1 X_WG), read
+        from the result's ``X_WG`` (or ``X_WL``, its first name, in results written before it).
     """
 
     name: str
     mesh_path: Path
-    X_WL: np.ndarray
+    X_WG: np.ndarray
 
 
 @dataclass(frozen=True)
@@ -200,12 +201,10 @@ def scene_from_result(result: dict | str | Path) -> HoldScene:
     for i, entry in enumerate(reader.get("links", list)):
         where = f"links[{i}]"
         if not isinstance(entry, dict) or "name" not in entry:
-            raise InputError(f"{source}: {where} must be an object with a name, mesh and X_WL")
-        links.append(
-            HoldLink(
-                str(entry["name"]), reader.path(entry, f"{where}.mesh"), reader.pose(entry, f"{where}.X_WL")
-            )
-        )
+            raise InputError(f"{source}: {where} must be an object with a name, mesh and X_WG (or X_WL)")
+        pose_key = "X_WG" if "X_WG" in entry else "X_WL"  # X_WL: results written before X_WG
+        links.append(HoldLink(str(entry["name"]), reader.path(entry, f"{where}.mesh"),
+                              reader.pose(entry, f"{where}.{pose_key}")))
     link_names = {link.name for link in links}
     contacts = []
     for i, entry in enumerate(reader.get("contacts", list)):
@@ -337,7 +336,7 @@ def links_near_object(scene: HoldScene, distance_m: float, samples_per_link: int
         if link.name in loaded:
             near.append(link)
             continue
-        mesh = _posed_mesh(link.mesh_path, link.X_WL, f"links[{link.name}].mesh")
+        mesh = _posed_mesh(link.mesh_path, link.X_WG, f"links[{link.name}].mesh")
         lo, hi = mesh.bounds
         olo, ohi = obj_mesh.bounds
         if np.any(lo - distance_m > ohi) or np.any(olo - distance_m > hi):

@@ -87,7 +87,9 @@ def assert_consistent(data: dict) -> None:
     """Poses are rigid transforms, vectors have their sizes, contacts name known links."""
     assert len(data["q_names"]) == len(data["q_vector"])
     assert set(data["q"]) <= set(data["q_names"])
-    for X in [data["object"]["X_WO"]] + [link["X_WL"] for link in data["links"]]:
+    for link in data["links"]:  # X_WG (Drake's name for the mesh frame) is X_WL under its first name
+        assert link["X_WG"] == link["X_WL"]
+    for X in [data["object"]["X_WO"]] + [link["X_WG"] for link in data["links"]]:
         X = np.array(X)
         assert X.shape == (4, 4)
         np.testing.assert_allclose(X[3], [0, 0, 0, 1])
@@ -137,7 +139,7 @@ def test_schema_doc_parses():
         "avg_active_index_points",
     ):
         assert field in schema["top"]
-    assert schema["nested"]["links"] == ["name", "mesh", "X_WL"]
+    assert schema["nested"]["links"] == ["name", "mesh", "X_WG", "X_WL"]
     assert {"point_W", "normal_W", "force_W", "distance", "link"} <= set(schema["contacts"])
     assert {"penetration_m", "complementarity_gap", "balance_residual"} <= set(schema["metrics"])
     assert "k" in schema["history"] and len(schema["history"]) >= 10

@@ -63,6 +63,20 @@ def test_scene_from_result_reads_poses_and_contacts(coarse_result):
     assert scene.friction == data["friction"]
 
 
+def test_links_are_posed_by_x_wg_or_by_x_wl_in_older_results(coarse_result):
+    """Each link's mesh frame G is posed by the result's X_WG; a result written before X_WG (only
+    X_WL, the same pose under its first name) gives the same links."""
+    _, data = coarse_result
+    scene = scene_from_result(data)
+    for link, entry in zip(scene.robot.links, data["links"]):
+        np.testing.assert_allclose(link.X_WG, entry["X_WG"], atol=1e-12)
+    older = copy.deepcopy(data)
+    for entry in older["links"]:
+        del entry["X_WG"]
+    for a, b in zip(scene_from_result(older).robot.links, scene.robot.links):
+        np.testing.assert_allclose(a.X_WG, b.X_WG, atol=1e-12)
+
+
 def _broken(data, edit):
     data = copy.deepcopy(data)
     edit(data)
