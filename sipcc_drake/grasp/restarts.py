@@ -6,8 +6,9 @@ nearly on a line and the residual is a torque no force at the current contacts c
 it; a slightly different start, searched more widely, often does not enter it. So an attempt
 is stopped once its best success-test score (the sum of the test's quantities over their tolerances) has not
 improved by the factor ``stall_gain`` within ``stall_window`` outer iterations, counted from
-the end of the approach (while no contact carries force the score does not move, however well
-the approach goes: bowl, close start, 20 such iterations before converging), and the next one starts
+the end of the approach, the first iterations in which the robot moves toward the object before
+any contact carries force (the score does not move then, however well the robot closes in: bowl,
+close start, 20 such iterations before converging), and the next one starts
 from the user's start turned and shifted at random, by default with the global score oracle
 (GSO: the whole cloud, where the first attempt's LSO searched near each link's closest point).
 The user's start stays the reference of the objective. The outer-iteration and wall-clock

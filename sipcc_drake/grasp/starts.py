@@ -34,7 +34,9 @@ from sipcc_drake.errors import InputError, ModelError
 class StartSettings:
     """How `close` and `far` are placed.
 
-    approach_W: direction the palm moves toward the object (horizontal), world.
+    approach_W: the approach direction, world, unit-free (normalised): the horizontal direction
+        in which the palm moves toward the object, so the palm faces the object along it and a
+        start is backed off against it (grasp.case.back_off).
     standoff: m, palm-to-object gap of the close start.
     far_extra_standoff: m, added gap of the far start.
     far_yaw, far_roll: rad, turn of the far start.

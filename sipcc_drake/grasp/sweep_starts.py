@@ -56,7 +56,10 @@ GAP_TOLERANCE_M = 1e-5
 
 
 def approach_direction(angle_deg: float) -> np.ndarray:
-    """u(a) = (cos a, 0, -sin a): the way the palm faces the object at angle a (deg), world."""
+    """u(a) = (cos a, 0, -sin a): the way the palm faces the object at angle a (deg), world.
+
+    The approach direction, as ``StartSettings.approach_W``: the palm moves toward the object along it.
+    """
     a = math.radians(angle_deg)
     return np.array([math.cos(a), 0.0, -math.sin(a)])
 

@@ -16,9 +16,11 @@ Conventions
 * Pointwise conic constraint, linear in z and independent of x:
   ``conic_matrix(Y)[i] @ Z[i] >= 0``.
 * Aggregate (integral) equality ``s(x, Y, Z) = s_x(x) + sum_i s_z(x, y_i, z_i) = 0``
-  of ``num_aggregate`` rows. When ``aggregate_is_linear`` is True the problem
-  also provides :meth:`aggregate_linear` (``s = s0 + B @ Z.ravel()``, constant in
-  x) and the MPCC adds it as a linear constraint.
+  of ``num_aggregate`` rows: the paper's name for the one equality that sums over all index
+  points together, where every other constraint holds point by point (in the grasp, force
+  and torque balance: the contact forces cancel the object's weight and its torque). When
+  ``aggregate_is_linear`` is True the problem also provides :meth:`aggregate_linear`
+  (``s = s0 + B @ Z.ravel()``, constant in x) and the MPCC adds it as a linear constraint.
 * Objective ``f_x(x) + sum_i f_z(x, y_i, z_i)``.
 """
 
@@ -68,7 +70,8 @@ class SipccProblem(abc.ABC):
     normal_force_index: int
     #: p, the number of columns of an index-point array.
     index_dim: int
-    #: the number of rows of the aggregate equality s.
+    #: the number of rows of the aggregate equality s (the paper's equality summed over all
+    #: index points; the grasp's force and torque balance, 6 rows).
     num_aggregate: int
     #: True when s = s0 + B(Y) @ vec(Z) with s0, B independent of x.
     aggregate_is_linear: bool = False
@@ -144,6 +147,9 @@ class SipccProblem(abc.ABC):
     ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """s(x, Y, Z) and its Jacobians: ``(s (m,), ds_dx (m, n), ds_dZ (m, N*r))``.
 
+        s is the aggregate equality of paper problem (2): one constraint over all index points
+        together (the sum of their contributions plus a term of x alone), e.g. force and torque
+        balance; the solver asks s = 0 and reports ||s||_1 as the balance residual.
         ``ds_dZ`` columns follow ``Z.ravel()`` (row-major: point i, component j at
         column ``i * r + j``).
         """

@@ -1,7 +1,8 @@
-"""The MPCC's Python evaluators: contact rows, a nonlinear aggregate, the objective.
+"""The MPCC's Python evaluators: contact rows, a nonlinear aggregate equality, the objective.
 
 Each binds to the variables it uses only ([x, zN] for contact, [x, vec(Z)] for the aggregate
-and the objective) and returns its Jacobian through autodiff.pack_values.
+equality s = 0 (SipccProblem.aggregate: the one constraint summed over all index points, e.g. force
+and torque balance) and the objective) and returns its Jacobian through autodiff.pack_values.
 """
 
 from __future__ import annotations

@@ -1,10 +1,11 @@
 """The instantiated MPCC of one outer iteration (paper problem (3), relaxed as in Sec. III.C).
 
 Variables x (n,) and Z (N, r). Constraints: bounds on x (optionally a box around x_k); Z >= 0;
-the conic rows A_i z_i >= 0 as one sparse linear constraint; the aggregate s = 0 (linear when the
-problem says so, else one custom evaluator); g(x, y_i) >= 0 and g(x, y_i) * z_i[normal] <= tau as
-one evaluator of 2N rows over [x, Z[:, normal]]; the problem's extra constraints on x. Objective:
-one custom cost with its gradient. The evaluators are in evaluators.py; solve.py solves the
+the conic rows A_i z_i >= 0 as one sparse linear constraint; the aggregate equality s = 0
+(SipccProblem.aggregate; linear when the problem says so, else one custom evaluator);
+g(x, y_i) >= 0 and g(x, y_i) * z_i[normal] <= tau as one evaluator of 2N rows over
+[x, Z[:, normal]]; the problem's extra constraints on x. Objective: one custom cost with its
+gradient. The evaluators are in evaluators.py; solve.py solves the
 program with SNOPT or Ipopt.
 """
 
