@@ -21,7 +21,7 @@ import sys
 from pathlib import Path
 
 from apps._common import drop_stdout, write_json
-from sipcc_drake.errors import SipccError
+from sipcc_drake.errors import InputError, SipccError
 from sipcc_drake.physics.hold import ENGINES, hold_check
 from sipcc_drake.physics.settings import HoldSettings
 
@@ -70,6 +70,17 @@ def build_parser() -> argparse.ArgumentParser:
     return parser
 
 
+#: The hold_check arguments a library InputError may name, and the flags that set them.
+FLAGS = {"html_path": "--html"}
+
+
+def error_text(e: SipccError) -> str:
+    """The error's message, with the flag in place of the library's argument name."""
+    if isinstance(e, InputError) and e.field in FLAGS:
+        return e.named(FLAGS[e.field])
+    return str(e)
+
+
 def main(argv: list[str] | None = None) -> int:
     """Run the hold check of one result; return the exit status."""
     args = build_parser().parse_args(argv)
@@ -93,7 +104,7 @@ def main(argv: list[str] | None = None) -> int:
             html_path=args.html,
         )
     except SipccError as e:
-        print(f"sipcc-hold: error: {' '.join(str(e).split())}", file=sys.stderr)
+        print(f"sipcc-hold: error: {' '.join(error_text(e).split())}", file=sys.stderr)
         return 2
     if args.json:
         try:

@@ -68,7 +68,8 @@ def hold_check(
     names = engine_names(engine)
     scene = result if isinstance(result, HoldScene) else scene_from_result(result)
     if html_path is not None and "drake" not in names:
-        raise InputError("--html replays the Drake engine's run: add engine drake")
+        raise InputError(f"needs engine 'drake' (the HTML replays the Drake engine's run), got "
+                         f"{', '.join(names)}", field="html_path")
     engines = {name: engine_run_hold(name) for name in names}  # every engine importable before any runs
     verdicts = []
     for name, run_hold in engines.items():

@@ -61,7 +61,7 @@ def run_hold_with_html(
         html_path.parent.mkdir(parents=True, exist_ok=True)
         html_path.write_text(meshcat.StaticHtml())
     except OSError as e:
-        raise InputError(f"--html: cannot write {html_path}: {e}") from e
+        raise InputError(f"cannot write {html_path}: {e}", field="html_path") from e
     data.setdefault("notes", []).append(f"HTML replay written to {html_path}")
     return data
 

@@ -33,7 +33,7 @@ def load_result_json(path: str | os.PathLike) -> dict[str, Any]:
     path = Path(path)
     if not path.is_file():
         raise InputError(f"result file {str(path)!r} does not exist (or is not a file); "
-                         "expected a JSON result written by sipcc-grasp --json")
+                         "expected a grasp result JSON (GraspResult.to_json, as sipcc-grasp writes)")
     try:
         data = json.loads(path.read_text())
     except (UnicodeDecodeError, json.JSONDecodeError) as e:

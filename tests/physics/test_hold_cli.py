@@ -79,6 +79,20 @@ def test_cli_bad_inputs(cli, coarse_result, tmp_path):
     assert code == 2 and "bullet" in err
 
 
+def test_html_without_the_drake_engine_names_the_argument_and_the_flag(cli, coarse_result, tmp_path):
+    """The library blames its argument html_path (no CLI flag in its text); sipcc-hold says --html."""
+    from sipcc_drake.errors import InputError
+    from sipcc_drake.physics.hold import hold_check
+
+    path, _ = coarse_result
+    with pytest.raises(InputError) as error:
+        hold_check(path, engine="mujoco", html_path=tmp_path / "replay.html")
+    assert error.value.field == "html_path" and "--" not in str(error.value)
+    assert "drake" in str(error.value)
+    assert_clean_error(*cli(path, "--engine", "mujoco", "--html", tmp_path / "replay.html")[::2],
+                       "--html", "needs engine 'drake'")
+
+
 @pytest.mark.skipif(
     importlib.util.find_spec("sipcc_drake.physics.mujoco_engine") is not None,
     reason="the MuJoCo engine is installed here",
