@@ -165,7 +165,8 @@ class _GraspOracle(Oracle):
 
 
 class MaximumViolationOracle(_GraspOracle):
-    """MVO: each link's closest (or deepest) object point."""
+    """MVO: each link's closest (or deepest) object point (the solver core's generic form of the
+    same rule is sipcc.DeepestPointOracle, named "deepest point")."""
 
     name = "MVO"
 

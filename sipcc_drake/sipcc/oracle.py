@@ -39,9 +39,14 @@ class Oracle(abc.ABC):
 
 
 class DeepestPointOracle(Oracle):
-    """The maximum-violation oracle in its generic form: each group's minimiser of g."""
+    """The maximum-violation oracle (the paper's MVO) in its generic form: each group's minimiser of g.
 
-    name = "MVO"
+    Its name is "deepest point", not "MVO": that name belongs to the grasp's own MVO
+    (grasp.oracles.MaximumViolationOracle, the same rule per robot link, whose name the result
+    JSON carries), so a log or a result says which of the two ran.
+    """
+
+    name = "deepest point"
 
     def propose(self, problem: SipccProblem, query: OracleQuery) -> np.ndarray:
         """The deepest point of each group at query.x (the query's own when it has them)."""

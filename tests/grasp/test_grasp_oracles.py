@@ -154,3 +154,12 @@ def test_gso_finds_the_best_score_of_the_whole_cloud_for_every_link(coarse_glass
             everything = score(problem, settings, query.x, query.balance_residual, link, all_points)
             assert score(problem, settings, query.x, query.balance_residual, link, points).max() >= (
                 everything.max() - 1e-9)
+
+
+def test_the_two_maximum_violation_oracles_have_distinct_names():
+    """The core's generic MVO and the grasp's MVO are told apart by class and by name; the grasp's
+    keeps the name "MVO" that the CLI's --oracle and the result JSON use."""
+    from sipcc_drake.sipcc import DeepestPointOracle
+
+    assert DeepestPointOracle.name != MaximumViolationOracle.name == "MVO"
+    assert make_oracle("MVO").name == "MVO"
