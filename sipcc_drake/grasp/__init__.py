@@ -6,7 +6,7 @@ from sipcc_drake.grasp.oracles import (
     MaximumViolationOracle,
     make_oracle,
 )
-from sipcc_drake.grasp.problem import GraspProblem
+from sipcc_drake.grasp.problem import GraspProblem, index_point_ids
 from sipcc_drake.grasp.restarts import RestartSettings, solve_grasp_with_restarts
 from sipcc_drake.grasp.result import Contact, GraspMetrics, GraspResult, grasp_metrics
 from sipcc_drake.grasp.settings import (
@@ -42,6 +42,7 @@ __all__ = [
     "StartSettings",
     "build_grasp_setup",
     "grasp_metrics",
+    "index_point_ids",
     "make_oracle",
     "solve_grasp",
     "start_configuration",

@@ -30,6 +30,34 @@ _REFINE_STEPS = 4
 _REFINE_DAMPING = 1e-3
 
 
+def index_point_ids(Y: np.ndarray, num_links: int, num_points: int) -> tuple[np.ndarray, np.ndarray]:
+    """Grasp index points (N, 2) float ``[link, cloud point]`` -> (link ids, point ids), int64 (N,).
+
+    The solver core keeps every problem's index points as float rows (see SipccProblem); the
+    grasp's rows hold integer ids, and this is the one place they are turned back into ids.
+    InputError unless Y is (N, 2) of whole numbers with links in [0, num_links) and cloud
+    points in [0, num_points).
+    """
+    Y = np.asarray(Y)
+    if Y.ndim != 2 or Y.shape[1] != 2:
+        raise InputError(f"grasp index points must be an (N, 2) array of [link, cloud point] ids, "
+                         f"got shape {Y.shape}")
+    if not len(Y):
+        return np.zeros(0, np.int64), np.zeros(0, np.int64)
+    # the cast is exact for whole numbers; NaN and inf fail the comparison (checked before the cast)
+    ids = Y.astype(np.int64) if np.isfinite(Y).all() else None
+    if ids is None or not (ids == Y).all():
+        raise InputError("grasp index points must hold whole-number [link, cloud point] ids, "
+                         "got fractional or non-finite entries")
+    low, high = ids.min(axis=0), ids.max(axis=0)
+    for column, count, what in ((0, num_links, "link"), (1, num_points, "cloud point")):
+        if low[column] < 0 or high[column] >= count:
+            raise InputError(f"grasp index points: {what} ids must be in [0, {count}), "
+                             f"got {int(low[column])}..{int(high[column])}")
+    links, points = ids[:, 0].copy(), ids[:, 1].copy()
+    return links, points
+
+
 class GraspProblem(SipccProblem):
     """SIPCC of a robot holding an object in force and torque balance under gravity."""
 
@@ -83,15 +111,14 @@ class GraspProblem(SipccProblem):
                 current = joint.parent_body().index()
         return columns
 
-    @staticmethod
-    def split(Y: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-        """Index-point rows to (link indices, cloud point indices), both int (N,)."""
-        Y = np.asarray(Y)
-        return Y[:, 0].astype(np.int64), Y[:, 1].astype(np.int64)
+    def split(self, Y: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """Index-point rows to (link indices, cloud point indices), both int (N,), checked by
+        index_point_ids (whole numbers, within this setup's links and cloud)."""
+        return index_point_ids(Y, self.setup.num_links, len(self.setup.cloud_W.points))
 
     @staticmethod
     def join(links: np.ndarray, points: np.ndarray) -> np.ndarray:
-        """(N, 2) float index-point rows from link and point indices."""
+        """(N, 2) float index-point rows from link and point indices (the inverse of split)."""
         return np.column_stack([links, points]).astype(float)
 
     def unit_wrenches(self, Y: np.ndarray) -> np.ndarray:

@@ -9,6 +9,10 @@ Conventions
 * ``x``: (n,) float, the finite decision variables.
 * Index points are rows of a float array ``Y`` of shape (N, p); what a row
   means is the problem's business (the grasp uses ``[link_index, cloud_index]``).
+  Float for every problem, so the solver stacks, compares and deduplicates the rows of any
+  problem alike (a reference problem's rows are coordinates on its domain); a problem whose
+  rows hold integer ids turns them back into ids in one checked place (the grasp's
+  ``grasp.problem.index_point_ids``: whole numbers, within its links and cloud).
 * Forces: ``Z`` of shape (N, r), ``Z >= 0`` elementwise; column
   ``normal_force_index`` is the component that takes part in complementarity.
 * ``g(x, y) >= 0`` is the semi-infinite constraint (a signed distance for

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import numpy as np
+import pytest
 
 from sipcc_drake.grasp.friction import force_directions
 
@@ -222,3 +223,26 @@ def test_violating_points_are_penetrating_capped_per_link_and_spread(coarse_sphe
         assert np.isclose(g[mine][0], g_star[link])  # the deepest first
         assert len(np.unique(points[mine])) == mine.sum()
     assert set(np.unique(links)) == set(np.flatnonzero(g_star <= 0.0))
+
+
+def test_index_points_convert_to_ids_through_one_checked_helper():
+    """Float [link, point] rows give int64 ids; a fractional, non-finite or out-of-range row, or
+    a wrong shape, is an InputError saying what is accepted."""
+    from sipcc_drake.errors import InputError
+    from sipcc_drake.grasp import index_point_ids
+
+    links, points = index_point_ids(np.array([[0.0, 5.0], [2.0, 9.0]]), 3, 10)
+    assert links.dtype == points.dtype == np.int64
+    assert links.tolist() == [0, 2] and points.tolist() == [5, 9]
+    assert index_point_ids(np.zeros((0, 2)), 3, 10)[0].shape == (0,)
+    for Y, words in [
+        (np.array([[0.0, 1.5]]), "whole-number"),
+        (np.array([[np.nan, 1.0]]), "whole-number"),
+        (np.array([[3.0, 1.0]]), "link ids must be in [0, 3)"),
+        (np.array([[0.0, 10.0]]), "cloud point ids must be in [0, 10)"),
+        (np.array([[0.0, -1.0]]), "cloud point ids must be in [0, 10)"),
+        (np.zeros((2, 3)), "(N, 2)"),
+    ]:
+        with pytest.raises(InputError) as error:
+            index_point_ids(Y, 3, 10)
+        assert words in str(error.value)
