@@ -4,10 +4,10 @@ Run: `.venv/bin/python models/make_coacd.py [bowl wineglass ...]` (needs pip `co
 
 The MuJoCo hold check (sipcc_drake/physics/mujoco_engine.py) collides convex shapes only, so a
 non-convex object is given to it as CoACD pieces (sipcc_drake/physics/coacd_pieces.py). One
-decomposition takes 770-850 s on this project's machines, so the pieces of the built-in objects
-are committed as models/objects/<name>.coacd.npz (keyed on the mesh digest and the CoACD
-parameters; a stale file is ignored, not used). This script runs CoACD once per object (or
-takes the pieces from the geometry cache when they are there) and writes those files.
+decomposition takes many minutes (benchmarks/baselines/docstring_figures.md), so the pieces of
+the built-in objects are committed as models/objects/<name>.coacd.npz (keyed on the mesh digest
+and the CoACD parameters; a stale file is ignored, not used). This script runs CoACD once per
+object (or takes the pieces from the geometry cache when they are there) and writes those files.
 Convex objects (sphere, big_sphere) need none.
 """
 

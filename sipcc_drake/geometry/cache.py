@@ -130,8 +130,8 @@ def try_load_npz(path: Path) -> dict[str, np.ndarray] | None:
 
     Arrays of MMAP_MIN_BYTES or more are memory-mapped copy-on-write (writable, private)
     rather than read: a warm setup reads ~30 MB of SDF grids and clouds, and np.load copies
-    each one out of the zip member and checks its CRC (about 4x slower than mapping it and
-    copying it once where it is used). Entries are only ever replaced whole
+    each one out of the zip member and checks its CRC (several times slower than mapping it
+    and copying it once where it is used). Entries are only ever replaced whole
     (save_npz_atomic), so a mapping never sees a file change under it. An entry whose large
     arrays are not aligned (written by np.savez before) is read with np.load and rewritten
     aligned; compressed or unusual members also fall back to np.load.

@@ -3,15 +3,16 @@
 Everything downstream (the SDF sign, outward normals, the point cloud) relies on a
 closed, outward-wound mesh, so this module checks that once, at load time.
 
-Parsing a file (trimesh's OBJ reader: ~30 ms for the 15k-face bowl) and checking it
-(watertightness and volume: ~17 ms) cost more than the rest of a warm grasp setup, so
-load_mesh keeps the parsed vertices and faces and the check's facts in the cache directory
-(see cache.py), keyed by the file's bytes: editing the file makes a new entry.
+Parsing a file (trimesh's OBJ reader) and checking it (watertightness and volume) cost more than
+the rest of a warm grasp setup, so load_mesh keeps the parsed vertices and faces and the check's
+facts in the cache directory (see cache.py), keyed by the file's bytes: editing the file makes a
+new entry.
 
-Importing trimesh costs ~0.5 s (it pulls in much of scipy), more than a whole warm grasp
-setup, so this module imports it only where a trimesh.Trimesh is really built: load_mesh,
+Importing trimesh (it pulls in much of scipy) costs more than a whole warm grasp setup, so
+this module imports it only where a trimesh.Trimesh is really built: load_mesh,
 and the parse of an uncached file. load_mesh_digest answers a warm caller's question (which
-mesh is it, for the next cache key) from the cache entry alone.
+mesh is it, for the next cache key) from the cache entry alone. (Measured figures:
+benchmarks/baselines/docstring_figures.md.)
 """
 
 from __future__ import annotations

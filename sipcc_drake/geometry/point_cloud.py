@@ -74,7 +74,7 @@ class ObjectPointCloud:
     def tree(self) -> cKDTree:
         """KD-tree over the points (built on first use, then kept)."""
         if self._tree is None:
-            from scipy.spatial import cKDTree  # ~0.25 s to import; a warm grasp solve never asks
+            from scipy.spatial import cKDTree  # slow to import, and a warm grasp solve never asks
 
             self._tree = cKDTree(self.points)
         return self._tree

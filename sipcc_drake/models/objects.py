@@ -91,7 +91,7 @@ def _convert_to_obj(path: Path, out: Path) -> None:
     """Export the mesh at path as the OBJ out, unless out is there already."""
     if out.is_file():
         return
-    import trimesh  # only a conversion needs it (~0.5 s to import)
+    import trimesh  # only a conversion needs it (slow to import)
 
     out.parent.mkdir(parents=True, exist_ok=True)
     tmp = out.with_suffix(".tmp.obj")
@@ -296,8 +296,8 @@ def spatial_inertia(obj: ObjectModel, cache_dir: str | Path | None = None) -> Sp
 def central_inertia(obj: ObjectModel, cache_dir: str | Path | None) -> np.ndarray:
     """(3, 3) kg m^2 about obj.com_O, cached as npz keyed by (mesh digest, mass, com, versions).
 
-    trimesh's mass properties of the 15k-face bowl cost ~15 ms (twice: volume, then at the
-    scaled density), a third of building the scene; the mesh is loaded only on a miss.
+    trimesh's mass properties are computed twice (volume, then at the scaled density) and cost
+    a large share of building the scene; the mesh is loaded only on a miss.
     """
     digest = load_mesh_digest(obj.mesh_path, require_watertight=False, cache_dir=cache_dir)
     key = cache.cache_key("inertia", digest, float(obj.mass), tuple(float(c) for c in obj.com_O),

@@ -233,7 +233,7 @@ def build_hold_model(
 
 
 #: id(scene) -> (weak reference to the scene, distance, its links near the object): the feed-forward
-#: and control runs of one check select the same links, and the selection costs about 0.5 s.
+#: and control runs of one check select the same links, and the selection is not cheap.
 _NEAR_LINKS: dict[int, tuple[weakref.ref, float, list[HoldLink]]] = {}
 
 

@@ -51,7 +51,7 @@ class MujocoSettings:
     object_pieces: how a non-convex object becomes convex pieces: "coacd" (CoACD,
         coacd_pieces.py; ~150-200 pieces for the bowl or the glass, standing up to 2.7 mm proud of
         their 3 mm walls), "prisms" (one thin prism under each triangle,
-        mujoco_surface_prisms.py: the exact surface, 15-18 thousand geoms, ~5-10x slower), or
+        mujoco_surface_prisms.py: the exact surface, 15-18 thousand geoms, several times slower), or
         "auto" (the default): prisms for a thin-walled object (2 volume / area under 1 cm), CoACD
         otherwise. On Table I's bowl close grasp CoACD's pieces, proud of the wall, dropped the
         bowl (50 mm) where prisms and Drake's exact mesh hold it (0.36 and 0.30 mm).
