@@ -24,9 +24,10 @@ from apps._common import (
 from sipcc_drake.errors import InputError, SipccError
 from sipcc_drake.grasp import DiscretizationSettings
 from sipcc_drake.grasp.case import GraspCase, prepare_case
-from sipcc_drake.grasp.oracles import ORACLES
+from sipcc_drake.grasp.oracles import DEFAULT_ORACLE, ORACLES
 from sipcc_drake.grasp.restarts import RestartSettings, solve_grasp_with_restarts
 from sipcc_drake.grasp.solve import default_grasp_solver_settings
+from sipcc_drake.sipcc.mpcc.solve import SOLVER_NAMES
 
 logger = logging.getLogger("sipcc-grasp")
 
@@ -74,8 +75,8 @@ def build_parser() -> argparse.ArgumentParser:
     parser.add_argument("--start", default="close",
                         help="close | far | circle:ANGLE_DEG:GAP_M (Table II sweep) | comma-separated q "
                              "values | a JSON file ({'q': {name: value}} or a list)")
-    parser.add_argument("--oracle", default="LSO", type=str.upper, choices=sorted(ORACLES))
-    parser.add_argument("--solver", default=solver.mpcc.solver, choices=["snopt", "ipopt"])
+    parser.add_argument("--oracle", default=DEFAULT_ORACLE, type=str.upper, choices=sorted(ORACLES))
+    parser.add_argument("--solver", default=solver.mpcc.solver, choices=list(SOLVER_NAMES))
     parser.add_argument("--cloud-res", type=float, default=None,
                         help=f"object cloud spacing, m (default {disc.cloud_res}; "
                              "the robot's own default if it has one)")

@@ -38,6 +38,7 @@ from apps._common import StopSignals, check_writable, emit, write_json
 from apps.table1 import _load_checker
 from sipcc_drake.errors import InputError, SipccError
 from sipcc_drake.grasp.case import GraspCase, prepare_case
+from sipcc_drake.grasp.oracles import DEFAULT_ORACLE, ORACLE_NAMES
 from sipcc_drake.grasp.restarts import RestartSettings, solve_grasp_with_restarts
 from sipcc_drake.grasp.sweep_starts import SWEEP_ANGLES_DEG, SWEEP_GAPS_M
 from sipcc_drake.json_file import read_json_file
@@ -47,10 +48,8 @@ SUMMARY_VERSION = 1
 
 #: mode -> (oracle, restarts after a stall)
 MODES = {
-    "LSO": ("LSO", 0),
-    "MVO": ("MVO", 0),
-    "GSO": ("GSO", 0),
-    "default": ("LSO", RestartSettings().max_restarts),
+    **{name: (name, 0) for name in ORACLE_NAMES},  # LSO, MVO, GSO
+    "default": (DEFAULT_ORACLE, RestartSettings().max_restarts),
 }
 
 #: the summary's per-mode figures (Table II's columns), in the table's order

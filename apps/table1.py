@@ -31,7 +31,9 @@ from apps._common import StopSignals, check_writable, emit, write_json
 from sipcc_drake.errors import InputError, SipccError
 from sipcc_drake.grasp.case import GraspCase, grasp_sidecar_path, prepare_case
 from sipcc_drake.grasp.restarts import RestartSettings, solve_grasp_with_restarts
+from sipcc_drake.grasp.solve import default_grasp_solver_settings
 from sipcc_drake.json_file import json_type, read_json_file
+from sipcc_drake.sipcc.mpcc.solve import SOLVER_NAMES
 
 REPO = Path(__file__).resolve().parents[1]
 CASES_FILE = Path(__file__).resolve().with_name("table1_cases.json")
@@ -360,7 +362,8 @@ def build_parser() -> argparse.ArgumentParser:
     )
     parser.add_argument("--out-dir", type=Path, default=Path("results/table1"), help="per-case result JSONs")
     parser.add_argument("--summary", type=Path, default=Path("results/table1.json"), help="summary JSON")
-    parser.add_argument("--solver", default="snopt", choices=["snopt", "ipopt"])
+    parser.add_argument("--solver", default=default_grasp_solver_settings().mpcc.solver,
+                        choices=list(SOLVER_NAMES))
     parser.add_argument("--time-limit", type=float, default=None, help="per-case wall-clock limit, s")
     parser.add_argument("--max-iters", type=int, default=None, help="per-case outer iterations at most")
     parser.add_argument("--restarts", type=int, default=RestartSettings().max_restarts,

@@ -224,7 +224,13 @@ class GlobalScoreOracle(_GraspOracle):
         return self._best_of_links(problem, query, links, subsets, balances=[balance[c] for c in subsets])
 
 
-ORACLES = {"MVO": MaximumViolationOracle, "LSO": LocalScoreOracle, "GSO": GlobalScoreOracle}
+#: name -> oracle class, in the paper's Table II order (LSO, MVO), then ours (GSO): the one home
+#: of the oracle names (the CLIs' --oracle choices, the sweep's modes, the restarts' checks).
+ORACLES = {"LSO": LocalScoreOracle, "MVO": MaximumViolationOracle, "GSO": GlobalScoreOracle}
+#: The oracle names, in ORACLES' order.
+ORACLE_NAMES: tuple[str, ...] = tuple(ORACLES)
+#: The oracle of a grasp solve unless told otherwise (the paper's Table I runs: LSO).
+DEFAULT_ORACLE = "LSO"
 
 
 def make_oracle(name: str, settings: OracleSettings = OracleSettings()) -> Oracle:

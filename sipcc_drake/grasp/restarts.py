@@ -27,7 +27,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from sipcc_drake.errors import InputError
-from sipcc_drake.grasp.oracles import ORACLES
+from sipcc_drake.grasp.oracles import DEFAULT_ORACLE, ORACLES
 from sipcc_drake.grasp.result import GraspResult
 from sipcc_drake.grasp.setup import GraspSetup
 from sipcc_drake.grasp.solve import default_grasp_solver_settings, solve_grasp
@@ -173,7 +173,7 @@ def solve_grasp_with_restarts(
     q_start: np.ndarray,
     *,
     restart: RestartSettings = RestartSettings(),
-    oracle: str = "LSO",
+    oracle: str = DEFAULT_ORACLE,
     settings: SipccSettings | None = None,
     callback: Callable | None = None,
     verify: Verifier | None = None,

@@ -16,11 +16,10 @@ from sipcc_drake.geometry.point_cloud import ObjectPointCloud, load_point_cloud
 from sipcc_drake.geometry.robot_distance import RobotObjectDistance
 from sipcc_drake.geometry.sdf import SignedDistanceField, load_signed_distance_field
 from sipcc_drake.grasp.settings import GraspSettings
+from sipcc_drake.gravity import GRAVITY_W
 from sipcc_drake.models import ObjectModel, RobotModel, Scene, build_scene
 
 logger = logging.getLogger(__name__)
-
-GRAVITY_W = np.array([0.0, 0.0, -9.8])
 
 
 @dataclass
@@ -45,7 +44,7 @@ class GraspSetup:
     friction: float
     mass: float
     com_W: np.ndarray
-    gravity_W: np.ndarray = field(default_factory=lambda: GRAVITY_W.copy())
+    gravity_W: np.ndarray = field(default_factory=lambda: np.array(GRAVITY_W))
     wall_thickness: float = float("inf")
     object_size: float = float("nan")
     setup_times: dict[str, float] = field(default_factory=dict)

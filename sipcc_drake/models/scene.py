@@ -30,11 +30,10 @@ from pydrake.systems.framework import Diagram, DiagramBuilder
 
 from sipcc_drake.errors import ModelError
 from sipcc_drake.geometry.plant_links import collision_mesh_links
+from sipcc_drake.gravity import GRAVITY_W  # re-exported as sipcc_drake.models.GRAVITY_W
 from sipcc_drake.models.base_reference import reference_matrix
 from sipcc_drake.models.objects import ObjectModel, spatial_inertia
 from sipcc_drake.models.robots import RobotModel
-
-GRAVITY_W = (0.0, 0.0, -9.8)  # m/s^2, as in the paper
 
 #: Bounds the scene puts on the floating base's roll/yaw (rad): wide enough to wrap once
 #: either way without a hard stop at +/-pi.

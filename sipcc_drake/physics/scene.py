@@ -15,6 +15,7 @@ from pathlib import Path
 import numpy as np
 
 from sipcc_drake.errors import InputError
+from sipcc_drake.gravity import GRAVITY_W
 
 logger = logging.getLogger(__name__)
 
@@ -105,7 +106,7 @@ class HoldScene:
 
     object: HoldObject
     robot: HoldRobot | None
-    gravity_W: np.ndarray = field(default_factory=lambda: np.array([0.0, 0.0, -9.8]))
+    gravity_W: np.ndarray = field(default_factory=lambda: np.array(GRAVITY_W))
     friction: float = 0.7
     source: str = "<scene>"
 

@@ -24,6 +24,9 @@ logger = logging.getLogger(__name__)
 
 #: MpccSettings.solver -> its backend module (make_solver, solver_options, solver_code).
 BACKENDS: dict[str, ModuleType] = {snopt.NAME: snopt, ipopt.NAME: ipopt}
+#: The accepted MpccSettings.solver names, the paper's SNOPT first: the one list of solvers the
+#: command lines offer (their --solver choices).
+SOLVER_NAMES: tuple[str, ...] = tuple(BACKENDS)
 
 
 @dataclass(frozen=True)
