@@ -10,6 +10,9 @@ penetration from the JSON alone). A summary goes to results/table1.json.
 Rows of the group "humanoid" run with --humanoid, or by themselves once the humanoid's
 grasp sidecar (models/humanoid/humanoid.grasp.json) names its starts.
 
+The cases file, the row selection and the table's format are in apps/table1_rows.py; this
+module solves a row and runs the command line.
+
 Exit status: 0 every row converged and passed the checker, 1 otherwise,
 2 bad input (cases file, --only, --restarts, an unwritable --out-dir or --summary), 130 interrupted
 (Ctrl-C; 143 for SIGTERM, as `timeout` sends: the finished rows and the summary are kept).
@@ -19,7 +22,6 @@ from __future__ import annotations
 
 import argparse
 import datetime
-import json
 import logging
 import math
 import platform
@@ -28,78 +30,27 @@ import time
 from pathlib import Path
 
 from apps._common import StopSignals, check_writable, emit, write_json
+from apps.table1_rows import (  # noqa: F401 (re-exported: benchmarks and tests read them here)
+    CASE_FIELDS,
+    CASES_FILE,
+    format_table,
+    hold_columns,
+    humanoid_ready,
+    load_cases,
+    progress_line,
+    select_cases,
+)
 from sipcc_drake.errors import InputError, SipccError
-from sipcc_drake.grasp.case import GraspCase, grasp_sidecar_path, prepare_case
+from sipcc_drake.grasp.case import GraspCase, prepare_case
 from sipcc_drake.grasp.restarts import RestartSettings, solve_grasp_with_restarts
 from sipcc_drake.grasp.solve import default_grasp_solver_settings
-from sipcc_drake.json_file import json_type, read_json_file
 from sipcc_drake.sipcc.mpcc.solve import SOLVER_NAMES
 
 REPO = Path(__file__).resolve().parents[1]
-CASES_FILE = Path(__file__).resolve().with_name("table1_cases.json")
 CHECKER_DIR = REPO / "tests"
 SUMMARY_VERSION = 1
 
-#: optional per-case keys and the GraspCase field each sets
-_CASE_FIELDS = {
-    "object_pose": "object_pose",
-    "cloud_res": "cloud_res",
-    "sdf_res": "sdf_res",
-    "seed": "seed",
-    "mass": "mass",
-    "com": "com",
-    "friction": "friction",
-}
-_REQUIRED = ("name", "robot", "object", "start", "oracle")
-
 logger = logging.getLogger("table1")
-
-
-def load_cases(path: Path = CASES_FILE) -> list[dict]:
-    """The case rows of a cases file; InputError naming the file and row when one is malformed."""
-    path = Path(path)
-    data = read_json_file(path, "cases file")
-    rows = data.get("cases") if isinstance(data, dict) else None
-    if not isinstance(rows, list):
-        raise InputError(f"cases file {str(path)!r}: expected a JSON object {{'cases': [...]}} whose "
-                         f"'cases' is a list of rows, got {json_type(data)}")
-    names = set()
-    for i, row in enumerate(rows):
-        if not isinstance(row, dict):
-            raise InputError(f"cases file {str(path)!r}: row {i} is {json_type(row)}; each row is a "
-                             f"JSON object with {list(_REQUIRED)}")
-        missing = [k for k in _REQUIRED if k not in row]
-        if missing:
-            raise InputError(f"cases file {str(path)!r}: row {i} lacks {missing}; "
-                             f"each row needs {list(_REQUIRED)}")
-        if not isinstance(row["name"], str):
-            raise InputError(f"cases file {str(path)!r}: row {i}'s name must be a string, "
-                             f"got {row['name']!r}")
-        if row["name"] in names:
-            raise InputError(f"cases file {str(path)!r}: case name {row['name']!r} appears twice")
-        names.add(row["name"])
-    return rows
-
-
-def humanoid_ready() -> bool:
-    """True when the humanoid's grasp sidecar exists and names starts."""
-    try:
-        from sipcc_drake.models import resolve_robot
-
-        sidecar = grasp_sidecar_path(resolve_robot("humanoid").description_path)
-        return bool(json.loads(sidecar.read_text()).get("starts"))
-    except (SipccError, OSError, ValueError):
-        return False
-
-
-def select_cases(rows: list[dict], *, humanoid: bool, only: list[str] | None) -> list[dict]:
-    """Rows without a group, plus the humanoid group when asked; --only filters by name substring."""
-    chosen = [r for r in rows if not r.get("group") or (r.get("group") == "humanoid" and humanoid)]
-    if only:
-        chosen = [r for r in rows if any(o in r["name"] for o in only)]
-        if not chosen:
-            raise InputError(f"--only {only}: no case matches; cases: {[r['name'] for r in rows]}")
-    return chosen
 
 
 def _load_checker():
@@ -147,7 +98,7 @@ def run_case(
         "paper": row.get("paper"),
     }
     try:
-        fields = {v: row[k] for k, v in _CASE_FIELDS.items() if row.get(k) is not None}
+        fields = {v: row[k] for k, v in CASE_FIELDS.items() if row.get(k) is not None}
         for key in ("object_pose", "com"):
             if isinstance(fields.get(key), list):  # else GraspCase's checks name the field
                 fields[key] = tuple(fields[key])
@@ -209,7 +160,7 @@ def run_case(
         avg_index_points=data["avg_index_points"],
         avg_active_index_points=data["avg_active_index_points"],
         setup_s=sum(v for k, v in data["timings"].items() if k.startswith("setup_")),
-        **_hold_columns(data.get("hold")),
+        **hold_columns(data.get("hold")),
     )
     if checker is None:
         out.update(check="n/a", check_failures=["tests/grasp_checker.py not found"])
@@ -218,127 +169,6 @@ def run_case(
         out.update(check="pass" if report.passed else "FAIL", check_failures=list(report.failures))
     out["wall_s"] = time.perf_counter() - started
     return out
-
-
-def _hold_columns(hold: dict | None) -> dict:
-    """The table's "holds" and "pushes" entries from a result's hold report (engine -> verdict)."""
-    if not hold or "engines" not in hold:
-        return {"holds": None, "pushes_passed": None, "hold_error": (hold or {}).get("error")}
-    holds, pushes = {}, {}
-    for name, verdict in {**hold["engines"], **hold.get("cross_check", {})}.items():
-        judged = next(r for r in verdict["runs"] if r["feed_forward"] == verdict["judged_feed_forward"])
-        holds[name] = bool(judged["settle"]["passed"])
-        pushes[name] = [int(sum(p["passed"] for p in judged["pushes"])), len(judged["pushes"])]
-    return {"holds": holds, "pushes_passed": pushes, "hold_time_s": hold.get("wall_time_s")}
-
-
-def _holds_text(r: dict) -> str:
-    holds = r.get("holds")
-    if holds is None:
-        return "-"
-    return " ".join(f"{name[0]}:{'yes' if ok else 'NO'}" for name, ok in holds.items())
-
-
-def _pushes_text(r: dict) -> str:
-    pushes = r.get("pushes_passed")
-    if pushes is None:
-        return "-"
-    return " ".join(f"{name[0]}:{a}/{b}" for name, (a, b) in pushes.items())
-
-
-def _num(value, fmt: str) -> str:
-    if value is None or (isinstance(value, float) and not math.isfinite(value)):
-        return "-"
-    return format(value, fmt)
-
-
-def format_table(rows: list[dict]) -> str:
-    """Table I's columns, ours beside the paper's time, plus status and checker verdict."""
-    header = (
-        "case",
-        "# in PC",
-        "DoF",
-        "start",
-        "iters",
-        "tries",
-        "time (s)",
-        "paper (s)",
-        "comp gap",
-        "bal res",
-        "pen (m)",
-        "# contacts",
-        "avg index",
-        "avg active",
-        "status",
-        "check",
-        "holds",
-        "pushes",
-    )
-    lines = []
-    for r in rows:
-        paper = r.get("paper") or {}
-        label = f"{r['robot']}, {r['object']}"
-        if r.get("status") == "error":
-            lines.append(
-                (
-                    label,
-                    "-",
-                    "-",
-                    r["start"],
-                    "-",
-                    "-",
-                    "-",
-                    _num(paper.get("time_s"), ".1f"),
-                    "-",
-                    "-",
-                    "-",
-                    "-",
-                    "-",
-                    "-",
-                    "error",
-                    r["check"],
-                    "-",
-                    "-",
-                )
-            )
-            continue
-        lines.append(
-            (
-                label,
-                str(r["n_cloud_points"]),
-                str(r["dof"]),
-                r["start"],
-                str(r["iterations"]),
-                str(r["attempts"]),
-                _num(r["time_s"], ".2f"),
-                _num(paper.get("time_s"), ".1f"),
-                _num(r["complementarity_gap"], ".1e"),
-                _num(r["balance_residual"], ".1e"),
-                _num(r["penetration_m"], ".1e"),
-                str(r["n_contacts"]),
-                _num(r["avg_index_points"], ".1f"),
-                _num(r["avg_active_index_points"], ".1f"),
-                r["status"],
-                r["check"],
-                _holds_text(r),
-                _pushes_text(r),
-            )
-        )
-    widths = [max(len(x[i]) for x in [header, *lines]) for i in range(len(header))]
-    text = [header, tuple("-" * w for w in widths), *lines]
-    return "\n".join("  ".join(c.ljust(w) for c, w in zip(x, widths)).rstrip() for x in text)
-
-
-def _progress(i: int, n: int, r: dict) -> str:
-    if r["status"] == "error":
-        return f"[{i}/{n}] {r['name']}: error: {r['error']}"
-    line = (
-        f"[{i}/{n}] {r['name']}: {r['status']} in {r['time_s']:.2f} s ({r['iterations']} iterations, "
-        f"{r['n_contacts']} contacts), checker {r['check']}"
-        + (f", holds {_holds_text(r)}, pushes {_pushes_text(r)}" if r.get("holds") is not None else "")
-        + f"  -> {r['json']}"
-    )
-    return line + "".join(f"\n        {f}" for f in r["check_failures"][:4])
 
 
 def _write_summary(summary: dict, path: Path) -> str | None:
@@ -434,7 +264,7 @@ def _run(args: argparse.Namespace, stop: StopSignals) -> int:
                 else args.cross_check,
             )
             done.append(r)
-            emit(_progress(i, len(rows), r))
+            emit(progress_line(i, len(rows), r))
             if r["status"] == "interrupted":  # Ctrl-C inside the solver ends that solve, not the process
                 interrupted = True
                 break

@@ -12,8 +12,8 @@ How the scene becomes a model (mujoco_engine.py simulates it):
   position actuator (kp = joint_stiffness, kv = joint_damping) aimed at q; joint limits are
   switched off (the PD holds q; q is within limits anyway).
 - Object: a free body at X_WO with the scene's mass, centre of mass and inertia; its collision
-  geometry is its convex pieces (coacd_pieces.py): the mesh itself when convex, CoACD pieces
-  otherwise.
+  geometry is its convex pieces, as mujoco_pieces.py chooses them: the mesh itself when convex,
+  CoACD pieces or surface prisms otherwise.
 - Contact: robot-object pairs only (contype/conaffinity bits), and only for robot geoms within
   contact_link_distance_m of the object at the start; friction mu (sliding), the contact
   parameters of MujocoSettings.
@@ -21,7 +21,6 @@ How the scene becomes a model (mujoco_engine.py simulates it):
 
 from __future__ import annotations
 
-import dataclasses
 import logging
 import math
 import xml.etree.ElementTree as ET
@@ -31,9 +30,9 @@ from pathlib import Path
 import numpy as np
 
 from sipcc_drake.errors import InputError, ModelError
-from sipcc_drake.physics.coacd_pieces import ConvexPieces, convex_pieces
+from sipcc_drake.physics.coacd_pieces import ConvexPieces
+from sipcc_drake.physics.mujoco_pieces import object_pieces, pieces_note, resolved_pieces
 from sipcc_drake.physics.mujoco_settings import MujocoSettings
-from sipcc_drake.physics.mujoco_surface_prisms import surface_prisms
 from sipcc_drake.physics.scene import HoldScene
 from sipcc_drake.physics.settings import HoldSettings
 from sipcc_drake.physics.urdf import read_urdf
@@ -113,7 +112,7 @@ def build_hold_model(scene: HoldScene, settings: HoldSettings, mujoco_settings: 
     mujoco_settings = resolved_pieces(scene, mujoco_settings)
     pieces = object_pieces(scene, mujoco_settings, cache_dir=cache_dir)
     _add_object(spec, scene, pieces, contact)
-    notes.append(_pieces_note(scene.object.name, pieces, mujoco_settings))
+    notes.append(pieces_note(scene.object.name, pieces, mujoco_settings))
     try:
         model = spec.compile()
     except Exception as e:  # mujoco raises ValueError with the compiler's message
@@ -152,54 +151,6 @@ def build_hold_model(scene: HoldScene, settings: HoldSettings, mujoco_settings: 
                      "base welded, gravity compensated (gravcomp), joint limits off")
     return MujocoHoldModel(model, qpos_start, object_body, object_qpos, object_dofs, robot_dofs, targets,
                            link_bodies, pieces, notes, xml)
-
-
-def object_pieces(scene: HoldScene, mujoco_settings: MujocoSettings, *,
-                  cache_dir: str | Path | None = None) -> ConvexPieces:
-    """The object's convex pieces as mujoco_settings.object_pieces asks ("coacd", "prisms", "auto")."""
-    mujoco_settings = resolved_pieces(scene, mujoco_settings)
-    if mujoco_settings.object_pieces == "coacd":
-        return convex_pieces(scene.object.mesh_path, mujoco_settings.coacd, cache_dir=cache_dir,
-                             allow_decompose=mujoco_settings.allow_decompose)
-    if mujoco_settings.object_pieces == "prisms":
-        return surface_prisms(scene.object.mesh_path, mujoco_settings.prisms, cache_dir=cache_dir)
-    raise InputError(
-        f"mujoco object_pieces {mujoco_settings.object_pieces!r}: accepted 'coacd', 'prisms', 'auto'")
-
-
-def resolved_pieces(scene: HoldScene, mujoco_settings: MujocoSettings) -> MujocoSettings:
-    """mujoco_settings with object_pieces "auto" made "prisms" (thin-walled object) or "coacd"."""
-    if mujoco_settings.object_pieces != "auto":
-        return mujoco_settings
-    kind = "prisms" if _thin_walled(scene.object.mesh_path) else "coacd"
-    return dataclasses.replace(mujoco_settings, object_pieces=kind)
-
-
-#: an object whose 2 * volume / area is below this (m) is thin-walled: "auto" gives it prisms
-THIN_WALL_M = 0.01
-
-
-def _thin_walled(mesh_path) -> bool:
-    """2 * volume / area of the closed mesh below THIN_WALL_M (the bowl 3 mm, the sphere 42 mm)."""
-    from sipcc_drake.geometry.mesh_io import load_mesh_arrays, mesh_volume_and_area
-
-    volume, area = mesh_volume_and_area(*load_mesh_arrays(mesh_path))
-    return 2.0 * volume / area < THIN_WALL_M
-
-
-def _pieces_note(name: str, pieces: ConvexPieces, ms: MujocoSettings) -> str:
-    if pieces.convex:
-        return f"object {name}: convex, its own mesh is its collision shape"
-    if ms.object_pieces == "prisms":
-        return (f"object {name}: {len(pieces.pieces)} surface prisms (the exact surface; depth "
-                f"{pieces.fit.get('min_depth_m', 0) * 1e3:.2f}-{ms.prisms.max_depth_m * 1e3:g} mm, "
-                f"median {pieces.fit.get('median_depth_m', 0) * 1e3:.2f} mm; {pieces.source})")
-    fit = pieces.fit
-    proud = (f"; they stand up to {fit['outside_max_m'] * 1e3:.2f} mm proud of the surface "
-             f"(99 %: {fit['outside_p99_m'] * 1e3:.2f} mm)") if "outside_max_m" in fit else ""
-    took = f", CoACD {pieces.seconds:.0f} s" if pieces.seconds else ""
-    return (f"object {name}: {len(pieces.pieces)} CoACD pieces (threshold {ms.coacd.threshold}, from "
-            f"{pieces.source}{took}){proud}")
 
 
 def _robot_spec(urdf: Path):

@@ -9,7 +9,7 @@ import sys
 import pytest
 from conftest import REPO
 
-from apps import table1
+from apps import table1, table1_rows
 from sipcc_drake.errors import InputError
 
 
@@ -203,9 +203,11 @@ def test_hold_columns_read_each_engines_judged_run():
                   "runs": [run(True, True, [1, 1, 0, 0, 1, 1]), run(False, False, [])]},
         "mujoco": {"judged_feed_forward": True, "runs": [run(True, False, [0] * 6)]},
     }}
-    columns = table1._hold_columns(hold)
+    columns = table1_rows.hold_columns(hold)
     assert columns["holds"] == {"drake": True, "mujoco": False}
     assert columns["pushes_passed"] == {"drake": [4, 6], "mujoco": [0, 6]}
-    assert table1._holds_text(columns) == "d:yes m:NO" and table1._pushes_text(columns) == "d:4/6 m:0/6"
-    assert table1._hold_columns(None)["holds"] is None
-    assert table1._hold_columns({"error": "hold check not run: x"})["hold_error"] == "hold check not run: x"
+    assert table1_rows.holds_text(columns) == "d:yes m:NO"
+    assert table1_rows.pushes_text(columns) == "d:4/6 m:0/6"
+    assert table1_rows.hold_columns(None)["holds"] is None
+    error = {"error": "hold check not run: x"}
+    assert table1_rows.hold_columns(error)["hold_error"] == "hold check not run: x"
