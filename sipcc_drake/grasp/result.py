@@ -264,7 +264,7 @@ class GraspResult:
             "contacts": [_plain(dataclasses.asdict(c)) for c in self.contacts],
             "metrics": _plain(dataclasses.asdict(self.metrics)),
             "history": history,
-            "settings": _plain(self.settings),
+            "settings": _settings_json(self.settings),
             "timings": _plain(timings),
             "n_cloud_points": int(len(setup.cloud_W.points)),
             "avg_index_points": float(sip.avg_index_before_exchange),
@@ -294,6 +294,23 @@ def _filtered_pairs(scene, link_names: list[str]) -> list[list[str]]:
             ):
                 pairs.append([a, b])
     return pairs
+
+
+#: settings.grasp.discretization fields also written under their first names (the JSON only
+#: adds fields): new name -> old name.
+_DISCRETIZATION_OLD_NAMES = {"cloud_res": "cloud_spacing", "sdf_res": "sdf_resolution"}
+
+
+def _settings_json(settings: dict) -> dict:
+    """The JSON's settings: _plain(settings), with settings.grasp.discretization's cloud_res and
+    sdf_res also under their first names, cloud_spacing and sdf_resolution (same values)."""
+    out = _plain(settings)
+    discretization = (out.get("grasp") or {}).get("discretization") if isinstance(out, dict) else None
+    if isinstance(discretization, dict):
+        for new, old in _DISCRETIZATION_OLD_NAMES.items():
+            if new in discretization:
+                discretization.setdefault(old, discretization[new])
+    return out
 
 
 def _plain(value):

@@ -87,6 +87,9 @@ def assert_consistent(data: dict) -> None:
     """Poses are rigid transforms, vectors have their sizes, contacts name known links."""
     assert len(data["q_names"]) == len(data["q_vector"])
     assert set(data["q"]) <= set(data["q_names"])
+    discretization = data["settings"]["grasp"]["discretization"]  # new names and, kept, the first ones
+    assert discretization["cloud_res"] == discretization["cloud_spacing"] > 0
+    assert discretization["sdf_res"] == discretization["sdf_resolution"] > 0
     for link in data["links"]:  # X_WG (Drake's name for the mesh frame) is X_WL under its first name
         assert link["X_WG"] == link["X_WL"]
     for X in [data["object"]["X_WO"]] + [link["X_WG"] for link in data["links"]]:
