@@ -26,7 +26,7 @@ from sipcc_drake.grasp import DiscretizationSettings
 from sipcc_drake.grasp.case import GraspCase, prepare_case
 from sipcc_drake.grasp.oracles import ORACLES
 from sipcc_drake.grasp.restarts import RestartSettings, solve_grasp_with_restarts
-from sipcc_drake.grasp.solve import default_grasp_solver_settings
+from sipcc_drake.grasp.settings import default_grasp_solver_settings
 
 logger = logging.getLogger("sipcc-grasp")
 

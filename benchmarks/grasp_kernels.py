@@ -32,7 +32,8 @@ import sipcc_drake.sipcc.solver as solver_module  # noqa: E402
 from sipcc_drake.grasp.case import GraspCase, prepare_case  # noqa: E402
 from sipcc_drake.grasp.oracles import LocalScoreOracle  # noqa: E402
 from sipcc_drake.grasp.problem import GraspProblem  # noqa: E402
-from sipcc_drake.grasp.solve import default_grasp_solver_settings, solve_grasp  # noqa: E402
+from sipcc_drake.grasp.settings import default_grasp_solver_settings  # noqa: E402
+from sipcc_drake.grasp.solve import solve_grasp  # noqa: E402
 from sipcc_drake.sipcc.mpcc import build_mpcc, solve_mpcc  # noqa: E402
 from sipcc_drake.sipcc.mpcc.evaluators import ContactEvaluator  # noqa: E402
 from sipcc_drake.sipcc.oracle import OracleQuery  # noqa: E402

@@ -47,7 +47,7 @@ def main() -> int:
     parser.add_argument("--support", type=float, default=1e-3, help="force support distance, m (1e-3)")
     args = parser.parse_args()
     log: list[dict] = []
-    original = solver_module._line_search
+    original = solver_module.line_search
 
     def traced(problem, extra, ls, start, x_d, Z_d, mu_prev, **kwargs):
         search = original(problem, extra, ls, start, x_d, Z_d, mu_prev, **kwargs)
@@ -69,12 +69,12 @@ def main() -> int:
         })
         return search
 
-    solver_module._line_search = traced
+    solver_module.line_search = traced
     try:
         case = prepare_case(GraspCase(object=args.object, start=args.start, seed=args.seed))
         result = solve_grasp(case.setup, case.q_start, settings=case.solver_settings())
     finally:
-        solver_module._line_search = original
+        solver_module.line_search = original
     print(f"{args.object} {args.start} seed {args.seed}: {result.status} "
           f"after {result.sipcc.iterations} iterations")
     print(f"{'k':>3s} {'alpha':>6s} {'|dx|':>6s} {'phi0':>8s} {'phi(1)':>8s} {'grew most':>9s} "

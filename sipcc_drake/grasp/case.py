@@ -12,9 +12,13 @@ import numpy as np
 from pydrake.math import RigidTransform, RollPitchYaw
 
 from sipcc_drake.errors import InputError, ModelError
-from sipcc_drake.grasp.settings import ContactSettings, DiscretizationSettings, GraspSettings
+from sipcc_drake.grasp.settings import (
+    ContactSettings,
+    DiscretizationSettings,
+    GraspSettings,
+    default_grasp_solver_settings,
+)
 from sipcc_drake.grasp.setup import GraspSetup, build_grasp_setup
-from sipcc_drake.grasp.solve import default_grasp_solver_settings
 from sipcc_drake.grasp.starts import PalmSpec, StartSettings, start_configuration
 from sipcc_drake.grasp.sweep_starts import MAX_GAP_M, circle_reference, circle_start
 from sipcc_drake.json_file import json_type, read_json_file

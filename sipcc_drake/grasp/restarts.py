@@ -28,8 +28,9 @@ import numpy as np
 from sipcc_drake.errors import InputError
 from sipcc_drake.grasp.oracles import ORACLES
 from sipcc_drake.grasp.result import GraspResult
+from sipcc_drake.grasp.settings import default_grasp_solver_settings
 from sipcc_drake.grasp.setup import GraspSetup
-from sipcc_drake.grasp.solve import default_grasp_solver_settings, solve_grasp
+from sipcc_drake.grasp.solve import solve_grasp
 from sipcc_drake.sipcc import SipccSettings, SipccStatus
 
 logger = logging.getLogger(__name__)

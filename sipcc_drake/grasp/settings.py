@@ -1,10 +1,26 @@
-"""Settings of the stable-grasp formulation (paper Sec. IV), one dataclass per concern."""
+"""Settings of the stable-grasp formulation (paper Sec. IV), one dataclass per concern, and the
+solver preset for grasps (default_grasp_solver_settings)."""
 
 from __future__ import annotations
 
 from dataclasses import dataclass
 
 from sipcc_drake.errors import InputError
+from sipcc_drake.sipcc.settings import (
+    ComplementaritySchedule,
+    ElasticComplementaritySettings,
+    ExchangeSettings,
+    ForcePolishSettings,
+    ForceSupportSettings,
+    FullStepQueueSettings,
+    GuardSettings,
+    LineSearchSettings,
+    MeritWeights,
+    MpccSettings,
+    RefinementSettings,
+    SipccSettings,
+    TerminationSettings,
+)
 
 
 @dataclass(frozen=True)
@@ -189,3 +205,48 @@ class GraspSettings:
     oracle: OracleSettings = OracleSettings()
     guards: GuardPointSettings = GuardPointSettings()
     success: SuccessSettings = SuccessSettings()
+
+
+def default_grasp_solver_settings() -> SipccSettings:
+    """The solver preset for grasps (metres and newtons): the paper's loop with every part on.
+
+    Why each differs from the paper's defaults (SipccSettings()):
+    - elastic balance and complementarity: an MPCC whose index set cannot balance yet stays
+      feasible and still moves the robot toward the points it would load;
+    - merit weights: metres of penetration weigh like newtons of imbalance at the millimetre scale;
+    - stay_on_failure and 20 backtracks (alpha down to 0.8**20 ~ 0.01): a step that only makes
+      things worse is not taken, and a stalled grasp often still gains on a short step;
+    - the full-step queue: where the MPCC's step went too deep is where it needs index points;
+    - penetration tested at 0.5 mm (paper 1 mm): the solver sees the object at its cloud points
+      through trilinear SDFs, the independent check sees exact meshes, a few tenths of a mm apart;
+    - forces only within 0.15 mm (SDF) of their link (force support and polish): the success
+      test asks every loaded contact within 0.2 mm of the link's true surface (SuccessSettings);
+    - refinement: loaded contacts moved onto the links' true surfaces when only the SDF's error
+      keeps a balanced iterate from the success test (GraspProblem.refine);
+    - guards 6 mm apart: links kept from passing through thin walls where the MPCC has no index
+      point (GuardPointSettings; the separation's measurements are in benchmarks/baselines/).
+    """
+    return SipccSettings(
+        mpcc=MpccSettings(
+            aggregate_elastic_weight=100.0,
+            # late MPCCs (high rho) need more than 50 majors to find a balanced set of real
+            # contacts; with 50 they stop unbalanced and rho cycles up and down
+            major_iterations_max=100,
+        ),
+        elastic_complementarity=ElasticComplementaritySettings(
+            initial=30.0, growth=2.0, balance_gate=0.01, relax=True
+        ),
+        line_search=LineSearchSettings(
+            weights=MeritWeights(constraint=1e3, max_violation=1e3, extra=1e3),
+            stay_on_failure=True,
+            max_backtracks=20,
+        ),
+        full_step_queue=FullStepQueueSettings(enabled=True),
+        termination=TerminationSettings(max_outer_iterations=100, penetration_tolerance=5e-4),
+        force_support=ForceSupportSettings(distance=1.5e-4),
+        polish=ForcePolishSettings(enabled=True, support_distance=1.5e-4),
+        refinement=RefinementSettings(enabled=True),
+        exchange=ExchangeSettings(distance_threshold=2e-3, force_threshold=1e-3),
+        complementarity=ComplementaritySchedule(initial=1e-2, rate=0.5, minimum=1e-7),
+        guards=GuardSettings(enabled=True, separation=6e-3),
+    )

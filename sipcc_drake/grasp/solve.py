@@ -12,67 +12,12 @@ from sipcc_drake.errors import InputError
 from sipcc_drake.grasp.oracles import make_oracle
 from sipcc_drake.grasp.problem import GraspProblem
 from sipcc_drake.grasp.result import GraspResult, grasp_metrics
+from sipcc_drake.grasp.settings import default_grasp_solver_settings
 from sipcc_drake.grasp.setup import GraspSetup
-from sipcc_drake.sipcc.settings import (
-    ComplementaritySchedule,
-    ExchangeSettings,
-    ForcePolishSettings,
-    GuardSettings,
-    LineSearchSettings,
-    MeritWeights,
-    MpccSettings,
-    RefinementSettings,
-    SipccSettings,
-    TerminationSettings,
-)
+from sipcc_drake.sipcc.settings import SipccSettings
 from sipcc_drake.sipcc.solver import solve_sipcc
 
 logger = logging.getLogger(__name__)
-
-
-def default_grasp_solver_settings() -> SipccSettings:
-    """Solver settings tuned for grasps (units: metres and newtons)."""
-    return SipccSettings(
-        mpcc=MpccSettings(
-            aggregate_elastic_weight=100.0,
-            complementarity_elastic_initial=30.0,
-            complementarity_elastic_growth=2.0,
-            complementarity_elastic_balance_gate=0.01,
-            complementarity_elastic_relax=True,
-            # late MPCCs (high rho) need more than 50 majors to find a balanced set of real
-            # contacts; with 50 they stop unbalanced and rho cycles up and down
-            major_iterations_max=100,
-        ),
-        line_search=LineSearchSettings(
-            # metres of penetration weigh like newtons of imbalance at the millimetre scale
-            weights=MeritWeights(constraint=1e3, max_violation=1e3, extra=1e3),
-            stay_on_failure=True,
-            queue_full_step_penetration=True,
-            # down to alpha = 0.8**20 ~ 0.01: a stalled grasp (balance just above the test, the
-            # MPCC's full step rejected again and again) often still gains on a short step
-            max_backtracks=20,
-        ),
-        # Penetration is tested at 0.5 mm, stricter than the paper's 1 mm: the solver sees the
-        # object at its cloud points through trilinear SDFs, the independent check sees exact
-        # mesh distances, and they differ by up to a few tenths of a millimetre.
-        # Forces only at points within 0.15 mm (SDF) of their link: the success test asks every
-        # loaded contact to lie within 0.2 mm of the link's true surface (SuccessSettings), and
-        # the SDF and the exact distance differ by a few hundredths of a millimetre.
-        termination=TerminationSettings(
-            max_outer_iterations=100, force_support_distance=1.5e-4, penetration_tolerance=5e-4
-        ),
-        polish=ForcePolishSettings(enabled=True, support_distance=1.5e-4),
-        # loaded contacts moved onto the links' true surfaces when only the SDF's error keeps
-        # an otherwise balanced iterate from the success test (GraspProblem.refine)
-        refinement=RefinementSettings(enabled=True),
-        exchange=ExchangeSettings(distance_threshold=2e-3, force_threshold=1e-3),
-        complementarity=ComplementaritySchedule(initial=1e-2, rate=0.5, minimum=1e-7),
-        # guards keep the MPCC's step from passing links through walls where it has no index
-        # point (thin-walled objects only, GuardPointSettings). Separation: over the bowl and
-        # wine glass rows at cloud seeds 0-9 (40 runs), 6 mm took 73 s in all, 4/5/7/8 mm
-        # 89/94/78/99 s, no guards 3 failures in the 16 runs of seeds 6-9 alone (151 s).
-        guards=GuardSettings(enabled=True, separation=6e-3),
-    )
 
 
 def solve_grasp(

@@ -1,4 +1,9 @@
-"""The generic SIPCC solver: problem interface, MPCC step, exchange loop (paper Sec. III, Alg. 1)."""
+"""The generic SIPCC solver: problem interface, MPCC step, exchange loop (paper Sec. III, Alg. 1).
+
+Modules: problem (SipccProblem), settings, solver (the loop), exchange, line_search, mpcc/ (the
+step), evaluation (v and the merit), result (metrics, history), run_record, clock, oracle,
+polish (the force QP), parts/ (our departures from Algorithm 1, one module each).
+"""
 
 from sipcc_drake.sipcc.evaluation import (
     ExtraConstraints,
@@ -7,8 +12,10 @@ from sipcc_drake.sipcc.evaluation import (
     merit,
     violation_vector,
 )
-from sipcc_drake.sipcc.mpcc import MpccProgram, MpccStep, build_mpcc, rewarm_mpcc, solve_mpcc
+from sipcc_drake.sipcc.line_search import LineSearchOutcome, line_search
+from sipcc_drake.sipcc.mpcc import MpccProgram, MpccStep, build_mpcc, prepare_mpcc, rewarm_mpcc, solve_mpcc
 from sipcc_drake.sipcc.oracle import DeepestPointOracle, Oracle, OracleQuery
+from sipcc_drake.sipcc.parts import LoopPart, loop_parts
 from sipcc_drake.sipcc.polish import PolishedForces, polish_forces
 from sipcc_drake.sipcc.problem import SipccProblem, SuccessCondition
 from sipcc_drake.sipcc.result import (
@@ -22,8 +29,11 @@ from sipcc_drake.sipcc.result import (
 )
 from sipcc_drake.sipcc.settings import (
     ComplementaritySchedule,
+    ElasticComplementaritySettings,
     ExchangeSettings,
     ForcePolishSettings,
+    ForceSupportSettings,
+    FullStepQueueSettings,
     GuardSettings,
     LineSearchSettings,
     MeritWeights,
@@ -37,6 +47,11 @@ from sipcc_drake.sipcc.solver import SipccState, solve_sipcc
 __all__ = [
     "ComplementaritySchedule",
     "DeepestPointOracle",
+    "ElasticComplementaritySettings",
+    "ForceSupportSettings",
+    "FullStepQueueSettings",
+    "LineSearchOutcome",
+    "LoopPart",
     "ExchangeSettings",
     "ExtraConstraints",
     "ForcePolishSettings",
@@ -64,6 +79,9 @@ __all__ = [
     "build_mpcc",
     "evaluate_point",
     "evaluate_success",
+    "line_search",
+    "loop_parts",
+    "prepare_mpcc",
     "merit",
     "metrics_from_evaluation",
     "polish_forces",

@@ -56,10 +56,6 @@ class TerminationSettings:
     #: sum of violations of the problem's extra constraints (their own units); inf = not tested,
     #: as in the paper's success test. The grasp may want e.g. 1e-4 (self-collision, metres).
     extra_constraint_tolerance: float = math.inf
-    #: accepted iterates carry force only at index points with g <= this (units of g; grasp: m):
-    #: forces the relaxed complementarity leaves at points still apart are zeroed before the
-    #: success test, so a converged force field is supported on contacts; inf = keep them (paper).
-    force_support_distance: float = math.inf
     #: stop with status "failed" after this many consecutive outer iterations whose MPCC reported
     #: infeasibility; None = never, as in the paper (the run ends on max_outer_iterations, and the
     #: reason counts the infeasible MPCCs). Ours, not the paper's.
@@ -126,29 +122,13 @@ class ExchangeSettings:
     force_threshold: float = 1e-4
     #: g_max (units of g; grasp: m). Paper: not given.
     distance_threshold: float = 1e-2
-    #: "near_or_loaded" keeps a point that is near OR carries force (the text's reading, default);
-    #: "loaded_and_near" keeps it only when both (Algorithm 1 line 5 read literally): a far start
-    #: then carries only the points that hold the object, as the paper's "avg active" (5-16) shows.
-    keep_rule: str = "near_or_loaded"
     #: new points closer than this (problem.index_distance units; grasp: 1e-3 m) to a kept point
     #: or to an earlier new point are not added.
     min_index_separation: float = 1e-3
-    #: at most this many new oracle points per outer iteration (count); None = all.
-    max_new_points: int | None = None
 
     def __post_init__(self) -> None:
         _require(self.force_threshold >= 0, "ExchangeSettings.force_threshold", "must be >= 0")
-        _require(
-            self.keep_rule in ("near_or_loaded", "loaded_and_near"),
-            "ExchangeSettings.keep_rule",
-            f"got {self.keep_rule!r}; accepted: 'near_or_loaded', 'loaded_and_near'",
-        )
         _require(self.min_index_separation >= 0, "ExchangeSettings.min_index_separation", "must be >= 0")
-        _require(
-            self.max_new_points is None or self.max_new_points >= 1,
-            "ExchangeSettings.max_new_points",
-            "must be None or >= 1",
-        )
 
 
 @dataclass(frozen=True)
@@ -170,6 +150,12 @@ class MeritWeights:
     max_violation: float = 1.0
     #: violations of the problem's extra constraints on x, against their bounds.
     extra: float = 1.0
+
+    def __post_init__(self) -> None:
+        for name in ("constraint", "conic", "complementarity", "balance", "max_violation", "extra"):
+            value = getattr(self, name)
+            _require(math.isfinite(value) and value >= 0, f"MeritWeights.{name}",
+                     f"must be finite and >= 0, got {value!r}")
 
 
 @dataclass(frozen=True)
@@ -196,14 +182,6 @@ class LineSearchSettings:
     #: worse is not taken; the next MPCC has more points and iterations), False takes the last
     #: trial as Algorithm 1 line 28 does.
     stay_on_failure: bool = False
-    #: also queue, for the next index set, the deepest points of the full step (alpha = 1) that
-    #: reach g_min, not only those of the accepted point (ours; the paper: accepted point only).
-    queue_full_step_penetration: bool = False
-    #: the full step's points at or below this g are queued (units of g); 0 = any violation, since
-    #: even a shallow one the MPCC cannot see makes the line search fail again and again.
-    full_step_queue_threshold: float = 0.0
-    #: at most this many such points per group (problem.violating_points) (count).
-    max_queued_per_group: int = 8
     #: lower bound on mu_k (units of f per unit of weighted violation).
     mu_floor: float = 1.0
     #: ||v||_1 at or below this counts as zero in eq. (6).
@@ -213,6 +191,8 @@ class LineSearchSettings:
         _require(0 < self.shrink < 1, "LineSearchSettings.shrink", "must be in (0, 1)")
         _require(self.max_backtracks >= 0, "LineSearchSettings.max_backtracks", "must be >= 0")
         _require(self.mu_floor > 0, "LineSearchSettings.mu_floor", "must be > 0")
+        _require(self.violation_zero >= 0, "LineSearchSettings.violation_zero", "must be >= 0")
+        _require(self.penetration_limit <= 0, "LineSearchSettings.penetration_limit", "must be <= 0")
 
 
 @dataclass(frozen=True)
@@ -239,14 +219,8 @@ class MpccSettings:
     #: None = SNOPT's default (2.0). Ipopt has no equivalent (use trust_region).
     major_step_limit: float | None = 0.02
     #: half-width of a box on x around x_k intersected with the bounds (units of x, one value for
-    #: every entry); None = no box.
+    #: every entry); None = no box (paper). Ours: Ipopt's stand-in for SNOPT's major step limit.
     trust_region: float | None = None
-    #: with a trust region: its half-width is multiplied by this after an outer iteration whose
-    #: line search found no decrease (so the next MPCC proposes a shorter, different step), and
-    #: divided by it (up to trust_region) after a full step was accepted; 1 = fixed (ours).
-    trust_region_shrink: float = 1.0
-    #: the half-width never goes below this (units of x).
-    trust_region_min: float = 1e-4
     #: SNOPT "Major feasibility tolerance" / Ipopt constr_viol_tol; None = solver default.
     feasibility_tolerance: float | None = 1e-6
     #: SNOPT "Major optimality tolerance" / Ipopt tol; None = solver default.
@@ -257,23 +231,6 @@ class MpccSettings:
     #: with the slack it still moves x toward the points it would load. The outer loop's success
     #: test still asks ||s|| < balance_tolerance.
     aggregate_elastic_weight: float | None = None
-    #: rho_0, weight (units of f per unit of g*z) of an L1 elastic slack sigma_i >= 0 on the relaxed
-    #: complementarity, g_i * z_i[normal] <= tau + sigma_i; None = no slack (paper). Ours: with it a
-    #: force may appear at a point not yet touched, at a cost rho * g * z that pulls the robot
-    #: onto the point, instead of being forbidden once tau is small.
-    complementarity_elastic_initial: float | None = None
-    #: rho_k = min(rho_0 * growth**k, maximum) (dimensionless factor per outer iteration).
-    complementarity_elastic_growth: float = 2.0
-    #: cap of rho_k (same units as rho_0).
-    complementarity_elastic_max: float = 1e6
-    #: rho grows only after an MPCC whose endpoint balances to within this, ||s(x_d, Z_d)|| (units
-    #: of s); None = every iteration. A homotopy: forces at points not yet touched may pull the
-    #: robot in while no balanced force set is in reach; once one is, complementarity tightens.
-    complementarity_elastic_balance_gate: float | None = None
-    #: with a gate: after an MPCC whose endpoint misses it, rho steps back down by one growth
-    #: factor (never below rho_0), so a robot stuck with contacts that cannot balance may reach
-    #: for other points again.
-    complementarity_elastic_relax: bool = False
     #: passed through verbatim to the solver (see class docstring).
     solver_options: dict[str, Any] = field(default_factory=dict)
 
@@ -296,13 +253,16 @@ class MpccSettings:
             "MpccSettings.trust_region",
             "must be None or > 0",
         )
-
-    def complementarity_weight(self, k: int) -> float | None:
-        """rho after k growth steps (None: no elastic complementarity)."""
-        if self.complementarity_elastic_initial is None:
-            return None
-        grown = self.complementarity_elastic_initial * self.complementarity_elastic_growth**k
-        return min(grown, self.complementarity_elastic_max)
+        _require(self.minor_iterations_limit >= 1, "MpccSettings.minor_iterations_limit", "must be >= 1")
+        _require(
+            self.aggregate_elastic_weight is None or self.aggregate_elastic_weight > 0,
+            "MpccSettings.aggregate_elastic_weight",
+            "must be None or > 0",
+        )
+        for name in ("feasibility_tolerance", "optimality_tolerance"):
+            value = getattr(self, name)
+            _require(value is None or value > 0, f"MpccSettings.{name}", "must be None or > 0")
+        _require(isinstance(self.solver_options, dict), "MpccSettings.solver_options", "must be a dict")
 
     def major_iterations(self, k: int) -> int:
         """Major-iteration limit of outer iteration k >= 0."""
@@ -310,12 +270,115 @@ class MpccSettings:
         return min(grown, self.major_iterations_max)
 
 
+# ----- The departures from Algorithm 1 (ours, not the paper's), one class per part of
+# sipcc_drake/sipcc/parts/. Each is off by default: SipccSettings() runs the paper's algorithm.
+
+
+@dataclass(frozen=True)
+class ElasticComplementaritySettings:
+    """An L1 slack on the MPCC's relaxed complementarity (part: parts/elastic_complementarity.py).
+
+    g_i * z_i[normal] <= tau + sigma_i with sigma_i >= 0 at a cost rho * sum(sigma): a force may
+    appear at a point not yet touched, at a cost rho * g * z that pulls the robot onto the point,
+    instead of being forbidden once tau is small. rho grows by ``growth`` per *stage*; the stage
+    advances after every outer iteration (no gate) or only after one whose MPCC endpoint
+    balances to within ``balance_gate``, a homotopy: while no balanced force set is in reach the
+    slack lets the robot reach for one; once it is, complementarity tightens.
+    """
+
+    #: rho_0, the weight at stage 0 (units of f per unit of g*z); None = no slack (paper).
+    initial: float | None = None
+    #: rho at stage j is min(initial * growth**j, maximum) (dimensionless, >= 1).
+    growth: float = 2.0
+    #: cap of rho (units of initial).
+    maximum: float = 1e6
+    #: the stage advances only after an MPCC whose endpoint has ||s(x_d, Y, Z_d)||_2 <= this
+    #: (units of s); None = after every outer iteration.
+    balance_gate: float | None = None
+    #: with a gate: after an MPCC whose endpoint misses it, the stage steps back by one (never
+    #: below 0), so a robot stuck with contacts that cannot balance may reach for others again.
+    relax: bool = False
+
+    def __post_init__(self) -> None:
+        _require(
+            self.initial is None or self.initial > 0,
+            "ElasticComplementaritySettings.initial",
+            "must be None or > 0",
+        )
+        _require(self.growth >= 1, "ElasticComplementaritySettings.growth", "must be >= 1")
+        _require(
+            self.initial is None or self.maximum >= self.initial,
+            "ElasticComplementaritySettings.maximum",
+            "must be >= initial",
+        )
+        _require(
+            self.balance_gate is None or self.balance_gate > 0,
+            "ElasticComplementaritySettings.balance_gate",
+            "must be None or > 0",
+        )
+
+    @property
+    def enabled(self) -> bool:
+        """Whether the MPCC has the slack at all."""
+        return self.initial is not None
+
+    def weight(self, stage: int) -> float | None:
+        """rho at the given stage (None: no elastic complementarity)."""
+        if self.initial is None:
+            return None
+        return min(self.initial * self.growth**stage, self.maximum)
+
+
+@dataclass(frozen=True)
+class FullStepQueueSettings:
+    """Queue the deepest points of the MPCC's full step too (part: parts/full_step_queue.py).
+
+    The paper queues (the g_min rule) the deepest points of the accepted point only. Where the
+    full step (alpha = 1) went too deep is where the next MPCC needs index points: even a shallow
+    violation the MPCC cannot see makes the line search fail again and again.
+    """
+
+    #: queue them at all.
+    enabled: bool = False
+    #: the full step's points with g at or below this are queued (units of g; 0 = any violation).
+    threshold: float = 0.0
+    #: at most this many per group (problem.violating_points) (count).
+    max_per_group: int = 8
+
+    def __post_init__(self) -> None:
+        _require(self.threshold <= 0, "FullStepQueueSettings.threshold", "must be <= 0")
+        _require(self.max_per_group >= 1, "FullStepQueueSettings.max_per_group", "must be >= 1")
+
+
+@dataclass(frozen=True)
+class ForceSupportSettings:
+    """Forces only on contacts (part: parts/force_support.py).
+
+    The relaxed complementarity leaves small forces at points still apart; they are no contact
+    force. On acceptance they are zeroed, so the success test and the result see forces on
+    contacts only.
+    """
+
+    #: accepted iterates carry force only at index points with g <= this (units of g; grasp: m);
+    #: inf = keep every force (paper).
+    distance: float = math.inf
+
+    def __post_init__(self) -> None:
+        _require(self.distance >= 0, "ForceSupportSettings.distance", "must be >= 0 (inf for off)")
+
+    @property
+    def enabled(self) -> bool:
+        """Whether any force is ever zeroed."""
+        return math.isfinite(self.distance)
+
+
 @dataclass(frozen=True)
 class ForcePolishSettings:
-    """Re-solve the forces of an accepted iterate by a convex QP at its fixed x (ours, not the paper's).
+    """Re-solve the forces of an accepted iterate by a convex QP at its fixed x (part:
+    parts/force_polish.py; the QP: sipcc/polish.py).
 
     Used only when the aggregate is linear, and adopted only when the polished iterate passes the
-    success test (see sipcc_drake.sipcc.polish).
+    success test.
     """
 
     #: polish at all.
@@ -334,7 +397,7 @@ class ForcePolishSettings:
 @dataclass(frozen=True)
 class RefinementSettings:
     """Ask the problem for a nearby x that meets its own success conditions better, with the
-    index set and forces kept (ours, not the paper's; see SipccProblem.refine).
+    index set and forces kept (part: parts/refinement.py; see SipccProblem.refine).
 
     Tried on an accepted iterate (after force polishing) that passes the paper's three tests
     but not all of the problem's conditions; adopted only when the refined iterate passes the
@@ -350,7 +413,7 @@ class RefinementSettings:
 
 @dataclass(frozen=True)
 class GuardSettings:
-    """Guard points in the MPCC (ours, not the paper's; see SipccProblem.guard_points).
+    """Guard points in the MPCC (part: parts/guards.py; see SipccProblem.guard_points).
 
     A guard point is a domain point where the MPCC asks g(x, y) >= 0 without a force
     variable: the step cannot push a link through parts of the domain that hold no index
@@ -370,7 +433,8 @@ class GuardSettings:
 
 @dataclass(frozen=True)
 class SipccSettings:
-    """Everything solve_sipcc needs, grouped by concern."""
+    """Everything solve_sipcc needs, grouped by concern. The defaults are the paper's algorithm:
+    every departure (the fields after ``mpcc``) is off."""
 
     termination: TerminationSettings = field(default_factory=TerminationSettings)
     complementarity: ComplementaritySchedule = field(default_factory=ComplementaritySchedule)
@@ -380,3 +444,8 @@ class SipccSettings:
     polish: ForcePolishSettings = field(default_factory=ForcePolishSettings)
     guards: GuardSettings = field(default_factory=GuardSettings)
     refinement: RefinementSettings = field(default_factory=RefinementSettings)
+    elastic_complementarity: ElasticComplementaritySettings = field(
+        default_factory=ElasticComplementaritySettings
+    )
+    full_step_queue: FullStepQueueSettings = field(default_factory=FullStepQueueSettings)
+    force_support: ForceSupportSettings = field(default_factory=ForceSupportSettings)

@@ -14,7 +14,7 @@ from sipcc_drake.grasp.restarts import (
     _StallDetector,
     solve_grasp_with_restarts,
 )
-from sipcc_drake.grasp.solve import default_grasp_solver_settings
+from sipcc_drake.grasp.settings import default_grasp_solver_settings
 
 
 @pytest.mark.parametrize(

@@ -10,7 +10,8 @@ import pytest
 from conftest import load_checker
 
 from sipcc_drake.grasp.problem import GraspProblem
-from sipcc_drake.grasp.solve import default_grasp_solver_settings, solve_grasp
+from sipcc_drake.grasp.settings import default_grasp_solver_settings
+from sipcc_drake.grasp.solve import solve_grasp
 from sipcc_drake.sipcc import evaluate_success
 
 

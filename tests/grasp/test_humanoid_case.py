@@ -17,7 +17,8 @@ from conftest import load_checker
 from sipcc_drake.errors import ModelError
 from sipcc_drake.grasp.case import GraspCase, apply_overrides, prepare_case
 from sipcc_drake.grasp.problem import GraspProblem
-from sipcc_drake.grasp.solve import default_grasp_solver_settings, solve_grasp
+from sipcc_drake.grasp.settings import default_grasp_solver_settings
+from sipcc_drake.grasp.solve import solve_grasp
 
 HUMANOID_DIR = Path(__file__).resolve().parents[2] / "models" / "humanoid"
 SIDECAR = json.loads((HUMANOID_DIR / "humanoid.grasp.json").read_text())

@@ -30,7 +30,9 @@ def test_mpcc_package_exports_its_names():
     from sipcc_drake.sipcc.mpcc.solve import BACKENDS
     from sipcc_drake.sipcc.settings import MpccSettings
 
-    assert set(mpcc.__all__) == {"MpccProgram", "MpccStep", "build_mpcc", "rewarm_mpcc", "solve_mpcc"}
+    assert set(mpcc.__all__) == {
+        "MpccProgram", "MpccStep", "build_mpcc", "prepare_mpcc", "rewarm_mpcc", "solve_mpcc"
+    }
     for name in mpcc.__all__:
         assert getattr(mpcc, name) is getattr(sipcc, name), name
     assert set(BACKENDS) == {"snopt", "ipopt"}

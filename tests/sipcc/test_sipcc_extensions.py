@@ -10,19 +10,23 @@ from tolerances import VALUE_ATOL
 from sipcc_drake.sipcc import (
     ComplementaritySchedule,
     DeepestPointOracle,
+    ElasticComplementaritySettings,
     ExchangeSettings,
     ForcePolishSettings,
+    ForceSupportSettings,
+    FullStepQueueSettings,
     LineSearchSettings,
     MpccSettings,
     SipccSettings,
     TerminationSettings,
     build_mpcc,
+    line_search,
     polish_forces,
     solve_mpcc,
     solve_sipcc,
 )
 from sipcc_drake.sipcc.evaluation import ExtraConstraints, evaluate_point
-from sipcc_drake.sipcc.solver import _line_search, _supported
+from sipcc_drake.sipcc.parts import ForceSupport, LoopContext
 
 
 def _contact_rows(problem):
@@ -108,8 +112,11 @@ def test_force_support_zeroes_forces_at_points_apart():
     Z = np.array([[1.0, 0.1, 0.0], [1.0, 0.0, 0.1]])
     ev = evaluate_point(problem, x, Y, Z, ExtraConstraints(problem))
     assert ev.g[0] < 1e-3 < ev.g[1]
-    termination = TerminationSettings(force_support_distance=1e-3)
-    Z_kept, ev_kept = _supported(problem, ExtraConstraints(problem), termination, ev)
+    ctx = LoopContext(
+        problem, ExtraConstraints(problem), TerminationSettings(), evaluate_point, lambda f, *a: f(*a)
+    )
+    ev_kept = ForceSupport(ForceSupportSettings(distance=1e-3)).before_test(ctx, ev)
+    Z_kept = ev_kept.Z
     np.testing.assert_allclose(Z_kept[0], Z[0], rtol=0, atol=VALUE_ATOL)
     assert np.all(Z_kept[1] == 0.0)  # zeroed: exactly 0 on every machine
     assert not np.allclose(ev_kept.s, ev.s)
@@ -124,11 +131,11 @@ def test_line_search_can_refuse_a_step_that_only_makes_things_worse():
     Z = np.zeros((2, 3))
     start = evaluate_point(problem, x, Y, Z, extra, with_gradient=True)
     x_d = x + np.array([0.0, 0.04])  # apex pushed up into the disk
-    stay = _line_search(problem, extra, LineSearchSettings(stay_on_failure=True), start, x_d, Z, 1.0)
+    stay = line_search(problem, extra, LineSearchSettings(stay_on_failure=True), start, x_d, Z, 1.0)
     assert not stay.accepted and stay.alpha == 0.0
     np.testing.assert_allclose(stay.x, x, rtol=0, atol=VALUE_ATOL)
     assert stay.full_step is not None and stay.full_step.g_star.min() < -0.01
-    move = _line_search(problem, extra, LineSearchSettings(), start, x_d, Z, 1.0)
+    move = line_search(problem, extra, LineSearchSettings(), start, x_d, Z, 1.0)
     assert not move.accepted and move.alpha > 0.0 and np.abs(move.x - x).max() > VALUE_ATOL
 
 
@@ -137,12 +144,14 @@ def test_cradle_converges_to_the_closed_form_with_the_grasp_extensions():
     finds the closed-form apex and contact forces."""
     problem = DiskInCradleProblem()
     settings = SipccSettings(
-        mpcc=MpccSettings(aggregate_elastic_weight=100.0, complementarity_elastic_initial=30.0,
-                          complementarity_elastic_balance_gate=0.01, complementarity_elastic_relax=True),
-        termination=TerminationSettings(force_support_distance=1e-3, max_outer_iterations=60),
+        mpcc=MpccSettings(aggregate_elastic_weight=100.0),
+        elastic_complementarity=ElasticComplementaritySettings(initial=30.0, balance_gate=0.01, relax=True),
+        force_support=ForceSupportSettings(distance=1e-3),
+        termination=TerminationSettings(max_outer_iterations=60),
         exchange=ExchangeSettings(distance_threshold=2e-3, force_threshold=1e-3),
         complementarity=ComplementaritySchedule(initial=1e-2, rate=0.5, minimum=1e-7),
-        line_search=LineSearchSettings(stay_on_failure=True, queue_full_step_penetration=True),
+        line_search=LineSearchSettings(stay_on_failure=True),
+        full_step_queue=FullStepQueueSettings(enabled=True),
         polish=ForcePolishSettings(enabled=True),
     )
     result = solve_sipcc(problem, np.array([0.02, -0.05]), DeepestPointOracle(), settings)

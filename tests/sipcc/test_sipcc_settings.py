@@ -7,11 +7,18 @@ import pytest
 from sipcc_drake.errors import InputError
 from sipcc_drake.sipcc import (
     ComplementaritySchedule,
+    ElasticComplementaritySettings,
     ExchangeSettings,
+    ForcePolishSettings,
+    ForceSupportSettings,
+    FullStepQueueSettings,
+    GuardSettings,
     LineSearchSettings,
+    MeritWeights,
     MpccSettings,
     SipccSettings,
     TerminationSettings,
+    loop_parts,
 )
 
 
@@ -55,7 +62,15 @@ def test_settings_are_frozen():
         (lambda: MpccSettings(solver="knitro"), "MpccSettings.solver"),
         (lambda: TerminationSettings(max_outer_iterations=0), "max_outer_iterations"),
         (lambda: LineSearchSettings(shrink=1.5), "shrink"),
-        (lambda: ExchangeSettings(max_new_points=0), "max_new_points"),
+        (lambda: ExchangeSettings(min_index_separation=-1.0), "min_index_separation"),
+        (lambda: MeritWeights(conic=-1.0), "MeritWeights.conic"),
+        (lambda: MpccSettings(aggregate_elastic_weight=0.0), "aggregate_elastic_weight"),
+        (lambda: ElasticComplementaritySettings(initial=10.0, maximum=1.0), "maximum"),
+        (lambda: ElasticComplementaritySettings(growth=0.5), "growth"),
+        (lambda: FullStepQueueSettings(max_per_group=0), "max_per_group"),
+        (lambda: ForceSupportSettings(distance=-1.0), "ForceSupportSettings.distance"),
+        (lambda: GuardSettings(separation=-1.0), "GuardSettings.separation"),
+        (lambda: ForcePolishSettings(gap_weight=-1.0), "gap_weight"),
         (lambda: ComplementaritySchedule(rate=0.0), "rate"),
     ],
 )
@@ -63,3 +78,26 @@ def test_bad_values_raise_input_error_naming_the_field(factory, field):
     """A bad setting raises InputError whose message names the field."""
     with pytest.raises(InputError, match=field):
         factory()
+
+
+def test_the_default_settings_enable_no_departure():
+    """SipccSettings() is the paper's algorithm: no part of the loop is on."""
+    assert loop_parts(SipccSettings()) == []
+
+
+def test_each_part_is_switched_on_by_its_own_settings():
+    settings = SipccSettings(
+        guards=GuardSettings(enabled=True),
+        elastic_complementarity=ElasticComplementaritySettings(initial=1.0),
+        full_step_queue=FullStepQueueSettings(enabled=True),
+        force_support=ForceSupportSettings(distance=1e-3),
+        polish=ForcePolishSettings(enabled=True),
+    )
+    names = [part.name for part in loop_parts(settings)]
+    assert names == ["guards", "elastic_complementarity", "full_step_queue", "force_support", "force_polish"]
+
+
+def test_elastic_weight_grows_per_stage_to_its_cap():
+    elastic = ElasticComplementaritySettings(initial=30.0, growth=2.0, maximum=100.0)
+    assert [elastic.weight(j) for j in range(4)] == [30.0, 60.0, 100.0, 100.0]
+    assert ElasticComplementaritySettings().weight(3) is None

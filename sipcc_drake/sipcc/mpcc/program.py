@@ -58,12 +58,10 @@ class MpccProgram:
     guards: np.ndarray = field(default_factory=lambda: np.zeros((0, 0)))
 
 
-def _x_box(
-    problem: SipccProblem, x_k: np.ndarray, settings: MpccSettings, trust_region: float | None
-) -> tuple[np.ndarray, np.ndarray]:
+def _x_box(problem: SipccProblem, x_k: np.ndarray, settings: MpccSettings) -> tuple[np.ndarray, np.ndarray]:
     """Bounds of x in the MPCC: the problem's, intersected with the trust box around x_k."""
     lb, ub = (np.asarray(b, dtype=float).ravel() for b in problem.variable_bounds())
-    radius = settings.trust_region if trust_region is None else trust_region
+    radius = settings.trust_region
     if radius is not None:
         centre = np.clip(x_k, lb, ub)
         lb = np.maximum(lb, centre - radius)
@@ -91,7 +89,6 @@ def build_mpcc(
     *,
     major_iterations: int | None = None,
     complementarity_weight: float | None = None,
-    trust_region: float | None = None,
     guards: np.ndarray | None = None,
 ) -> MpccProgram:
     """Instantiate problem (3) at the index set Y (N, p), warm-started from x_k (n,), Z_k (N, r).
@@ -234,7 +231,7 @@ def build_mpcc(
         counter=counter,
         guards=guards,
     )
-    _recentre(mpcc, x_k, Z_k, tau, settings, major_iterations, complementarity_weight, trust_region)
+    _recentre(mpcc, x_k, Z_k, tau, settings, major_iterations, complementarity_weight)
     return mpcc
 
 
@@ -246,13 +243,12 @@ def _recentre(
     settings: MpccSettings,
     major_iterations: int | None,
     complementarity_weight: float | None,
-    trust_region: float | None,
 ) -> None:
     """Set what depends on the iterate: the x box, tau, the complementarity weight, the
     major-iteration limit and the warm start (a fresh build and a re-centred one alike)."""
     x_k = np.asarray(x_k, dtype=float).ravel()
     Z_k = np.asarray(Z_k, dtype=float).reshape(mpcc.Z_vars.shape)
-    lb, ub = _x_box(mpcc.problem, x_k, settings, trust_region)
+    lb, ub = _x_box(mpcc.problem, x_k, settings)
     mpcc.bindings["x_bounds"].evaluator().set_bounds(lb, ub)
     N = len(mpcc.Y)
     if mpcc.contact_evaluator is not None and mpcc.contact_evaluator.with_forces:
@@ -279,7 +275,6 @@ def rewarm_mpcc(
     *,
     major_iterations: int | None = None,
     complementarity_weight: float | None = None,
-    trust_region: float | None = None,
 ) -> bool:
     """Re-centre mpcc in place on a new iterate (x_k, Z_k) over the same index set.
 
@@ -293,5 +288,34 @@ def rewarm_mpcc(
     if elastic != (complementarity_weight is not None and mpcc.contact_evaluator is not None
                    and mpcc.contact_evaluator.with_forces):
         return False
-    _recentre(mpcc, x_k, Z_k, tau, settings, major_iterations, complementarity_weight, trust_region)
+    _recentre(mpcc, x_k, Z_k, tau, settings, major_iterations, complementarity_weight)
     return True
+
+
+def prepare_mpcc(
+    previous: MpccProgram | None,
+    problem: SipccProblem,
+    x_k: np.ndarray,
+    Y: np.ndarray,
+    Z_k: np.ndarray,
+    tau: float,
+    settings: MpccSettings,
+    *,
+    major_iterations: int | None = None,
+    complementarity_weight: float | None = None,
+    guards: np.ndarray | None = None,
+) -> MpccProgram:
+    """The MPCC of this outer iteration: the previous one re-centred when its index set and guards
+    are unchanged and its structure allows (rewarm_mpcc), else a fresh build_mpcc."""
+    guards = np.zeros((0, problem.index_dim)) if guards is None else guards
+    same_set = (previous is not None and np.array_equal(previous.Y, Y)
+                and np.array_equal(previous.guards, guards))
+    if same_set and rewarm_mpcc(
+        previous, x_k, Z_k, tau, settings, major_iterations=major_iterations,
+        complementarity_weight=complementarity_weight,
+    ):
+        return previous
+    return build_mpcc(
+        problem, x_k, Y, Z_k, tau, settings, major_iterations=major_iterations,
+        complementarity_weight=complementarity_weight, guards=guards,
+    )
