@@ -21,20 +21,20 @@ from sipcc_drake.sipcc.settings import (
     SipccSettings,
     TerminationSettings,
 )
+from sipcc_drake.validation import check_fields
 
 
 @dataclass(frozen=True)
 class DiscretizationSettings:
-    """Resolutions of the object point cloud and of the link signed distance fields.
+    """Resolutions of the object point cloud and of the link signed distance fields."""
 
-    cloud_spacing: m, spacing of object surface samples (paper: 1e-3; 4e-3 humanoid).
-    sdf_resolution: m, voxel size of the link SDF grids (paper: 8e-4; 4e-3 humanoid).
-    """
-
+    #: spacing of the object's surface samples (m). Paper: 1e-3 (gripper), 4e-3 (humanoid).
     cloud_spacing: float = 1e-3
+    #: voxel size of the link SDF grids (m). Paper: 8e-4 (gripper), 4e-3 (humanoid).
     sdf_resolution: float = 8e-4
 
     def __post_init__(self) -> None:
+        check_fields(self)
         for name in ("cloud_spacing", "sdf_resolution"):
             value = getattr(self, name)
             if not value > 0:
@@ -43,20 +43,19 @@ class DiscretizationSettings:
 
 @dataclass(frozen=True)
 class ContactSettings:
-    """Contact model.
+    """Contact model."""
 
-    friction: Coulomb coefficient; None takes the object's default (paper: 0.7).
-    num_friction_edges: edges of the friction pyramid (paper: 6).
-    friction_margin: fraction of the coefficient the solver leaves unused (ours; paper: 0): its
-        pyramid uses (1 - margin) * mu, so no loaded contact ends at the edge of the true cone,
-        where a physical contact creeps.
-    """
-
+    #: Coulomb coefficient (dimensionless); None takes the object's. Paper: 0.7.
     friction: float | None = None
+    #: edges of the friction pyramid (count). Paper: 6.
     num_friction_edges: int = 6
+    #: fraction of the coefficient the solver leaves unused (dimensionless; ours, paper: 0): its
+    #: pyramid uses (1 - margin) * mu, so no loaded contact ends at the edge of the true cone,
+    #: where a physical contact creeps.
     friction_margin: float = 0.0
 
     def __post_init__(self) -> None:
+        check_fields(self)
         if self.friction is not None and not self.friction >= 0:
             raise InputError(f"friction must be >= 0, got {self.friction!r}")
         if not 0.0 <= self.friction_margin < 1.0:
@@ -69,47 +68,53 @@ class ContactSettings:
 
 @dataclass(frozen=True)
 class ObjectiveSettings:
-    """Weights of the optional objective terms.
+    """Weights of the objective's terms (paper Sec. IV: stay near the start, small forces)."""
 
-    start_weight: 1/rad^2 (and 1/m^2), weight of ||q - q_start||^2.
-    force_weight: 1/N, weight of the sum of normal forces.
-    """
-
+    #: weight of ||q - q_start||^2 (1/rad^2 and 1/m^2).
     start_weight: float = 1e-2
+    #: weight of the sum of normal forces (1/N).
     force_weight: float = 1e-3
+
+    def __post_init__(self) -> None:
+        check_fields(self, non_negative=("start_weight", "force_weight"))
 
 
 @dataclass(frozen=True)
 class SelfCollisionSettings:
-    """Robot self-collision through SceneGraph distance queries on the links' convex hulls.
+    """Robot self-collision through SceneGraph distance queries on the links' convex hulls."""
 
-    enabled: add the constraint to every MPCC.
-    min_distance: m, least signed distance allowed between unfiltered link pairs.
-    influence_distance: m, pairs farther than min_distance + this are ignored.
-    """
-
+    #: add the constraint to every MPCC.
     enabled: bool = True
+    #: least signed distance allowed between unfiltered link pairs (m).
     min_distance: float = 0.0
+    #: pairs farther than min_distance + this are ignored (m).
     influence_distance: float = 0.01
+
+    def __post_init__(self) -> None:
+        check_fields(self, positive=("influence_distance",))
 
 
 @dataclass(frozen=True)
 class OracleSettings:
-    """The oracles of paper Sec. IV.D.
+    """The oracles of paper Sec. IV.D."""
 
-    lso_neighbourhood: number of cloud points nearest the MVO point searched by LSO (paper: 2000).
-    balance_weight: w1, weight of the balance score -s0 . s_z(x, y, 1).
-    distance_weight: w2, weight of the contact score exp(-g / distance_scale).
-    distance_scale: m, length that makes the contact score discriminate (the paper
-        writes exp(-g) with g in metres, which is nearly flat at millimetre scale).
-    max_link_distance: m, links farther than this from the object get no new point.
-    """
-
+    #: cloud points nearest the MVO point searched by LSO (count). Paper: 2000.
     lso_neighbourhood: int = 2000
+    #: w1, weight of the balance score -s0 . s_z(x, y, 1) (per unit of s). Paper: 1.
     balance_weight: float = 1.0
+    #: w2, weight of the contact score exp(-g / distance_scale) (dimensionless). Paper: 1.
     distance_weight: float = 1.0
+    #: length that makes the contact score discriminate (m): the paper writes exp(-g) with g in
+    #: metres, which is nearly flat at the millimetre scale.
     distance_scale: float = 0.01
+    #: links farther than this from the object get no new point (m); inf = every link.
     max_link_distance: float = float("inf")
+
+    def __post_init__(self) -> None:
+        check_fields(
+            self, at_least_one=("lso_neighbourhood",), non_negative=("balance_weight", "distance_weight"),
+            positive=("distance_scale", "max_link_distance"),
+        )
 
 
 @dataclass(frozen=True)
@@ -118,34 +123,24 @@ class GuardPointSettings:
 
     Used when the solver's SipccSettings.guards.enabled, and only for thin-walled objects
     (GraspSetup.wall_thickness below ``max_wall_thickness``): a link can pass a thin wall in one
-    step, while one entering a solid is caught by its deepest point. Over cloud seeds 0-5 guards
-    took the bowl rows from 88 to 42 s in all and the wine glass rows from 18 to 12 s, and the
-    sphere's from 19 to 28 s. Per link within ``distance`` of the object: the cloud thinned to
-    one point per ``spacing`` cube, its points within ``distance`` of the link, the
-    ``max_per_link`` closest of them.
-
-    max_wall_thickness: m (bowl and wine glass: 3 mm; sphere: 42 mm).
-    distance: m, reach of the guards around each link.
-    spacing: m, edge of the cubes that thin the cloud (a finger is about 20 mm thick).
-    max_per_link: count.
+    step, while one entering a solid is caught by its deepest point. Per link within
+    ``distance`` of the object: the cloud thinned to one point per ``spacing`` cube, its points
+    within ``distance`` of the link, the ``max_per_link`` closest of them. (What guards cost and
+    save per object: benchmarks/baselines/README.md.)
     """
 
+    #: objects with walls thinner than this get guards (m; bowl and wine glass 3 mm, sphere 42 mm).
     max_wall_thickness: float = 0.01
+    #: reach of the guards around each link (m).
     distance: float = 0.03
+    #: edge of the cubes that thin the cloud (m; a finger is about 20 mm thick).
     spacing: float = 0.008
+    #: guard points per link at most (count).
     max_per_link: int = 24
 
     def __post_init__(self) -> None:
-        if not self.max_wall_thickness >= 0:
-            raise InputError(
-                f"GuardPointSettings.max_wall_thickness must be >= 0 metres, got {self.max_wall_thickness!r}"
-            )
-        for name in ("distance", "spacing"):
-            value = getattr(self, name)
-            if not value > 0:
-                raise InputError(f"GuardPointSettings.{name} must be > 0 metres, got {value!r}")
-        if self.max_per_link < 1:
-            raise InputError(f"GuardPointSettings.max_per_link must be >= 1, got {self.max_per_link!r}")
+        check_fields(self, non_negative=("max_wall_thickness",), positive=("distance", "spacing"),
+                     at_least_one=("max_per_link",))
 
 
 @dataclass(frozen=True)
@@ -156,42 +151,36 @@ class SuccessSettings:
     its gap test lets 10 N stand 1 mm off; results that passed them fell out of the hand in a
     physics simulation. These conditions scale with the load and hold every loaded contact on
     its link's surface. m is the object's mass, g = |gravity|, L its bounding-box diagonal.
-
-    relative_force: force residual ||sum f + m g||_2 at most this times m*g (dimensionless).
-    relative_torque: torque residual ||sum (p - c) x f||_2 at most this times m*g*L.
-    contact_distance: m, largest |distance| of a loaded contact to its link's true surface
-        (SceneGraph's exact point query on the registered collision geometry).
-    gap_per_newton: m, complementarity gap at most this times the total normal force.
-    loaded_force: N, a contact whose normal force exceeds this is loaded (the checker's 1e-6).
-    min_loaded_contacts: count; a "grasp" without touching is none.
-    self_penetration: m, deepest overlap allowed between unfiltered link pairs (convex hulls).
-    penetration: m, L1 over links of the deepest exact penetration into the object (paper's eps_p).
-    sdf_error_factor: cloud points the SDF puts within this times its resolution of a link are
-        measured exactly for the penetration (the trilinear error is below half a cell).
     """
 
+    #: force residual ||sum f + m g||_2 at most this times m*g (dimensionless).
     relative_force: float = 1e-3
+    #: torque residual ||sum (p - c) x f||_2 at most this times m*g*L (dimensionless).
     relative_torque: float = 1e-3
+    #: largest |distance| of a loaded contact to its link's true surface (m; SceneGraph's exact
+    #: point query on the registered collision geometry).
     contact_distance: float = 2e-4
+    #: complementarity gap at most this times the total normal force (m).
     gap_per_newton: float = 2e-4
+    #: a contact whose normal force exceeds this is loaded (N; the checker's 1e-6).
     loaded_force: float = 1e-6
+    #: loaded contacts at least (count): a "grasp" without touching is none.
     min_loaded_contacts: int = 1
+    #: deepest overlap allowed between unfiltered link pairs (m; convex hulls).
     self_penetration: float = 1e-3
+    #: L1 over links of the deepest exact penetration into the object (m). Paper: eps_p = 1e-3.
     penetration: float = 1e-3
+    #: cloud points the SDF puts within this times its resolution of a link are measured exactly
+    #: for the penetration (dimensionless; the trilinear error is below half a cell).
     sdf_error_factor: float = 0.5
 
     def __post_init__(self) -> None:
-        for name in ("relative_force", "relative_torque", "contact_distance", "gap_per_newton",
-                     "self_penetration", "penetration", "sdf_error_factor"):
-            value = getattr(self, name)
-            if not value > 0:
-                raise InputError(f"SuccessSettings.{name} must be > 0, got {value!r}")
-        if not self.loaded_force >= 0:
-            raise InputError(f"SuccessSettings.loaded_force must be >= 0 N, got {self.loaded_force!r}")
-        if self.min_loaded_contacts < 0:
-            raise InputError(
-                f"SuccessSettings.min_loaded_contacts must be >= 0, got {self.min_loaded_contacts!r}"
-            )
+        check_fields(
+            self,
+            positive=("relative_force", "relative_torque", "contact_distance", "gap_per_newton",
+                      "self_penetration", "penetration", "sdf_error_factor"),
+            non_negative=("loaded_force", "min_loaded_contacts"),
+        )
 
 
 @dataclass(frozen=True)
@@ -205,6 +194,9 @@ class GraspSettings:
     oracle: OracleSettings = OracleSettings()
     guards: GuardPointSettings = GuardPointSettings()
     success: SuccessSettings = SuccessSettings()
+
+    def __post_init__(self) -> None:
+        check_fields(self)
 
 
 def default_grasp_solver_settings() -> SipccSettings:
@@ -224,7 +216,7 @@ def default_grasp_solver_settings() -> SipccSettings:
     - refinement: loaded contacts moved onto the links' true surfaces when only the SDF's error
       keeps a balanced iterate from the success test (GraspProblem.refine);
     - guards 6 mm apart: links kept from passing through thin walls where the MPCC has no index
-      point (GuardPointSettings; the separation's measurements are in benchmarks/baselines/).
+      point (GuardPointSettings; the separation's measurements: benchmarks/baselines/README.md).
     """
     return SipccSettings(
         mpcc=MpccSettings(

@@ -29,6 +29,7 @@ import numpy as np
 
 from sipcc_drake.geometry import _cache
 from sipcc_drake.geometry.mesh_io import load_mesh, mesh_digest
+from sipcc_drake.validation import check_fields
 
 logger = logging.getLogger(__name__)
 
@@ -63,6 +64,11 @@ class CoacdSettings:
     max_ch_vertex: int = 256
     seed: int = 0
     convex_volume_ratio: float = 0.999
+
+    def __post_init__(self) -> None:
+        check_fields(self, positive=("threshold",), fractions=("convex_volume_ratio",),
+                     at_least_one=("resolution", "mcts_nodes", "mcts_iterations", "mcts_max_depth",
+                                   "max_ch_vertex"))
 
     def coacd_arguments(self) -> dict:
         """The keyword arguments of coacd.run_coacd."""

@@ -8,6 +8,7 @@ from dataclasses import dataclass, field
 from sipcc_drake.physics.coacd_pieces import CoacdSettings
 from sipcc_drake.physics.mujoco_surface_prisms import SurfacePrismSettings
 from sipcc_drake.physics.settings import HoldSettings
+from sipcc_drake.validation import check_fields
 
 
 @dataclass(frozen=True)
@@ -89,6 +90,19 @@ class MujocoSettings:
     lost_factor: float | None = 10.0
     max_contacts_reported: int = 40
     unstable_deflection: float = 0.1
+
+    def __post_init__(self) -> None:
+        check_fields(
+            self,
+            positive=("contact_time_constant_s", "impratio", "torsional_friction_m", "solver_tolerance",
+                      "lost_factor", "unstable_deflection"),
+            non_negative=("contact_damping_ratio", "noslip_iterations", "joint_armature",
+                          "max_contacts_reported"),
+            at_least_one=("solver_iterations",),
+            choices={"friction_cone": ("elliptic", "pyramidal"), "condim": (3, 4),
+                     "integrator": ("discrete", "implicitfast", "implicit", "Euler", "RK4"),
+                     "object_pieces": ("auto", "coacd", "prisms")},
+        )
 
     @classmethod
     def from_hold_settings(cls, settings: HoldSettings) -> MujocoSettings:

@@ -27,6 +27,7 @@ import numpy as np
 from sipcc_drake.geometry import _cache
 from sipcc_drake.geometry.mesh_io import load_mesh, mesh_digest
 from sipcc_drake.physics.coacd_pieces import ConvexPieces, volume_hull_ratio
+from sipcc_drake.validation import check_fields
 
 logger = logging.getLogger(__name__)
 
@@ -63,6 +64,10 @@ class SurfacePrismSettings:
     probe_reach_m: float = 0.01
     max_triangles: int = 60_000
     convex_volume_ratio: float = 0.999
+
+    def __post_init__(self) -> None:
+        check_fields(self, at_least_one=("max_triangles",), fractions=("convex_volume_ratio",),
+                     positive=("fraction", "max_depth_m", "min_depth_m", "probe_step_m", "probe_reach_m"))
 
 
 def surface_prisms(mesh_path: str | Path, settings: SurfacePrismSettings | None = None, *,

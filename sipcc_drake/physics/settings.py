@@ -4,6 +4,8 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 
+from sipcc_drake.validation import check_fields
+
 
 @dataclass(frozen=True)
 class HoldSettings:
@@ -74,3 +76,16 @@ class HoldSettings:
     drake_margin_m: float = 0.0
     drake_sap_near_rigid_threshold: float = 1.0
     drake_record_dt_s: float = 0.02
+
+    def __post_init__(self) -> None:
+        check_fields(
+            self,
+            positive=("settle_duration_s", "settle_translation_limit_m", "settle_rotation_limit_deg",
+                      "drift_window_s", "push_duration_s", "push_translation_limit_m",
+                      "push_rotation_limit_deg", "time_step_s", "joint_stiffness",
+                      "contact_link_distance_m", "drake_hydroelastic_modulus_pa",
+                      "drake_link_resolution_hint_m", "drake_object_resolution_hint_m",
+                      "drake_record_dt_s"),
+            non_negative=("push_scale", "joint_damping", "drake_hunt_crossley_dissipation_s_per_m",
+                          "drake_margin_m", "drake_sap_near_rigid_threshold"),
+        )

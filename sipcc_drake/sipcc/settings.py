@@ -11,6 +11,7 @@ from dataclasses import dataclass, field
 from typing import Any
 
 from sipcc_drake.errors import InputError
+from sipcc_drake.validation import check_fields
 
 _SOLVERS = ("snopt", "ipopt")
 
@@ -62,6 +63,7 @@ class TerminationSettings:
     max_consecutive_infeasible: int | None = None
 
     def __post_init__(self) -> None:
+        check_fields(self)
         _require(self.max_outer_iterations >= 1, "TerminationSettings.max_outer_iterations", "must be >= 1")
         _require(self.time_limit_s > 0, "TerminationSettings.time_limit_s", "must be > 0 (inf for none)")
         for name in (
@@ -95,6 +97,7 @@ class ComplementaritySchedule:
     minimum: float = 1e-7
 
     def __post_init__(self) -> None:
+        check_fields(self)
         _require(self.initial > 0, "ComplementaritySchedule.initial", "must be > 0")
         _require(0 < self.rate <= 1, "ComplementaritySchedule.rate", "must be in (0, 1]")
         _require(
@@ -127,6 +130,7 @@ class ExchangeSettings:
     min_index_separation: float = 1e-3
 
     def __post_init__(self) -> None:
+        check_fields(self)
         _require(self.force_threshold >= 0, "ExchangeSettings.force_threshold", "must be >= 0")
         _require(self.min_index_separation >= 0, "ExchangeSettings.min_index_separation", "must be >= 0")
 
@@ -152,6 +156,7 @@ class MeritWeights:
     extra: float = 1.0
 
     def __post_init__(self) -> None:
+        check_fields(self)
         for name in ("constraint", "conic", "complementarity", "balance", "max_violation", "extra"):
             value = getattr(self, name)
             _require(math.isfinite(value) and value >= 0, f"MeritWeights.{name}",
@@ -188,6 +193,7 @@ class LineSearchSettings:
     violation_zero: float = 1e-12
 
     def __post_init__(self) -> None:
+        check_fields(self)
         _require(0 < self.shrink < 1, "LineSearchSettings.shrink", "must be in (0, 1)")
         _require(self.max_backtracks >= 0, "LineSearchSettings.max_backtracks", "must be >= 0")
         _require(self.mu_floor > 0, "LineSearchSettings.mu_floor", "must be > 0")
@@ -235,6 +241,7 @@ class MpccSettings:
     solver_options: dict[str, Any] = field(default_factory=dict)
 
     def __post_init__(self) -> None:
+        check_fields(self)
         _require(self.solver in _SOLVERS, "MpccSettings.solver", f"got {self.solver!r}; accepted: {_SOLVERS}")
         _require(self.major_iterations_initial >= 1, "MpccSettings.major_iterations_initial", "must be >= 1")
         _require(self.major_iterations_growth >= 0, "MpccSettings.major_iterations_growth", "must be >= 0")
@@ -300,6 +307,7 @@ class ElasticComplementaritySettings:
     relax: bool = False
 
     def __post_init__(self) -> None:
+        check_fields(self)
         _require(
             self.initial is None or self.initial > 0,
             "ElasticComplementaritySettings.initial",
@@ -346,6 +354,7 @@ class FullStepQueueSettings:
     max_per_group: int = 8
 
     def __post_init__(self) -> None:
+        check_fields(self)
         _require(self.threshold <= 0, "FullStepQueueSettings.threshold", "must be <= 0")
         _require(self.max_per_group >= 1, "FullStepQueueSettings.max_per_group", "must be >= 1")
 
@@ -364,6 +373,7 @@ class ForceSupportSettings:
     distance: float = math.inf
 
     def __post_init__(self) -> None:
+        check_fields(self)
         _require(self.distance >= 0, "ForceSupportSettings.distance", "must be >= 0 (inf for off)")
 
     @property
@@ -390,6 +400,7 @@ class ForcePolishSettings:
     gap_weight: float = 1e-2
 
     def __post_init__(self) -> None:
+        check_fields(self)
         _require(self.support_distance >= 0, "ForcePolishSettings.support_distance", "must be >= 0")
         _require(self.gap_weight >= 0, "ForcePolishSettings.gap_weight", "must be >= 0")
 
@@ -408,6 +419,7 @@ class RefinementSettings:
     enabled: bool = False
 
     def __post_init__(self) -> None:
+        check_fields(self)
         _require(isinstance(self.enabled, bool), "RefinementSettings.enabled", "must be True or False")
 
 
@@ -428,6 +440,7 @@ class GuardSettings:
     separation: float = 0.0
 
     def __post_init__(self) -> None:
+        check_fields(self)
         _require(self.separation >= 0, "GuardSettings.separation", "must be >= 0")
 
 
@@ -449,3 +462,6 @@ class SipccSettings:
     )
     full_step_queue: FullStepQueueSettings = field(default_factory=FullStepQueueSettings)
     force_support: ForceSupportSettings = field(default_factory=ForceSupportSettings)
+
+    def __post_init__(self) -> None:
+        check_fields(self)

@@ -4,6 +4,9 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 
+from sipcc_drake.errors import InputError
+from sipcc_drake.validation import check_fields
+
 RGBA = tuple[float, float, float, float]
 
 
@@ -45,3 +48,13 @@ class ViewerSettings:
     friction_force_rgba: RGBA = (0.9, 0.05, 0.05, 1.0)
     text_rgba: RGBA = (0.1, 0.1, 0.1, 1.0)
     robot_rgba: RGBA | None = None
+
+    def __post_init__(self) -> None:
+        check_fields(self, positive=("force_scale", "point_radius", "shaft_radius", "seconds_per_frame",
+                                     "text_height"),
+                     non_negative=("carrying_threshold", "min_arrow_length"))
+        for name in ("object_rgba", "carrying_rgba", "idle_rgba", "guard_rgba", "normal_force_rgba",
+                     "friction_force_rgba", "text_rgba", "robot_rgba"):
+            rgba = getattr(self, name)
+            if rgba is not None and not (len(rgba) == 4 and all(0.0 <= float(c) <= 1.0 for c in rgba)):
+                raise InputError(f"ViewerSettings.{name}: expected 4 numbers in [0, 1], got {rgba!r}")
