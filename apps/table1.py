@@ -43,7 +43,7 @@ from apps.table1_rows import (  # noqa: F401 (re-exported: benchmarks and tests 
 from sipcc_drake.errors import InputError, SipccError
 from sipcc_drake.grasp.case import GraspCase, prepare_case
 from sipcc_drake.grasp.restarts import RestartSettings, solve_grasp_with_restarts
-from sipcc_drake.grasp.solve import default_grasp_solver_settings
+from sipcc_drake.grasp.settings import default_grasp_solver_settings
 from sipcc_drake.sipcc.mpcc.solve import SOLVER_NAMES
 
 REPO = Path(__file__).resolve().parents[1]
