@@ -4,7 +4,7 @@ Run: `.venv/bin/python models/make_coacd.py [bowl wineglass ...]` (needs pip `co
 
 The MuJoCo hold check (sipcc_drake/physics/mujoco_engine.py) collides convex shapes only, so a
 non-convex object is given to it as CoACD pieces (sipcc_drake/physics/coacd_pieces.py). One
-decomposition takes many minutes (benchmarks/baselines/docstring_figures.md), so the pieces of
+decomposition takes many minutes (benchmarks/baselines/README.md), so the pieces of
 the built-in objects are committed as models/objects/<name>.coacd.npz (keyed on the mesh digest
 and the CoACD parameters; a stale file is ignored, not used). This script runs CoACD once per
 object (or takes the pieces from the geometry cache when they are there) and writes those files.

@@ -12,7 +12,7 @@ Importing trimesh (it pulls in much of scipy) costs more than a whole warm grasp
 this module imports it only where a trimesh.Trimesh is really built: load_mesh,
 and the parse of an uncached file. load_mesh_digest answers a warm caller's question (which
 mesh is it, for the next cache key) from the cache entry alone. (Measured figures:
-benchmarks/baselines/docstring_figures.md.)
+benchmarks/baselines/README.md.)
 """
 
 from __future__ import annotations

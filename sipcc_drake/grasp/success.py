@@ -30,7 +30,7 @@ logger = logging.getLogger(__name__)
 #: the robot's unfiltered pairs are queried up to this signed distance (m): only overlaps matter
 _PAIR_QUERY_DISTANCE = 0.0
 #: a point's exact distance is looked for within this of its geometry (m); farther is +inf
-#: (the query's cost grows steeply with it; figures: benchmarks/baselines/docstring_figures.md)
+#: (the query's cost grows steeply with it; figures: benchmarks/baselines/README.md)
 _POINT_QUERY_DISTANCE = 0.005
 #: per link, at most this many cloud points (those the SDF puts deepest) are queried exactly
 _PENETRATION_CANDIDATES = 48

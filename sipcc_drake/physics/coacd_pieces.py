@@ -8,7 +8,7 @@ the object as convex pieces:
   (the sphere, the big sphere);
 - any other mesh is split by CoACD (Wei et al., SIGGRAPH 2022; pip ``coacd``), threshold 0.02
   by default. That takes many minutes for the wine glass or the bowl (figures:
-  benchmarks/baselines/docstring_figures.md), so the pieces are kept: in a committed sidecar
+  benchmarks/baselines/README.md), so the pieces are kept: in a committed sidecar
   next to the mesh (``<mesh stem>.coacd.npz``, made by models/make_coacd.py) for the built-in
   objects, and in the geometry cache folder (sipcc_drake/geometry/_cache.py, $SIPCC_DRAKE_CACHE)
   for any other, both keyed on the mesh's content digest, the CoACD parameters and this module's

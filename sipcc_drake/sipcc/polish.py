@@ -88,7 +88,7 @@ def polish_forces(
         prog.AddLinearConstraint(blocks, np.zeros(blocks.shape[0]), np.full(blocks.shape[0], np.inf), z)
     # ||s||^2 with s = s0 + B z as m extra variables: the Hessian stays diagonal. Written as
     # z^T (B^T B) z it is a dense (M r)^2 matrix, and the QP is many times slower
-    # (figures: benchmarks/baselines/docstring_figures.md).
+    # (figures: benchmarks/baselines/README.md).
     s = prog.NewContinuousVariables(m, "s")
     prog.AddLinearEqualityConstraint(np.hstack([B, -np.eye(m)]), -s0, np.concatenate([z, s]))
     prog.AddQuadraticCost(2.0 * np.eye(m), np.zeros(m), 0.0, s, is_convex=True)
