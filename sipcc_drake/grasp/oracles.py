@@ -31,10 +31,9 @@ class _GraspOracle(Oracle):
         Y_star, g_star = query.deepest if query.deepest is not None else problem.deepest_points(query.x)
         links, points = problem.split(Y_star)
         g_star = np.asarray(g_star, dtype=float)
-        active = np.flatnonzero(~(g_star > self.settings.max_link_distance))
-        best = self._best_points(problem, query, links[active], points[active])
+        best = self._best_points(problem, query, links, points)
         chosen_links, chosen_points = [], []
-        for link, point, extra in zip(links[active], points[active], best):
+        for link, point, extra in zip(links, points, best):
             chosen_links.append(link)
             chosen_points.append(point)
             if extra is not None and extra != point:

@@ -111,13 +111,11 @@ class OracleSettings:
     #: length that makes the contact score discriminate (m): the paper writes exp(-g) with g in
     #: metres, which is nearly flat at the millimetre scale.
     distance_scale: float = 0.01
-    #: links farther than this from the object get no new point (m); inf = every link.
-    max_link_distance: float = float("inf")
 
     def __post_init__(self) -> None:
         check_fields(
             self, at_least_one=("lso_neighbourhood",), non_negative=("balance_weight", "distance_weight"),
-            positive=("distance_scale", "max_link_distance"),
+            positive=("distance_scale",),
         )
 
 

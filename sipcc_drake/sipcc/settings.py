@@ -13,7 +13,9 @@ from typing import Any
 from sipcc_drake.errors import InputError
 from sipcc_drake.validation import check_fields
 
-_SOLVERS = ("snopt", "ipopt")
+#: The accepted MpccSettings.solver names, the paper's SNOPT first (mpcc/solve.py has a backend
+#: module for each; the command lines offer them as --solver choices).
+SOLVER_NAMES: tuple[str, ...] = ("snopt", "ipopt")
 
 
 def _require(condition: bool, name: str, message: str) -> None:
@@ -242,7 +244,8 @@ class MpccSettings:
 
     def __post_init__(self) -> None:
         check_fields(self)
-        _require(self.solver in _SOLVERS, "MpccSettings.solver", f"got {self.solver!r}; accepted: {_SOLVERS}")
+        _require(self.solver in SOLVER_NAMES, "MpccSettings.solver",
+                 f"got {self.solver!r}; accepted: {SOLVER_NAMES}")
         _require(self.major_iterations_initial >= 1, "MpccSettings.major_iterations_initial", "must be >= 1")
         _require(self.major_iterations_growth >= 0, "MpccSettings.major_iterations_growth", "must be >= 0")
         _require(

@@ -128,17 +128,6 @@ def test_gso_scores_at_least_as_well_as_lso(coarse_glass):
             )
 
 
-def test_max_link_distance_skips_far_links(coarse_glass):
-    """With max_link_distance set, links farther than it from the object get no index point."""
-    prepared, problem = coarse_glass
-    query = next(queries(prepared, problem, n=1))
-    _, g_star = problem.deepest_points(query.x)
-    limit = float(np.median(g_star))
-    rows = LocalScoreOracle(OracleSettings(max_link_distance=limit)).propose(problem, query)
-    links, _ = problem.split(rows)
-    assert set(links.tolist()) == set(np.flatnonzero(g_star <= limit).tolist())
-
-
 @pytest.mark.parametrize("weights", [(1.0, 0.3, 0.01), (0.5, 3.0, 0.003), (2.0, 1.0, 0.05)])
 def test_gso_finds_the_best_score_of_the_whole_cloud_for_every_link(coarse_glass, weights):
     """However the terms are weighted, GSO's extra point per link has the best score over the whole cloud

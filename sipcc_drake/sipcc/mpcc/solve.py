@@ -18,15 +18,13 @@ from pydrake.solvers import SolutionResult, SolverOptions
 from sipcc_drake.errors import InputError, SipccError
 from sipcc_drake.sipcc.mpcc import ipopt, snopt
 from sipcc_drake.sipcc.mpcc.program import MpccProgram
-from sipcc_drake.sipcc.settings import MpccSettings
+from sipcc_drake.sipcc.settings import SOLVER_NAMES, MpccSettings
 
 logger = logging.getLogger(__name__)
 
 #: MpccSettings.solver -> its backend module (make_solver, solver_options, solver_code).
 BACKENDS: dict[str, ModuleType] = {snopt.NAME: snopt, ipopt.NAME: ipopt}
-#: The accepted MpccSettings.solver names, the paper's SNOPT first: the one list of solvers the
-#: command lines offer (their --solver choices).
-SOLVER_NAMES: tuple[str, ...] = tuple(BACKENDS)
+assert tuple(BACKENDS) == SOLVER_NAMES, "one backend module per name in settings.SOLVER_NAMES"
 
 
 @dataclass(frozen=True)
