@@ -1,7 +1,10 @@
 """Settings of the SIPCC solver (paper Sec. III.B-E, Algorithm 1), one frozen dataclass per concern.
 
 The defaults live here and only here; apps read them from these classes. Units are SI; "paper"
-gives the value used in the paper's experiments where there is one.
+gives the value used in the paper's experiments where there is one. The file is long (about 470
+lines) because it is the one place every default of the solver is written down, the parts'
+settings included (sipcc/parts/ modules hold the behaviour, this file their knobs): a reader
+finds the paper's values and ours side by side, and nothing else lives here.
 """
 
 from __future__ import annotations
