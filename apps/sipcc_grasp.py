@@ -26,6 +26,7 @@ from sipcc_drake.grasp import DiscretizationSettings
 from sipcc_drake.grasp.case import GraspCase, prepare_case
 from sipcc_drake.grasp.oracles import ORACLES
 from sipcc_drake.grasp.restarts import RestartSettings, solve_grasp_with_restarts
+from sipcc_drake.grasp.scenarios import DEFAULT_SCALE, parse_robust
 from sipcc_drake.grasp.solve import default_grasp_solver_settings
 
 logger = logging.getLogger("sipcc-grasp")
@@ -42,6 +43,7 @@ FLAGS = {
     "sdf_res": "--sdf-res",
     "max_iters": "--max-iters",
     "time_limit": "--time-limit",
+    "robust": "--robust",
 }
 
 
@@ -96,6 +98,11 @@ def build_parser() -> argparse.ArgumentParser:
     parser.add_argument("--no-guards", action="store_true",
                         help="no guard points in the MPCC, as in the paper "
                              "(default: guards for thin-walled objects)")
+    parser.add_argument("--robust", nargs="?", const=str(DEFAULT_SCALE), default=None, metavar="SCALE|FILE",
+                        help="robust grasp: also hold, at the same contacts, pushes of SCALE * m * g at the "
+                             "centre of mass along +-x, +-y, +-z, each with its own force field "
+                             f"(no value: {DEFAULT_SCALE}); or a JSON file of wrenches "
+                             "({'wrenches': [[fx, fy, fz(, tx, ty, tz)], ...]}, N and N*m, world)")
     parser.add_argument("--json", type=Path, help="write the JSON result here")
     parser.add_argument("--meshcat", action="store_true",
                         help="show the optimization live in Drake's Meshcat (prints its localhost URL)")
@@ -145,6 +152,7 @@ def _run(args: argparse.Namespace, stop: StopSignals) -> int:
             sdf_res=args.sdf_res,
             seed=args.seed,
         )
+        robust = parse_robust(args.robust) if args.robust is not None else None  # before the geometry
         inputs = prepare_case(case)
         settings = inputs.solver_settings(
             solver=args.solver, max_iters=args.max_iters, time_limit=args.time_limit,
@@ -175,7 +183,7 @@ def _run(args: argparse.Namespace, stop: StopSignals) -> int:
             verify = hold_verifier(engine=args.hold_engine, push=args.hold_push, case=inputs.describe())
         result = solve_grasp_with_restarts(  # with --restarts 0, the single solve_grasp run
             inputs.setup, inputs.q_start, restart=restart, oracle=args.oracle, settings=settings,
-            callback=callback, verify=verify,
+            callback=callback, verify=verify, robust=robust,
         )
     except SipccError as e:
         print(f"sipcc-grasp: error: {error_text(e)}", file=sys.stderr)

@@ -63,7 +63,13 @@ class _GraspOracle(Oracle):
             wrenches = self._normal_wrenches(problem, in_cloud_order=True).take(positions, axis=0)
         else:
             wrenches = self._normal_wrenches(problem).take(candidates, axis=0)
-        return -(wrenches @ (residual / norm))
+        if residual.size == 6:
+            return -(wrenches @ (residual / norm))
+        # a robust grasp's S scenario residuals (6 each): a point scores by the scenario it helps
+        # most, all of them normalised by the largest residual (one scenario: the plain score)
+        per_scenario = residual.reshape(-1, 6)
+        largest = float(np.max(np.linalg.norm(per_scenario, axis=1)))
+        return np.max(-(wrenches @ per_scenario.T), axis=1) / largest
 
     def _normal_wrenches(self, problem: GraspProblem, in_cloud_order: bool = False) -> np.ndarray:
         """(P, 6) w_N(y) of every cloud point, computed once per problem (the object is fixed):

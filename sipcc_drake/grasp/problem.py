@@ -36,6 +36,11 @@ class GraspProblem(SipccProblem):
     index_dim = 2
     num_aggregate = 6
     aggregate_is_linear = True
+    #: load scenarios, each with its own force field (RobustGraspProblem: 1 + disturbances)
+    num_scenarios = 1
+    scenario_names: tuple[str, ...] = ("gravity",)
+    #: (S, 6) what each scenario adds to the weight's wrench, N and N*m (here none)
+    scenario_wrenches = np.zeros((1, 6))
 
     def __init__(self, setup: GraspSetup, q_start: np.ndarray) -> None:
         self.setup = setup
@@ -102,6 +107,15 @@ class GraspProblem(SipccProblem):
         arms = self.setup.cloud_W.points[points] - self.setup.com_W  # (N, 3)
         torques = np.cross(arms[:, None, :], directions)
         return np.concatenate([directions, torques], axis=2)
+
+    def scenario_forces(self, Z: np.ndarray) -> np.ndarray:
+        """(S, N, r) the force field of each load scenario in Z (here S = 1: Z itself)."""
+        return np.asarray(Z, dtype=float)[None]
+
+    def scenario_residuals(self, Y: np.ndarray, Z: np.ndarray) -> np.ndarray:
+        """(S, 6) each scenario's balance residual [force N; torque N*m] (here S = 1)."""
+        s0, B = self._aggregate_matrices(Y)
+        return (s0 + B @ np.asarray(Z, dtype=float).ravel()).reshape(1, 6)
 
     # ----- SipccProblem -----------------------------------------------------
     def variable_bounds(self) -> tuple[np.ndarray, np.ndarray]:
@@ -305,7 +319,7 @@ class GraspProblem(SipccProblem):
             return None
         Z = np.asarray(Z, dtype=float).reshape(len(Y), self.force_dim)
         success = self.setup.settings.success
-        loaded = Z[:, self.normal_force_index] > success.loaded_force
+        loaded = self.normal_load(Z) > success.loaded_force  # in any scenario
         if not np.any(loaded):
             return None
         test = self.success_test

@@ -176,6 +176,7 @@ def solve_grasp_with_restarts(
     settings: SipccSettings | None = None,
     callback: Callable | None = None,
     verify: Verifier | None = None,
+    robust=None,
 ) -> GraspResult:
     """solve_grasp, then up to restart.max_restarts fresh attempts from perturbed starts.
 
@@ -183,11 +184,14 @@ def solve_grasp_with_restarts(
     whose returned iterate has the least success-test score (status "rejected" when it converged
     but verify rejected it); ``result.attempts`` lists every attempt. The limits of
     settings.termination (outer iterations, wall clock) hold for all attempts together.
+    robust: a grasp.scenarios.RobustSettings (every attempt solves the robust grasp), or None.
     """
     settings = settings or default_grasp_solver_settings()
     term = settings.termination
     if restart.max_restarts == 0:
-        result = solve_grasp(setup, q_start, oracle=oracle, settings=settings, callback=callback)
+        result = solve_grasp(
+            setup, q_start, oracle=oracle, settings=settings, callback=callback, robust=robust
+        )
         if result.converged and not _verified(result, verify):
             _rejected(result, "its verification rejected it")
         return result
@@ -205,7 +209,7 @@ def solve_grasp_with_restarts(
         attempt_oracle = oracle if attempt == 0 or restart.restart_oracle is None else restart.restart_oracle
         result = solve_grasp(
             setup, q_start, oracle=attempt_oracle, settings=dataclasses.replace(settings, termination=budget),
-            callback=detector, x0=x0,
+            callback=detector, x0=x0, robust=robust,
         )
         sip = result.sipcc
         score = sip.metrics.scaled_violation(term)

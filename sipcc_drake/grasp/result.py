@@ -78,7 +78,7 @@ def grasp_metrics(problem: GraspProblem, q, Y, Z, tolerances) -> tuple[GraspMetr
     contacts: list[Contact] = []
     if len(Y):
         g = problem.constraint_values(q, Y)
-        normal = Z[:, problem.normal_force_index]
+        normal = problem.normal_load(Z)  # summed over the load scenarios of a robust grasp
         gap = float(np.sum(normal * np.abs(g)))
         s0, B = problem.aggregate_linear(Y)
         s = s0 + B @ Z.ravel()
@@ -86,7 +86,9 @@ def grasp_metrics(problem: GraspProblem, q, Y, Z, tolerances) -> tuple[GraspMetr
     else:
         gap = 0.0
         s = np.concatenate([setup.mass * setup.gravity_W, np.zeros(3)])
-    balance = float(np.abs(s).sum())
+        s = (s[None] + problem.scenario_wrenches).ravel()
+    balance = float(np.abs(s).sum())  # L1 over every scenario's six rows
+    fields = s.reshape(-1, 6)  # the largest scenario residual below
     paper = (
         penetration < tolerances.penetration_tolerance
         and gap < tolerances.complementarity_gap_tolerance
@@ -103,8 +105,8 @@ def grasp_metrics(problem: GraspProblem, q, Y, Z, tolerances) -> tuple[GraspMetr
         penetration_m=penetration,
         complementarity_gap=gap,
         balance_residual=balance,
-        force_residual_N=float(np.linalg.norm(s[:3])),
-        torque_residual_Nm=float(np.linalg.norm(s[3:])),
+        force_residual_N=float(np.max(np.linalg.norm(fields[:, :3], axis=1))),
+        torque_residual_Nm=float(np.max(np.linalg.norm(fields[:, 3:], axis=1))),
         success=bool(paper and all(c.passed for c in conditions)),
         balance_residual_l2=float(np.linalg.norm(s)),
         max_contact_distance_m=figures.max_contact_distance,
@@ -121,11 +123,15 @@ def grasp_metrics(problem: GraspProblem, q, Y, Z, tolerances) -> tuple[GraspMetr
     return metrics, contacts
 
 
-def index_point_list(problem: GraspProblem, q, Y, Z) -> list[Contact]:
-    """Every index point with its force (zero or not) and distance at q, as Contact records."""
+def index_point_list(problem: GraspProblem, q, Y, Z, scenario: int = 0) -> list[Contact]:
+    """Every index point with its force (zero or not) and distance at q, as Contact records.
+
+    scenario: which load scenario's field (0: gravity alone, the only one of a plain grasp).
+    """
     if not len(Y):
         return []
     Z = np.asarray(Z, dtype=float).reshape(len(Y), problem.force_dim)
+    Z = problem.scenario_forces(Z)[scenario]
     g = problem.constraint_values(q, Y)
     links, points = problem.split(Y)
     directions = problem.unit_wrenches(Y)[:, :, :3]
@@ -136,7 +142,7 @@ def index_point_list(problem: GraspProblem, q, Y, Z) -> list[Contact]:
             point_W=cloud.points[points[i]].copy(),
             normal_W=cloud.normals[points[i]].copy(),
             force_W=directions[i].T @ Z[i],
-            normal_force=float(Z[i, problem.normal_force_index]),
+            normal_force=float(Z[i, problem.num_edges]),
             distance=float(g[i]),
         )
         for i in range(len(Y))
@@ -271,7 +277,71 @@ class GraspResult:
             "total_time_s": self.total_time_s,
             "total_iterations": self.total_iterations,
             **({"hold": _plain(self.verification)} if self.verification is not None else {}),
+            **(robust_json(self.problem, self.q, self.sipcc.index_points, self.sipcc.forces)
+               if self.problem.num_scenarios > 1 else {}),
         }
+
+
+def _contact_json(contact: Contact) -> dict:
+    return _plain(dataclasses.asdict(contact))
+
+
+def robust_json(problem: GraspProblem, q, Y, Z) -> dict:
+    """A robust grasp's extra JSON fields (docs/result_schema.md): "robust" (each scenario's
+    wrench, balance and loaded contacts; the feed-forward's rule and figures) and "hold_contacts"
+    (the feed-forward field the hold check presses with, grasp/squeeze.py)."""
+    from sipcc_drake.grasp.squeeze import RULE, feed_forward_field
+
+    Y = np.asarray(Y)
+    Z = np.asarray(Z, dtype=float).reshape(len(Y), problem.force_dim)
+    residuals = problem.scenario_residuals(Y, Z) if len(Y) else (
+        np.concatenate([problem.setup.mass * problem.setup.gravity_W, np.zeros(3)])[None]
+        + problem.scenario_wrenches)
+    scenarios = []
+    for j, name in enumerate(problem.scenario_names):
+        records = [c for c in index_point_list(problem, q, Y, Z, scenario=j) if c.normal_force > 0.0]
+        s = residuals[j]
+        scenarios.append({
+            "name": name,
+            "wrench_W": [float(v) for v in problem.scenario_wrenches[j]],
+            "balance_residual": float(np.abs(s).sum()),
+            "force_residual_N": float(np.linalg.norm(s[:3])),
+            "torque_residual_Nm": float(np.linalg.norm(s[3:])),
+            "total_normal_force_N": float(sum(c.normal_force for c in records)),
+            "n_loaded_contacts": len(records),
+            "contacts": [_contact_json(c) for c in records],
+        })
+    field = feed_forward_field(problem, Y, Z) if len(Y) else np.zeros((0, problem.field_dim))
+    hold = []
+    if len(Y):
+        g = problem.constraint_values(q, Y)
+        links, points = problem.split(Y)
+        directions = problem.unit_wrenches(Y)[:, :, :3]
+        cloud = problem.setup.cloud_W
+        for i in np.flatnonzero(field[:, problem.num_edges] > 0.0):
+            hold.append(Contact(
+                link=problem.setup.link_names[links[i]], point_W=cloud.points[points[i]].copy(),
+                normal_W=cloud.normals[points[i]].copy(), force_W=directions[i].T @ field[i],
+                normal_force=float(field[i, problem.num_edges]), distance=float(g[i]),
+            ))
+    s0, B = problem.field_aggregate(Y)
+    ff_residual = s0 + B @ field.ravel()
+    gravity_total = scenarios[0]["total_normal_force_N"]
+    total = float(sum(c.normal_force for c in hold))
+    return {
+        "robust": {
+            "settings": problem.robust.describe(),
+            "n_scenarios": int(problem.num_scenarios),
+            "scenarios": scenarios,
+            "feed_forward": {
+                "rule": RULE,
+                "balance_residual": float(np.abs(ff_residual).sum()),
+                "total_normal_force_N": total,
+                "squeeze_N": total - gravity_total,
+            },
+        },
+        "hold_contacts": [_contact_json(c) for c in hold],
+    }
 
 
 def _filtered_pairs(scene, link_names: list[str]) -> list[list[str]]:

@@ -83,16 +83,22 @@ def solve_grasp(
     settings: SipccSettings | None = None,
     callback: Callable | None = None,
     x0: np.ndarray | None = None,
+    robust=None,
 ) -> GraspResult:
     """Find q holding the object of ``setup`` in balance, starting from ``q_start``.
 
     x0: the first iterate when it is not q_start itself (restarts perturb it); q_start stays
     the reference of the objective's distance term. Raises InputError for a start that is not
     finite, of the wrong size or outside the joint limits; non-convergence is a status in the
-    result.
+    result. robust: a grasp.scenarios.RobustSettings for a robust grasp (grasp/robust.py), or None.
     """
     settings = settings or default_grasp_solver_settings()
-    problem = GraspProblem(setup, q_start)
+    if robust is None:
+        problem = GraspProblem(setup, q_start)
+    else:
+        from sipcc_drake.grasp.robust import RobustGraspProblem
+
+        problem = RobustGraspProblem(setup, q_start, robust)
     lower, upper = problem.variable_bounds()
     q_start = problem.q_start
     tol = 1e-9
@@ -119,6 +125,7 @@ def solve_grasp(
         "oracle": chosen.name,
         "grasp": dataclasses.asdict(setup.settings),
         "sipcc": dataclasses.asdict(settings),
+        **({"robust": robust.describe()} if robust is not None else {}),
     }
     return GraspResult(
         problem=problem,

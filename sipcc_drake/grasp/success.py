@@ -134,11 +134,14 @@ class GraspSuccessTest:
         Y = np.asarray(Y)
         if len(Y):
             Z = np.asarray(Z, dtype=float).reshape(len(Y), problem.force_dim)
-            normal = Z[:, problem.normal_force_index]
+            normal = problem.normal_load(Z)  # summed over the load scenarios of a robust grasp
             s = problem.aggregate(q, Y, Z)[0]
         else:
             normal = np.zeros(0)
             s = np.concatenate([setup.mass * setup.gravity_W, np.zeros(3)])
+            s = (s[None] + problem.scenario_wrenches).ravel()
+        # every scenario's own residual must pass: the largest over them is tested
+        s = np.asarray(s, dtype=float).reshape(-1, 6)
         loaded = normal > self.settings.loaded_force
         distances = np.full(len(Y), np.nan)
         gap = max_distance = 0.0
@@ -149,8 +152,8 @@ class GraspSuccessTest:
             # on the exact distances, as the checker measures it (unloaded points add nothing)
             gap = float(np.sum(normal[loaded] * np.abs(distances[loaded])))
         figures = GraspFigures(
-            force_residual=float(np.linalg.norm(s[:3])),
-            torque_residual=float(np.linalg.norm(s[3:])),
+            force_residual=float(np.max(np.linalg.norm(s[:, :3], axis=1))),
+            torque_residual=float(np.max(np.linalg.norm(s[:, 3:], axis=1))),
             n_loaded=int(loaded.sum()),
             total_normal_force=float(np.sum(np.maximum(normal, 0.0))),
             complementarity_gap=gap,

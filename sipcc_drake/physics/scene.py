@@ -208,8 +208,10 @@ def scene_from_result(result: dict | str | Path) -> HoldScene:
         )
     link_names = {link.name for link in links}
     contacts = []
-    for i, entry in enumerate(reader.get("contacts", list)):
-        where = f"contacts[{i}]"
+    # a robust grasp names the field to press with (grasp/squeeze.py); a plain one its contacts
+    key = "hold_contacts" if "hold_contacts" in result else "contacts"
+    for i, entry in enumerate(reader.get(key, list)):
+        where = f"{key}[{i}]"
         if not isinstance(entry, dict) or "link" not in entry:
             raise InputError(f"{source}: {where} must be an object with link, point_W and force_W")
         if entry["link"] not in link_names:

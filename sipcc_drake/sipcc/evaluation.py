@@ -79,7 +79,7 @@ class PointEvaluation:
         """(N,) the forces complementary to g (zeros when the problem has no forces)."""
         if problem.force_dim == 0:
             return np.zeros(len(self.Y))
-        return self.Z[:, problem.normal_force_index]
+        return problem.normal_load(self.Z)
 
 
 #: ``deepest`` argument of evaluate_point that skips the whole-domain query (no groups).

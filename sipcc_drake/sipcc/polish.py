@@ -33,17 +33,22 @@ class PolishedForces:
     balance_residual: float
 
 
-def _into_cones(A: np.ndarray, Z: np.ndarray, normal: int) -> np.ndarray:
+def _into_cones(A: np.ndarray, Z: np.ndarray, normal: int | tuple[int, ...]) -> np.ndarray:
     """Z with each point's non-normal components scaled just enough that A_i z_i >= 0 exactly.
 
     The QP solver meets the conic rows to its tolerance only (1e-9 N of friction with mu = 0 is
     still friction). A pure normal force is inside every cone, so along z(t) = normal part + t *
     the rest each row is linear in t and nonnegative at t = 0; the largest feasible t <= 1 is kept.
+    normal: the normal column, or every normal column of a multi-field problem.
     """
     if A.ndim != 3 or not A.shape[1]:
         return Z
     rows = np.einsum("iar,ir->ia", A, Z)  # (M, m_h) at t = 1
-    at_zero = A[:, :, normal] * Z[:, normal][:, None]  # at t = 0
+    if isinstance(normal, tuple):
+        normal = list(normal)
+        at_zero = np.einsum("iar,ir->ia", A[:, :, normal], Z[:, normal])  # at t = 0
+    else:
+        at_zero = A[:, :, normal] * Z[:, normal][:, None]  # at t = 0
     bad = rows < 0.0
     if not np.any(bad):
         return Z
@@ -93,7 +98,8 @@ def polish_forces(
     prog.AddLinearEqualityConstraint(np.hstack([B, -np.eye(m)]), -s0, np.concatenate([z, s]))
     prog.AddQuadraticCost(2.0 * np.eye(m), np.zeros(m), 0.0, s, is_convex=True)
     normal = np.zeros((M, r))
-    normal[:, problem.normal_force_index] = gap_weight * np.abs(np.asarray(g)[support])
+    columns = problem.normal_force_columns()
+    normal[:, list(columns)] = gap_weight * np.abs(np.asarray(g)[support])[:, None]
     # a 1e-9 ridge keeps the minimiser unique among the many balanced force fields
     prog.AddQuadraticCost(1e-9 * np.eye(M * r), normal.ravel(), 0.0, z, is_convex=True)
     prog.SetInitialGuess(z, np.maximum(Z[support].ravel(), 0.0))
@@ -103,7 +109,8 @@ def polish_forces(
         return PolishedForces(Z, False, float("nan"))
     Z_new = np.zeros_like(Z)
     Z_new[support] = _into_cones(
-        A, np.maximum(result.GetSolution(z).reshape(M, r), 0.0), problem.normal_force_index
+        A, np.maximum(result.GetSolution(z).reshape(M, r), 0.0),
+        problem.normal_force_index if len(columns) == 1 else columns,
     )
     residual = float(np.abs(s0 + B @ Z_new[support].ravel()).sum())
     return PolishedForces(Z_new, True, residual)

@@ -10,7 +10,10 @@ Conventions
 * Index points are rows of a float array ``Y`` of shape (N, p); what a row
   means is the problem's business (the grasp uses ``[link_index, cloud_index]``).
 * Forces: ``Z`` of shape (N, r), ``Z >= 0`` elementwise; column
-  ``normal_force_index`` is the component that takes part in complementarity.
+  ``normal_force_index`` is the component that takes part in complementarity. A problem
+  that carries several force fields per point (one per load case) names every normal
+  column in ``complementary_force_columns``: their sum takes part instead (with all
+  forces >= 0, g * sum = 0 iff each is complementary).
 * ``g(x, y) >= 0`` is the semi-infinite constraint (a signed distance for
   contact problems: negative means penetration).
 * Pointwise conic constraint, linear in z and independent of x:
@@ -66,12 +69,29 @@ class SipccProblem(abc.ABC):
     force_dim: int
     #: the column of Z complementary to g (the normal force).
     normal_force_index: int
+    #: the columns of Z whose sum is complementary to g; None: (normal_force_index,) alone.
+    complementary_force_columns: tuple[int, ...] | None = None
     #: p, the number of columns of an index-point array.
     index_dim: int
     #: the number of rows of the aggregate equality s.
     num_aggregate: int
     #: True when s = s0 + B(Y) @ vec(Z) with s0, B independent of x.
     aggregate_is_linear: bool = False
+
+    def normal_force_columns(self) -> tuple[int, ...]:
+        """The columns of Z whose sum is complementary to g (complementary_force_columns, or
+        normal_force_index alone)."""
+        if self.complementary_force_columns is None:
+            return (int(self.normal_force_index),)
+        return tuple(int(c) for c in self.complementary_force_columns)
+
+    def normal_load(self, Z: np.ndarray) -> np.ndarray:
+        """(N,) the force complementary to g at each point: the sum of the normal_force_columns of
+        Z (N, r) (the one column itself when there is one)."""
+        columns = self.normal_force_columns()
+        if len(columns) == 1:
+            return Z[:, columns[0]]
+        return Z[:, list(columns)].sum(axis=1)
 
     # ----- decision variables -------------------------------------------------
     @abc.abstractmethod

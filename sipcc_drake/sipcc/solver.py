@@ -187,7 +187,7 @@ def _supported(
     if not problem.force_dim or not math.isfinite(term.force_support_distance) or not len(Z):
         return Z, ev
     apart = ev.g > term.force_support_distance
-    if not np.any(apart & (Z[:, problem.normal_force_index] > 0)):
+    if not np.any(apart & (problem.normal_load(Z) > 0)):
         return Z, ev
     Z = Z.copy()
     Z[apart] = 0.0

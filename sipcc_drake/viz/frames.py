@@ -113,7 +113,9 @@ def frame_from_forces(setup, q: np.ndarray, Y: np.ndarray, Z: np.ndarray, *, lab
     Y = np.asarray(Y)
     points = Y[:, 1].astype(np.int64) if len(Y) else np.zeros(0, dtype=np.int64)
     edges = int(setup.settings.contact.num_friction_edges)
-    Z = np.asarray(Z, dtype=float).reshape(len(points), edges + 1)
+    # a robust grasp's Z (N, S r) holds S fields: the first, gravity's, is drawn
+    Z = np.asarray(Z, dtype=float).reshape(len(points), -1)[:, : edges + 1] if len(points) else (
+        np.zeros((0, edges + 1)))
     directions = force_directions(setup.cloud_W.normals[points], edges)  # (N, r, 3)
     normal = Z[:, edges, None] * directions[:, edges, :]
     friction = np.einsum("nj,njk->nk", Z[:, :edges], directions[:, :edges, :])

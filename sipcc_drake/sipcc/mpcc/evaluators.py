@@ -34,7 +34,9 @@ class EvaluatorCounter:
 class ContactEvaluator:
     """Rows 0..N-1: g(x, y_i); rows N..2N-1: g(x, y_i) * z_i[normal] (2N rows over [x, zN]).
 
-    Without forces (r = 0) only the first N rows, over x.
+    Without forces (r = 0) only the first N rows, over x. When the problem names K > 1
+    complementary columns (SipccProblem.normal_force_columns), zN is their N*K entries, point by
+    point, and row N+i is g(x, y_i) times their sum.
     """
 
     def __init__(
@@ -42,6 +44,8 @@ class ContactEvaluator:
     ) -> None:
         self.problem, self.Y, self.with_forces, self.counter = problem, Y, with_forces, counter
         self.n, self.N = problem.num_variables, len(Y)
+        #: K, the complementary force columns per point (1 but for multi-field problems).
+        self.num_columns = len(problem.normal_force_columns()) if with_forces else 0
         #: True when N complementarity slacks follow [x, zN] in the bound variables.
         self.elastic = False
 
@@ -53,15 +57,20 @@ class ContactEvaluator:
         g = np.asarray(g, dtype=float).ravel()
         if not self.with_forces:
             return g, np.asarray(Jg, dtype=float)
-        zN = v[n : n + N]
-        J = np.zeros((2 * N, n + (2 * N if self.elastic else N)))
+        K = self.num_columns
+        if K == 1:
+            zN = v[n : n + N]
+        else:
+            zN = v[n : n + N * K].reshape(N, K).sum(axis=1)
+        J = np.zeros((2 * N, n + N * K + (N if self.elastic else 0)))
         J[:N, :n] = Jg
         J[N:, :n] = zN[:, None] * Jg
-        J[N + np.arange(N), n + np.arange(N)] = g
+        for k in range(K):
+            J[N + np.arange(N), n + K * np.arange(N) + k] = g
         product = g * zN
         if self.elastic:
-            product = product - v[n + N :]
-            J[N + np.arange(N), n + N + np.arange(N)] = -1.0
+            product = product - v[n + N * K :]
+            J[N + np.arange(N), n + N * K + np.arange(N)] = -1.0
         return np.concatenate([g, product]), J
 
     def __call__(self, v: np.ndarray) -> np.ndarray:
@@ -82,10 +91,11 @@ class ContactEvaluator:
         rows, cols = np.nonzero(S)
         pattern = list(zip(rows.tolist(), cols.tolist()))
         if self.with_forces:
+            K = self.num_columns
             pattern += list(zip((rows + self.N).tolist(), cols.tolist()))
-            pattern += [(self.N + i, self.n + i) for i in range(self.N)]
+            pattern += [(self.N + i, self.n + K * i + k) for i in range(self.N) for k in range(K)]
             if self.elastic:
-                pattern += [(self.N + i, self.n + self.N + i) for i in range(self.N)]
+                pattern += [(self.N + i, self.n + K * self.N + i) for i in range(self.N)]
         return pattern
 
 

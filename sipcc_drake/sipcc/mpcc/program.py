@@ -180,7 +180,7 @@ def build_mpcc(
         if with_forces:
             lower = np.concatenate([np.zeros(N), np.full(N, -np.inf)])
             upper = np.full(2 * N, np.inf)
-            contact_vars = np.concatenate([x_vars, Z_vars[:, problem.normal_force_index]])
+            contact_vars = np.concatenate([x_vars, Z_vars[:, list(problem.normal_force_columns())].ravel()])
         else:
             lower, upper, contact_vars = np.zeros(N), np.full(N, np.inf), x_vars
         if with_forces and complementarity_weight is not None:

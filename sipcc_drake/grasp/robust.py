@@ -1,0 +1,105 @@
+"""The robust grasp SIPCC: one pose, one force field per load scenario (grasp/scenarios.py).
+
+x is q as in GraspProblem; an index point is [link, cloud point] as there. The force variables
+of a point are S fields of r = num_edges + 1 components each, z_i = (z_i^0, ..., z_i^{S-1}), so
+force_dim = S r; field 0 carries the object's weight alone, field j >= 1 the weight plus the
+disturbance w_j. Every field has its own friction pyramid and its own force and torque balance
+(6 rows each, linear in Z as before: 6 S rows). Complementarity acts on the sum of the S normal
+forces (SipccProblem.complementary_force_columns): with every normal force >= 0,
+g * sum_j z_N^j = 0 holds exactly when g * z_N^j = 0 for every j, so a point carries force in
+any scenario only where it touches. The oracles score the S balance residuals together
+(oracles._GraspOracle._balance); the success test holds per scenario (success.py takes the
+largest residual over the fields).
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from sipcc_drake.grasp.problem import GraspProblem
+from sipcc_drake.grasp.scenarios import RobustSettings, stack_cones, stack_scenarios
+from sipcc_drake.grasp.setup import GraspSetup
+
+
+class RobustGraspProblem(GraspProblem):
+    """GraspProblem with S = 1 + D force fields per index point (gravity, then D disturbances)."""
+
+    def __init__(self, setup: GraspSetup, q_start: np.ndarray, robust: RobustSettings) -> None:
+        super().__init__(setup, q_start)
+        self.robust = robust
+        weight = setup.mass * float(np.linalg.norm(setup.gravity_W))
+        disturbances, names = robust.disturbances(weight)
+        #: (S, 6) what each scenario adds to the weight's wrench (row 0: nothing), N and N*m
+        self.scenario_wrenches = np.vstack([np.zeros((1, 6)), disturbances])
+        #: the scenarios' names: "gravity", then the disturbances'
+        self.scenario_names = ("gravity",) + tuple(names)
+        self.num_scenarios = S = len(self.scenario_wrenches)
+        #: r, the components of one field
+        self.field_dim = r = self.force_dim
+        self.force_dim = S * r
+        # scenario 0's normal is "the" normal force (contacts, figures of the nominal field)
+        self.normal_force_index = self.num_edges
+        self.complementary_force_columns = tuple(j * r + self.num_edges for j in range(S))
+        self.num_aggregate = 6 * S
+        self._stacked_pyramid = stack_cones(self._pyramid, S)
+
+    # ----- the fields -------------------------------------------------------
+    def scenario_forces(self, Z: np.ndarray) -> np.ndarray:
+        """(S, N, r) the S force fields of Z (N, S r)."""
+        Z = np.asarray(Z, dtype=float)
+        return Z.reshape(len(Z), self.num_scenarios, self.field_dim).transpose(1, 0, 2)
+
+    def field_aggregate(self, Y: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """(s0 (6,), B (6, N r)) of one field under gravity alone (GraspProblem's balance)."""
+        s0 = np.concatenate([self.setup.mass * self.setup.gravity_W, np.zeros(3)])
+        return s0, self.unit_wrenches(Y).reshape(-1, 6).T
+
+    def scenario_residuals(self, Y: np.ndarray, Z: np.ndarray) -> np.ndarray:
+        """(S, 6) each scenario's balance residual [force N; torque N*m] with its own field."""
+        s0, B = self._aggregate_matrices(Y)
+        return (s0 + B @ np.asarray(Z, dtype=float).ravel()).reshape(self.num_scenarios, 6)
+
+    # ----- SipccProblem -----------------------------------------------------
+    def conic_matrix(self, Y: np.ndarray) -> np.ndarray:
+        """Each field's friction pyramid, (N, S, S r) block diagonal per point."""
+        return np.broadcast_to(self._stacked_pyramid, (len(Y),) + self._stacked_pyramid.shape).copy()
+
+    def _aggregate_matrices(self, Y: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """(s0 (6S,), B (6S, N S r)): each scenario's balance on its own field (memoised)."""
+        Y = np.asarray(Y)
+        key = (Y.shape, Y.dtype.str, Y.tobytes())
+        memo = self._aggregate_memo.get(key)
+        if memo is not None:
+            return memo
+        s0, B = self.field_aggregate(Y)
+        stacked = stack_scenarios(s0, B, self.scenario_wrenches, self.field_dim)
+        self._aggregate_memo.put(key, stacked)
+        return stacked
+
+    def aggregate(self, x, Y, Z):
+        """The S balance residuals (6S,), with ds/dx (zero) and ds/dZ."""
+        s0, B = self._aggregate_matrices(Y)
+        s = s0 + B @ np.asarray(Z, dtype=float).ravel()
+        return s, np.zeros((self.num_aggregate, self.num_variables)), B.copy()
+
+    def objective(self, x, Y, Z):
+        """The start-distance term plus the force weight times the mean over scenarios of the normal
+        forces (the plain problem's balance of the two terms), with its gradients."""
+        dq = np.asarray(x, dtype=float) - self.q_start
+        Z = np.asarray(Z, dtype=float)
+        f = self._start_weight * float(dq @ dq)
+        grad_x = 2.0 * self._start_weight * dq
+        grad_z = np.zeros(Z.size)
+        if Z.size:
+            weight = self._force_weight / self.num_scenarios
+            columns = list(self.complementary_force_columns)
+            f += weight * float(Z[:, columns].sum())
+            grad_z.reshape(Z.shape)[:, columns] = weight
+        return f, grad_x, grad_z
+
+    def objective_closed_form(self, Y):
+        """objective as (Q, b, c, w)."""
+        Q, b, c, _ = super().objective_closed_form(Y)
+        weights = np.zeros((len(Y), self.force_dim))
+        weights[:, list(self.complementary_force_columns)] = self._force_weight / self.num_scenarios
+        return Q, b, c, weights.ravel()

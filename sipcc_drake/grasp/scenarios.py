@@ -1,0 +1,147 @@
+"""Load scenarios of a robust grasp: gravity alone, then gravity plus each disturbance wrench.
+
+A robust grasp (``--robust``) must hold, at one pose and one set of contacts, a force field for
+every scenario. Scenario 0 is the paper's: the object's weight alone. Scenario j >= 1 adds the
+disturbance wrench w_j = (force (3,) N, torque about the centre of mass (3,) N*m), world frame.
+
+The default disturbance set is SCALE * m * g along +x, -x, +y, -y, +z, -z as forces at the centre
+of mass, without torques: the same six pushes as the hold check's push test (sipcc-hold --push),
+so that a robust grasp is solved for what it is tested on. Pure torques are a different
+disturbance (a twist of the object in the hand) with no natural scale from the weight alone;
+a user list can hold them.
+
+A wrench file is JSON: ``{"wrenches": [[fx, fy, fz], [fx, fy, fz, tx, ty, tz], ...]}`` or that
+list alone; 3 numbers are a force at the centre of mass, 6 a force and a torque (N, N*m, world).
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+
+from sipcc_drake.errors import InputError
+from sipcc_drake.json_file import json_type, read_json_file
+
+#: the names of the default disturbances, in their order
+AXIS_NAMES = ("+x", "-x", "+y", "-y", "+z", "-z")
+#: the default SCALE of --robust: pushes of half the object's weight (the issue's target)
+DEFAULT_SCALE = 0.5
+
+
+@dataclass(frozen=True)
+class RobustSettings:
+    """What a robust grasp must resist besides gravity.
+
+    scale: the default disturbances' magnitude as a fraction of the object's weight m*g
+        (dimensionless; 0.5 = half the weight). Ignored when wrenches is given.
+    wrenches: the disturbance wrenches, each (fx, fy, fz, tx, ty, tz) in N and N*m, world frame,
+        torque about the centre of mass; None: the six axis forces of scale * m * g.
+    names: a label per wrench (None: "+x".."-z" for the default set, "w1".. for a list).
+    """
+
+    scale: float = DEFAULT_SCALE
+    wrenches: tuple[tuple[float, ...], ...] | None = None
+    names: tuple[str, ...] | None = None
+
+    def __post_init__(self) -> None:
+        if self.wrenches is None:
+            if isinstance(self.scale, bool) or not isinstance(self.scale, (int, float)) or not (
+                    math.isfinite(self.scale) and self.scale > 0):
+                raise InputError(
+                    f"must be a finite number > 0 (a fraction of the weight), got {self.scale!r}",
+                    field="robust")
+            return
+        if not len(self.wrenches):
+            raise InputError("wrenches is empty; expected at least one disturbance wrench", field="robust")
+        for i, w in enumerate(self.wrenches):
+            if len(w) != 6 or not all(math.isfinite(float(v)) for v in w):
+                raise InputError(
+                    f"wrenches[{i}] must be 6 finite numbers (fx, fy, fz, tx, ty, tz), got {w!r}",
+                    field="robust")
+        if self.names is not None and len(self.names) != len(self.wrenches):
+            raise InputError(f"has {len(self.names)} names for {len(self.wrenches)} wrenches", field="robust")
+
+    def disturbances(self, weight: float) -> tuple[np.ndarray, tuple[str, ...]]:
+        """((D, 6) wrenches in N and N*m, their D names) for an object of weight m*g (N)."""
+        if self.wrenches is None:
+            W = np.zeros((6, 6))
+            for k in range(3):
+                W[2 * k, k] = self.scale * weight
+                W[2 * k + 1, k] = -self.scale * weight
+            return W, AXIS_NAMES
+        W = np.asarray(self.wrenches, dtype=float).reshape(-1, 6)
+        names = self.names or tuple(f"w{i + 1}" for i in range(len(W)))
+        return W, tuple(names)
+
+    def describe(self) -> dict:
+        """The settings as plain JSON values (the result's settings.robust)."""
+        return {
+            "scale": None if self.wrenches is not None else float(self.scale),
+            "wrenches": None if self.wrenches is None else [list(map(float, w)) for w in self.wrenches],
+            "names": None if self.names is None else list(self.names),
+        }
+
+
+def read_wrench_file(path: str | Path) -> RobustSettings:
+    """RobustSettings from a wrench file (module docstring); InputError naming the file and entry."""
+    data = read_json_file(path, "wrench file")
+    name = f"wrench file {str(path)!r}"
+    if isinstance(data, dict):
+        if "wrenches" not in data:
+            raise InputError(f"{name}: expected an object with a 'wrenches' list, or a list; "
+                             f"got an object with keys {sorted(data)}")
+        data = data["wrenches"]
+    if not isinstance(data, list) or not data:
+        raise InputError(f"{name}: 'wrenches' must be a non-empty list of [fx, fy, fz] or "
+                         f"[fx, fy, fz, tx, ty, tz]; got {json_type(data)}")
+    wrenches = []
+    for i, entry in enumerate(data):
+        ok = isinstance(entry, list) and len(entry) in (3, 6) and all(
+            isinstance(v, (int, float)) and not isinstance(v, bool) and math.isfinite(v) for v in entry)
+        if not ok:
+            raise InputError(f"{name}: wrenches[{i}] must be 3 or 6 finite numbers (N, N*m), got {entry!r}")
+        wrenches.append(tuple(float(v) for v in entry) + (0.0,) * (6 - len(entry)))
+    return RobustSettings(wrenches=tuple(wrenches))
+
+
+def parse_robust(text: str) -> RobustSettings:
+    """--robust's value: a SCALE (fraction of the weight) or the path of a wrench file."""
+    try:
+        scale = float(text)
+    except ValueError:
+        return read_wrench_file(text)
+    return RobustSettings(scale=scale)
+
+
+def stack_scenarios(
+    s0: np.ndarray, B: np.ndarray, offsets: np.ndarray, force_dim: int
+) -> tuple[np.ndarray, np.ndarray]:
+    """The aggregate of S force fields from that of one: (s0 (6S,), B (6S, N S r)).
+
+    s0 (m,), B (m, N r): one field's s = s0 + B vec(Z) (columns i*r + c). offsets (S, m): what
+    each scenario adds to s0. The stacked Z is (N, S r), point i's field j at columns j*r + c,
+    so vec(Z) column i*S*r + j*r + c; scenario j's rows are j*m .. j*m + m - 1 and see field j only.
+    """
+    s0 = np.asarray(s0, dtype=float).ravel()
+    B = np.asarray(B, dtype=float)
+    offsets = np.asarray(offsets, dtype=float)
+    S, m, r = len(offsets), len(s0), int(force_dim)
+    N = B.shape[1] // r
+    stacked = np.zeros((S, m, N, S, r))
+    block = B.reshape(m, N, r)
+    for j in range(S):
+        stacked[j, :, :, j, :] = block
+    return (s0[None, :] + offsets).ravel(), stacked.reshape(S * m, N * S * r)
+
+
+def stack_cones(A: np.ndarray, num_scenarios: int) -> np.ndarray:
+    """(m_h, r) one field's conic rows to the (S m_h, S r) block diagonal of S fields."""
+    A = np.asarray(A, dtype=float)
+    m_h, r = A.shape
+    out = np.zeros((num_scenarios, m_h, num_scenarios, r))
+    for j in range(num_scenarios):
+        out[j, :, j, :] = A
+    return out.reshape(num_scenarios * m_h, num_scenarios * r)
