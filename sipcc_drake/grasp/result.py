@@ -41,7 +41,8 @@ class GraspMetrics:
 
     penetration_m: L1 over links of max(0, -min distance over the whole cloud), m.
     complementarity_gap: sum over index points of f_N * |g|, N*m.
-    balance_residual: ||[sum f + m g ; sum (p - com) x f]||_1 (the paper's code's norm).
+    balance_residual: ||[sum f + m g ; sum (p - com) x f]||_1 (the paper's code's norm); for a
+        robust grasp the mean over its load scenarios of each one's (grasp/robust.py).
     balance_residual_l2: the same in the 2-norm.
     force_residual_N, torque_residual_Nm: 2-norms of the two halves.
     max_contact_distance_m: largest |exact distance| of a loaded contact to its link, m.
@@ -86,9 +87,12 @@ def grasp_metrics(problem: GraspProblem, q, Y, Z, tolerances) -> tuple[GraspMetr
     else:
         gap = 0.0
         s = np.concatenate([setup.mass * setup.gravity_W, np.zeros(3)])
-        s = (s[None] + problem.scenario_wrenches).ravel()
-    balance = float(np.abs(s).sum())  # L1 over every scenario's six rows
-    fields = s.reshape(-1, 6)  # the largest scenario residual below
+        s = (s[None] + problem.scenario_wrenches).ravel() / problem.num_scenarios
+    balance = float(np.abs(s).sum())  # robust: the mean over scenarios of each one's L1 residual
+    # each scenario's own residual, N and N*m (the largest is reported below)
+    fields = s.reshape(-1, 6) * problem.num_scenarios
+    if len(Y) and problem.num_scenarios > 1:
+        fields = problem.scenario_residuals(Y, Z)
     paper = (
         penetration < tolerances.penetration_tolerance
         and gap < tolerances.complementarity_gap_tolerance

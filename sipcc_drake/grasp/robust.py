@@ -41,6 +41,8 @@ class RobustGraspProblem(GraspProblem):
         self.normal_force_index = self.num_edges
         self.complementary_force_columns = tuple(j * r + self.num_edges for j in range(S))
         self.num_aggregate = 6 * S
+        #: (1, r) one field's friction pyramid row
+        self.field_cone = self._pyramid
         self._stacked_pyramid = stack_cones(self._pyramid, S)
 
     # ----- the fields -------------------------------------------------------
@@ -55,9 +57,11 @@ class RobustGraspProblem(GraspProblem):
         return s0, self.unit_wrenches(Y).reshape(-1, 6).T
 
     def scenario_residuals(self, Y: np.ndarray, Z: np.ndarray) -> np.ndarray:
-        """(S, 6) each scenario's balance residual [force N; torque N*m] with its own field."""
+        """(S, 6) each scenario's balance residual [force N; torque N*m] with its own field
+        (unscaled: the aggregate's rows times S)."""
         s0, B = self._aggregate_matrices(Y)
-        return (s0 + B @ np.asarray(Z, dtype=float).ravel()).reshape(self.num_scenarios, 6)
+        s = (s0 + B @ np.asarray(Z, dtype=float).ravel()) * self.num_scenarios
+        return s.reshape(self.num_scenarios, 6)
 
     # ----- SipccProblem -----------------------------------------------------
     def conic_matrix(self, Y: np.ndarray) -> np.ndarray:
@@ -65,19 +69,28 @@ class RobustGraspProblem(GraspProblem):
         return np.broadcast_to(self._stacked_pyramid, (len(Y),) + self._stacked_pyramid.shape).copy()
 
     def _aggregate_matrices(self, Y: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-        """(s0 (6S,), B (6S, N S r)): each scenario's balance on its own field (memoised)."""
+        """(s0 (6S,), B (6S, N S r)): each scenario's balance on its own field, divided by S
+        (memoised).
+
+        The division keeps the aggregate's weight in the merit function (paper eq. (5)) and in
+        the paper's balance test that of one field: the L1 norm of s is the mean over scenarios
+        of each one's L1 residual. Unscaled, S = 7 fields of unbalanced weight outweighed the
+        penetration term, and the line search took steps that put links centimetres deep.
+        The equality s = 0 is the same; scenario_residuals gives the unscaled residuals.
+        """
         Y = np.asarray(Y)
         key = (Y.shape, Y.dtype.str, Y.tobytes())
         memo = self._aggregate_memo.get(key)
         if memo is not None:
             return memo
         s0, B = self.field_aggregate(Y)
-        stacked = stack_scenarios(s0, B, self.scenario_wrenches, self.field_dim)
+        s0, B = stack_scenarios(s0, B, self.scenario_wrenches, self.field_dim)
+        stacked = (s0 / self.num_scenarios, B / self.num_scenarios)
         self._aggregate_memo.put(key, stacked)
         return stacked
 
     def aggregate(self, x, Y, Z):
-        """The S balance residuals (6S,), with ds/dx (zero) and ds/dZ."""
+        """The S balance residuals divided by S (6S,), with ds/dx (zero) and ds/dZ."""
         s0, B = self._aggregate_matrices(Y)
         s = s0 + B @ np.asarray(Z, dtype=float).ravel()
         return s, np.zeros((self.num_aggregate, self.num_variables)), B.copy()
@@ -103,3 +116,12 @@ class RobustGraspProblem(GraspProblem):
         weights = np.zeros((len(Y), self.force_dim))
         weights[:, list(self.complementary_force_columns)] = self._force_weight / self.num_scenarios
         return Q, b, c, weights.ravel()
+
+
+def warm_start_from(plain_result, num_scenarios: int) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """(q (n,), Y (N, 2), Z (N, S r)) to start a robust solve from a plain grasp result: its pose,
+    its index points, and its gravity field as every scenario's field (the disturbed scenarios'
+    balance is then off by their wrench alone)."""
+    Y = np.asarray(plain_result.sipcc.index_points, dtype=float)
+    Z = np.asarray(plain_result.sipcc.forces, dtype=float).reshape(len(Y), -1)
+    return np.asarray(plain_result.q, dtype=float).copy(), Y, np.tile(Z, (1, num_scenarios))

@@ -84,6 +84,7 @@ def solve_grasp(
     callback: Callable | None = None,
     x0: np.ndarray | None = None,
     robust=None,
+    warm_start: tuple[np.ndarray, np.ndarray] | None = None,
 ) -> GraspResult:
     """Find q holding the object of ``setup`` in balance, starting from ``q_start``.
 
@@ -91,6 +92,7 @@ def solve_grasp(
     the reference of the objective's distance term. Raises InputError for a start that is not
     finite, of the wrong size or outside the joint limits; non-convergence is a status in the
     result. robust: a grasp.scenarios.RobustSettings for a robust grasp (grasp/robust.py), or None.
+    warm_start: (index points (M, 2), forces (M, force_dim)) of the first iterate, with x0.
     """
     settings = settings or default_grasp_solver_settings()
     if robust is None:
@@ -117,7 +119,9 @@ def solve_grasp(
         return callback(rec, state) if callback is not None else None
 
     first = q_start if x0 is None else np.clip(np.asarray(x0, dtype=float), lower, upper)
-    sipcc = solve_sipcc(problem, first, chosen, settings, callback=record)
+    warm = {} if warm_start is None else {
+        "initial_index_points": warm_start[0], "initial_forces": warm_start[1]}
+    sipcc = solve_sipcc(problem, first, chosen, settings, callback=record, **warm)
     metrics, contacts = grasp_metrics(
         problem, sipcc.x, sipcc.index_points, sipcc.forces, settings.termination
     )

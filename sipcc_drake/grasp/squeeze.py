@@ -15,7 +15,7 @@ are in friction-cone equilibrium with the weight alone, the one whose normal for
 contact comes closest (least squares) to the largest normal force any scenario asks there:
 
     minimise   sum_i (z_N,i - max_j z_N,i^j)^2 + 1e-6 |z|^2
-    subject to z_i in the friction pyramid,  [m g; 0] + B z = 0  (gravity balance, as a penalty).
+    subject to z_i in the friction pyramid,  [m g; 0] + B z = 0  (gravity balance).
 
 The difference from the gravity field is a set of internal forces (zero net wrench): a squeeze
 that preloads every contact a scenario needs to its needed normal force, so friction is there
@@ -35,8 +35,6 @@ from pydrake.solvers import MathematicalProgram, Solve
 
 logger = logging.getLogger(__name__)
 
-#: weight of the squared balance residual against the squared normal-force mismatch (1/N^2 each)
-_BALANCE_WEIGHT = 1e4
 #: ridge on every force component: the minimiser unique among equally good fields
 _RIDGE = 1e-6
 #: N, the feed-forward may balance worse than the gravity field by at most this (else: the field)
@@ -48,8 +46,10 @@ RULE = "gravity_balanced_envelope"
 def feed_forward_field(problem, Y: np.ndarray, Z: np.ndarray) -> np.ndarray:
     """(N, r) the hold check's feed-forward field of a robust grasp (module docstring).
 
-    problem: a RobustGraspProblem (or a plain GraspProblem: its own field is returned). Y (N, 2)
-    index points, Z (N, S r) forces. Only points loaded in some scenario carry force.
+    problem: a RobustGraspProblem, or any problem with its scenario interface (num_scenarios,
+    scenario_forces, field_aggregate, field_cone (m_h, r), field_dim, num_edges: the normal's
+    column in a field); a plain GraspProblem's own field is returned. Y (N, p) index points, Z
+    (N, S r) forces. Only points loaded in some scenario carry force.
     """
     Y = np.asarray(Y)
     fields = problem.scenario_forces(np.asarray(Z, dtype=float).reshape(len(Y), problem.force_dim))
@@ -67,11 +67,10 @@ def feed_forward_field(problem, Y: np.ndarray, Z: np.ndarray) -> np.ndarray:
     prog = MathematicalProgram()
     z = prog.NewContinuousVariables(M * r, "z")
     prog.AddBoundingBoxConstraint(0.0, np.inf, z)
-    pyramid = sp.block_diag([problem._pyramid] * M, format="csc")
-    prog.AddLinearConstraint(pyramid, np.zeros(M), np.full(M, np.inf), z)
-    s = prog.NewContinuousVariables(6, "s")
-    prog.AddLinearEqualityConstraint(np.hstack([B, -np.eye(6)]), -s0, np.concatenate([z, s]))
-    prog.AddQuadraticCost(2.0 * _BALANCE_WEIGHT * np.eye(6), np.zeros(6), 0.0, s, is_convex=True)
+    cone = np.asarray(problem.field_cone, dtype=float)  # (m_h, r) one field's conic rows
+    rows = sp.block_diag([cone] * M, format="csc")
+    prog.AddLinearConstraint(rows, np.zeros(rows.shape[0]), np.full(rows.shape[0], np.inf), z)
+    prog.AddLinearEqualityConstraint(B, -s0, z)
     # sum_i (z_N,i - t_i)^2 + ridge |z|^2: a diagonal Hessian
     hessian = np.full(M * r, 2.0 * _RIDGE)
     linear = np.zeros((M, r))
@@ -85,11 +84,14 @@ def feed_forward_field(problem, Y: np.ndarray, Z: np.ndarray) -> np.ndarray:
         return gravity.copy()
     out = np.zeros_like(gravity)
     out[support] = np.maximum(result.GetSolution(z).reshape(M, r), 0.0)
-    # friction within the pyramid exactly (the QP meets its rows to a tolerance only)
-    friction = out[support, :edges].sum(axis=1)
-    limit = problem._pyramid[0, edges] * out[support, edges]
-    scale = np.where(friction > limit, limit / np.maximum(friction, 1e-300), 1.0)
-    out[support, :edges] *= scale[:, None]
+    # inside the cone exactly (the QP meets its rows to a tolerance only): the friction part of a
+    # point scaled down along z(t) = normal + t * friction, as the force polish does
+    at_one = out[support] @ cone.T  # (M, m_h)
+    at_zero = out[support, edges][:, None] * cone[None, :, edges]
+    with np.errstate(divide="ignore", invalid="ignore"):
+        t = np.where(at_one < 0.0, np.maximum(at_zero, 0.0) / (np.maximum(at_zero, 0.0) - at_one), 1.0)
+    t = np.clip(t.min(axis=1), 0.0, 1.0)
+    out[support, :edges] *= t[:, None]
     full_s0, full_B = problem.field_aggregate(Y)
     residual = np.abs(full_s0 + full_B @ out.ravel()).sum()
     gravity_residual = np.abs(full_s0 + full_B @ gravity.ravel()).sum()

@@ -136,6 +136,8 @@ class GraspSuccessTest:
             Z = np.asarray(Z, dtype=float).reshape(len(Y), problem.force_dim)
             normal = problem.normal_load(Z)  # summed over the load scenarios of a robust grasp
             s = problem.aggregate(q, Y, Z)[0]
+            if problem.num_scenarios > 1:  # each scenario's own residual, unscaled
+                s = problem.scenario_residuals(Y, Z)
         else:
             normal = np.zeros(0)
             s = np.concatenate([setup.mass * setup.gravity_W, np.zeros(3)])

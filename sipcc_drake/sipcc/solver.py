@@ -268,11 +268,14 @@ def solve_sipcc(
     *,
     callback: Callable[[IterationRecord, SipccState], bool | None] | None = None,
     initial_index_points: np.ndarray | None = None,
+    initial_forces: np.ndarray | None = None,
 ) -> SipccResult:
     """Run Algorithm 1 from x0 (n,) with the given oracle.
 
     callback(record, state) runs after every outer iteration; returning True stops the run with
     status "stopped". initial_index_points (M, p) join the first index set (after dedup).
+    initial_forces (M, r): with initial_index_points, a warm start: the first iterate is
+    (x0, initial_index_points, initial_forces) itself, its points kept or dropped by the exchange.
     Non-convergence is a status in the result, never an exception; Ctrl-C gives "interrupted".
     """
     x, queued = _validate(problem, x0, initial_index_points)
@@ -291,6 +294,12 @@ def solve_sipcc(
         return clock.problem_call(problem.constraint_values, x_t, Y_t)
 
     Y, Z = np.zeros((0, p)), np.zeros((0, r))
+    if initial_forces is not None:  # a warm start: the given index set and forces are the iterate
+        Z = np.asarray(initial_forces, dtype=float)
+        if Z.shape != (len(queued), r):
+            raise InputError(
+                f"solve_sipcc: initial_forces has shape {Z.shape}; expected ({len(queued)}, {r})")
+        Y, queued = queued, np.zeros((0, p))
     ev = evaluate(problem, x, Y, Z, extra)
     metrics, passed = metrics_from_evaluation(problem, ev, term)
     best = (metrics.scaled_violation(term), metrics.objective, x, Y, Z, -1)
