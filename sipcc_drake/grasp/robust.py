@@ -14,6 +14,8 @@ largest residual over the fields).
 
 from __future__ import annotations
 
+import dataclasses
+
 import numpy as np
 
 from sipcc_drake.grasp.problem import GraspProblem
@@ -125,3 +127,15 @@ def warm_start_from(plain_result, num_scenarios: int) -> tuple[np.ndarray, np.nd
     Y = np.asarray(plain_result.sipcc.index_points, dtype=float)
     Z = np.asarray(plain_result.sipcc.forces, dtype=float).reshape(len(Y), -1)
     return np.asarray(plain_result.q, dtype=float).copy(), Y, np.tile(Z, (1, num_scenarios))
+
+
+def robust_solver_settings(settings, num_scenarios: int):
+    """settings (SipccSettings) for a robust solve: SNOPT's minor-iteration limit times S.
+
+    An MPCC of S fields has S times the force variables and conic rows of a plain one; with the
+    plain limit (10,000) its solves stopped on the minor limit (SNOPT code 31) before their
+    major-iteration limit, even at 200 majors, on the gripper and the sphere.
+    """
+    mpcc = dataclasses.replace(
+        settings.mpcc, minor_iterations_limit=int(settings.mpcc.minor_iterations_limit * num_scenarios))
+    return dataclasses.replace(settings, mpcc=mpcc)

@@ -98,9 +98,10 @@ def solve_grasp(
     if robust is None:
         problem = GraspProblem(setup, q_start)
     else:
-        from sipcc_drake.grasp.robust import RobustGraspProblem
+        from sipcc_drake.grasp.robust import RobustGraspProblem, robust_solver_settings
 
         problem = RobustGraspProblem(setup, q_start, robust)
+        settings = robust_solver_settings(settings, problem.num_scenarios)
     lower, upper = problem.variable_bounds()
     q_start = problem.q_start
     tol = 1e-9
