@@ -18,6 +18,7 @@ import numpy as np
 import pytest
 from pydrake.autodiffutils import InitializeAutoDiff
 
+from sipcc_drake.errors import InputError
 from sipcc_drake.grasp.scenarios import stack_cones, stack_scenarios
 from sipcc_drake.grasp.squeeze import feed_forward_field
 from sipcc_drake.sipcc import DeepestPointOracle, MpccSettings, SipccSettings, build_mpcc, solve_sipcc
@@ -164,3 +165,16 @@ def test_summed_complementarity_rows_and_jacobian():
     S = problem.num_scenarios
     np.testing.assert_allclose(J[2, 1 : 1 + S], 0.02, atol=1e-15)
     np.testing.assert_allclose(J[2, 1 + S :], 0.0, atol=1e-15)
+
+
+def test_warm_start_from_a_solution_converges_at_once(solved):
+    """solve_sipcc started at a solution's (x, Y, Z) passes the success test in its first outer
+    iteration and keeps the forces; initial_forces of the wrong shape is an InputError."""
+    problem, result = solved
+    warm = solve_sipcc(problem, result.x, DeepestPointOracle(), SipccSettings(),
+                       initial_index_points=result.index_points, initial_forces=result.forces)
+    assert warm.status.value == "converged" and warm.iterations <= 1, warm.reason
+    np.testing.assert_allclose(_normals(problem, warm), _normals(problem, result), atol=FORCE_ATOL)
+    with pytest.raises(InputError, match="initial_forces has shape"):
+        solve_sipcc(problem, result.x, DeepestPointOracle(), SipccSettings(),
+                    initial_index_points=result.index_points, initial_forces=result.forces[:, :3])
