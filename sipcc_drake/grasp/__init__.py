@@ -9,6 +9,8 @@ from sipcc_drake.grasp.oracles import (
 from sipcc_drake.grasp.problem import GraspProblem
 from sipcc_drake.grasp.restarts import RestartSettings, solve_grasp_with_restarts
 from sipcc_drake.grasp.result import Contact, GraspMetrics, GraspResult, grasp_metrics
+from sipcc_drake.grasp.robust import RobustGraspProblem, warm_start_from
+from sipcc_drake.grasp.scenarios import RobustSettings, parse_robust, read_wrench_file
 from sipcc_drake.grasp.settings import (
     ContactSettings,
     DiscretizationSettings,
@@ -19,6 +21,7 @@ from sipcc_drake.grasp.settings import (
 )
 from sipcc_drake.grasp.setup import GraspSetup, build_grasp_setup
 from sipcc_drake.grasp.solve import solve_grasp
+from sipcc_drake.grasp.squeeze import feed_forward_field
 from sipcc_drake.grasp.starts import PalmSpec, StartSettings, start_configuration
 
 __all__ = [
@@ -38,11 +41,17 @@ __all__ = [
     "ObjectiveSettings",
     "OracleSettings",
     "PalmSpec",
+    "RobustGraspProblem",
+    "RobustSettings",
     "SelfCollisionSettings",
     "StartSettings",
     "build_grasp_setup",
+    "feed_forward_field",
     "grasp_metrics",
     "make_oracle",
+    "parse_robust",
+    "read_wrench_file",
     "solve_grasp",
     "start_configuration",
+    "warm_start_from",
 ]

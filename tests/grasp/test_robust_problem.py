@@ -165,3 +165,14 @@ def test_wrench_file_forces_and_torques(tmp_path):
     np.testing.assert_allclose(wrenches, [[0, 0, -2, 0, 0, 0], [1, 0, 0, 0, 0, 0.1]], atol=0.0)
     assert names == ("w1", "w2")
     assert parse_robust("0.25").scale == 0.25
+
+
+def test_grasp_package_exports_the_robust_names():
+    """The robust names are exported by sipcc_drake.grasp and exist there."""
+    import sipcc_drake.grasp as grasp
+
+    names = {"RobustGraspProblem", "RobustSettings", "feed_forward_field", "parse_robust",
+             "read_wrench_file", "warm_start_from"}
+    assert names <= set(grasp.__all__)
+    for name in grasp.__all__:
+        assert getattr(grasp, name) is not None
