@@ -28,16 +28,25 @@ def solve_grasp(
     settings: SipccSettings | None = None,
     callback: Callable | None = None,
     x0: np.ndarray | None = None,
+    robust=None,
+    warm_start: tuple[np.ndarray, np.ndarray] | None = None,
 ) -> GraspResult:
     """Find q holding the object of ``setup`` in balance, starting from ``q_start``.
 
     x0: the first iterate when it is not q_start itself (restarts perturb it); q_start stays
     the reference of the objective's distance term. Raises InputError for a start that is not
     finite, of the wrong size or outside the joint limits; non-convergence is a status in the
-    result.
+    result. robust: a grasp.scenarios.RobustSettings for a robust grasp (grasp/robust.py), or None.
+    warm_start: (index points (M, 2), forces (M, force_dim)) of the first iterate, with x0.
     """
     settings = settings or default_grasp_solver_settings()
-    problem = GraspProblem(setup, q_start)
+    if robust is None:
+        problem = GraspProblem(setup, q_start)
+    else:
+        from sipcc_drake.grasp.robust import RobustGraspProblem, robust_solver_settings
+
+        problem = RobustGraspProblem(setup, q_start, robust)
+        settings = robust_solver_settings(settings, problem.num_scenarios)
     lower, upper = problem.variable_bounds()
     q_start = problem.q_start
     tol = 1e-9
@@ -56,7 +65,9 @@ def solve_grasp(
         return callback(rec, state) if callback is not None else None
 
     first = q_start if x0 is None else np.clip(np.asarray(x0, dtype=float), lower, upper)
-    sipcc = solve_sipcc(problem, first, chosen, settings, callback=record)
+    warm = {} if warm_start is None else {
+        "initial_index_points": warm_start[0], "initial_forces": warm_start[1]}
+    sipcc = solve_sipcc(problem, first, chosen, settings, callback=record, **warm)
     metrics, contacts = grasp_metrics(
         problem, sipcc.x, sipcc.index_points, sipcc.forces, settings.termination
     )
@@ -64,6 +75,7 @@ def solve_grasp(
         "oracle": chosen.name,
         "grasp": dataclasses.asdict(setup.settings),
         "sipcc": dataclasses.asdict(settings),
+        **({"robust": robust.describe()} if robust is not None else {}),
     }
     return GraspResult(
         problem=problem,

@@ -27,9 +27,11 @@ logger = logging.getLogger("sipcc_drake.sipcc.solver")
 
 
 def validate_start(
-    problem: SipccProblem, x0: np.ndarray, initial: np.ndarray | None
-) -> tuple[np.ndarray, np.ndarray]:
-    """x0 as (n,) floats and the initial index points as (M, p); InputError naming what is wrong."""
+    problem: SipccProblem, x0: np.ndarray, initial: np.ndarray | None, forces: np.ndarray | None = None
+) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+    """(x0, Y, Z, queued): x0 as (n,) floats; without forces the initial index points (M, p) are
+    queued for the first index set and Y, Z are empty, with forces (a warm start) they are the
+    first iterate's Y and Z. InputError naming what is wrong."""
     x0 = np.asarray(x0, dtype=float).ravel()
     if x0.shape != (problem.num_variables,):
         raise InputError(f"solve_sipcc: x0 has shape {x0.shape}; expected ({problem.num_variables},)")
@@ -42,7 +44,13 @@ def validate_start(
         raise InputError(
             f"solve_sipcc: initial_index_points has shape {initial.shape}; expected (M, {problem.index_dim})"
         )
-    return x0, initial
+    p, r = problem.index_dim, problem.force_dim
+    if forces is None:
+        return x0, np.zeros((0, p)), np.zeros((0, r)), initial
+    Z = np.asarray(forces, dtype=float)
+    if Z.shape != (len(initial), r):
+        raise InputError(f"solve_sipcc: initial_forces has shape {Z.shape}; expected ({len(initial)}, {r})")
+    return x0, initial, Z, np.zeros((0, p))
 
 
 def iteration_record(

@@ -71,19 +71,21 @@ def solve_sipcc(
     *,
     callback: Callable[[IterationRecord, SipccState], bool | None] | None = None,
     initial_index_points: np.ndarray | None = None,
+    initial_forces: np.ndarray | None = None,
 ) -> SipccResult:
     """Run Algorithm 1 from x0 (n,) with the given oracle.
 
     callback(record, state) runs after every outer iteration; returning True stops the run with
     status "stopped". initial_index_points (M, p) join the first index set (after dedup).
+    initial_forces (M, r): with initial_index_points, a warm start: the first iterate is
+    (x0, initial_index_points, initial_forces) itself, its points kept or dropped by the exchange.
     Non-convergence is a status in the result, never an exception; Ctrl-C gives "interrupted".
     """
-    x, queued = validate_start(problem, x0, initial_index_points)
+    x, Y, Z, queued = validate_start(problem, x0, initial_index_points, initial_forces)
     term, ex, ls = settings.termination, settings.exchange, settings.line_search
     clock = PhaseClock(term.time_limit_s)
     ctx = _context(problem, settings, clock)
     parts, p, r = loop_parts(settings), problem.index_dim, problem.force_dim
-    Y, Z = np.zeros((0, p)), np.zeros((0, r))
     ev = ctx.evaluate(problem, x, Y, Z, ctx.extra)
     run = RunRecord(problem, term, ctx.assess(ev, math.nan)[0], x, Y, Z)
     mu: float = ls.mu_floor

@@ -27,7 +27,7 @@ class ForceSupport(LoopPart):
         if not problem.force_dim or not len(Z):
             return ev
         apart = ev.g > self.settings.distance
-        if not np.any(apart & (Z[:, problem.normal_force_index] > 0)):
+        if not np.any(apart & (problem.normal_load(Z) > 0)):
             return ev
         Z = Z.copy()
         Z[apart] = 0.0
