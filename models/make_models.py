@@ -7,7 +7,7 @@ sizes in shared/REFERENCE_FACTS.md. Each link gets a convex, watertight, outward
 collision mesh (convex hull of rounded shapes) and a finer visual mesh of the same shape, both
 authored in the link's own frame. The URDF marks collision meshes <drake:declare_convex/>.
 
-Objects (models/objects/): sphere, wine glass, bowl, big sphere. The glass and bowl are
+Objects (models/objects/): sphere, wine glass, bowl, big sphere, box. The glass and bowl are
 surfaces of revolution of a closed profile that runs from the axis back to the axis, so they
 are watertight by construction. Each object gets an OBJ, an SDFormat description with
 <inertial> (uniform density, mass from the facts) and a JSON sidecar read by the loader.
@@ -408,7 +408,7 @@ def write_object(name: str, mesh: trimesh.Trimesh, mass: float, note: str) -> No
 
 
 def write_objects() -> None:
-    """Write the four objects of the paper's experiments."""
+    """Write the four objects of the paper's experiments and a plain box (issue 15)."""
     write_object("sphere", trimesh.creation.icosphere(subdivisions=4, radius=0.063), 1.0,
                  "sphere, radius 0.063 m, 1 kg; origin at the centre")
     write_object("big_sphere", trimesh.creation.icosphere(subdivisions=4, radius=0.15), 1.0,
@@ -419,6 +419,8 @@ def write_objects() -> None:
     write_object("bowl", revolve(bowl_profile(), N_AROUND), 0.1,
                  "open thin-walled bowl with a foot ring, 0.26 m across, 0.16 m tall, 0.1 kg; "
                  "z up, origin at the bottom centre of the foot ring")
+    write_object("box", trimesh.creation.box(extents=(0.06, 0.16, 0.21)), 0.3,
+                 "plain box 0.06 x 0.16 x 0.21 m (x, y, z), 0.3 kg; origin at the centre")
 
 
 if __name__ == "__main__":

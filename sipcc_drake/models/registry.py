@@ -25,6 +25,7 @@ OBJECTS: dict[str, str] = {
     "wineglass": "objects/wineglass.json",
     "bowl": "objects/bowl.json",
     "big_sphere": "objects/big_sphere.json",
+    "box": "objects/box.json",
 }
 
 ROBOT_SUFFIXES = (".urdf", ".sdf")
