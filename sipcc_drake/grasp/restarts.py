@@ -51,6 +51,17 @@ class RestartSettings:
         from iteration 24 on, and waited until 34 for the score rule).
     rpy_perturbation: rad, half-width of the uniform turn added to the base roll, pitch, yaw.
     position_perturbation: m, half-width of the uniform shift added to the base x, y, z.
+    stall_no_force_window: outer iterations in a row in which the iterate has not moved (step
+        norm at most ``still_step``) that stall an attempt in which no contact has yet carried
+        force (None: off). The score rule cannot see such a run (its score never falls below
+        the first): the box (0.06 x 0.16 x 0.21 m) from the close start ran 100 iterations with
+        a zero step and no force. An approach that moves (bowl, close start: 20 iterations
+        without force before converging) is not stopped by it.
+    stall_no_force_iterations: an attempt in which no contact has carried force after this many
+        outer iterations stalls, moving or not (None: off).
+    force_threshold: a contact carries force when its force components sum to more than this
+        fraction of the object's weight.
+    still_step: the step norm at or below which the iterate has not moved.
     seed: of the perturbations (attempt i uses seed + i).
     restart_oracle: the oracle of the attempts after the first ("LSO", "MVO", "GSO"), or None
         for the first attempt's own. Default GSO: it scores the whole cloud and so reaches
@@ -63,6 +74,10 @@ class RestartSettings:
     stall_min_iterations: int = 15
     stall_gain: float = 0.5
     stall_rejections: int = 5
+    stall_no_force_window: int | None = 10
+    stall_no_force_iterations: int | None = 40
+    force_threshold: float = 1e-4
+    still_step: float = 1e-9
     rpy_perturbation: float = 0.08
     position_perturbation: float = 0.01
     seed: int = 0
@@ -75,6 +90,12 @@ class RestartSettings:
             (self.stall_min_iterations >= 1, "stall_min_iterations", "must be >= 1"),
             (0.0 < self.stall_gain <= 1.0, "stall_gain", "must be in (0, 1]"),
             (self.stall_rejections >= 1, "stall_rejections", "must be >= 1"),
+            (self.stall_no_force_window is None or self.stall_no_force_window >= 1, "stall_no_force_window",
+             "must be None or >= 1"),
+            (self.stall_no_force_iterations is None or self.stall_no_force_iterations >= 1,
+             "stall_no_force_iterations", "must be None or >= 1"),
+            (self.force_threshold >= 0, "force_threshold", "must be >= 0"),
+            (self.still_step >= 0, "still_step", "must be >= 0"),
             (self.rpy_perturbation >= 0, "rpy_perturbation", "must be >= 0 (rad)"),
             (self.position_perturbation >= 0, "position_perturbation", "must be >= 0 (m)"),
             (self.restart_oracle is None or self.restart_oracle in ORACLES, "restart_oracle",
@@ -89,8 +110,14 @@ class _StallDetector:
     """Callback that asks the solver to stop once the best score stops improving."""
 
     def __init__(self, restart: RestartSettings, termination, user: Callable | None,
-                 can_stall: bool = True) -> None:
+                 can_stall: bool = True, weight: float = 0.0) -> None:
         self.restart, self.termination, self.user = restart, termination, user
+        #: N: a contact whose force components sum to more than this carries force
+        self.force_limit = restart.force_threshold * weight
+        self.ever_force = False
+        self.still_in_a_row = 0
+        #: why the attempt stalled ("score", "rejections", "no force"), None while it has not
+        self.why: str | None = None
         self.can_stall = can_stall  # False for the last attempt: it runs to the limits
         self.best: list[float] = []  # best score after each outer iteration
         #: the first iteration whose best score is below the first one (None: still approaching)
@@ -108,13 +135,24 @@ class _StallDetector:
             self.since = len(self.best) - 1  # the approach is over: the score has begun to fall
         k, w = len(self.best), self.restart.stall_window
         self.rejected_in_a_row = 0 if record.accepted else self.rejected_in_a_row + 1
+        Z = getattr(state, "Z", None)  # None: the forces are not known, and the rule is off
+        if Z is None or (np.size(Z) and float(np.max(np.sum(Z, axis=1))) > self.force_limit):
+            self.ever_force = True
+        step = float(getattr(record, "step_norm", np.inf))
+        moved = record.accepted and not step <= self.restart.still_step
+        self.still_in_a_row = 0 if moved else self.still_in_a_row + 1
+        if self.can_stall and not self.ever_force and not record.passed:
+            window, limit = self.restart.stall_no_force_window, self.restart.stall_no_force_iterations
+            if (window is not None and self.still_in_a_row >= window) or (limit is not None and k >= limit):
+                self.stalled, self.why = True, "no force"
+                return True
         if (
             self.can_stall
             and self.since is not None
             and not record.passed
             and self.rejected_in_a_row >= self.restart.stall_rejections
         ):
-            self.stalled = True
+            self.stalled, self.why = True, "rejections"
             return True
         if (
             self.can_stall
@@ -124,7 +162,7 @@ class _StallDetector:
             and not record.passed
             and not self.best[-1] < self.restart.stall_gain * self.best[-1 - w]
         ):
-            self.stalled = True
+            self.stalled, self.why = True, "score"
             return True
         return False
 
@@ -144,6 +182,10 @@ def _perturbed(setup: GraspSetup, q_start: np.ndarray, restart: RestartSettings,
     lower, upper = setup.scene.joint_limits()
     return np.clip(q, lower, upper)
 
+
+#: next_start(attempt) -> (setup, q_start, label) of a restart's own start (an auto start candidate,
+#: grasp.auto_starts), or None: the first attempt's start perturbed at random.
+NextStart = Callable[[int], "tuple[GraspSetup, np.ndarray, str] | None"]
 
 #: verify(result) -> (accepted, report): a check of a converged attempt beyond the success test
 #: (the apps pass the physics hold check); report is kept as the result's ``verification``.
@@ -176,8 +218,13 @@ def solve_grasp_with_restarts(
     settings: SipccSettings | None = None,
     callback: Callable | None = None,
     verify: Verifier | None = None,
+    next_start: NextStart | None = None,
 ) -> GraspResult:
     """solve_grasp, then up to restart.max_restarts fresh attempts from perturbed starts.
+
+    next_start: gives attempt i >= 1 its own setup and start (the next auto start candidate,
+    used unperturbed, and the reference of that attempt's objective); where it gives None, or
+    is None, the attempt starts from q_start perturbed at random.
 
     Returns the first converged attempt that ``verify`` (when given) accepts, else the attempt
     whose returned iterate has the least success-test score (status "rejected" when it converged
@@ -200,12 +247,15 @@ def solve_grasp_with_restarts(
         if attempt and (iterations_left < 1 or time_left <= 0):
             break
         budget = dataclasses.replace(term, max_outer_iterations=iterations_left, time_limit_s=time_left)
-        detector = _StallDetector(restart, term, callback, can_stall=attempt < restart.max_restarts)
-        x0 = _perturbed(setup, q_start, restart, attempt)
+        own = next_start(attempt) if next_start is not None and attempt else None
+        attempt_setup, reference, label = (setup, q_start, None) if own is None else own
+        detector = _StallDetector(restart, term, callback, can_stall=attempt < restart.max_restarts,
+                                  weight=float(attempt_setup.mass * np.linalg.norm(attempt_setup.gravity_W)))
+        x0 = _perturbed(setup, q_start, restart, attempt) if own is None else np.array(reference, dtype=float)
         attempt_oracle = oracle if attempt == 0 or restart.restart_oracle is None else restart.restart_oracle
         result = solve_grasp(
-            setup, q_start, oracle=attempt_oracle, settings=dataclasses.replace(settings, termination=budget),
-            callback=detector, x0=x0,
+            attempt_setup, reference, oracle=attempt_oracle,
+            settings=dataclasses.replace(settings, termination=budget), callback=detector, x0=x0,
         )
         sip = result.sipcc
         score = sip.metrics.scaled_violation(term)
@@ -221,6 +271,8 @@ def solve_grasp_with_restarts(
             "converged": bool(converged),
             "oracle": attempt_oracle,
             "q_initial": [float(v) for v in x0],
+            **({"stall": detector.why} if detector.stalled else {}),
+            **({"start": label} if label is not None else {}),
             **({"verified": accepted} if verify is not None and converged else {}),
         })
         logger.info("grasp attempt %d: %s after %d iterations (score %.3g)",

@@ -49,13 +49,27 @@ class StartSettings:
 
 @dataclass(frozen=True)
 class PalmSpec:
-    """A robot's palm, read from its grasp sidecar (see module docstring)."""
+    """A robot's palm, read from its grasp sidecar (see module docstring) or a hand description.
+
+    origin_B: (3,) m, the palm face's centre in B when it is not on the normal through B's
+    origin (a hand description's palm frame, grasp.hand_palm); None: face_offset * normal_B.
+    opening: m, the widest object extent across the closing axis that fits the open hand
+    (ranks the auto start candidates, grasp.auto_starts); None: not known.
+    """
 
     normal_B: np.ndarray
     closing_B: np.ndarray
     face_offset: float
     half_extents: tuple[float, float]
     joints: dict[str, dict[str, float]]
+    origin_B: np.ndarray | None = None
+    opening: float | None = None
+
+    def face_B(self) -> np.ndarray:
+        """(3,) m: the palm face's centre in the root body frame B."""
+        if self.origin_B is not None:
+            return np.asarray(self.origin_B, dtype=float)
+        return self.face_offset * np.asarray(self.normal_B, dtype=float)
 
     @staticmethod
     def load(path: Path) -> "PalmSpec":
@@ -106,7 +120,7 @@ def palm_pose(points_W: np.ndarray, com_W: np.ndarray, palm: PalmSpec, approach_
     along = rel @ a
     nearest = along[in_front].min() if np.any(in_front) else along.min()
     face_W = com_W + (nearest - standoff) * a
-    p_WB = face_W - palm.face_offset * (R_WB @ palm.normal_B)
+    p_WB = face_W - R_WB @ palm.face_B()
     return RigidTransform(RotationMatrix(R_WB), p_WB)
 
 
@@ -143,7 +157,9 @@ def _axis_angle(axis: np.ndarray, angle: float) -> np.ndarray:
 def configuration_from(scene, X_WB: RigidTransform, joint_values: dict[str, float]) -> np.ndarray:
     """q with the root body at X_WB in world and the named joints set (others at their defaults).
 
-    The base entries are measured about the scene's base reference (if it has one).
+    The base entries are measured about the scene's base reference (if it has one). The joint
+    values are made consistent with the robot (joint_posture): clipped into the joint limits,
+    and each mimic joint set from the joint it mimics.
     """
     plant = scene.plant
     context = plant.CreateDefaultContext()
@@ -162,10 +178,49 @@ def configuration_from(scene, X_WB: RigidTransform, joint_values: dict[str, floa
     if parent.index() != plant.world_frame().index():
         X_PF = parent.CalcPoseInWorld(context).InvertAndCompose(X_PF)
     base[0].SetPose(context, X_PF)
-    q = plant.GetPositions(context)
+    return joint_posture(scene, plant.GetPositions(context), joint_values)
+
+
+def joint_posture(scene, q: np.ndarray, joint_values: dict[str, float], where: str = "start") -> np.ndarray:
+    """A copy of q with the named joints set, clipped into their limits and mimic-consistent.
+
+    joint_values: {joint name: value}, rad or m, each a single-position joint of the robot
+    (ModelError naming ``where`` otherwise). Every joint's value is clipped into its limits, then
+    each mimic joint (the robot's couplings) is set to multiplier * q[mimicked] + offset, and
+    clipped again. The floating base's entries are left as they are.
+    """
+    plant = scene.plant
+    q = np.array(q, dtype=float)
     for name, value in joint_values.items():
-        if not plant.HasJointNamed(name):
-            raise ModelError(f"start names joint {name!r}, which the robot does not have")
-        joint = plant.GetJointByName(name)
+        if not plant.HasJointNamed(name, scene.robot_instance):
+            joints = sorted(plant.get_joint(i).name() for i in plant.GetJointIndices(scene.robot_instance)
+                            if plant.get_joint(i).num_positions() == 1)
+            raise ModelError(f"{where} names joint {name!r}, which robot {scene.robot.name!r} does not have; "
+                             f"its joints: {joints}")
+        joint = plant.GetJointByName(name, scene.robot_instance)
+        if joint.num_positions() != 1:
+            raise ModelError(f"{where} names joint {name!r}, which has {joint.num_positions()} positions; "
+                             "a posture sets single-position (revolute or prismatic) joints")
         q[joint.position_start()] = float(value)
-    return q
+    lower, upper = scene.joint_limits()
+    base = _floating_positions(scene)
+    clipped = np.clip(q, lower, upper)
+    clipped[base] = q[base]
+    instance = scene.robot_instance
+    for joint, mimicked, multiplier, offset in scene.robot.couplings:
+        if plant.HasJointNamed(joint, instance) and plant.HasJointNamed(mimicked, instance):
+            a = plant.GetJointByName(joint, instance).position_start()
+            b = plant.GetJointByName(mimicked, instance).position_start()
+            clipped[a] = np.clip(multiplier * clipped[b] + offset, lower[a], upper[a])
+    return clipped
+
+
+def _floating_positions(scene) -> np.ndarray:
+    """Indices into q of the floating joints' positions (none for a fixed robot)."""
+    plant = scene.plant
+    out = []
+    for i in plant.GetJointIndices():
+        joint = plant.get_joint(i)
+        if joint.type_name() in ("rpy_floating", "quaternion_floating"):
+            out.extend(range(joint.position_start(), joint.position_start() + joint.num_positions()))
+    return np.array(sorted(set(out)), dtype=np.int64)
