@@ -197,8 +197,16 @@ class GraspProblem(SipccProblem):
         return dist
 
     def conic_matrix(self, Y: np.ndarray) -> np.ndarray:
-        """The friction pyramid's rows for each index point, (N, m_h, r)."""
-        return np.broadcast_to(self._pyramid, (len(Y),) + self._pyramid.shape).copy()
+        """The friction pyramid's rows for each index point, (N, m_h, r).
+
+        An index point on a link that must stay clear (GraspSetup.clear_links) gets the row
+        -sum(z) >= 0 instead, which with z >= 0 leaves it no force.
+        """
+        A = np.broadcast_to(self._pyramid, (len(Y),) + self._pyramid.shape).copy()
+        if self.setup.clear_links and len(Y):
+            links, _ = self.split(Y)
+            A[np.isin(links, self.setup.clear_links)] = -1.0
+        return A
 
     def aggregate_linear(self, Y: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """The balance s = s0 + B vec(Z): s0 (6,) the weight's wrench, B (6, N r) the unit wrenches."""

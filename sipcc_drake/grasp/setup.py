@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import logging
 import time
+from collections.abc import Callable
 from dataclasses import dataclass, field
 from pathlib import Path
 
@@ -17,6 +18,7 @@ from sipcc_drake.geometry.robot_distance import RobotObjectDistance
 from sipcc_drake.geometry.sdf import SignedDistanceField, load_signed_distance_field
 from sipcc_drake.grasp.settings import GraspSettings
 from sipcc_drake.models import ObjectModel, RobotModel, Scene, build_scene
+from sipcc_drake.models.self_collision import ignore_pairs
 
 logger = logging.getLogger(__name__)
 
@@ -49,6 +51,16 @@ class GraspSetup:
     wall_thickness: float = float("inf")
     object_size: float = float("nan")
     setup_times: dict[str, float] = field(default_factory=dict)
+    #: indices into link_names of the links that must stay clear of the object: they keep the
+    #: object out like any contact link, but carry no force (a hand description's
+    #: clear_link_names; grasp.problem gives their index points a zero force cone)
+    clear_links: tuple[int, ...] = ()
+    #: (a, b) link pairs whose self-collision this setup filtered out of the scene graph: found
+    #: touching in the rest postures and declared (models.self_collision)
+    self_collision_ignored: list[tuple[str, str]] = field(default_factory=list)
+    #: what the hand description (given or inferred) made of the case, for the result's
+    #: settings.hand (None: the robot's grasp sidecar was used, or none)
+    hand_report: dict | None = None
 
     @property
     def plant(self):
@@ -71,15 +83,23 @@ def build_grasp_setup(
     seed: int = 0,
     contact_link_names: list[str] | None = None,
     base_reference_R_W: np.ndarray | None = None,
+    clear_link_names: list[str] | None = None,
+    self_collision_ignore: Callable[[Scene], list[tuple[str, str]]] | None = None,
 ) -> GraspSetup:
     """Load the models, sample the object, and build (or load cached) link SDFs.
 
     base_reference_R_W: (3, 3) rotation the floating base's angles are measured about
-    (models.build_scene; None: world).
+    (models.build_scene; None: world). contact_link_names: the links that may carry force
+    (None: every collision-mesh link). clear_link_names: links that must stay clear of the object
+    and carry no force (GraspSetup.clear_links). self_collision_ignore(scene): the link pairs to
+    filter out of the scene's self-collision before any query is made (models.self_collision).
     """
     times: dict[str, float] = {}
     t0 = time.perf_counter()
     scene = build_scene(robot, obj, X_WO, cache_dir=cache_dir, base_reference_R_W=base_reference_R_W)
+    ignored = list(self_collision_ignore(scene)) if self_collision_ignore is not None else []
+    if ignored:
+        ignore_pairs(scene, ignored)
     times["scene_s"] = time.perf_counter() - t0
 
     t0 = time.perf_counter()
@@ -100,8 +120,14 @@ def build_grasp_setup(
             f"robot description {str(robot.description_path)!r} has no collision mesh on any link; "
             "contact needs at least one link whose <collision> geometry is a mesh file (OBJ, STL or PLY)"
         )
+    clear = set(clear_link_names or ())
     if contact_link_names is not None:
-        known = {link.body.name() for link in candidates}
+        contact_link_names = list(contact_link_names) + sorted(clear - set(contact_link_names))
+    known = {link.body.name() for link in candidates}
+    if clear - known:
+        raise ModelError(f"clear links {sorted(clear - known)} are not collision-mesh links of {robot.name}; "
+                         f"known: {sorted(known)}")
+    if contact_link_names is not None:
         unknown = sorted(set(contact_link_names) - known)
         if unknown:
             raise ModelError(
@@ -122,6 +148,7 @@ def build_grasp_setup(
         links.append((body, X_BG))
         names.append(body.name())
         meshes.append(Path(mesh_path))
+    clear_links = tuple(i for i, name in enumerate(names) if name in clear)
     times["sdf_s"] = time.perf_counter() - t0
 
     distance = RobotObjectDistance(scene.plant, links, sdfs, cloud_W)
@@ -147,5 +174,7 @@ def build_grasp_setup(
         wall_thickness=2.0 * volume / area,
         object_size=object_size,
         setup_times=times,
+        clear_links=clear_links,
+        self_collision_ignored=ignored,
     )
 

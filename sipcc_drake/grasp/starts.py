@@ -104,24 +104,41 @@ def _unit(v) -> np.ndarray:
 
 def palm_pose(points_W: np.ndarray, com_W: np.ndarray, palm: PalmSpec, approach_W,
               standoff: float) -> RigidTransform:
-    """Pose X_WB of the root so the palm faces the object at ``standoff`` in front of it."""
+    """Pose X_WB of the root so the palm faces the object at ``standoff`` in front of it.
+
+    approach_W roughly horizontal (InputError otherwise); the closing axis points up.
+    """
     a = _unit(approach_W)
     up = np.array([0.0, 0.0, 1.0])
     if abs(a @ up) > 0.9:
         raise InputError("approach_W must be roughly horizontal (palm facing from the side)")
     a = _unit(a - (a @ up) * up)
+    return palm_pose_along(points_W, com_W, palm, a, up, standoff)
+
+
+def palm_pose_along(points_W: np.ndarray, com_W: np.ndarray, palm: PalmSpec, approach_W, closing_W,
+                    standoff: float) -> RigidTransform:
+    """X_WB with the palm normal along approach_W and its closing axis along closing_W (world).
+
+    approach_W, closing_W: (3,) perpendicular unit vectors. The palm face is put ``standoff`` (m)
+    in front of the nearest object point in the area in front of the palm (palm.half_extents
+    across and along the closing axis), on the line through com_W along the approach.
+    """
+    a = np.asarray(approach_W, dtype=float)
+    c = np.asarray(closing_W, dtype=float)
     # World axes the palm normal and closing axis map to.
-    R_W_target = np.column_stack([a, up, np.cross(a, up)])
+    R_W_target = np.column_stack([a, c, np.cross(a, c)])
     R_B_source = np.column_stack([palm.normal_B, palm.closing_B, np.cross(palm.normal_B, palm.closing_B)])
     R_WB = R_W_target @ R_B_source.T
-    lateral = np.cross(a, up)
+    lateral = np.cross(a, c)
     rel = points_W - com_W
-    in_front = (np.abs(rel @ lateral) <= palm.half_extents[0]) & (np.abs(rel @ up) <= palm.half_extents[1])
+    in_front = (np.abs(rel @ lateral) <= palm.half_extents[0]) & (np.abs(rel @ c) <= palm.half_extents[1])
     along = rel @ a
     nearest = along[in_front].min() if np.any(in_front) else along.min()
     face_W = com_W + (nearest - standoff) * a
     p_WB = face_W - R_WB @ palm.face_B()
-    return RigidTransform(RotationMatrix(R_WB), p_WB)
+    return RigidTransform(RotationMatrix.ProjectToRotationMatrix(R_WB) if palm.origin_B is not None
+                          else RotationMatrix(R_WB), p_WB)
 
 
 def start_configuration(
