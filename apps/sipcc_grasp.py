@@ -9,6 +9,7 @@ interrupted), 2 bad input (named on one line, checked before the solve where it 
 from __future__ import annotations
 
 import argparse
+import json
 import logging
 import sys
 from pathlib import Path
@@ -42,6 +43,7 @@ FLAGS = {
     "sdf_res": "--sdf-res",
     "max_iters": "--max-iters",
     "time_limit": "--time-limit",
+    "hand": "--hand",
 }
 
 
@@ -60,6 +62,10 @@ def build_parser() -> argparse.ArgumentParser:
                                      formatter_class=argparse.RawDescriptionHelpFormatter)
     parser.add_argument("--robot", default="gripper",
                         help="built-in name (gripper, humanoid) or a URDF/SDFormat path")
+    parser.add_argument("--hand", default=None, metavar="FILE.json",
+                        help="hand description (docs/hand.md): palm frame, force and clear links, postures, "
+                             "root link; default: the robot's grasp sidecar, else one inferred from the "
+                             "robot's tree and printed on stderr")
     parser.add_argument("--object", default="sphere", dest="object_name",
                         help="built-in name (sphere, wineglass, bowl, big_sphere), a model file (.sdf/.urdf) "
                              "or a bare mesh (.obj/.stl/.ply)")
@@ -71,9 +77,11 @@ def build_parser() -> argparse.ArgumentParser:
     parser.add_argument("--object-pose", type=float, nargs=6, metavar=("X", "Y", "Z", "ROLL", "PITCH", "YAW"),
                         help="pose of the object frame in world, m and rad "
                              "(default: the case's, else identity)")
-    parser.add_argument("--start", default="close",
-                        help="close | far | circle:ANGLE_DEG:GAP_M (Table II sweep) | comma-separated q "
-                             "values | a JSON file ({'q': {name: value}} or a list)")
+    parser.add_argument("--start", default=GraspCase.start,
+                        help="auto (default: candidates around the object, the restarts take the next) | "
+                             "close | far | circle:ANGLE_DEG:GAP_M (Table II sweep) | a named start of the "
+                             "robot | comma-separated q values | a JSON file ({'q': {name: value}} or a "
+                             "list)")
     parser.add_argument("--oracle", default="LSO", type=str.upper, choices=sorted(ORACLES))
     parser.add_argument("--solver", default=solver.mpcc.solver, choices=["snopt", "ipopt"])
     parser.add_argument("--cloud-res", type=float, default=None,
@@ -144,8 +152,14 @@ def _run(args: argparse.Namespace, stop: StopSignals) -> int:
             cloud_res=args.cloud_res,
             sdf_res=args.sdf_res,
             seed=args.seed,
+            hand=args.hand,
         )
         inputs = prepare_case(case)
+        if inputs.hand_inferred:
+            print(f"sipcc-grasp: no --hand given and robot {inputs.setup.scene.robot.name!r} has no grasp "
+                  "sidecar; inferred this hand description (docs/hand.md; copy it into a file, check it, "
+                  "and pass it with --hand):", file=sys.stderr)
+            print(json.dumps(inputs.hand.to_json(), indent=1), file=sys.stderr, flush=True)
         settings = inputs.solver_settings(
             solver=args.solver, max_iters=args.max_iters, time_limit=args.time_limit,
             guards=not args.no_guards,
@@ -176,6 +190,7 @@ def _run(args: argparse.Namespace, stop: StopSignals) -> int:
         result = solve_grasp_with_restarts(  # with --restarts 0, the single solve_grasp run
             inputs.setup, inputs.q_start, restart=restart, oracle=args.oracle, settings=settings,
             callback=callback, verify=verify,
+            next_start=inputs.next_start if inputs.candidates and viewer is None else None,
         )
     except SipccError as e:
         print(f"sipcc-grasp: error: {error_text(e)}", file=sys.stderr)

@@ -5,21 +5,27 @@ from __future__ import annotations
 import dataclasses
 import logging
 import math
-from dataclasses import dataclass
+from collections.abc import Callable
+from dataclasses import dataclass, field
 from pathlib import Path
 
 import numpy as np
 from pydrake.math import RigidTransform, RollPitchYaw
 
 from sipcc_drake.errors import InputError, ModelError
+from sipcc_drake.grasp.auto_starts import ApproachCandidate, candidate_configuration, rank_candidates
+from sipcc_drake.grasp.hand_palm import hand_opening, infer_hand_description, palm_spec
 from sipcc_drake.grasp.settings import ContactSettings, DiscretizationSettings, GraspSettings
 from sipcc_drake.grasp.setup import GraspSetup, build_grasp_setup
 from sipcc_drake.grasp.solve import default_grasp_solver_settings
-from sipcc_drake.grasp.starts import PalmSpec, StartSettings, start_configuration
+from sipcc_drake.grasp.starts import PalmSpec, StartSettings, joint_posture, start_configuration
 from sipcc_drake.grasp.sweep_starts import MAX_GAP_M, circle_reference, circle_start
 from sipcc_drake.json_file import json_type, read_json_file
-from sipcc_drake.models import resolve_object, resolve_robot
+from sipcc_drake.models import build_scene, resolve_object, resolve_robot
 from sipcc_drake.models.base_reference import base_pose_in_world, rebase, reference_matrix, steep
+from sipcc_drake.models.hand_description import HandDescription, load_hand_description
+from sipcc_drake.models.hand_subtree import cut_to_subtree
+from sipcc_drake.models.self_collision import touching_pairs
 from sipcc_drake.sipcc.settings import SipccSettings
 
 logger = logging.getLogger(__name__)
@@ -30,9 +36,12 @@ class GraspCase:
     """Everything that names one grasp problem; None fields take the robot's or object's defaults.
 
     object_pose: (x, y, z, roll, pitch, yaw) of the object frame in world, m and rad.
-    start: "close", "far", "circle:ANGLE_DEG:GAP_M" (grasp.sweep_starts), a named start of the
-    robot's grasp sidecar, comma-separated q values, or a JSON file path.
+    start: "auto" (candidates around the object, grasp.auto_starts; a robot without a palm takes
+    its named "close" start), "close", "far", "circle:ANGLE_DEG:GAP_M" (grasp.sweep_starts), a
+    named start of the robot's grasp sidecar, comma-separated q values, or a JSON file path.
     cloud_res, sdf_res: m.
+    hand: a hand description file (docs/hand.md); None: the robot's grasp sidecar, or for a robot
+    that has none, a description inferred from its tree (PreparedCase.hand_inferred).
     """
 
     robot: str = "gripper"
@@ -41,10 +50,11 @@ class GraspCase:
     com: tuple[float, float, float] | None = None
     friction: float | None = None
     object_pose: tuple[float, ...] | None = None
-    start: str = "close"
+    start: str = "auto"
     cloud_res: float | None = None
     sdf_res: float | None = None
     seed: int = 0
+    hand: str | None = None
 
 
 @dataclass
@@ -56,6 +66,36 @@ class PreparedCase:
     q_start: np.ndarray
     palm: PalmSpec | None
     robot_defaults: dict
+    #: the hand description used (given with case.hand, or inferred); None: the grasp sidecar's
+    hand: HandDescription | None = None
+    #: True when ``hand`` was inferred from the robot's tree (no --hand, no grasp sidecar)
+    hand_inferred: bool = False
+    #: with start "auto": the ranked approach candidates; the first is q_start's
+    candidates: list[ApproachCandidate] = field(default_factory=list)
+    #: builds a setup like ``setup`` with another base reference (None: world)
+    _build: Callable | None = field(default=None, repr=False)
+
+    def next_start(self, attempt: int) -> tuple[GraspSetup, np.ndarray, str] | None:
+        """(setup, q, label) of auto candidate ``attempt`` for the restarts (grasp.restarts), or
+        None when there is none (then the restart perturbs q_start).
+
+        The candidate's base entries are measured about this case's setup when they are not
+        steep there; else a setup is built whose base reference is the candidate's own orientation.
+        """
+        if attempt >= len(self.candidates) or self.palm is None:
+            return None
+        candidate = self.candidates[attempt]
+        q = candidate_configuration(self.setup, self.palm, candidate, _standoff(self.robot_defaults),
+                                    _back_off_along)
+        setup = self.setup
+        if setup.scene.robot.floating_base and steep(q[:6]) and self._build is not None:
+            R_WF, _ = base_pose_in_world(q[:6], setup.scene.base_reference_R_W)
+            fresh = self._build(R_WF)
+            q = q.copy()
+            q[:6] = rebase(q[:6], setup.scene.base_reference_R_W, fresh.scene.base_reference_R_W)
+            setup = fresh
+        logger.info("restart from start candidate %d: %s", attempt, candidate.label)
+        return setup, q, candidate.label
 
     def describe(self) -> dict:
         """The case's fields as a plain dict (the JSON's settings.case)."""
@@ -163,17 +203,43 @@ def _resolution(value, field: str) -> float | None:
 
 
 def prepare_case(case: GraspCase, *, cache_dir: str | Path | None = None) -> PreparedCase:
-    """Load the models, build the geometry and resolve the start of ``case``."""
+    """Load the models, build the geometry and resolve the start of ``case``.
+
+    The start is checked on the bare scene (no cloud, no SDF) before any geometry is built.
+    """
     # the fields checked without a model first: a bad value fails before any loading
     cloud_res, sdf_res = _resolution(case.cloud_res, "cloud_res"), _resolution(case.sdf_res, "sdf_res")
     X_WO = object_pose(case.object_pose)
+    hand = load_hand_description(case.hand) if case.hand is not None else None
     robot = resolve_robot(case.robot)
+    if hand is not None and hand.root_link is not None:
+        robot = cut_to_subtree(robot, hand.root_link, cache_dir,
+                               where=f"hand description {str(hand.source)!r}: field 'root_link'")
     obj = resolve_object(case.object, mass=case.mass, com=case.com, friction=case.friction,
                          cache_dir=cache_dir)
     sidecar = grasp_sidecar_path(robot.description_path)
-    defaults = _read_sidecar(sidecar)
-    # Palm fields are optional: a robot with only named starts (the humanoid) has none.
-    palm = PalmSpec.from_dict(defaults, sidecar) if "palm_normal_B" in defaults else None
+    defaults = _read_sidecar(sidecar) if hand is None else {}
+    inferred = hand is None and not defaults and robot.floating_base
+    if hand is not None or inferred:  # the description's palm frame replaces the sidecar's base frame
+        robot = dataclasses.replace(robot, base_frame_rpy=(0.0, 0.0, 0.0))
+    probe = build_scene(robot, obj, X_WO, cache_dir=cache_dir)  # cheap: no cloud, no SDF
+    if inferred:
+        hand = infer_hand_description(probe)
+    if hand is not None:
+        palm = palm_spec(hand, probe)
+        defaults = _hand_defaults(hand)
+    else:
+        # Palm fields are optional: a robot with only named starts (the humanoid) has none.
+        palm = PalmSpec.from_dict(defaults, sidecar) if "palm_normal_B" in defaults else None
+        if palm is not None:
+            opening = defaults.get("opening")
+            opening = hand_opening(probe, palm, palm.joints["far"]) if opening is None else float(opening)
+            palm = dataclasses.replace(palm, opening=opening)
+    check_start(case.start, probe, palm, defaults)
+    rest = [probe.default_q()]
+    if palm is not None:
+        rest.append(joint_posture(probe, probe.default_q(), palm.joints["far"], "open posture"))
+    declared = sorted(tuple(sorted(p)) for p in hand.ignored_pairs()) if hand is not None else []
     paper = DiscretizationSettings()
     disc = DiscretizationSettings(
         cloud_spacing=cloud_res if cloud_res is not None
@@ -182,11 +248,18 @@ def prepare_case(case: GraspCase, *, cache_dir: str | Path | None = None) -> Pre
         else defaults.get("sdf_resolution", paper.sdf_resolution),
     )
     settings = GraspSettings(discretization=disc, contact=ContactSettings(friction=case.friction))
+    rest_q = [np.asarray(q, dtype=float) for q in rest]
+
+    def ignored(scene):  # touching at rest (base entries do not move links against each other)
+        qs = [np.concatenate([scene.default_q()[:6], q[6:]]) if scene.robot.floating_base else q
+              for q in rest_q]
+        return sorted(set(touching_pairs(scene, qs)) | set(declared))
 
     def build(reference):
         return build_grasp_setup(
             robot, obj, X_WO, settings, cache_dir=cache_dir, seed=case.seed,
             contact_link_names=defaults.get("contact_links"), base_reference_R_W=reference,
+            clear_link_names=defaults.get("clear_links"), self_collision_ignore=ignored,
         )
 
     reference = start_reference(case.start, robot, palm) if robot.floating_base else None
@@ -200,7 +273,77 @@ def prepare_case(case: GraspCase, *, cache_dir: str | Path | None = None) -> Pre
         setup = build(R_WF)
         q_start = q_start.copy()
         q_start[:6] = rebase(q_start[:6], reference, setup.scene.base_reference_R_W)
-    return PreparedCase(case=case, setup=setup, q_start=q_start, palm=palm, robot_defaults=defaults)
+    candidates = []
+    if str(case.start).strip() == "auto" and palm is not None:
+        candidates = rank_candidates(setup.cloud_W.points, palm.opening)
+    if hand is not None:
+        setup.hand_report = {
+            "description": hand.to_json(), "inferred": inferred,
+            "file": None if hand.source is None else str(hand.source),
+            "opening": palm.opening, "start_candidates": [c.to_json() for c in candidates],
+        }
+    elif candidates:
+        setup.hand_report = {"description": None, "inferred": False, "file": None, "opening": palm.opening,
+                             "start_candidates": [c.to_json() for c in candidates]}
+    return PreparedCase(case=case, setup=setup, q_start=q_start, palm=palm, robot_defaults=defaults,
+                        hand=hand, hand_inferred=inferred, candidates=candidates, _build=build)
+
+
+def _hand_defaults(hand: HandDescription) -> dict:
+    """The grasp-sidecar fields a hand description stands for (contact links, standoffs)."""
+    out: dict = {}
+    if hand.collision_link_names is not None:
+        out["contact_links"] = list(hand.collision_link_names)
+    if hand.clear_link_names:
+        out["clear_links"] = list(hand.clear_link_names)
+    for key in ("standoff", "far_extra_standoff"):
+        if getattr(hand, key) is not None:
+            out[key] = getattr(hand, key)
+    return out
+
+
+def _standoff(defaults: dict) -> float:
+    return float(defaults.get("standoff", StartSettings.standoff))
+
+
+def _back_off_along(setup: GraspSetup, q: np.ndarray, approach_W) -> np.ndarray:
+    """back_off along approach_W with the default standoff (auto start candidates)."""
+    return back_off(setup, q, StartSettings(approach_W=tuple(float(v) for v in approach_W)))
+
+
+def check_start(start: str, scene, palm: PalmSpec | None, defaults: dict) -> None:
+    """Check a start on the bare scene, before any geometry is built (InputError / ModelError).
+
+    A start that needs the palm (auto, close, far, circle) needs one, and its postures must name
+    the robot's joints; inline values must be one finite number per position of q; a named start
+    must name the robot's positions. Start files are read and checked when resolved.
+    """
+    text = str(start).strip()
+    names = scene.q_names()
+    named = defaults.get("starts", {})
+    if text in named:
+        _named_start(scene, named[text], f"start {text!r} of {scene.robot.name}")
+        return
+    if text == "auto" and palm is None:
+        if "close" in named:
+            return
+        raise ModelError(f"start 'auto' of robot {scene.robot.name!r} needs a palm (a hand description, "
+                         f"--hand, docs/hand.md) or a named 'close' start; give the start as {len(names)} "
+                         "comma-separated values or a JSON file")
+    if text in ("auto", "close", "far") or parse_circle_start(text) is not None:
+        if palm is None:
+            return  # resolve_start words the error (it names the sidecar)
+        for kind in ("close", "far"):
+            joint_posture(scene, scene.default_q(), palm.joints[kind], f"{kind} posture")
+        return
+    path = Path(text)
+    if path.suffix.lower() == ".json" or path.exists():
+        return
+    try:
+        values = [float(v) for v in text.replace(",", " ").split()]
+    except ValueError:
+        return  # resolve_start words the error, listing the choices
+    _finite(_vector(values, len(names), "start", field="start"), "start", field="start")
 
 
 def parse_circle_start(text: str) -> tuple[float, float] | None:
@@ -270,11 +413,16 @@ def resolve_start(start: str, setup: GraspSetup, palm: PalmSpec | None, defaults
     names = scene.q_names()
     text = str(start).strip()
     named = defaults.get("starts", {})
+    if text == "auto" and palm is None and "close" in named:
+        text = "close"  # a robot with named starts and no palm (the humanoid)
     if text in named:
         q = _named_start(scene, named[text], f"start {text!r} of {scene.robot.name}")
         return _in_scene_reference(scene, q)
+    if text == "auto" and palm is not None:
+        first = rank_candidates(setup.cloud_W.points, palm.opening)[0]
+        return candidate_configuration(setup, palm, first, _standoff(defaults), _back_off_along)
     circle = parse_circle_start(text)
-    if text in ("close", "far") or circle is not None:
+    if text in ("auto", "close", "far") or circle is not None:
         if palm is None:
             sidecar = grasp_sidecar_path(scene.robot.description_path)
             state = "lacks them" if sidecar.is_file() else "is absent"
@@ -320,7 +468,7 @@ def resolve_start(start: str, setup: GraspSetup, palm: PalmSpec | None, defaults
     try:
         values = [float(v) for v in text.replace(",", " ").split()]
     except ValueError as e:
-        choices = ", ".join(["close", "far", "circle:ANGLE_DEG:GAP_M", *sorted(named)])
+        choices = ", ".join(["auto", "close", "far", "circle:ANGLE_DEG:GAP_M", *sorted(named)])
         raise InputError(
             f"{text!r} is none of: {choices}, {len(names)} comma-separated numbers, a JSON file",
             field="start",

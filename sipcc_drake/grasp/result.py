@@ -262,7 +262,9 @@ class GraspResult:
             "contacts": [_plain(dataclasses.asdict(c)) for c in self.contacts],
             "metrics": _plain(dataclasses.asdict(self.metrics)),
             "history": history,
-            "settings": _plain(self.settings),
+            "settings": _plain({**self.settings, "self_collision_ignored": [list(p) for p in
+                                                                    setup.self_collision_ignored],
+                                **({"hand": setup.hand_report} if setup.hand_report is not None else {})}),
             "timings": _plain(timings),
             "n_cloud_points": int(len(setup.cloud_W.points)),
             "avg_index_points": float(sip.avg_index_before_exchange),
