@@ -1,0 +1,123 @@
+"""sipcc-grasp --hand and --start auto, the box, and the restart rule for runs in which nothing pushes.
+
+Coarse (3 mm) geometry in the session's cache. One solve: the gripper holding the box.
+"""
+
+from __future__ import annotations
+
+import json
+import shutil
+from types import SimpleNamespace
+
+import numpy as np
+import pytest
+from cli_checks import assert_clean_error
+from conftest import load_checker
+
+from apps.sipcc_grasp import main
+from sipcc_drake.grasp.restarts import RestartSettings, _StallDetector
+from sipcc_drake.models import models_dir
+
+COARSE = ["--cloud-res", "3e-3", "--sdf-res", "3e-3"]
+GRIPPER_HAND = str(models_dir() / "hands" / "gripper.json")
+
+
+@pytest.fixture
+def cli(grasp_cache, monkeypatch, capsys):
+    """Run main(argv) in this process with the session's cache: (exit code, stdout, stderr)."""
+    monkeypatch.setenv("SIPCC_DRAKE_CACHE", str(grasp_cache))
+
+    def run(*argv):
+        try:
+            code = main([str(a) for a in argv])
+        except SystemExit as e:
+            code = e.code
+        out, err = capsys.readouterr()
+        return code, out, err
+
+    return run
+
+
+def test_the_gripper_holds_the_box_from_auto_with_its_hand_file(cli, tmp_path):
+    """--hand gripper.json --object box (start auto, the default) converges; the checker agrees."""
+    out = tmp_path / "box.json"
+    code, stdout, err = cli("--object", "box", "--hand", GRIPPER_HAND, *COARSE, "--max-iters", "80",
+                            "--json", out)
+    assert code == 0, stdout + err
+    data = json.loads(out.read_text())
+    assert data["status"] == "converged"
+    assert data["settings"]["case"]["start"] == "auto" and data["settings"]["case"]["hand"] == GRIPPER_HAND
+    hand = data["settings"]["hand"]
+    assert hand["inferred"] is False and hand["start_candidates"][0]["label"] == "side+y/closing-x"
+    assert data["settings"]["self_collision_ignored"] == []
+    report = load_checker()(data)
+    assert report.passed, report.failures
+
+
+def test_bad_hand_files_are_one_line_errors(cli, tmp_path):
+    """A missing file, bad JSON and an unknown joint each exit 2 naming --hand's file and the field."""
+    code, _, err = cli("--hand", tmp_path / "nope.json", *COARSE)
+    assert_clean_error(code, err, "hand description", "not found")
+    bad = tmp_path / "bad.json"
+    bad.write_text(json.dumps({"palm": {"frame": "palm"}, "open_posture": {"a_medial": 0.1}}))
+    code, _, err = cli("--hand", bad, *COARSE)
+    assert_clean_error(code, err, "bad.json", "open_posture", "a_medial")
+    bad.write_text(json.dumps({"palm": {"frame": "palm", "approach": [0, 0, 1], "closing": [0, 0, 1]}}))
+    code, _, err = cli("--hand", bad, *COARSE)
+    assert_clean_error(code, err, "bad.json", "palm.closing", "perpendicular")
+
+
+def test_without_a_hand_the_inferred_one_is_printed_and_usable(cli, tmp_path):
+    """A robot with no sidecar and no --hand: stderr carries a JSON description that --hand accepts."""
+    src = models_dir() / "gripper"
+    shutil.copy(src / "gripper.urdf", tmp_path / "hand.urdf")
+    (tmp_path / "meshes").symlink_to(src / "meshes")
+    code, _, err = cli("--robot", tmp_path / "hand.urdf", "--object", "box", *COARSE, "--max-iters", "1",
+                       "--restarts", "0")
+    assert code in (0, 1), err
+    assert "inferred this hand description" in err
+    text = err[err.index("{"):err.rindex("}") + 1]
+    inferred = json.loads(text)
+    assert inferred["palm"]["link"] == "palm"
+    path = tmp_path / "inferred.json"
+    path.write_text(text)
+    code, _, err = cli("--robot", tmp_path / "hand.urdf", "--hand", path, "--object", "box", *COARSE,
+                       "--max-iters", "1", "--restarts", "0")
+    assert code in (0, 1), err
+    assert "inferred" not in err
+
+
+def test_auto_without_a_palm_needs_a_named_close_start(cli, tmp_path):
+    """A robot whose description gives no palm and no fingertips: auto is refused with a clear line."""
+    (tmp_path / "brick.urdf").write_text(
+        '<robot name="brick"><link name="b"><inertial><mass value="1"/><inertia ixx="1" iyy="1" izz="1" '
+        'ixy="0" ixz="0" iyz="0"/></inertial><collision><geometry><mesh filename="'
+        f'{models_dir() / "gripper" / "meshes" / "palm_collision.obj"}"/></geometry></collision></link>'
+        '</robot>')
+    code, _, err = cli("--robot", tmp_path / "brick.urdf", *COARSE)
+    assert_clean_error(code, err, "cannot infer a hand description", "--hand")
+
+
+def _run_detector(Z, step_norm, n, settings=RestartSettings()):
+    detector = _StallDetector(settings, termination=None, user=None, weight=3.0)
+    metrics = SimpleNamespace(scaled_violation=lambda term: 100.0)
+    for k in range(n):
+        record = SimpleNamespace(passed=False, accepted=True, step_norm=step_norm)
+        if detector(record, SimpleNamespace(metrics=metrics, Z=Z)):
+            return k + 1, detector.why
+    return None, None
+
+
+def test_an_attempt_where_nothing_pushes_and_nothing_moves_stalls():
+    """No force and a zero step: stalled after stall_no_force_window iterations ("no force")."""
+    assert _run_detector(np.zeros((5, 7)), 0.0, 50) == (10, "no force")
+
+
+def test_an_approach_that_moves_is_given_time_and_force_turns_the_rule_off():
+    """Moving without force stalls only at stall_no_force_iterations; any force and the rule is off."""
+    assert _run_detector(np.zeros((5, 7)), 1e-3, 60) == (40, "no force")
+    pushing = np.zeros((5, 7))
+    pushing[0, 6] = 1.0
+    assert _run_detector(pushing, 0.0, 60) == (None, None)
+    off = RestartSettings(stall_no_force_window=None, stall_no_force_iterations=None)
+    assert _run_detector(np.zeros((5, 7)), 0.0, 60, off) == (None, None)
