@@ -219,7 +219,9 @@ def prepare_case(case: GraspCase, *, cache_dir: str | Path | None = None) -> Pre
                          cache_dir=cache_dir)
     sidecar = grasp_sidecar_path(robot.description_path)
     defaults = _read_sidecar(sidecar) if hand is None else {}
-    inferred = hand is None and not defaults and robot.floating_base
+    text = str(case.start).strip()
+    needs_palm = text in ("auto", "close", "far") or parse_circle_start(text) is not None
+    inferred = hand is None and not defaults and robot.floating_base and needs_palm
     if hand is not None or inferred:  # the description's palm frame replaces the sidecar's base frame
         robot = dataclasses.replace(robot, base_frame_rpy=(0.0, 0.0, 0.0))
     probe = build_scene(robot, obj, X_WO, cache_dir=cache_dir)  # cheap: no cloud, no SDF
