@@ -20,11 +20,13 @@ def main(argv: list[str] | None = None) -> int:
     """Print the model summary; returns the process exit code."""
     parser = argparse.ArgumentParser(description=__doc__)
     parser.add_argument("--robot", default="gripper", help="built-in robot name or .urdf/.sdf path")
+    parser.add_argument("--package-path", action="append", default=[], metavar="NAME=DIR",
+                        help="folder of a package the robot's package://NAME/... URIs name (repeatable)")
     parser.add_argument("--object", default="wineglass", help=f"one of {', '.join(OBJECTS)} or a file")
     parser.add_argument("--spacing", type=float, default=0.001, help="point cloud spacing, m (paper: 1 mm)")
     args = parser.parse_args(argv)
 
-    robot = resolve_robot(args.robot)
+    robot = resolve_robot(args.robot, package_paths=args.package_path)
     obj = resolve_object(args.object)
     scene = build_scene(robot, obj, RigidTransform())
     plant = scene.plant

@@ -60,6 +60,10 @@ def build_parser() -> argparse.ArgumentParser:
                                      formatter_class=argparse.RawDescriptionHelpFormatter)
     parser.add_argument("--robot", default="gripper",
                         help="built-in name (gripper, humanoid) or a URDF/SDFormat path")
+    parser.add_argument("--package-path", action="append", default=[], metavar="NAME=DIR",
+                        help="folder of a package the robot's package://NAME/... URIs name (repeatable); "
+                             "also searched: ROS_PACKAGE_PATH, package.xml files above the description, "
+                             "and installed layouts (share/NAME)")
     parser.add_argument("--object", default="sphere", dest="object_name",
                         help="built-in name (sphere, wineglass, bowl, big_sphere), a model file (.sdf/.urdf) "
                              "or a bare mesh (.obj/.stl/.ply)")
@@ -144,6 +148,7 @@ def _run(args: argparse.Namespace, stop: StopSignals) -> int:
             cloud_res=args.cloud_res,
             sdf_res=args.sdf_res,
             seed=args.seed,
+            package_paths=tuple(args.package_path),
         )
         inputs = prepare_case(case)
         settings = inputs.solver_settings(

@@ -42,6 +42,9 @@ def build_parser() -> argparse.ArgumentParser:
     parser.add_argument("--force-scale", type=float, default=defaults.force_scale,
                         help="arrow length per newton, m/N (default: the largest final force is drawn 40%% "
                              "of the object's size)")
+    parser.add_argument("--package-path", action="append", default=[], metavar="NAME=DIR",
+                        help="folder of a package the robot's package://NAME/... URIs name (repeatable), "
+                             "searched before the result's own robot.package_paths")
     parser.add_argument("-v", "--verbose", action="count", default=0, help="-v: info logging; -vv: debug")
     return parser
 
@@ -68,6 +71,11 @@ def main(argv: list[str] | None = None) -> int:
         if args.html is not None:
             check_writable(args.html, "--html")
         data = load_result_json(args.result)
+        if args.package_path:
+            from sipcc_drake.models.packages import package_paths_of
+
+            given = [[name, str(folder)] for name, folder in package_paths_of(args.package_path)]
+            data["robot"]["package_paths"] = given + list(data["robot"].get("package_paths") or [])
         if args.html is not None:
             try:
                 path = write_result_html(data, args.html, settings=settings)

@@ -36,3 +36,10 @@ class ModelError(SipccError):
 
 class MeshError(ModelError):
     """A mesh file is missing, unreadable, of an unsupported format, or not closed."""
+
+
+class UnresolvedPackageError(InputError, ModelError):
+    """A robot description names a package (package://NAME/...) that is found nowhere.
+
+    The message names the package and every place searched (models.packages).
+    """

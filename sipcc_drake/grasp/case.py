@@ -32,7 +32,8 @@ class GraspCase:
     object_pose: (x, y, z, roll, pitch, yaw) of the object frame in world, m and rad.
     start: "close", "far", "circle:ANGLE_DEG:GAP_M" (grasp.sweep_starts), a named start of the
     robot's grasp sidecar, comma-separated q values, or a JSON file path.
-    cloud_res, sdf_res: m.
+    cloud_res, sdf_res: m. package_paths: ``NAME=DIR`` strings, where packages named by the
+    robot's package:// URIs live, searched first (models.packages lists what else is searched).
     """
 
     robot: str = "gripper"
@@ -45,6 +46,7 @@ class GraspCase:
     cloud_res: float | None = None
     sdf_res: float | None = None
     seed: int = 0
+    package_paths: tuple[str, ...] = ()
 
 
 @dataclass
@@ -167,7 +169,7 @@ def prepare_case(case: GraspCase, *, cache_dir: str | Path | None = None) -> Pre
     # the fields checked without a model first: a bad value fails before any loading
     cloud_res, sdf_res = _resolution(case.cloud_res, "cloud_res"), _resolution(case.sdf_res, "sdf_res")
     X_WO = object_pose(case.object_pose)
-    robot = resolve_robot(case.robot)
+    robot = resolve_robot(case.robot, package_paths=case.package_paths, cache_dir=cache_dir)
     obj = resolve_object(case.object, mass=case.mass, com=case.com, friction=case.friction,
                          cache_dir=cache_dir)
     sidecar = grasp_sidecar_path(robot.description_path)

@@ -33,6 +33,8 @@ class Contact:
     distance: float
     #: exact signed distance to the link's collision geometry (m; nan when not loaded)
     exact_distance: float = float("nan")
+    #: the SceneGraph name of the collision geometry of ``link`` (the body) the point touches
+    geometry: str = ""
 
 
 @dataclass
@@ -121,6 +123,11 @@ def grasp_metrics(problem: GraspProblem, q, Y, Z, tolerances) -> tuple[GraspMetr
     return metrics, contacts
 
 
+def _geometry_name(setup, link: int) -> str:
+    names = getattr(setup, "link_geometries", None) or []
+    return names[link] if link < len(names) else ""
+
+
 def index_point_list(problem: GraspProblem, q, Y, Z) -> list[Contact]:
     """Every index point with its force (zero or not) and distance at q, as Contact records."""
     if not len(Y):
@@ -138,6 +145,7 @@ def index_point_list(problem: GraspProblem, q, Y, Z) -> list[Contact]:
             force_W=directions[i].T @ Z[i],
             normal_force=float(Z[i, problem.normal_force_index]),
             distance=float(g[i]),
+            geometry=_geometry_name(problem.setup, int(links[i])),
         )
         for i in range(len(Y))
     ]
@@ -201,11 +209,15 @@ class GraspResult:
             if joint.num_positions() == 1:
                 joints[joint.name()] = float(self.q[joint.position_start()])
         links = []
-        for body, X_BG, name, mesh in zip(
+        for i, (body, X_BG, name, mesh) in enumerate(zip(
             setup.distance.bodies, setup.distance.X_BG, setup.link_names, setup.link_meshes
-        ):
+        )):
             X_WG = plant.EvalBodyPoseInWorld(context, body).multiply(X_BG)
-            links.append({"name": name, "mesh": str(mesh), "X_WL": X_WG.GetAsMatrix4().tolist()})
+            entry = {"name": name, "mesh": str(mesh), "X_WL": X_WG.GetAsMatrix4().tolist(),
+                     "body": body.name(), "geometry": _geometry_name(setup, i)}
+            if i < len(setup.sdf_resolutions):
+                entry["sdf_resolution"] = float(setup.sdf_resolutions[i])
+            links.append(entry)
         sip = self.sipcc
         history = [_plain(dataclasses.asdict(r)) for r in sip.history]
         for entry, (q_k, Y_k, Z_k) in zip(history, self.iterates):
@@ -235,7 +247,9 @@ class GraspResult:
             "reason": str(getattr(sip, "reason", "")),
             "time_s": float(sip.total_time_s),
             "iterations": int(sip.iterations),
-            "robot": {"name": scene.robot.name, "urdf": str(scene.robot.description_path)},
+            "robot": {"name": scene.robot.name, "urdf": str(scene.robot.description_path),
+                      "package_paths": [[name, str(folder)] for name, folder in scene.robot.package_paths],
+                      "parsed_urdf": str(scene.robot.drake_path)},
             "q": joints,
             "base": {
                 "position": X_WB.translation().tolist(),

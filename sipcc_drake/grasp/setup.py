@@ -11,10 +11,11 @@ import numpy as np
 from pydrake.math import RigidTransform
 
 from sipcc_drake.errors import ModelError
-from sipcc_drake.geometry.mesh_io import load_mesh_arrays, mesh_volume_and_area
+from sipcc_drake.geometry.mesh_io import load_mesh_arrays, load_mesh_bounds, mesh_volume_and_area
 from sipcc_drake.geometry.point_cloud import ObjectPointCloud, load_point_cloud
 from sipcc_drake.geometry.robot_distance import RobotObjectDistance
 from sipcc_drake.geometry.sdf import SignedDistanceField, load_signed_distance_field
+from sipcc_drake.geometry.sdf_budget import SdfBudget, link_resolutions
 from sipcc_drake.grasp.settings import GraspSettings
 from sipcc_drake.models import ObjectModel, RobotModel, Scene, build_scene
 
@@ -45,6 +46,12 @@ class GraspSetup:
     friction: float
     mass: float
     com_W: np.ndarray
+    #: link_geometries[i]: the SceneGraph name of contact link i's collision geometry (a body
+    #: with several collision geometries gives several contact links of the same link_names).
+    link_geometries: list[str] = field(default_factory=list)
+    #: sdf_resolutions[i]: the voxel size of sdfs[i], m (coarser than asked for big links when
+    #: the robot's grids would exceed the SdfBudget).
+    sdf_resolutions: list[float] = field(default_factory=list)
     gravity_W: np.ndarray = field(default_factory=lambda: GRAVITY_W.copy())
     wall_thickness: float = float("inf")
     object_size: float = float("nan")
@@ -71,11 +78,16 @@ def build_grasp_setup(
     seed: int = 0,
     contact_link_names: list[str] | None = None,
     base_reference_R_W: np.ndarray | None = None,
+    sdf_budget: SdfBudget | None = None,
 ) -> GraspSetup:
     """Load the models, sample the object, and build (or load cached) link SDFs.
 
     base_reference_R_W: (3, 3) rotation the floating base's angles are measured about
-    (models.build_scene; None: world).
+    (models.build_scene; None: world). sdf_budget: grid nodes the links may take (default
+    SdfBudget()); links are built at settings.discretization.sdf_resolution while they fit,
+    the largest coarser otherwise (geometry.sdf_budget), each coarsened one logged.
+    contact_link_names: the bodies whose collision geometries are contact links (default:
+    all); the collision geometries of the others are named in one warning.
     """
     times: dict[str, float] = {}
     t0 = time.perf_counter()
@@ -98,8 +110,10 @@ def build_grasp_setup(
     if not candidates:
         raise ModelError(
             f"robot description {str(robot.description_path)!r} has no collision mesh on any link; "
-            "contact needs at least one link whose <collision> geometry is a mesh file (OBJ, STL or PLY)"
+            "contact needs at least one link with <collision> geometry: a mesh file (OBJ, STL, PLY, DAE) "
+            "or a box, sphere, cylinder or capsule"
         )
+    geometry_names = list(scene.contact_geometry_names) or [""] * len(candidates)
     if contact_link_names is not None:
         known = {link.body.name() for link in candidates}
         unknown = sorted(set(contact_link_names) - known)
@@ -109,19 +123,37 @@ def build_grasp_setup(
                 f"known: {sorted(known)}"
             )
         wanted = set(contact_link_names)
-        candidates = [link for link in candidates if link.body.name() in wanted]
+        unused = sorted({link.body.name() for link in candidates if link.body.name() not in wanted})
+        if unused:
+            logger.warning("%s: the collision geometry of %d bodies not among its contact links is not "
+                           "used as contact geometry: %s", robot.name, len(unused), ", ".join(unused))
+        kept = [i for i, link in enumerate(candidates) if link.body.name() in wanted]
+        candidates = [candidates[i] for i in kept]
+        geometry_names = [geometry_names[i] for i in kept]
         if not candidates:
             raise ModelError(f"contact_links of {robot.name} is empty; name at least one of {sorted(known)}")
     # Links sharing a mesh file (the gripper's 13 links use 5) share one field: it is only read.
+    distinct = list(dict.fromkeys(Path(link.mesh_path) for link in candidates))
+    bounds = [load_mesh_bounds(path, cache_dir=cache_dir) for path in distinct]
+    resolutions = dict(zip(distinct, link_resolutions([hi - lo for lo, hi in bounds], disc.sdf_resolution,
+                                                      sdf_budget)))
+    coarser = {path: h for path, h in resolutions.items() if h > disc.sdf_resolution}
+    if coarser:
+        logger.warning("%s: %d of %d link SDFs coarser than %.3g m to stay within the grid budget "
+                       "(%s): up to %.3g m", robot.name, len(coarser), len(distinct), disc.sdf_resolution,
+                       sdf_budget or SdfBudget(), max(coarser.values()))
     fields: dict[Path, SignedDistanceField] = {}
-    for body, mesh_path, X_BG in candidates:
+    sdf_resolutions = []
+    for (body, mesh_path, X_BG), geometry in zip(candidates, geometry_names):
         key = Path(mesh_path)
         if key not in fields:
-            fields[key] = load_signed_distance_field(key, disc.sdf_resolution, cache_dir=cache_dir)
+            fields[key] = load_signed_distance_field(key, resolutions[key], cache_dir=cache_dir)
         sdfs.append(fields[key])
+        sdf_resolutions.append(resolutions[key])
         links.append((body, X_BG))
         names.append(body.name())
         meshes.append(Path(mesh_path))
+    link_geometries = geometry_names
     times["sdf_s"] = time.perf_counter() - t0
 
     distance = RobotObjectDistance(scene.plant, links, sdfs, cloud_W)
@@ -140,6 +172,8 @@ def build_grasp_setup(
         sdfs=sdfs,
         link_names=names,
         link_meshes=meshes,
+        link_geometries=link_geometries,
+        sdf_resolutions=sdf_resolutions,
         distance=distance,
         friction=float(friction),
         mass=float(obj.mass),

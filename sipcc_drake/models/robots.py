@@ -14,6 +14,8 @@ from typing import NamedTuple
 
 from sipcc_drake.errors import ModelError
 from sipcc_drake.json_file import json_type, read_json_file
+from sipcc_drake.models.description_intake import prepare_description
+from sipcc_drake.models.packages import package_paths_of
 from sipcc_drake.models.registry import (
     ROBOT_SUFFIXES,
     ROBOTS,
@@ -51,6 +53,19 @@ class RobotModel:
     #: the RPY singularity at pitch = +/-90 deg. Read from "floating_base_rpy" of the optional
     #: sidecar <description stem>.grasp.json.
     base_frame_rpy: tuple[float, float, float] = (0.0, 0.0, 0.0)
+    #: The file handed to Drake's parser: description_path itself, or its rewritten copy in the
+    #: cache (models.description_intake: package URIs resolved, meshes converted to OBJ, unusable
+    #: mimic tags dropped). None: description_path.
+    parse_path: Path | None = None
+    #: (NAME, folder) pairs package:// URIs were resolved with first (``--package-path``).
+    package_paths: tuple[tuple[str, Path], ...] = ()
+    #: What the intake changed or left out, one line each (empty: the file is parsed as it is).
+    intake_notes: tuple[str, ...] = ()
+
+    @property
+    def drake_path(self) -> Path:
+        """The file to hand Drake's parser (parse_path, else description_path)."""
+        return self.parse_path if self.parse_path is not None else self.description_path
 
 
 def _couplings_of(path: Path) -> tuple[Coupling, ...]:
@@ -72,15 +87,25 @@ def _couplings_of(path: Path) -> tuple[Coupling, ...]:
     return tuple(out)
 
 
-def resolve_robot(name_or_path: str | os.PathLike, *, floating_base: bool = True) -> RobotModel:
+def resolve_robot(name_or_path: str | os.PathLike, *, floating_base: bool = True,
+                  package_paths=None, cache_dir: str | Path | None = None) -> RobotModel:
     """A built-in robot by name (see ROBOTS) or a .urdf/.sdf file by path.
 
-    Raises ModelError for an unknown name, an unsupported suffix or a missing file.
+    package_paths: where packages named by package:// URIs live, searched first: ``NAME=DIR``
+    strings, (NAME, DIR) pairs or a {NAME: DIR} mapping (models.packages lists what else is
+    searched). cache_dir: where a rewritten copy of the description and converted meshes go
+    (models.description_intake; default cache.default_cache_dir()). The user's files are
+    never modified. Raises ModelError for an unknown name, an unsupported suffix or a missing
+    file, UnresolvedPackageError (an InputError) for a package found nowhere.
     """
     path, name = locate_model("robot", "robot description", str(name_or_path), ROBOTS, ROBOT_SUFFIXES)
     require_file(path, "robot description")
+    packages = package_paths_of(package_paths)
+    prepared = prepare_description(path, package_paths=packages, cache_dir=cache_dir)
     return RobotModel(name=name, description_path=path.resolve(), floating_base=floating_base,
-                      couplings=_couplings_of(path), base_frame_rpy=_base_frame_rpy(path))
+                      couplings=_couplings_of(prepared.parse_path), base_frame_rpy=_base_frame_rpy(path),
+                      parse_path=prepared.parse_path if prepared.rewritten else None,
+                      package_paths=packages, intake_notes=prepared.changes + prepared.dropped)
 
 
 def _base_frame_rpy(path: Path) -> tuple[float, float, float]:

@@ -10,6 +10,7 @@ The robot's contact links are its collision meshes (geometry.plant_links).
 
 from __future__ import annotations
 
+import dataclasses
 import math
 from dataclasses import dataclass
 from pathlib import Path
@@ -75,6 +76,9 @@ class Scene:
     object_body: RigidBody
     #: (3, 3) R_WP of the frame the floating base's rpy and xyz are measured about; None: world.
     base_reference_R_W: np.ndarray | None = None
+    #: contact_geometry_names[i]: the SceneGraph name of contact_links[i]'s collision geometry
+    #: (a body with several collision geometries has several contact links).
+    contact_geometry_names: list[str] = dataclasses.field(default_factory=list)
 
     def q_names(self) -> list[str]:
         """Names of the entries of q in order: base_roll..base_z (if floating), then joint names."""
@@ -130,11 +134,12 @@ def build_scene(robot: RobotModel, obj: ObjectModel, X_WO: RigidTransform | None
     The object's mesh is always visual geometry and is collision geometry only when
     register_object_collision (so robot self-collision queries do not see it by default).
     Gravity is -9.8 m/s^2 along world z. The plant is finalized and the diagram built.
-    contact_links: the robot's mesh (or convex) collision geometries in body index order, read
-    off the plant by geometry.plant_links.collision_mesh_links (ModelError for an in-memory
-    mesh; a mesh's scale is not carried, so a scaled collision mesh's SDF is built unscaled).
-    cache_dir: where the object's parsed mesh and inertia are cached (default as for
-    cache.default_cache_dir()).
+    contact_links: the robot's collision geometries (meshes at any scale, boxes, spheres,
+    cylinders, capsules) as closed meshes in body index order, read off the plant by
+    geometry.plant_links.collision_mesh_links (ModelError for an in-memory mesh).
+    The robot is parsed from robot.drake_path (the description or its rewritten copy).
+    cache_dir: where the object's parsed mesh and inertia, and the robot's converted contact
+    meshes, are cached (default as for cache.default_cache_dir()).
     base_reference_R_W: (3, 3) rotation R_WP; the floating joint's parent becomes the frame
     ``base_reference`` fixed on world at the origin with that orientation, so q's base entries
     are measured about it (models.base_reference). None (or the identity): the parent is world.
@@ -145,7 +150,7 @@ def build_scene(robot: RobotModel, obj: ObjectModel, X_WO: RigidTransform | None
     builder = DiagramBuilder()
     plant, scene_graph = AddMultibodyPlantSceneGraph(builder, time_step)
     try:
-        instances = Parser(plant).AddModels(str(robot.description_path))
+        instances = Parser(plant).AddModels(str(robot.drake_path))
     except Exception as e:  # Drake reports parse errors as RuntimeError with its own message
         raise ModelError(f"robot description {str(robot.description_path)!r} could not be parsed: {e}") from e
     if len(instances) != 1:
@@ -191,9 +196,10 @@ def build_scene(robot: RobotModel, obj: ObjectModel, X_WO: RigidTransform | None
     plant.Finalize()
     diagram = builder.Build()
     robot_bodies = [plant.get_body(index) for index in plant.GetBodyIndices(robot_instance)]
-    contact_links = [ContactLink(link.body, link.mesh_path, link.X_BG)
-                     for link in collision_mesh_links(plant, scene_graph, robot_bodies)]
+    found = collision_mesh_links(plant, scene_graph, robot_bodies, cache_dir=cache_dir)
+    contact_links = [ContactLink(link.body, link.mesh_path, link.X_BG) for link in found]
     return Scene(diagram=diagram, plant=plant, scene_graph=scene_graph, robot_instance=robot_instance,
                  object_instance=object_instance, robot=robot, object=obj, X_WO=X_WO,
                  contact_links=contact_links, base_body=base, object_body=object_body,
-                 base_reference_R_W=base_reference_R_W)
+                 base_reference_R_W=base_reference_R_W,
+                 contact_geometry_names=[link.geometry_name for link in found])

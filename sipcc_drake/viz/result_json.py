@@ -127,12 +127,18 @@ def object_pose(data: dict) -> RigidTransform:
     return RigidTransform(np.asarray(data["object"]["X_WO"], dtype=float))
 
 
-def scene_from_result_json(data: dict) -> Scene:
+def scene_from_result_json(data: dict, package_paths=()) -> Scene:
     """The result's robot and object rebuilt as a Drake scene (ModelError if a file is gone).
 
-    Raises InputError when the rebuilt robot's positions are not the result's q_names.
+    package_paths: ``NAME=DIR`` strings searched first for the robot's package:// URIs, then
+    the result's own ``robot.package_paths``. Raises InputError when the rebuilt robot's
+    positions are not the result's q_names.
     """
-    robot = resolve_robot(data["robot"]["urdf"])
+    packages = list(package_paths)
+    for entry in data["robot"].get("package_paths") or []:
+        if isinstance(entry, (list, tuple)) and len(entry) == 2 and Path(str(entry[1])).is_dir():
+            packages.append(f"{entry[0]}={entry[1]}")
+    robot = resolve_robot(data["robot"]["urdf"], package_paths=packages)
     obj_data = data["object"]
     com_O = None
     if "com_W" in obj_data:
