@@ -140,7 +140,7 @@ def prepare_description(
                 continue
             raise ModelError(f"robot description {str(path)!r}: {what}: {reason}")
         text = str(new)
-        if text != uri:
+        if "://" in uri:  # a plain path is rewritten too, but needs no copy of its own
             n_resolved += 1
         if uri_child is None:
             element.set("filename", text)
@@ -151,7 +151,7 @@ def prepare_description(
     if n_resolved == 0 and not dropped and not changes:
         return PreparedDescription(path, path)
     if n_resolved:
-        changes.insert(0, f"{n_resolved} mesh paths made absolute (package URIs resolved)")
+        changes.insert(0, f"{n_resolved} mesh URIs resolved to absolute paths")
     data = ET.tostring(root, encoding="utf-8", xml_declaration=True)
     key = cache.cache_key("description", hashlib.sha256(data).hexdigest(), INTAKE_VERSION)
     out = cache.resolve_cache_dir(cache_dir) / "robots" / f"{path.stem}-{key}{path.suffix}"
