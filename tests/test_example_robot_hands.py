@@ -9,12 +9,12 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
+from example_robots import HANDS, hand_links, hand_urdf, requires_example_robot_data
 from pydrake.math import RigidTransform
 
 from sipcc_drake.grasp.settings import DiscretizationSettings, GraspSettings
 from sipcc_drake.grasp.setup import build_grasp_setup
 from sipcc_drake.models import resolve_object, resolve_robot
-from tests.example_robots import HANDS, hand_links, hand_urdf, requires_example_robot_data
 
 COARSE = GraspSettings(discretization=DiscretizationSettings(cloud_spacing=5e-3, sdf_resolution=4e-3))
 

@@ -45,7 +45,8 @@ def test_stl_mesh_converted_and_used(tmp_path):
     """An STL collision and visual mesh become OBJ copies in the cache; the contact link is the box."""
     trimesh.creation.box(extents=[0.03, 0.02, 0.01]).export(tmp_path / "part.stl")
     geometry = '<mesh filename="part.stl"/>'
-    urdf = _robot(tmp_path, {"palm": f"<visual><geometry>{geometry}</geometry></visual>{_collision(geometry)}"})
+    visual = f"<visual><geometry>{geometry}</geometry></visual>"
+    urdf = _robot(tmp_path, {"palm": visual + _collision(geometry)})
     before = urdf.read_bytes()
     scene = _scene(urdf)
     assert urdf.read_bytes() == before
@@ -146,8 +147,8 @@ def test_unreadable_visual_mesh_dropped_with_a_warning(tmp_path, caplog):
 
 
 def test_bad_mimic_tags_dropped(tmp_path, caplog):
-    """A mimic naming a missing joint, and one on a fixed joint, are dropped with warnings; a good one stays."""
-    links = {n: _collision('<box size="0.01 0.01 0.01"/>') for n in ("base", "a", "b", "c")}
+    """Mimics naming a missing joint or on a fixed joint are dropped with warnings; a good one stays."""
+    links = {n: _collision('<box size="0.01 0.01 0.01"/>') for n in ("base", "a", "b", "c", "d")}
     joints = (
         '<joint name="ja" type="revolute"><parent link="base"/><child link="a"/><axis xyz="0 0 1"/>'
         '<limit lower="-1" upper="1" effort="1" velocity="1"/></joint>'
@@ -155,11 +156,13 @@ def test_bad_mimic_tags_dropped(tmp_path, caplog):
         '<limit lower="-1" upper="1" effort="1" velocity="1"/><mimic joint="ja" multiplier="2"/></joint>'
         '<joint name="jc" type="revolute"><parent link="base"/><child link="c"/><axis xyz="0 0 1"/>'
         '<limit lower="-1" upper="1" effort="1" velocity="1"/><mimic joint="nowhere"/></joint>'
+        '<joint name="jd" type="fixed"><parent link="base"/><child link="d"/><mimic joint="ja"/></joint>'
     )
     with caplog.at_level(logging.WARNING):
         robot = resolve_robot(_robot(tmp_path, links, joints))
     assert [c.joint for c in robot.couplings] == ["jb"]
     assert any("'jc'" in r.getMessage() and "'nowhere'" in r.getMessage() for r in caplog.records)
+    assert any("'jd'" in r.getMessage() and "fixed joint" in r.getMessage() for r in caplog.records)
     _scene(robot.description_path)  # Drake parses the copy
 
 

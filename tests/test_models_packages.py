@@ -14,7 +14,8 @@ from sipcc_drake.models.packages import PackageResolver, parse_package_path
 URDF = """<?xml version="1.0"?>
 <robot name="{name}">
   <link name="palm">
-    <inertial><mass value="0.1"/><inertia ixx="1e-4" iyy="1e-4" izz="1e-4" ixy="0" ixz="0" iyz="0"/></inertial>
+    <inertial><mass value="0.1"/>
+      <inertia ixx="1e-4" iyy="1e-4" izz="1e-4" ixy="0" ixz="0" iyz="0"/></inertial>
     <collision><geometry><mesh filename="{uri}"/></geometry></collision>
   </link>
 </robot>
