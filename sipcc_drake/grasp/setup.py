@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import logging
 import time
+from collections.abc import Callable
 from dataclasses import dataclass, field
 from pathlib import Path
 
@@ -18,6 +19,7 @@ from sipcc_drake.geometry.sdf import SignedDistanceField, load_signed_distance_f
 from sipcc_drake.geometry.sdf_budget import SdfBudget, link_resolutions
 from sipcc_drake.grasp.settings import GraspSettings
 from sipcc_drake.models import ObjectModel, RobotModel, Scene, build_scene
+from sipcc_drake.models.self_collision import ignore_pairs
 
 logger = logging.getLogger(__name__)
 
@@ -56,6 +58,16 @@ class GraspSetup:
     wall_thickness: float = float("inf")
     object_size: float = float("nan")
     setup_times: dict[str, float] = field(default_factory=dict)
+    #: indices into link_names of the links that must stay clear of the object: they keep the
+    #: object out like any contact link, but carry no force (a hand description's
+    #: clear_link_names; grasp.problem gives their index points a zero force cone)
+    clear_links: tuple[int, ...] = ()
+    #: (a, b) link pairs whose self-collision this setup filtered out of the scene graph: found
+    #: touching in the rest postures and declared (models.self_collision)
+    self_collision_ignored: list[tuple[str, str]] = field(default_factory=list)
+    #: what the hand description (given or inferred) made of the case, for the result's
+    #: settings.hand (None: the robot's grasp sidecar was used, or none)
+    hand_report: dict | None = None
 
     @property
     def plant(self):
@@ -79,6 +91,8 @@ def build_grasp_setup(
     contact_link_names: list[str] | None = None,
     base_reference_R_W: np.ndarray | None = None,
     sdf_budget: SdfBudget | None = None,
+    clear_link_names: list[str] | None = None,
+    self_collision_ignore: Callable[[Scene], list[tuple[str, str]]] | None = None,
 ) -> GraspSetup:
     """Load the models, sample the object, and build (or load cached) link SDFs.
 
@@ -86,12 +100,17 @@ def build_grasp_setup(
     (models.build_scene; None: world). sdf_budget: grid nodes the links may take (default
     SdfBudget()); links are built at settings.discretization.sdf_resolution while they fit,
     the largest coarser otherwise (geometry.sdf_budget), each coarsened one logged.
-    contact_link_names: the bodies whose collision geometries are contact links (default:
-    all); the collision geometries of the others are named in one warning.
+    contact_link_names: the links that may carry force (None: every link with collision
+    geometry); the collision geometries of the others are named in one warning. clear_link_names: links that must stay clear of the object
+    and carry no force (GraspSetup.clear_links). self_collision_ignore(scene): the link pairs to
+    filter out of the scene's self-collision before any query is made (models.self_collision).
     """
     times: dict[str, float] = {}
     t0 = time.perf_counter()
     scene = build_scene(robot, obj, X_WO, cache_dir=cache_dir, base_reference_R_W=base_reference_R_W)
+    ignored = list(self_collision_ignore(scene)) if self_collision_ignore is not None else []
+    if ignored:
+        ignore_pairs(scene, ignored)
     times["scene_s"] = time.perf_counter() - t0
 
     t0 = time.perf_counter()
@@ -114,8 +133,14 @@ def build_grasp_setup(
             "or a box, sphere, cylinder or capsule"
         )
     geometry_names = list(scene.contact_geometry_names) or [""] * len(candidates)
+    clear = set(clear_link_names or ())
     if contact_link_names is not None:
-        known = {link.body.name() for link in candidates}
+        contact_link_names = list(contact_link_names) + sorted(clear - set(contact_link_names))
+    known = {link.body.name() for link in candidates}
+    if clear - known:
+        raise ModelError(f"clear links {sorted(clear - known)} are not collision-mesh links of {robot.name}; "
+                         f"known: {sorted(known)}")
+    if contact_link_names is not None:
         unknown = sorted(set(contact_link_names) - known)
         if unknown:
             raise ModelError(
@@ -154,6 +179,7 @@ def build_grasp_setup(
         names.append(body.name())
         meshes.append(Path(mesh_path))
     link_geometries = geometry_names
+    clear_links = tuple(i for i, name in enumerate(names) if name in clear)
     times["sdf_s"] = time.perf_counter() - t0
 
     distance = RobotObjectDistance(scene.plant, links, sdfs, cloud_W)
@@ -181,5 +207,7 @@ def build_grasp_setup(
         wall_thickness=2.0 * volume / area,
         object_size=object_size,
         setup_times=times,
+        clear_links=clear_links,
+        self_collision_ignored=ignored,
     )
 
