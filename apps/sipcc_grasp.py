@@ -62,6 +62,10 @@ def build_parser() -> argparse.ArgumentParser:
                                      formatter_class=argparse.RawDescriptionHelpFormatter)
     parser.add_argument("--robot", default="gripper",
                         help="built-in name (gripper, humanoid) or a URDF/SDFormat path")
+    parser.add_argument("--package-path", action="append", default=[], metavar="NAME=DIR",
+                        help="folder of a package the robot's package://NAME/... URIs name (repeatable); "
+                             "also searched: ROS_PACKAGE_PATH, package.xml files above the description, "
+                             "and installed layouts (share/NAME)")
     parser.add_argument("--hand", default=None, metavar="FILE.json",
                         help="hand description (docs/hand.md): palm frame, force and clear links, postures, "
                              "root link; default: the robot's grasp sidecar, else one inferred from the "
@@ -152,6 +156,7 @@ def _run(args: argparse.Namespace, stop: StopSignals) -> int:
             cloud_res=args.cloud_res,
             sdf_res=args.sdf_res,
             seed=args.seed,
+            package_paths=tuple(args.package_path),
             hand=args.hand,
         )
         inputs = prepare_case(case)

@@ -36,10 +36,13 @@ class GraspCase:
     """Everything that names one grasp problem; None fields take the robot's or object's defaults.
 
     object_pose: (x, y, z, roll, pitch, yaw) of the object frame in world, m and rad.
+    start: "close", "far", "circle:ANGLE_DEG:GAP_M" (grasp.sweep_starts), a named start of the
+    robot's grasp sidecar, comma-separated q values, or a JSON file path.
     start: "auto" (candidates around the object, grasp.auto_starts; a robot without a palm takes
     its named "close" start), "close", "far", "circle:ANGLE_DEG:GAP_M" (grasp.sweep_starts), a
     named start of the robot's grasp sidecar, comma-separated q values, or a JSON file path.
-    cloud_res, sdf_res: m.
+    cloud_res, sdf_res: m. package_paths: ``NAME=DIR`` strings, where packages named by the
+    robot's package:// URIs live, searched first (models.packages lists what else is searched).
     hand: a hand description file (docs/hand.md); None: the robot's grasp sidecar, or for a robot
     that has none, a description inferred from its tree (PreparedCase.hand_inferred).
     """
@@ -54,6 +57,7 @@ class GraspCase:
     cloud_res: float | None = None
     sdf_res: float | None = None
     seed: int = 0
+    package_paths: tuple[str, ...] = ()
     hand: str | None = None
 
 
@@ -211,7 +215,7 @@ def prepare_case(case: GraspCase, *, cache_dir: str | Path | None = None) -> Pre
     cloud_res, sdf_res = _resolution(case.cloud_res, "cloud_res"), _resolution(case.sdf_res, "sdf_res")
     X_WO = object_pose(case.object_pose)
     hand = load_hand_description(case.hand) if case.hand is not None else None
-    robot = resolve_robot(case.robot)
+    robot = resolve_robot(case.robot, package_paths=case.package_paths, cache_dir=cache_dir)
     if hand is not None and hand.root_link is not None:
         robot = cut_to_subtree(robot, hand.root_link, cache_dir,
                                where=f"hand description {str(hand.source)!r}: field 'root_link'")

@@ -103,7 +103,8 @@ def cut_to_subtree(robot: RobotModel, root_link: str, cache_dir: str | Path | No
     """
     from sipcc_drake.geometry.cache import default_cache_dir
 
-    source = Path(robot.description_path)
+    # the file Drake parses: package URIs already resolved and meshes converted (description_intake)
+    source = Path(robot.drake_path)
     if source.suffix.lower() != ".urdf":
         raise ModelError(f"robot description {str(source)!r}: root_link can cut a URDF only, "
                          f"not {source.suffix!r}")
