@@ -278,7 +278,7 @@ class GraspResult:
             "history": history,
             "settings": _plain({**self.settings, "self_collision_ignored": [list(p) for p in
                                                                     setup.self_collision_ignored],
-                                **({"hand": setup.hand_report} if setup.hand_report is not None else {})}),
+                                "hand": setup.hand_report}),
             "timings": _plain(timings),
             "n_cloud_points": int(len(setup.cloud_W.points)),
             "avg_index_points": float(sip.avg_index_before_exchange),
