@@ -36,8 +36,6 @@ class GraspCase:
     """Everything that names one grasp problem; None fields take the robot's or object's defaults.
 
     object_pose: (x, y, z, roll, pitch, yaw) of the object frame in world, m and rad.
-    start: "close", "far", "circle:ANGLE_DEG:GAP_M" (grasp.sweep_starts), a named start of the
-    robot's grasp sidecar, comma-separated q values, or a JSON file path.
     start: "auto" (candidates around the object, grasp.auto_starts; a robot without a palm takes
     its named "close" start), "close", "far", "circle:ANGLE_DEG:GAP_M" (grasp.sweep_starts), a
     named start of the robot's grasp sidecar, comma-separated q values, or a JSON file path.
@@ -261,11 +259,14 @@ def prepare_case(case: GraspCase, *, cache_dir: str | Path | None = None) -> Pre
               for q in rest_q]
         return sorted(set(touching_pairs(scene, qs)) | set(declared))
 
+    unused = [probe]  # the probe scene serves the first setup measured about world
+
     def build(reference):
+        scene = unused.pop() if reference is None and unused else None
         return build_grasp_setup(
             robot, obj, X_WO, settings, cache_dir=cache_dir, seed=case.seed,
             contact_link_names=defaults.get("contact_links"), base_reference_R_W=reference,
-            clear_link_names=defaults.get("clear_links"), self_collision_ignore=ignored,
+            clear_link_names=defaults.get("clear_links"), self_collision_ignore=ignored, scene=scene,
         )
 
     reference = start_reference(case.start, robot, palm) if robot.floating_base else None

@@ -93,6 +93,7 @@ def build_grasp_setup(
     sdf_budget: SdfBudget | None = None,
     clear_link_names: list[str] | None = None,
     self_collision_ignore: Callable[[Scene], list[tuple[str, str]]] | None = None,
+    scene: Scene | None = None,
 ) -> GraspSetup:
     """Load the models, sample the object, and build (or load cached) link SDFs.
 
@@ -104,11 +105,14 @@ def build_grasp_setup(
     geometry); the collision geometries of the others are named in one warning.
     clear_link_names: links that must stay clear of the object and carry no force
     (GraspSetup.clear_links). self_collision_ignore(scene): the link pairs to filter out of the
-    scene's self-collision before any query is made (models.self_collision).
+    scene's self-collision before any query is made (models.self_collision). scene: a scene
+    already built by models.build_scene for this robot, object, X_WO and base reference (no
+    diagram context of it created yet), used instead of building another.
     """
     times: dict[str, float] = {}
     t0 = time.perf_counter()
-    scene = build_scene(robot, obj, X_WO, cache_dir=cache_dir, base_reference_R_W=base_reference_R_W)
+    if scene is None:
+        scene = build_scene(robot, obj, X_WO, cache_dir=cache_dir, base_reference_R_W=base_reference_R_W)
     ignored = list(self_collision_ignore(scene)) if self_collision_ignore is not None else []
     if ignored:
         ignore_pairs(scene, ignored)

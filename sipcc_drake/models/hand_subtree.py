@@ -27,6 +27,11 @@ from sipcc_drake.models.robots import RobotModel, resolve_robot
 logger = logging.getLogger(__name__)
 
 
+def _bare(tag: str) -> str:
+    """A tag without a namespace prefix ("drake:member" -> "member")."""
+    return tag.rsplit(":", 1)[-1]
+
+
 def subtree_links(root: ET.Element, root_link: str) -> tuple[set[str], set[str]]:
     """(link names, joint names) of ``root_link`` and everything below it in a URDF's <robot>."""
     children: dict[str, list[tuple[str, str]]] = {}
@@ -74,10 +79,22 @@ def cut_urdf(path: Path, root_link: str, where: str = "root_link") -> ET.Element
                 logger.warning("%s: transmission %r dropped: it names joints cut away with the rest of the "
                                "robot (%s)", path.name, element.get("name"), sorted(named - joints))
                 root.remove(element)
-        elif tag == "collision_filter_group":
+        elif _bare(tag) == "collision_filter_group":
             for member in list(element):
-                if local_tag(member.tag) == "member" and member.get("link") not in links:
+                if _bare(local_tag(member.tag)) == "member" and member.get("link") not in links:
                     element.remove(member)
+    # a filter group left without members is dropped (Drake refuses an empty one), and with it
+    # every reference to it from the groups that are kept
+    groups = [e for e in root if _bare(local_tag(e.tag)) == "collision_filter_group"]
+    empty = {g.get("name") for g in groups
+             if not any(_bare(local_tag(m.tag)) == "member" for m in g)}
+    for group in groups:
+        if group.get("name") in empty:
+            root.remove(group)
+            continue
+        for ref in list(group):
+            if _bare(local_tag(ref.tag)) == "ignored_collision_filter_group" and ref.get("name") in empty:
+                group.remove(ref)
     for joint in root:
         if local_tag(joint.tag) != "joint":
             continue
