@@ -130,3 +130,10 @@ def test_close_solution_has_no_self_collision_anywhere(close_case, close_solve):
     pairs = query.ComputeSignedDistancePairwiseClosestPoints(0.01)
     assert pairs  # the hands are near each other and the torso: some pairs are within 1 cm
     assert min(pair.distance for pair in pairs) > -1e-4
+
+
+def test_auto_is_the_humanoids_named_close_start(close_case):
+    """The humanoid has no palm: the default start (auto) is its grasp sidecar's named close start."""
+    auto = prepare_case(GraspCase(robot="humanoid", object="big_sphere"))
+    assert auto.case.start == "auto" and auto.candidates == []
+    np.testing.assert_array_equal(auto.q_start, close_case.q_start)
