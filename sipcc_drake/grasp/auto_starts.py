@@ -25,7 +25,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from sipcc_drake.grasp.starts import PalmSpec, palm_pose_along
+from sipcc_drake.grasp.starts import PalmSpec, configuration_from, palm_pose_along
 
 _X, _Y, _Z = np.eye(3)
 
@@ -86,8 +86,6 @@ def candidate_configuration(setup, palm: PalmSpec, candidate: ApproachCandidate,
     back_off(setup, q, approach_W): the start moved back along the approach until no link is
     closer than half the standoff (grasp.case.back_off).
     """
-    from sipcc_drake.grasp.starts import configuration_from
-
     X_WB = palm_pose_along(setup.cloud_W.points, setup.com_W, palm, candidate.approach_W,
                            candidate.closing_W, standoff)
     q = configuration_from(setup.scene, X_WB, palm.joints["close"])

@@ -13,6 +13,7 @@ the field, listing the names the robot has.
 
 from __future__ import annotations
 
+import dataclasses
 import logging
 
 import numpy as np
@@ -113,14 +114,8 @@ def palm_spec(hand: HandDescription, scene) -> PalmSpec:
                     joints={"close": dict(hand.pre_grasp_posture), "far": dict(hand.open_posture)},
                     origin_B=origin_B, opening=hand.opening)
     if palm.opening is None:
-        palm = _with_opening(palm, hand_opening(scene, palm, hand.open_posture))
+        palm = dataclasses.replace(palm, opening=hand_opening(scene, palm, hand.open_posture))
     return palm
-
-
-def _with_opening(palm: PalmSpec, opening: float | None) -> PalmSpec:
-    from dataclasses import replace
-
-    return replace(palm, opening=opening)
 
 
 def fingertip_bodies(scene) -> list:
@@ -234,7 +229,7 @@ def infer_hand_description(scene, name: str | None = None) -> HandDescription:
                            pre_grasp_posture=defaults, open_posture=dict(defaults))
     spec = palm_spec(hand, scene)
     if spec.opening is not None:
-        hand = HandDescription(**{**hand.__dict__, "opening": round(float(spec.opening), 4)})
+        hand = dataclasses.replace(hand, opening=round(float(spec.opening), 4))
     logger.info("inferred hand description of %s: palm on %s, %d fingertips", scene.robot.name,
                 palm.frame, len(tips))
     return hand
