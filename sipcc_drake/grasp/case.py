@@ -24,7 +24,7 @@ from sipcc_drake.json_file import json_type, read_json_file
 from sipcc_drake.models import build_scene, resolve_object, resolve_robot
 from sipcc_drake.models.base_reference import base_pose_in_world, rebase, reference_matrix, steep
 from sipcc_drake.models.hand_description import HandDescription, load_hand_description
-from sipcc_drake.models.hand_subtree import cut_to_subtree
+from sipcc_drake.models.hand_subtree import cut_to_subtree, hand_root_link
 from sipcc_drake.models.self_collision import touching_pairs
 from sipcc_drake.sipcc.settings import SipccSettings
 
@@ -224,11 +224,19 @@ def prepare_case(case: GraspCase, *, cache_dir: str | Path | None = None) -> Pre
     text = str(case.start).strip()
     needs_palm = text in ("auto", "close", "far") or parse_circle_start(text) is not None
     inferred = hand is None and not defaults and robot.floating_base and needs_palm
+    inner = None  # the hand's root link inside a whole robot, found for an inferred description
+    if inferred and Path(robot.description_path).suffix.lower() == ".urdf":
+        inner = hand_root_link(Path(robot.description_path))
+        if inner is not None:  # a hand at the end of an arm: the arm is cut away
+            logger.info("robot %s: the hand below %r is used (the rest is cut away)", robot.name, inner)
+            robot = cut_to_subtree(robot, inner, cache_dir)
     if hand is not None or inferred:  # the description's palm frame replaces the sidecar's base frame
         robot = dataclasses.replace(robot, base_frame_rpy=(0.0, 0.0, 0.0))
     probe = build_scene(robot, obj, X_WO, cache_dir=cache_dir)  # cheap: no cloud, no SDF
     if inferred:
         hand = infer_hand_description(probe)
+        if inner is not None:  # the printed description says where the hand was cut
+            hand = dataclasses.replace(hand, root_link=inner)
     if hand is not None:
         palm = palm_spec(hand, probe)
         defaults = _hand_defaults(hand)

@@ -52,6 +52,45 @@ def subtree_links(root: ET.Element, root_link: str) -> tuple[set[str], set[str]]
     return links, joints
 
 
+def hand_root_link(path: Path) -> str | None:
+    """The link a hand inside a whole robot hangs from, or None when the robot is the hand.
+
+    The lowest common ancestor of the URDF's leaf links that have collision geometry (the
+    fingertips): for an arm with a hand (the Panda), the hand's root; for a hand, or a body
+    whose limbs all end in collision geometry (a humanoid), the root itself (then None).
+    """
+    root = parse_xml(path)
+    if local_tag(root.tag) != "robot":
+        return None
+    parent: dict[str, str] = {}
+    for joint in root:
+        up, down = joint.find("parent"), joint.find("child")
+        if local_tag(joint.tag) == "joint" and up is not None and down is not None:
+            parent[down.get("link", "")] = up.get("link", "")
+    links = [link for link in root if local_tag(link.tag) == "link"]
+    has_children = set(parent.values())
+    tips = [link.get("name", "") for link in links
+            if link.get("name") not in has_children and any(local_tag(c.tag) == "collision" for c in link)]
+    if len(tips) < 2:
+        return None
+
+    def chain(name: str) -> list[str]:  # from the link up to the root
+        out = [name]
+        while out[-1] in parent and len(out) <= len(links):
+            out.append(parent[out[-1]])
+        return out
+
+    chains = [chain(t)[::-1] for t in tips]  # root first
+    common = None
+    for names in zip(*chains):
+        if len(set(names)) != 1:
+            break
+        common = names[0]
+    if common is None or common == chains[0][0]:
+        return None
+    return common
+
+
 def cut_urdf(path: Path, root_link: str, where: str = "root_link") -> ET.ElementTree:
     """The URDF at path with only root_link's subtree kept (see the module docstring).
 

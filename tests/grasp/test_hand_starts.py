@@ -222,3 +222,32 @@ def test_hand_description_file_loads_for_the_cli_example():
     """The example file is what docs/hand.md shows for the gripper."""
     hand = load_hand_description(GRIPPER_HAND)
     assert hand.name == "gripper" and hand.opening == pytest.approx(0.073)
+
+
+def test_a_hand_at_the_end_of_an_arm_is_found_for_inference(tmp_path):
+    """The fingertips' common ancestor is the hand's root: an arm with a two-finger hand is cut there."""
+    from sipcc_drake.models.hand_subtree import hand_root_link
+
+    meshes = models_dir() / "gripper" / "meshes"
+    inertial = ('<inertial><mass value="0.1"/><inertia ixx="1e-4" iyy="1e-4" izz="1e-4" ixy="0" ixz="0" '
+                'iyz="0"/></inertial>')
+
+    def link(name, mesh=None):
+        geometry = (f'<collision><geometry><mesh filename="{meshes / mesh}"/></geometry></collision>'
+                    if mesh else "")
+        return f'<link name="{name}">{inertial}{geometry}</link>'
+
+    def joint(name, parent, child):
+        return (f'<joint name="{name}" type="revolute"><parent link="{parent}"/><child link="{child}"/>'
+                '<axis xyz="1 0 0"/><limit lower="-1" upper="1" effort="1" velocity="1"/></joint>')
+
+    arm = (f'<robot name="arm">{link("base", "palm_collision.obj")}{link("upper")}'
+           f'{link("hand", "palm_collision.obj")}{link("f1", "distal_collision.obj")}'
+           f'{link("f2", "distal_collision.obj")}'
+           f'{joint("j0", "base", "upper")}{joint("j1", "upper", "hand")}{joint("j2", "hand", "f1")}'
+           f'{joint("j3", "hand", "f2")}</robot>')
+    path = tmp_path / "arm.urdf"
+    path.write_text(arm)
+    assert hand_root_link(path) == "hand"
+    assert hand_root_link(models_dir() / "gripper" / "gripper.urdf") is None  # the robot is the hand
+    assert hand_root_link(models_dir() / "humanoid" / "humanoid.urdf") is None  # limbs end everywhere
