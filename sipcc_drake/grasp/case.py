@@ -93,6 +93,7 @@ class PreparedCase:
         if setup.scene.robot.floating_base and steep(q[:6]) and self._build is not None:
             R_WF, _ = base_pose_in_world(q[:6], setup.scene.base_reference_R_W)
             fresh = self._build(R_WF)
+            fresh.hand_report = setup.hand_report
             q = q.copy()
             q[:6] = rebase(q[:6], setup.scene.base_reference_R_W, fresh.scene.base_reference_R_W)
             setup = fresh

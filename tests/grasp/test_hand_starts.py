@@ -86,6 +86,7 @@ def test_auto_on_the_box_closes_across_its_thin_side(grasp_cache):
     R_WB = setup.plant.EvalBodyPoseInWorld(_context(setup, q), setup.scene.base_body).rotation().matrix()
     np.testing.assert_allclose(R_WB @ auto.palm.normal_B, [0, 0, -1], atol=1e-9)
     assert np.min(setup.distance.deepest_points(q)[1]) > 0  # clear of the box
+    assert setup.hand_report is auto.setup.hand_report  # its result reports the same candidates
     assert auto.next_start(len(auto.candidates)) is None
 
 
