@@ -121,3 +121,20 @@ def test_an_approach_that_moves_is_given_time_and_force_turns_the_rule_off():
     assert _run_detector(pushing, 0.0, 60) == (None, None)
     off = RestartSettings(stall_no_force_window=None, stall_no_force_iterations=None)
     assert _run_detector(np.zeros((5, 7)), 0.0, 60, off) == (None, None)
+
+
+def test_restarts_take_the_auto_candidates_in_turn(grasp_cache):
+    """Forced stalls: attempt i starts, unperturbed, from auto candidate i, and says which."""
+    from sipcc_drake.grasp.case import GraspCase, prepare_case
+    from sipcc_drake.grasp.restarts import solve_grasp_with_restarts
+
+    prepared = prepare_case(GraspCase(object="sphere", cloud_res=3e-3, sdf_res=3e-3), cache_dir=grasp_cache)
+    restart = RestartSettings(max_restarts=2, stall_window=1, stall_min_iterations=2, stall_gain=1e-12)
+    result = solve_grasp_with_restarts(prepared.setup, prepared.q_start, restart=restart,
+                                       settings=prepared.solver_settings(max_iters=30),
+                                       next_start=prepared.next_start)
+    attempts = result.attempts
+    assert len(attempts) >= 2 and "start" not in attempts[0]
+    for i, attempt in enumerate(attempts[1:], start=1):
+        assert attempt["start"] == prepared.candidates[i].label
+        np.testing.assert_allclose(attempt["q_initial"], prepared.next_start(i)[1], atol=1e-12)
