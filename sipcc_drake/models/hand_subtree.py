@@ -78,6 +78,15 @@ def cut_urdf(path: Path, root_link: str, where: str = "root_link") -> ET.Element
             for member in list(element):
                 if local_tag(member.tag) == "member" and member.get("link") not in links:
                     element.remove(member)
+            if not any(local_tag(member.tag) == "member" for member in element):
+                root.remove(element)  # Drake refuses a group without members
+    groups = {g.get("name") for g in root if local_tag(g.tag) == "collision_filter_group"}
+    for group in root:
+        if local_tag(group.tag) == "collision_filter_group":
+            for ignored in list(group):
+                tag = local_tag(ignored.tag)
+                if tag == "ignored_collision_filter_group" and ignored.get("name") not in groups:
+                    group.remove(ignored)
     for joint in root:
         if local_tag(joint.tag) != "joint":
             continue
