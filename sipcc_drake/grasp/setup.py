@@ -101,8 +101,9 @@ def build_grasp_setup(
     SdfBudget()); links are built at settings.discretization.sdf_resolution while they fit,
     the largest coarser otherwise (geometry.sdf_budget), each coarsened one logged.
     contact_link_names: the links that may carry force (None: every link with collision
-    geometry); the collision geometries of the others are named in one warning. clear_link_names: links that must stay clear of the object
-    and carry no force (GraspSetup.clear_links). self_collision_ignore(scene): the link pairs to
+    geometry); the collision geometries of the others are named in one warning.
+    clear_link_names: links that must stay clear of the object and carry no force
+    (GraspSetup.clear_links). self_collision_ignore(scene): the link pairs to
     filter out of the scene's self-collision before any query is made (models.self_collision).
     """
     times: dict[str, float] = {}
