@@ -299,7 +299,8 @@ def _filtered_pairs(scene, link_names: list[str]) -> list[list[str]]:
         ids = plant.GetCollisionGeometriesForBody(body)
         if ids:
             geometry[body.name()] = ids
-    names = [n for n in link_names if n in geometry]
+    # each body once, however many collision geometries (contact links) it has
+    names = list(dict.fromkeys(n for n in link_names if n in geometry))
     pairs = []
     for i, a in enumerate(names):
         for b in names[i + 1 :]:

@@ -8,8 +8,10 @@ so, writes a copy into the cache (robots/<stem>-<key>.urdf or .sdf) in which
 - every mesh URI is an absolute path (models.packages resolves package://, package:///,
   model:// and file://; an unresolvable package is an UnresolvedPackageError);
 - STL, PLY and DAE meshes, visual and collision, are OBJ copies (meshes/<stem>-<sha>.obj;
-  DAE needs the pip package pycollada); the ``scale`` attributes stay, Drake applies them
-  (geometry.contact_meshes bakes them into the contact meshes);
+  DAE needs the pip package pycollada); a collision mesh that is scaled or not closed is the
+  closed OBJ in metres geometry.contact_meshes makes of it (scale baked in, holes filled or its
+  convex hull, with a warning naming the link), so Drake's own queries (the success test's
+  exact distances, self-collision) see the geometry the SDFs are built from;
 - a mesh of another format, or one that cannot be read, is dropped with a warning naming
   the link, as is a mimic tag naming a missing joint, or on or of a fixed joint.
 
@@ -29,6 +31,7 @@ from pathlib import Path
 from sipcc_drake.atomic import write_bytes_atomic
 from sipcc_drake.errors import MeshError, ModelError
 from sipcc_drake.geometry import cache
+from sipcc_drake.geometry.contact_meshes import contact_mesh_file
 from sipcc_drake.geometry.mesh_io import trimesh_version
 from sipcc_drake.models.packages import PackageResolver
 from sipcc_drake.models.registry import local_tag, parse_xml
@@ -139,6 +142,13 @@ def prepare_description(
                 dropped.append(line)
                 continue
             raise ModelError(f"robot description {str(path)!r}: {what}: {reason}")
+        if kind == "collision" and uri_child is None:  # URDF: Drake collides the closed contact mesh
+            scale = _scale_of(element, path, link)
+            closed = contact_mesh_file(link=link, mesh_path=new, scale=scale, cache_dir=cache_dir)
+            if closed != new or scale != (1.0, 1.0, 1.0):
+                changes.append(f"link {link!r}: collision mesh {mesh_file.name} made a closed OBJ in metres")
+                new = closed
+                element.attrib.pop("scale", None)
         text = str(new)
         if "://" in uri:  # a plain path is rewritten too, but needs no copy of its own
             n_resolved += 1
@@ -164,6 +174,23 @@ def prepare_description(
             write_bytes_atomic(out, data)
     logger.info("robot description %s handed to Drake as %s (%s)", path, out, "; ".join(changes + dropped))
     return PreparedDescription(path, out, tuple(changes), tuple(dropped))
+
+
+def _scale_of(element: ET.Element, path: Path, link: str) -> tuple[float, float, float]:
+    """The (3,) scale of a URDF <mesh> (1 when absent); ModelError naming the link when malformed."""
+    text = element.get("scale")
+    if text is None:
+        return (1.0, 1.0, 1.0)
+    try:
+        values = [float(v) for v in text.split()]
+    except ValueError:
+        values = []
+    if len(values) == 1:
+        values *= 3
+    if len(values) != 3 or not all(v == v and abs(v) not in (0.0, float("inf")) for v in values):
+        raise ModelError(f"robot description {str(path)!r}: collision mesh of link {link!r} has scale "
+                         f"{text!r}; expected 3 (or 1) finite non-zero numbers")
+    return (values[0], values[1], values[2])
 
 
 def _material_value(material: ET.Element) -> tuple:
