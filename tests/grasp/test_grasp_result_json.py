@@ -137,7 +137,8 @@ def test_schema_doc_parses():
         "avg_active_index_points",
     ):
         assert field in schema["top"]
-    assert schema["nested"]["links"] == ["name", "mesh", "X_WL"]
+    assert schema["nested"]["links"] == ["name", "mesh", "X_WL", "body", "geometry", "sdf_resolution"]
+    assert schema["nested"]["robot"] == ["name", "urdf", "package_paths", "parsed_urdf"]
     assert {"point_W", "normal_W", "force_W", "distance", "link"} <= set(schema["contacts"])
     assert {"penetration_m", "complementarity_gap", "balance_residual"} <= set(schema["metrics"])
     assert "k" in schema["history"] and len(schema["history"]) >= 10
