@@ -184,6 +184,9 @@ def scene_from_result(result: dict | str | Path) -> HoldScene:
     )
     robot = reader.get("robot", dict)
     urdf = reader.path(robot, "robot.urdf")
+    parsed = robot.get("parsed_urdf")  # the copy the solve parsed (package URIs resolved, OBJ meshes)
+    if isinstance(parsed, str) and parsed != str(urdf) and Path(parsed).is_file():
+        urdf = Path(parsed)
     base = reader.get("base", dict)
     position = reader.vector(base, "base.position")
     quat = reader.vector(base, "base.quaternion_wxyz", size=4)
