@@ -41,10 +41,14 @@ def _scene(robot_path: Path, **kwargs):
     return build_scene(resolve_robot(robot_path, **kwargs), resolve_object("sphere"), RigidTransform())
 
 
-def test_stl_mesh_converted_and_used(tmp_path):
-    """An STL collision and visual mesh become OBJ copies in the cache; the contact link is the box."""
-    trimesh.creation.box(extents=[0.03, 0.02, 0.01]).export(tmp_path / "part.stl")
-    geometry = '<mesh filename="part.stl"/>'
+@pytest.mark.parametrize("suffix", ["stl", "ply", "dae"])
+def test_stl_mesh_converted_and_used(tmp_path, suffix):
+    """An STL (PLY, COLLADA) collision and visual mesh become OBJ copies in the cache; the contact
+    link is the box."""
+    if suffix == "dae":
+        pytest.importorskip("collada")  # pycollada, in the robots and test extras
+    trimesh.creation.box(extents=[0.03, 0.02, 0.01]).export(tmp_path / f"part.{suffix}")
+    geometry = f'<mesh filename="part.{suffix}"/>'
     visual = f"<visual><geometry>{geometry}</geometry></visual>"
     urdf = _robot(tmp_path, {"palm": visual + _collision(geometry)})
     before = urdf.read_bytes()
