@@ -1,10 +1,12 @@
 """Robot and object models: a name registry, file checks, and the Drake scene they go into.
 
-Modules: registry (built-in names, the models directory, shared file checks), robots
+Modules: registry (built-in names, the models directory, shared file checks), packages
+(package:// URI lookup), description_intake (the copy of a description Drake can parse), robots
 (RobotModel, resolve_robot), objects (ObjectModel, resolve_object, the object's inertia), scene
 (Scene, build_scene). Every name below is importable as ``from sipcc_drake.models import X``.
 """
 
+from sipcc_drake.models.description_intake import PreparedDescription, prepare_description
 from sipcc_drake.models.objects import (
     COM_BOX_MARGIN,
     DEFAULT_FRICTION,
@@ -14,6 +16,7 @@ from sipcc_drake.models.objects import (
     resolve_object,
     spatial_inertia,
 )
+from sipcc_drake.models.packages import PackageResolver, package_paths_of, parse_package_path
 from sipcc_drake.models.registry import (
     MESH_SUFFIXES,
     OBJECT_DESCRIPTION_SUFFIXES,
@@ -51,11 +54,16 @@ __all__ = [
     "ContactLink",
     "Coupling",
     "ObjectModel",
+    "PackageResolver",
+    "PreparedDescription",
     "RobotModel",
     "Scene",
     "build_scene",
     "central_inertia",
     "models_dir",
+    "package_paths_of",
+    "parse_package_path",
+    "prepare_description",
     "resolve_object",
     "resolve_robot",
     "spatial_inertia",
