@@ -122,7 +122,11 @@ def test_open_mesh_replaced_with_a_warning_naming_the_link(tmp_path, caplog):
     closed = load_mesh(scene.contact_links[0].mesh_path)
     assert closed.is_watertight and closed.volume == pytest.approx(8e-6, rel=1e-6)
     lines = [r.getMessage() for r in caplog.records if "finger_tip" in r.getMessage()]
-    assert len(lines) == 1 and "not watertight" in lines[0]
+    assert len(lines) == 1 and "not watertight" in lines[0] and "open.obj" in lines[0]
+    caplog.clear()
+    with caplog.at_level(logging.WARNING):  # again, from the cache: the warning is repeated
+        _scene(tmp_path / "r.urdf")
+    assert sum("finger_tip" in r.getMessage() for r in caplog.records) == 1
 
 
 def test_unused_geometry_warns(tmp_path, caplog):

@@ -54,13 +54,15 @@ def contact_mesh_file(
     scale: tuple[float, float, float] = (1.0, 1.0, 1.0),
     primitive: tuple[str, tuple[float, ...]] | None = None,
     cache_dir: str | Path | None = None,
+    source_name: str | None = None,
 ) -> Path:
     """A closed, outward-wound OBJ of one collision geometry, in its frame G, metres.
 
     link: the body (and geometry) name the warnings name. Give either mesh_path (with its
     per-axis scale) or primitive = (kind, dimensions): ("box", (x, y, z)), ("sphere", (r,)),
-    ("cylinder", (r, length)), ("capsule", (r, length)). MeshError for a mesh that cannot be
-    read or closed at all.
+    ("cylinder", (r, length)), ("capsule", (r, length)). source_name: the file the warnings
+    name (default mesh_path; the description's own file when mesh_path is a converted copy).
+    MeshError for a mesh that cannot be read or closed at all.
     """
     if primitive is not None:
         kind, dims = primitive
@@ -87,9 +89,25 @@ def contact_mesh_file(
     key = cache.cache_key("contact", content, path.suffix.lower(), scale, trimesh_version(),
                           CONTACT_MESH_VERSION)
     out = _out_path(cache_dir, f"contact-{path.stem}-{key}.obj")
+    note = out.with_suffix(".repair.txt")  # what was done to close it: warned again on every use
+    name = source_name or str(path)
     if out.is_file():
+        if note.is_file():
+            _warn_repair(link, name, note.read_text().strip())
         return out
-    return _write(_closed_mesh(path, scale, link), out)
+    mesh, repair = _closed_mesh(path, scale, link, name)
+    if repair is not None:
+        _warn_repair(link, name, repair)
+        try:
+            note.parent.mkdir(parents=True, exist_ok=True)
+            note.write_text(repair)
+        except OSError:
+            pass  # the warning is given now; a later run without the note only misses repeating it
+    return _write(mesh, out)
+
+
+def _warn_repair(link: str, name: str, repair: str) -> None:
+    logger.warning("link %r: collision mesh %s is not watertight; %s", link, name, repair)
 
 
 def _out_path(cache_dir: str | Path | None, name: str) -> Path:
@@ -128,8 +146,9 @@ def _primitive_mesh(kind: str, dims: tuple[float, ...]) -> trimesh.Trimesh:
     raise MeshError(f"primitive kind {kind!r} is not one of {', '.join(PRIMITIVES)}")
 
 
-def _closed_mesh(path: Path, scale: tuple[float, float, float], link: str) -> trimesh.Trimesh:
-    """The mesh of path, scaled, closed (repaired or its hull, with a warning), wound outward."""
+def _closed_mesh(path: Path, scale: tuple[float, float, float], link: str,
+                 name: str) -> tuple[trimesh.Trimesh, str | None]:
+    """(the mesh of path, scaled, closed and wound outward; what was done to close it, or None)."""
     import trimesh
 
     try:
@@ -142,16 +161,18 @@ def _closed_mesh(path: Path, scale: tuple[float, float, float], link: str) -> tr
     if not np.allclose(scale, 1.0):
         matrix = np.diag([*scale, 1.0])
         mesh.apply_transform(matrix)  # trimesh re-winds the faces when the determinant is negative
+    repair = None
     if not mesh.is_watertight or not mesh.is_winding_consistent:
-        mesh = _repaired(mesh, path, link)
+        mesh, repair = _repaired(mesh)
     if mesh.volume < 0.0:
         mesh.invert()
     if not abs(mesh.volume) > 0.0:
-        raise MeshError(f"link {link!r}: mesh file {str(path)!r} encloses no volume")
-    return mesh
+        raise MeshError(f"link {link!r}: mesh file {name!r} encloses no volume")
+    return mesh, repair
 
 
-def _repaired(mesh: trimesh.Trimesh, path: Path, link: str) -> trimesh.Trimesh:
+def _repaired(mesh: trimesh.Trimesh) -> tuple[trimesh.Trimesh, str]:
+    """(a closed version of mesh, how: holes filled, or its convex hull)."""
     import trimesh
 
     fixed = mesh.copy()
@@ -165,9 +186,5 @@ def _repaired(mesh: trimesh.Trimesh, path: Path, link: str) -> trimesh.Trimesh:
     except ImportError:
         repaired = False
     if repaired:
-        logger.warning("link %r: collision mesh %s is not watertight; its holes were filled", link, path)
-        return fixed
-    hull = mesh.convex_hull
-    logger.warning("link %r: collision mesh %s is not watertight and could not be repaired; "
-                   "its convex hull is used", link, path)
-    return hull
+        return fixed, "its holes were filled"
+    return mesh.convex_hull, "it could not be repaired: its convex hull is used"

@@ -144,7 +144,8 @@ def prepare_description(
             raise ModelError(f"robot description {str(path)!r}: {what}: {reason}")
         if kind == "collision" and uri_child is None:  # URDF: Drake collides the closed contact mesh
             scale = _scale_of(element, path, link)
-            closed = contact_mesh_file(link=link, mesh_path=new, scale=scale, cache_dir=cache_dir)
+            closed = contact_mesh_file(link=link, mesh_path=new, scale=scale, cache_dir=cache_dir,
+                                       source_name=str(mesh_file))
             if closed != new or scale != (1.0, 1.0, 1.0):
                 changes.append(f"link {link!r}: collision mesh {mesh_file.name} made a closed OBJ in metres")
                 new = closed
