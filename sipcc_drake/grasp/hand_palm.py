@@ -188,8 +188,9 @@ def infer_hand_description(scene, name: str | None = None) -> HandDescription:
     q = scene.default_q()
     tips = _tip_positions_B(scene, q)
     if len(tips) == 0:
-        raise ModelError(f"robot {scene.robot.name!r}: cannot infer a hand description (no link below "
-                         "the root has collision geometry); write one (docs/hand.md) and pass it with --hand")
+        raise ModelError(f"robot description {str(scene.robot.description_path)!r}: cannot infer a hand "
+                         "description (no collision mesh on any link below the root); write one "
+                         "(docs/hand.md) and pass it with --hand")
     base_index = scene.base_body.index()
     root_links = [link for link in scene.contact_links if link.body.index() == base_index]
     if root_links:
