@@ -41,10 +41,14 @@ def _scene(robot_path: Path, **kwargs):
     return build_scene(resolve_robot(robot_path, **kwargs), resolve_object("sphere"), RigidTransform())
 
 
-def test_stl_mesh_converted_and_used(tmp_path):
-    """An STL collision and visual mesh become OBJ copies in the cache; the contact link is the box."""
-    trimesh.creation.box(extents=[0.03, 0.02, 0.01]).export(tmp_path / "part.stl")
-    geometry = '<mesh filename="part.stl"/>'
+@pytest.mark.parametrize("suffix", ["stl", "ply", "dae"])
+def test_stl_mesh_converted_and_used(tmp_path, suffix):
+    """An STL (PLY, COLLADA) collision and visual mesh become OBJ copies in the cache; the contact
+    link is the box."""
+    if suffix == "dae":
+        pytest.importorskip("collada")  # pycollada, in the robots and test extras
+    trimesh.creation.box(extents=[0.03, 0.02, 0.01]).export(tmp_path / f"part.{suffix}")
+    geometry = f'<mesh filename="part.{suffix}"/>'
     visual = f"<visual><geometry>{geometry}</geometry></visual>"
     urdf = _robot(tmp_path, {"palm": visual + _collision(geometry)})
     before = urdf.read_bytes()
@@ -118,7 +122,11 @@ def test_open_mesh_replaced_with_a_warning_naming_the_link(tmp_path, caplog):
     closed = load_mesh(scene.contact_links[0].mesh_path)
     assert closed.is_watertight and closed.volume == pytest.approx(8e-6, rel=1e-6)
     lines = [r.getMessage() for r in caplog.records if "finger_tip" in r.getMessage()]
-    assert len(lines) == 1 and "not watertight" in lines[0]
+    assert len(lines) == 1 and "not watertight" in lines[0] and "open.obj" in lines[0]
+    caplog.clear()
+    with caplog.at_level(logging.WARNING):  # again, from the cache: the warning is repeated
+        _scene(tmp_path / "r.urdf")
+    assert sum("finger_tip" in r.getMessage() for r in caplog.records) == 1
 
 
 def test_unused_geometry_warns(tmp_path, caplog):
