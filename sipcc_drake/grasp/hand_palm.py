@@ -170,6 +170,28 @@ def hand_opening(scene, palm: PalmSpec, joints: dict[str, float]) -> float | Non
     return span if span > 1e-3 else None
 
 
+def _opened_prismatic(scene, joints: dict[str, float]) -> dict[str, float]:
+    """joints with each prismatic joint at the limit that spreads the fingertips most (the
+    diagonal of their bounding box): a parallel gripper's fingers, often closed at their
+    defaults, opened."""
+    plant, out = scene.plant, dict(joints)
+    lower, upper = scene.joint_limits()
+
+    def spread(values):
+        tips = _tip_positions_B(scene, posture_q(scene, values))
+        return float(np.linalg.norm(tips.max(axis=0) - tips.min(axis=0))) if len(tips) else 0.0
+
+    for name in joints:
+        joint = plant.GetJointByName(name, scene.robot_instance)
+        if joint.type_name() != "prismatic":
+            continue
+        i = joint.position_start()
+        limits = [v for v in (lower[i], upper[i]) if np.isfinite(v)]
+        best = max([out[name], *limits], key=lambda v: spread({**out, name: v}))
+        out[name] = round(float(best), 6)
+    return out
+
+
 def infer_hand_description(scene, name: str | None = None) -> HandDescription:
     """A hand description from the robot's tree alone (docs/hand.md, "Inference").
 
@@ -178,10 +200,14 @@ def infer_hand_description(scene, name: str | None = None) -> HandDescription:
     fingertips' bounding box. Origin: that centre moved along the approach to the face of B's
     geometry. Closing: the direction across the approach in which the fingertips spread most,
     pointing toward the side with fewer of them (the thumb). Postures: the joints' defaults,
-    clipped into their limits. ModelError when the robot has no fingertip to infer from.
+    clipped into their limits, with each prismatic joint at the limit that spreads the
+    fingertips most (a parallel gripper opened). ModelError when the robot has no fingertip.
     """
+    names = scene.q_names()
     q = scene.default_q()
-    tips = _tip_positions_B(scene, q)
+    defaults = {n: round(float(q[names.index(n)]), 6) for n in robot_joints(scene)}
+    defaults = _opened_prismatic(scene, defaults)
+    tips = _tip_positions_B(scene, posture_q(scene, defaults))
     if len(tips) == 0:
         raise ModelError(f"robot description {str(scene.robot.description_path)!r}: cannot infer a hand "
                          "description (no collision mesh on any link below the root); write one "
@@ -218,8 +244,6 @@ def infer_hand_description(scene, name: str | None = None) -> HandDescription:
     palm = PalmFrame(frame=scene.base_body.name(), origin=tuple(round(float(v), 6) for v in origin),
                      approach=tuple(round(float(v), 6) for v in approach),
                      closing=tuple(round(float(v), 6) for v in closing))
-    names = scene.q_names()
-    defaults = {n: round(float(q[names.index(n)]), 6) for n in robot_joints(scene)}
     if root_links:
         lateral = np.cross(approach, closing)
         half = (float(np.ptp(corners @ lateral)) / 2, float(np.ptp(corners @ closing)) / 2)

@@ -252,3 +252,34 @@ def test_a_hand_at_the_end_of_an_arm_is_found_for_inference(tmp_path):
     assert hand_root_link(path) == "hand"
     assert hand_root_link(models_dir() / "gripper" / "gripper.urdf") is None  # the robot is the hand
     assert hand_root_link(models_dir() / "humanoid" / "humanoid.urdf") is None  # limbs end everywhere
+
+
+def test_inference_opens_a_parallel_gripper_and_keeps_its_mimic(tmp_path):
+    """Two prismatic fingers closed at their defaults: the inferred postures open them to their limit,
+    the mimic finger with them, and the opening is their spread."""
+    meshes = models_dir() / "gripper" / "meshes"
+    inertial = ('<inertial><mass value="0.1"/><inertia ixx="1e-4" iyy="1e-4" izz="1e-4" ixy="0" ixz="0" '
+                'iyz="0"/></inertial>')
+
+    def link(name, mesh):
+        return (f'<link name="{name}">{inertial}<collision><geometry><mesh filename="{meshes / mesh}"/>'
+                '</geometry></collision></link>')
+
+    def finger(name, child, axis, mimic=""):
+        return (f'<joint name="{name}" type="prismatic"><parent link="palm"/><child link="{child}"/>'
+                f'<origin xyz="0 0 0.2"/><axis xyz="{axis}"/><limit lower="0" upper="0.04" effort="1" '
+                f'velocity="1"/>{mimic}</joint>')
+
+    path = tmp_path / "parallel.urdf"
+    mimic = '<mimic joint="j1"/>'
+    path.write_text(f'<robot name="parallel">{link("palm", "palm_collision.obj")}'
+                    f'{link("left", "distal_collision.obj")}{link("right", "distal_collision.obj")}'
+                    f'{finger("j1", "left", "0 1 0")}{finger("j2", "right", "0 -1 0", mimic)}</robot>')
+    scene = build_scene(resolve_robot(path), resolve_object("sphere"))
+    hand = infer_hand_description(scene)
+    assert hand.open_posture["j1"] == pytest.approx(0.04, abs=1e-9)
+    q = joint_posture(scene, scene.default_q(), hand.pre_grasp_posture)
+    names = scene.q_names()
+    assert q[names.index("j2")] == pytest.approx(0.04, abs=1e-9)
+    np.testing.assert_allclose(np.abs(hand.palm.closing), [0, 1, 0], atol=1e-6)
+    assert hand.opening == pytest.approx(0.08, abs=2e-3)
