@@ -33,6 +33,8 @@ class Contact:
     distance: float
     #: exact signed distance to the link's collision geometry (m; nan when not loaded)
     exact_distance: float = float("nan")
+    #: the SceneGraph name of the collision geometry of ``link`` (the body) the point touches
+    geometry: str = ""
 
 
 @dataclass
@@ -127,6 +129,11 @@ def grasp_metrics(problem: GraspProblem, q, Y, Z, tolerances) -> tuple[GraspMetr
     return metrics, contacts
 
 
+def _geometry_name(setup, link: int) -> str:
+    names = getattr(setup, "link_geometries", None) or []
+    return names[link] if link < len(names) else ""
+
+
 def index_point_list(problem: GraspProblem, q, Y, Z, scenario: int = 0) -> list[Contact]:
     """Every index point with its force (zero or not) and distance at q, as Contact records.
 
@@ -148,6 +155,7 @@ def index_point_list(problem: GraspProblem, q, Y, Z, scenario: int = 0) -> list[
             force_W=directions[i].T @ Z[i],
             normal_force=float(Z[i, problem.num_edges]),
             distance=float(g[i]),
+            geometry=_geometry_name(problem.setup, int(links[i])),
         )
         for i in range(len(Y))
     ]
@@ -211,13 +219,17 @@ class GraspResult:
             if joint.num_positions() == 1:
                 joints[joint.name()] = float(self.q[joint.position_start()])
         links = []
-        for body, X_BG, name, mesh in zip(
+        for i, (body, X_BG, name, mesh) in enumerate(zip(
             setup.distance.bodies, setup.distance.X_BG, setup.link_names, setup.link_meshes
-        ):
+        )):
             X_WG = plant.EvalBodyPoseInWorld(context, body).multiply(X_BG)
             pose = X_WG.GetAsMatrix4().tolist()
             # X_WG: the mesh (geometry) frame G in W, Drake's name; X_WL: the same, kept for compatibility
-            links.append({"name": name, "mesh": str(mesh), "X_WL": pose, "X_WG": pose})
+            entry = {"name": name, "mesh": str(mesh), "X_WG": pose, "X_WL": pose,
+                     "body": body.name(), "geometry": _geometry_name(setup, i)}
+            if i < len(setup.sdf_resolutions):
+                entry["sdf_resolution"] = float(setup.sdf_resolutions[i])
+            links.append(entry)
         sip = self.sipcc
         history = [_plain(dataclasses.asdict(r)) for r in sip.history]
         for entry, (q_k, Y_k, Z_k) in zip(history, self.iterates):
@@ -247,7 +259,9 @@ class GraspResult:
             "reason": str(getattr(sip, "reason", "")),
             "time_s": float(sip.total_time_s),
             "iterations": int(sip.iterations),
-            "robot": {"name": scene.robot.name, "urdf": str(scene.robot.description_path)},
+            "robot": {"name": scene.robot.name, "urdf": str(scene.robot.description_path),
+                      "package_paths": [[name, str(folder)] for name, folder in scene.robot.package_paths],
+                      "parsed_urdf": str(scene.robot.drake_path)},
             "q": joints,
             "base": {
                 "position": X_WB.translation().tolist(),
@@ -274,7 +288,8 @@ class GraspResult:
             "contacts": [_plain(dataclasses.asdict(c)) for c in self.contacts],
             "metrics": _plain(dataclasses.asdict(self.metrics)),
             "history": history,
-            "settings": _settings_json(self.settings),
+            "settings": _settings_json({**self.settings, "self_collision_ignored": [
+                list(p) for p in setup.self_collision_ignored], "hand": setup.hand_report}),
             "timings": _plain(timings),
             "n_cloud_points": int(len(setup.cloud_W.points)),
             "avg_index_points": float(sip.avg_index_before_exchange),
@@ -359,7 +374,8 @@ def _filtered_pairs(scene, link_names: list[str]) -> list[list[str]]:
         ids = plant.GetCollisionGeometriesForBody(body)
         if ids:
             geometry[body.name()] = ids
-    names = [n for n in link_names if n in geometry]
+    # each body once, however many collision geometries (contact links) it has
+    names = list(dict.fromkeys(n for n in link_names if n in geometry))
     pairs = []
     for i, a in enumerate(names):
         for b in names[i + 1 :]:
