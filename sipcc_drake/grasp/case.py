@@ -13,6 +13,7 @@ import numpy as np
 from pydrake.math import RigidTransform, RollPitchYaw
 
 from sipcc_drake.errors import InputError, ModelError
+from sipcc_drake.geometry.sdf_budget import SdfBudget
 from sipcc_drake.grasp.auto_starts import ApproachCandidate, candidate_configuration, rank_candidates
 from sipcc_drake.grasp.hand_palm import hand_opening, infer_hand_description, palm_spec
 from sipcc_drake.grasp.settings import ContactSettings, DiscretizationSettings, GraspSettings
@@ -41,7 +42,8 @@ class GraspCase:
     start: "auto" (candidates around the object, grasp.auto_starts; a robot without a palm takes
     its named "close" start), "close", "far", "circle:ANGLE_DEG:GAP_M" (grasp.sweep_starts), a
     named start of the robot's grasp sidecar, comma-separated q values, or a JSON file path.
-    cloud_res, sdf_res: m. package_paths: ``NAME=DIR`` strings, where packages named by the
+    cloud_res, sdf_res: m (sdf_res given: every link at exactly that resolution; by default, the
+    robot's or the paper's, within the grid budget, geometry.sdf_budget). package_paths: ``NAME=DIR`` strings, where packages named by the
     robot's package:// URIs live, searched first (models.packages lists what else is searched).
     hand: a hand description file (docs/hand.md); None: the robot's grasp sidecar, or for a robot
     that has none, a description inferred from its tree (PreparedCase.hand_inferred).
@@ -264,6 +266,8 @@ def prepare_case(case: GraspCase, *, cache_dir: str | Path | None = None) -> Pre
             robot, obj, X_WO, settings, cache_dir=cache_dir, seed=case.seed,
             contact_link_names=defaults.get("contact_links"), base_reference_R_W=reference,
             clear_link_names=defaults.get("clear_links"), self_collision_ignore=ignored,
+            # a resolution the user gave is built as given (or refused); the default one within budget
+            sdf_budget=None if sdf_res is None else SdfBudget(max_total_nodes=None, max_link_nodes=None),
         )
 
     reference = start_reference(case.start, robot, palm) if robot.floating_base else None
