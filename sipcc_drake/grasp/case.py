@@ -43,8 +43,9 @@ class GraspCase:
     its named "close" start), "close", "far", "circle:ANGLE_DEG:GAP_M" (grasp.sweep_starts), a
     named start of the robot's grasp sidecar, comma-separated q values, or a JSON file path.
     cloud_res, sdf_res: m (sdf_res given: every link at exactly that resolution; by default, the
-    robot's or the paper's, within the grid budget, geometry.sdf_budget). package_paths: ``NAME=DIR`` strings, where packages named by the
-    robot's package:// URIs live, searched first (models.packages lists what else is searched).
+    robot's or the paper's, within the grid budget, geometry.sdf_budget). package_paths:
+    ``NAME=DIR`` strings, where packages named by the robot's package:// URIs live, searched
+    first (models.packages lists what else is searched).
     hand: a hand description file (docs/hand.md); None: the robot's grasp sidecar, or for a robot
     that has none, a description inferred from its tree (PreparedCase.hand_inferred).
     """
