@@ -16,16 +16,20 @@ from sipcc_drake.errors import InputError, ModelError
 from sipcc_drake.geometry.sdf_budget import SdfBudget
 from sipcc_drake.grasp.auto_starts import ApproachCandidate, candidate_configuration, rank_candidates
 from sipcc_drake.grasp.hand_palm import hand_opening, infer_hand_description, palm_spec
-from sipcc_drake.grasp.settings import ContactSettings, DiscretizationSettings, GraspSettings
+from sipcc_drake.grasp.settings import (
+    ContactSettings,
+    DiscretizationSettings,
+    GraspSettings,
+    default_grasp_solver_settings,
+)
 from sipcc_drake.grasp.setup import GraspSetup, build_grasp_setup
-from sipcc_drake.grasp.solve import default_grasp_solver_settings
 from sipcc_drake.grasp.starts import PalmSpec, StartSettings, joint_posture, start_configuration
 from sipcc_drake.grasp.sweep_starts import MAX_GAP_M, circle_reference, circle_start
 from sipcc_drake.json_file import json_type, read_json_file
 from sipcc_drake.models import build_scene, resolve_object, resolve_robot
 from sipcc_drake.models.base_reference import base_pose_in_world, rebase, reference_matrix, steep
 from sipcc_drake.models.hand_description import HandDescription, load_hand_description
-from sipcc_drake.models.hand_subtree import cut_to_subtree
+from sipcc_drake.models.hand_subtree import cut_to_subtree, hand_root_link
 from sipcc_drake.models.self_collision import touching_pairs
 from sipcc_drake.sipcc.settings import SipccSettings
 
@@ -37,8 +41,6 @@ class GraspCase:
     """Everything that names one grasp problem; None fields take the robot's or object's defaults.
 
     object_pose: (x, y, z, roll, pitch, yaw) of the object frame in world, m and rad.
-    start: "close", "far", "circle:ANGLE_DEG:GAP_M" (grasp.sweep_starts), a named start of the
-    robot's grasp sidecar, comma-separated q values, or a JSON file path.
     start: "auto" (candidates around the object, grasp.auto_starts; a robot without a palm takes
     its named "close" start), "close", "far", "circle:ANGLE_DEG:GAP_M" (grasp.sweep_starts), a
     named start of the robot's grasp sidecar, comma-separated q values, or a JSON file path.
@@ -98,6 +100,7 @@ class PreparedCase:
         if setup.scene.robot.floating_base and steep(q[:6]) and self._build is not None:
             R_WF, _ = base_pose_in_world(q[:6], setup.scene.base_reference_R_W)
             fresh = self._build(R_WF)
+            fresh.hand_report = setup.hand_report
             q = q.copy()
             q[:6] = rebase(q[:6], setup.scene.base_reference_R_W, fresh.scene.base_reference_R_W)
             setup = fresh
@@ -226,12 +229,22 @@ def prepare_case(case: GraspCase, *, cache_dir: str | Path | None = None) -> Pre
                          cache_dir=cache_dir)
     sidecar = grasp_sidecar_path(robot.description_path)
     defaults = _read_sidecar(sidecar) if hand is None else {}
-    inferred = hand is None and not defaults and robot.floating_base
+    text = str(case.start).strip()
+    needs_palm = text in ("auto", "close", "far") or parse_circle_start(text) is not None
+    inferred = hand is None and not defaults and robot.floating_base and needs_palm
+    inner = None  # the hand's root link inside a whole robot, found for an inferred description
+    if inferred and Path(robot.description_path).suffix.lower() == ".urdf":
+        inner = hand_root_link(Path(robot.description_path))
+        if inner is not None:  # a hand at the end of an arm: the arm is cut away
+            logger.info("robot %s: the hand below %r is used (the rest is cut away)", robot.name, inner)
+            robot = cut_to_subtree(robot, inner, cache_dir)
     if hand is not None or inferred:  # the description's palm frame replaces the sidecar's base frame
         robot = dataclasses.replace(robot, base_frame_rpy=(0.0, 0.0, 0.0))
     probe = build_scene(robot, obj, X_WO, cache_dir=cache_dir)  # cheap: no cloud, no SDF
     if inferred:
         hand = infer_hand_description(probe)
+        if inner is not None:  # the printed description says where the hand was cut
+            hand = dataclasses.replace(hand, root_link=inner)
     if hand is not None:
         palm = palm_spec(hand, probe)
         defaults = _hand_defaults(hand)
@@ -262,11 +275,14 @@ def prepare_case(case: GraspCase, *, cache_dir: str | Path | None = None) -> Pre
               for q in rest_q]
         return sorted(set(touching_pairs(scene, qs)) | set(declared))
 
+    unused = [probe]  # the probe scene serves the first setup measured about world
+
     def build(reference):
+        scene = unused.pop() if reference is None and unused else None
         return build_grasp_setup(
             robot, obj, X_WO, settings, cache_dir=cache_dir, seed=case.seed,
             contact_link_names=defaults.get("contact_links"), base_reference_R_W=reference,
-            clear_link_names=defaults.get("clear_links"), self_collision_ignore=ignored,
+            clear_link_names=defaults.get("clear_links"), self_collision_ignore=ignored, scene=scene,
             # a resolution the user gave is built as given (or refused); the default one within budget
             sdf_budget=None if sdf_res is None else SdfBudget(max_total_nodes=None, max_link_nodes=None),
         )

@@ -27,6 +27,11 @@ from sipcc_drake.models.robots import RobotModel, resolve_robot
 logger = logging.getLogger(__name__)
 
 
+def _bare(tag: str) -> str:
+    """A tag without a namespace prefix ("drake:member" -> "member")."""
+    return tag.rsplit(":", 1)[-1]
+
+
 def subtree_links(root: ET.Element, root_link: str) -> tuple[set[str], set[str]]:
     """(link names, joint names) of ``root_link`` and everything below it in a URDF's <robot>."""
     children: dict[str, list[tuple[str, str]]] = {}
@@ -45,6 +50,45 @@ def subtree_links(root: ET.Element, root_link: str) -> tuple[set[str], set[str]]
                 joints.add(joint)
                 todo.append(child)
     return links, joints
+
+
+def hand_root_link(path: Path) -> str | None:
+    """The link a hand inside a whole robot hangs from, or None when the robot is the hand.
+
+    The lowest common ancestor of the URDF's leaf links that have collision geometry (the
+    fingertips): for an arm with a hand (the Panda), the hand's root; for a hand, or a body
+    whose limbs all end in collision geometry (a humanoid), the root itself (then None).
+    """
+    root = parse_xml(path)
+    if local_tag(root.tag) != "robot":
+        return None
+    parent: dict[str, str] = {}
+    for joint in root:
+        up, down = joint.find("parent"), joint.find("child")
+        if local_tag(joint.tag) == "joint" and up is not None and down is not None:
+            parent[down.get("link", "")] = up.get("link", "")
+    links = [link for link in root if local_tag(link.tag) == "link"]
+    has_children = set(parent.values())
+    tips = [link.get("name", "") for link in links
+            if link.get("name") not in has_children and any(local_tag(c.tag) == "collision" for c in link)]
+    if len(tips) < 2:
+        return None
+
+    def chain(name: str) -> list[str]:  # from the link up to the root
+        out = [name]
+        while out[-1] in parent and len(out) <= len(links):
+            out.append(parent[out[-1]])
+        return out
+
+    chains = [chain(t)[::-1] for t in tips]  # root first
+    common = None
+    for names in zip(*chains):
+        if len(set(names)) != 1:
+            break
+        common = names[0]
+    if common is None or common == chains[0][0]:
+        return None
+    return common
 
 
 def cut_urdf(path: Path, root_link: str, where: str = "root_link") -> ET.ElementTree:
@@ -74,19 +118,22 @@ def cut_urdf(path: Path, root_link: str, where: str = "root_link") -> ET.Element
                 logger.warning("%s: transmission %r dropped: it names joints cut away with the rest of the "
                                "robot (%s)", path.name, element.get("name"), sorted(named - joints))
                 root.remove(element)
-        elif tag == "collision_filter_group":
+        elif _bare(tag) == "collision_filter_group":
             for member in list(element):
-                if local_tag(member.tag) == "member" and member.get("link") not in links:
+                if _bare(local_tag(member.tag)) == "member" and member.get("link") not in links:
                     element.remove(member)
-            if not any(local_tag(member.tag) == "member" for member in element):
-                root.remove(element)  # Drake refuses a group without members
-    groups = {g.get("name") for g in root if local_tag(g.tag) == "collision_filter_group"}
-    for group in root:
-        if local_tag(group.tag) == "collision_filter_group":
-            for ignored in list(group):
-                tag = local_tag(ignored.tag)
-                if tag == "ignored_collision_filter_group" and ignored.get("name") not in groups:
-                    group.remove(ignored)
+    # a filter group left without members is dropped (Drake refuses an empty one), and with it
+    # every reference to it from the groups that are kept
+    groups = [e for e in root if _bare(local_tag(e.tag)) == "collision_filter_group"]
+    empty = {g.get("name") for g in groups
+             if not any(_bare(local_tag(m.tag)) == "member" for m in g)}
+    for group in groups:
+        if group.get("name") in empty:
+            root.remove(group)
+            continue
+        for ref in list(group):
+            if _bare(local_tag(ref.tag)) == "ignored_collision_filter_group" and ref.get("name") in empty:
+                group.remove(ref)
     for joint in root:
         if local_tag(joint.tag) != "joint":
             continue

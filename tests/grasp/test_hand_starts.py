@@ -86,6 +86,7 @@ def test_auto_on_the_box_closes_across_its_thin_side(grasp_cache):
     R_WB = setup.plant.EvalBodyPoseInWorld(_context(setup, q), setup.scene.base_body).rotation().matrix()
     np.testing.assert_allclose(R_WB @ auto.palm.normal_B, [0, 0, -1], atol=1e-9)
     assert np.min(setup.distance.deepest_points(q)[1]) > 0  # clear of the box
+    assert setup.hand_report is auto.setup.hand_report  # its result reports the same candidates
     assert auto.next_start(len(auto.candidates)) is None
 
 
@@ -222,3 +223,63 @@ def test_hand_description_file_loads_for_the_cli_example():
     """The example file is what docs/hand.md shows for the gripper."""
     hand = load_hand_description(GRIPPER_HAND)
     assert hand.name == "gripper" and hand.opening == pytest.approx(0.073)
+
+
+def test_a_hand_at_the_end_of_an_arm_is_found_for_inference(tmp_path):
+    """The fingertips' common ancestor is the hand's root: an arm with a two-finger hand is cut there."""
+    from sipcc_drake.models.hand_subtree import hand_root_link
+
+    meshes = models_dir() / "gripper" / "meshes"
+    inertial = ('<inertial><mass value="0.1"/><inertia ixx="1e-4" iyy="1e-4" izz="1e-4" ixy="0" ixz="0" '
+                'iyz="0"/></inertial>')
+
+    def link(name, mesh=None):
+        geometry = (f'<collision><geometry><mesh filename="{meshes / mesh}"/></geometry></collision>'
+                    if mesh else "")
+        return f'<link name="{name}">{inertial}{geometry}</link>'
+
+    def joint(name, parent, child):
+        return (f'<joint name="{name}" type="revolute"><parent link="{parent}"/><child link="{child}"/>'
+                '<axis xyz="1 0 0"/><limit lower="-1" upper="1" effort="1" velocity="1"/></joint>')
+
+    arm = (f'<robot name="arm">{link("base", "palm_collision.obj")}{link("upper")}'
+           f'{link("hand", "palm_collision.obj")}{link("f1", "distal_collision.obj")}'
+           f'{link("f2", "distal_collision.obj")}'
+           f'{joint("j0", "base", "upper")}{joint("j1", "upper", "hand")}{joint("j2", "hand", "f1")}'
+           f'{joint("j3", "hand", "f2")}</robot>')
+    path = tmp_path / "arm.urdf"
+    path.write_text(arm)
+    assert hand_root_link(path) == "hand"
+    assert hand_root_link(models_dir() / "gripper" / "gripper.urdf") is None  # the robot is the hand
+    assert hand_root_link(models_dir() / "humanoid" / "humanoid.urdf") is None  # limbs end everywhere
+
+
+def test_inference_opens_a_parallel_gripper_and_keeps_its_mimic(tmp_path):
+    """Two prismatic fingers closed at their defaults: the inferred postures open them to their limit,
+    the mimic finger with them, and the opening is their spread."""
+    meshes = models_dir() / "gripper" / "meshes"
+    inertial = ('<inertial><mass value="0.1"/><inertia ixx="1e-4" iyy="1e-4" izz="1e-4" ixy="0" ixz="0" '
+                'iyz="0"/></inertial>')
+
+    def link(name, mesh):
+        return (f'<link name="{name}">{inertial}<collision><geometry><mesh filename="{meshes / mesh}"/>'
+                '</geometry></collision></link>')
+
+    def finger(name, child, axis, mimic=""):
+        return (f'<joint name="{name}" type="prismatic"><parent link="palm"/><child link="{child}"/>'
+                f'<origin xyz="0 0 0.2"/><axis xyz="{axis}"/><limit lower="0" upper="0.04" effort="1" '
+                f'velocity="1"/>{mimic}</joint>')
+
+    path = tmp_path / "parallel.urdf"
+    mimic = '<mimic joint="j1"/>'
+    path.write_text(f'<robot name="parallel">{link("palm", "palm_collision.obj")}'
+                    f'{link("left", "distal_collision.obj")}{link("right", "distal_collision.obj")}'
+                    f'{finger("j1", "left", "0 1 0")}{finger("j2", "right", "0 -1 0", mimic)}</robot>')
+    scene = build_scene(resolve_robot(path), resolve_object("sphere"))
+    hand = infer_hand_description(scene)
+    assert hand.open_posture["j1"] == pytest.approx(0.04, abs=1e-9)
+    q = joint_posture(scene, scene.default_q(), hand.pre_grasp_posture)
+    names = scene.q_names()
+    assert q[names.index("j2")] == pytest.approx(0.04, abs=1e-9)
+    np.testing.assert_allclose(np.abs(hand.palm.closing), [0, 1, 0], atol=1e-6)
+    assert hand.opening == pytest.approx(0.08, abs=2e-3)

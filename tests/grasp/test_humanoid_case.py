@@ -17,7 +17,8 @@ from conftest import load_checker
 from sipcc_drake.errors import ModelError
 from sipcc_drake.grasp.case import GraspCase, apply_overrides, prepare_case
 from sipcc_drake.grasp.problem import GraspProblem
-from sipcc_drake.grasp.solve import default_grasp_solver_settings, solve_grasp
+from sipcc_drake.grasp.settings import default_grasp_solver_settings
+from sipcc_drake.grasp.solve import solve_grasp
 
 HUMANOID_DIR = Path(__file__).resolve().parents[2] / "models" / "humanoid"
 SIDECAR = json.loads((HUMANOID_DIR / "humanoid.grasp.json").read_text())
@@ -130,3 +131,10 @@ def test_close_solution_has_no_self_collision_anywhere(close_case, close_solve):
     pairs = query.ComputeSignedDistancePairwiseClosestPoints(0.01)
     assert pairs  # the hands are near each other and the torso: some pairs are within 1 cm
     assert min(pair.distance for pair in pairs) > -1e-4
+
+
+def test_auto_is_the_humanoids_named_close_start(close_case):
+    """The humanoid has no palm: the default start (auto) is its grasp sidecar's named close start."""
+    auto = prepare_case(GraspCase(robot="humanoid", object="big_sphere"))
+    assert auto.case.start == "auto" and auto.candidates == []
+    np.testing.assert_array_equal(auto.q_start, close_case.q_start)
