@@ -31,7 +31,8 @@ class SdfBudget:
     max_total_nodes: nodes over all distinct link meshes (4 B each in memory; building runs at
     roughly 60,000-240,000 nodes/s here, so the default is 1.5-2 minutes of cold building at
     most). max_link_nodes: nodes of one link's grid. The defaults leave the built-in gripper at
-    0.8 mm (5.3 M nodes in all, 4.6 M for the palm) and the humanoid at 4 mm (1.0 M) unchanged.
+    0.8 mm (5.3 M nodes in all, 4.6 M for the palm) unchanged; the humanoid's sidecar names its
+    own 1 mm resolution, which grasp.case builds as given, like a resolution the user gives.
     None for either: no limit of that kind.
     """
 

@@ -44,8 +44,9 @@ class GraspCase:
     start: "auto" (candidates around the object, grasp.auto_starts; a robot without a palm takes
     its named "close" start), "close", "far", "circle:ANGLE_DEG:GAP_M" (grasp.sweep_starts), a
     named start of the robot's grasp sidecar, comma-separated q values, or a JSON file path.
-    cloud_res, sdf_res: m (sdf_res given: every link at exactly that resolution; by default, the
-    robot's or the paper's, within the grid budget, geometry.sdf_budget). package_paths:
+    cloud_res, sdf_res: m (sdf_res given here or by the robot's grasp sidecar: every link at
+    exactly that resolution; otherwise the paper's, within the grid budget, geometry.sdf_budget,
+    so an unknown big robot still builds in minutes). package_paths:
     ``NAME=DIR`` strings, where packages named by the robot's package:// URIs live, searched
     first (models.packages lists what else is searched).
     hand: a hand description file (docs/hand.md); None: the robot's grasp sidecar, or for a robot
@@ -261,6 +262,9 @@ def prepare_case(case: GraspCase, *, cache_dir: str | Path | None = None) -> Pre
         rest.append(joint_posture(probe, probe.default_q(), palm.joints["far"], "open posture"))
     declared = sorted(tuple(sorted(p)) for p in hand.ignored_pairs()) if hand is not None else []
     paper = DiscretizationSettings()
+    # a resolution the user or the robot's own sidecar gives is built as given (or refused); only
+    # the paper's default, chosen for a hand, is fitted to the grid budget on a big robot
+    chosen_sdf_res = sdf_res if sdf_res is not None else _sidecar_value(defaults, "sdf_res", sidecar, None)
     disc = DiscretizationSettings(
         cloud_res=cloud_res if cloud_res is not None
         else _sidecar_value(defaults, "cloud_res", sidecar, paper.cloud_res),
@@ -283,8 +287,8 @@ def prepare_case(case: GraspCase, *, cache_dir: str | Path | None = None) -> Pre
             robot, obj, X_WO, settings, cache_dir=cache_dir, seed=case.seed,
             contact_link_names=defaults.get("contact_links"), base_reference_R_W=reference,
             clear_link_names=defaults.get("clear_links"), self_collision_ignore=ignored, scene=scene,
-            # a resolution the user gave is built as given (or refused); the default one within budget
-            sdf_budget=None if sdf_res is None else SdfBudget(max_total_nodes=None, max_link_nodes=None),
+            sdf_budget=None if chosen_sdf_res is None
+            else SdfBudget(max_total_nodes=None, max_link_nodes=None),
         )
 
     reference = start_reference(case.start, robot, palm) if robot.floating_base else None

@@ -81,6 +81,8 @@ def test_humanoid_case_takes_its_sidecar(close_case):
     assert close_case.palm is None  # no palm fields: named starts only
     assert setup.settings.discretization.cloud_res == SIDECAR["cloud_res"]
     assert setup.settings.discretization.sdf_res == SIDECAR["sdf_res"]
+    # the sidecar's own resolution is built as given: the grid budget fits only the paper's default
+    assert setup.sdf_resolutions == [SIDECAR["sdf_res"]] * len(setup.sdfs)
     assert setup.link_names == SIDECAR["contact_links"]
     names = setup.scene.q_names()
     assert len(names) == 63
