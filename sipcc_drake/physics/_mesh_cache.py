@@ -8,7 +8,7 @@ import tempfile
 from pathlib import Path
 
 from sipcc_drake.errors import MeshError
-from sipcc_drake.geometry._cache import default_cache_dir
+from sipcc_drake.geometry.cache import default_cache_dir
 
 
 def obj_copy(path: Path) -> Path:

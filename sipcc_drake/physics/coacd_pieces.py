@@ -10,7 +10,7 @@ the object as convex pieces:
   by default. That takes many minutes for the wine glass or the bowl (figures:
   benchmarks/baselines/README.md), so the pieces are kept: in a committed sidecar
   next to the mesh (``<mesh stem>.coacd.npz``, made by models/make_coacd.py) for the built-in
-  objects, and in the geometry cache folder (sipcc_drake/geometry/_cache.py, $SIPCC_DRAKE_CACHE)
+  objects, and in the geometry cache folder (sipcc_drake/geometry/cache.py, $SIPCC_DRAKE_CACHE)
   for any other, both keyed on the mesh's content digest, the CoACD parameters and this module's
   format version.
 
@@ -28,7 +28,7 @@ from pathlib import Path
 
 import numpy as np
 
-from sipcc_drake.geometry import _cache
+from sipcc_drake.geometry import cache
 from sipcc_drake.geometry.mesh_io import load_mesh, mesh_digest
 from sipcc_drake.validation import check_fields
 
@@ -115,7 +115,7 @@ def pieces_key(digest: str, settings: CoacdSettings) -> str:
     The coacd version is not part of it: a committed sidecar must stay valid when pip brings a
     newer coacd (the pieces are still a valid decomposition; regenerate on purpose).
     """
-    return _cache.cache_key("coacd_pieces", PIECES_FORMAT_VERSION, digest,
+    return cache.cache_key("coacd_pieces", PIECES_FORMAT_VERSION, digest,
                             sorted(settings.coacd_arguments().items()))
 
 
@@ -148,7 +148,7 @@ def convex_pieces(
     ratio = volume_hull_ratio(vertices, faces)
     if ratio >= settings.convex_volume_ratio:
         return ConvexPieces([(vertices, faces)], True, "convex", digest, key, 0.0)
-    entry = _cache.resolve_cache_dir(cache_dir) / "coacd" / f"{key}.npz"
+    entry = cache.resolve_cache_dir(cache_dir) / "coacd" / f"{key}.npz"
     for source, path in (("sidecar", sidecar_path(mesh_path)), ("cache", entry)):  # both keyed
         stored = _read_pieces(path, key)
         if stored is not None:
@@ -229,7 +229,7 @@ def write_pieces(path: Path, pieces: list[tuple[np.ndarray, np.ndarray]], *, key
     """
     vertex_counts = np.array([len(v) for v, _ in pieces], dtype=np.int64)
     face_counts = np.array([len(f) for _, f in pieces], dtype=np.int64)
-    _cache.save_npz_atomic(
+    cache.save_npz_atomic(
         Path(path),
         key=np.array(key), digest=np.array(digest),
         parameters=np.array(repr(sorted(settings.coacd_arguments().items()))),
@@ -243,7 +243,7 @@ def write_pieces(path: Path, pieces: list[tuple[np.ndarray, np.ndarray]], *, key
 
 def _read_pieces(path: Path, key: str):
     """(pieces, CoACD seconds, fit) stored at path when its key matches, else None."""
-    arrays = _cache.try_load_npz(Path(path))
+    arrays = cache.try_load_npz(Path(path))
     if arrays is None:
         return None
     try:

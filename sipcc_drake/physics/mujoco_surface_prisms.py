@@ -24,7 +24,7 @@ from pathlib import Path
 
 import numpy as np
 
-from sipcc_drake.geometry import _cache
+from sipcc_drake.geometry import cache
 from sipcc_drake.geometry.mesh_io import load_mesh, mesh_digest
 from sipcc_drake.physics.coacd_pieces import ConvexPieces, volume_hull_ratio
 from sipcc_drake.validation import check_fields
@@ -78,14 +78,14 @@ def surface_prisms(mesh_path: str | Path, settings: SurfacePrismSettings | None 
     vertices = np.asarray(mesh.vertices, dtype=float)
     faces = np.asarray(mesh.faces, dtype=np.int64)
     digest = mesh_digest(mesh)
-    key = _cache.cache_key("surface_prisms", PRISMS_VERSION, digest, sorted(asdict(settings).items()))
+    key = cache.cache_key("surface_prisms", PRISMS_VERSION, digest, sorted(asdict(settings).items()))
     if volume_hull_ratio(vertices, faces) >= settings.convex_volume_ratio:
         return ConvexPieces([(vertices, faces)], True, "convex", digest, key, 0.0)
     if len(faces) > settings.max_triangles:
         raise ValueError(f"{mesh_path}: {len(faces)} triangles, more than max_triangles "
                          f"({settings.max_triangles}) prisms; simplify the mesh or use CoACD pieces")
-    entry = _cache.resolve_cache_dir(cache_dir) / "surface_prisms" / f"{key}.npz"
-    arrays = _cache.try_load_npz(entry)
+    entry = cache.resolve_cache_dir(cache_dir) / "surface_prisms" / f"{key}.npz"
+    arrays = cache.try_load_npz(entry)
     if arrays is not None and str(arrays.get("key", "")) == key:
         prisms = np.asarray(arrays["prisms"], dtype=float)
         seconds = float(arrays["seconds"])
@@ -95,7 +95,7 @@ def surface_prisms(mesh_path: str | Path, settings: SurfacePrismSettings | None 
         prisms = build_prisms(vertices, faces, np.asarray(mesh.vertex_normals, dtype=float),
                               np.asarray(mesh.face_normals, dtype=float), settings)
         seconds = time.perf_counter() - start
-        _cache.save_npz_atomic(entry, key=np.array(key), prisms=prisms, seconds=np.array(seconds))
+        cache.save_npz_atomic(entry, key=np.array(key), prisms=prisms, seconds=np.array(seconds))
         source = "built"
         logger.info("%s: %d surface prisms in %.1f s", mesh_path, len(prisms), seconds)
     pieces = [(p, PRISM_FACES) for p in prisms]

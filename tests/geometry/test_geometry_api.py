@@ -10,12 +10,3 @@ def test_every_exported_name_imports():
     for name in geometry.__all__:
         assert getattr(geometry, name) is not None, name
     assert {"RobotObjectDistance", "SignedDistanceField", "ObjectPointCloud"} <= set(geometry.__all__)
-
-
-def test_old_cache_name_is_the_cache_module():
-    """sipcc_drake.geometry._cache (imported by sipcc_drake/physics/) is the cache module itself."""
-    from sipcc_drake.geometry import _cache, cache
-    from sipcc_drake.geometry._cache import default_cache_dir
-
-    assert _cache is cache
-    assert default_cache_dir is cache.default_cache_dir
