@@ -1,0 +1,540 @@
+"""Independent checker for sipcc-grasp JSON results (schema_version 1).
+
+Recomputes, from the JSON alone and with only numpy, scipy and trimesh (nothing from
+sipcc_drake), whether a reported grasp is physically what it claims to be:
+
+(a) force and torque balance about the object's centre of mass: the paper's L1 residual
+    under 1e-2, and beside it the force residual under 1e-3 m g and the torque residual under
+    1e-3 m g L (L the diagonal of the object mesh's bounding box), so that a light object's
+    weight cannot hide inside the absolute tolerance; at least one contact carries force;
+(b) every contact force inside the true Coulomb cone (the solver uses an inscribed pyramid,
+    so the cone must hold);
+(c) every force-carrying contact point lies within 0.2 mm of its link's mesh (exact distance;
+    a body with several collision meshes counts the nearest) and on the object's mesh, the
+    reported ``distance`` agrees, and the complementarity gap on exact distances is at most
+    2e-4 m times the total normal force;
+(d) L1 over links of the maximum depth of object surface points inside each posed link mesh;
+(e) the deepest interpenetration of two posed link meshes not exempted by
+    ``self_collision_filtered_pairs``;
+(f) the reported ``metrics`` agree with the recomputed figures.
+
+Signed distances in this module are negative inside (trimesh's own are positive inside and
+are negated at the one place they are called).
+
+This module imports nothing from the rest of sipcc_drake, in particular neither the solver's
+success test (sipcc_drake/grasp/success.py) nor its metrics: it is the second opinion, and
+tests/test_grasp_checker.py checks that it stays independent. ``tests/grasp_checker.py``
+re-exports it and is its command line: ``python tests/grasp_checker.py RESULT.json`` prints
+the report and exits 0 when it passed, 1 when it failed, 2 when the file could not be read.
+"""
+
+from __future__ import annotations
+
+import json
+import time
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import trimesh
+from scipy.spatial import ConvexHull
+
+# The paper's success test (Section IV); its balance residual is the L1 norm of [force; torque].
+PAPER_PENETRATION_LIMIT_M = 1e-3
+PAPER_GAP_LIMIT_NM = 1e-2
+PAPER_BALANCE_LIMIT = 1e-2
+# What a grasp that holds must meet beyond it (the project's success test, README "Success").
+RELATIVE_FORCE_LIMIT = 1e-3  # times m * |g|
+RELATIVE_TORQUE_LIMIT = 1e-3  # times m * |g| * L
+CONTACT_DISTANCE_LIMIT_M = 2e-4
+GAP_PER_NEWTON_LIMIT_M = 2e-4
+
+
+@dataclass
+class ContactCheck:
+    """Recomputed figures of one contact (index into ``contacts``), SI units."""
+
+    index: int
+    link: str
+    normal_force: float  # -force_W . normal_W, N
+    tangential_force: float  # ||force_W - (force_W . n) n||, N
+    cone_margin: float  # friction * normal_force - tangential_force, N (>= 0 inside the cone)
+    distance_to_link: float  # exact signed distance of point_W to the posed link mesh, m (neg. inside)
+    reported_distance: float | None  # the JSON's "distance", m
+    distance_to_object: float  # exact unsigned distance of point_W to the posed object mesh, m
+    normal_angle_deg: float  # angle between normal_W and the object mesh normal at the nearest face
+
+
+@dataclass
+class CheckReport:
+    """Every recomputed figure, the failures found, and whether the result passed."""
+
+    path: str | None
+    status: str | None
+    n_contacts: int
+    n_force_contacts: int
+    net_force_W: list[float]  # sum f + m g, N
+    net_torque_W: list[float]  # sum (p - com) x f, N*m
+    balance_residual: float  # ||[net force; net torque]||_1 (the paper's norm)
+    balance_residual_l2: float  # ||[net force; net torque]||_2
+    contacts: list[ContactCheck]
+    min_cone_margin: float  # N; negative means some force leaves the cone
+    max_contact_distance: float  # max |distance_to_link| over force-carrying contacts, m
+    complementarity_gap: float  # sum normal_force * |exact distance_to_link|, N*m
+    complementarity_gap_reported_distances: float  # same with the JSON's distances, N*m
+    link_penetration_m: dict[str, float]  # max depth of object surface points inside each link, m
+    penetration_m: float  # L1 over links, m
+    self_penetration_m: dict[str, float]  # "a|b" -> max depth of one link in the other, m (checked pairs)
+    max_self_penetration_m: float
+    reported_metrics: dict[str, Any]
+    n_object_points: int  # object surface samples near the links (after the AABB prefilter)
+    n_signed_distance_queries: int  # points handed to trimesh's exact signed distance
+    time_s: float
+    failures: list[str] = field(default_factory=list)
+    passed: bool = False
+
+    @property
+    def failure_categories(self) -> set[str]:
+        """Categories of the failures: balance, friction, distance, complementarity, penetration,
+        self_collision, metrics, input."""
+        return {failure.split(":", 1)[0] for failure in self.failures}
+
+    def summary(self) -> str:
+        """A one-screen human-readable report."""
+        lines = [
+            f"result: {self.path or '<dict>'}  status: {self.status}",
+            f"contacts: {self.n_contacts} ({self.n_force_contacts} carrying force)",
+            f"balance residual (L1): {self.balance_residual:.3e}  "
+            f"(|sum F| {np.linalg.norm(self.net_force_W):.3e} N, "
+            f"|sum T| {np.linalg.norm(self.net_torque_W):.3e} N*m)",
+            f"min friction-cone margin: {self.min_cone_margin:.3e} N",
+            f"max |contact distance to link|: {self.max_contact_distance * 1e3:.3f} mm",
+            f"complementarity gap: {self.complementarity_gap:.3e} N*m "
+            f"(with reported distances {self.complementarity_gap_reported_distances:.3e})",
+            f"penetration (L1 over links): {self.penetration_m * 1e3:.3f} mm",
+        ]
+        deep = {k: v for k, v in self.link_penetration_m.items() if v > 0}
+        if deep:
+            lines.append("  per link [mm]: " + ", ".join(f"{k} {v * 1e3:.3f}" for k, v in deep.items()))
+        lines.append(
+            f"max self-penetration: {self.max_self_penetration_m * 1e3:.3f} mm "
+            f"over {len(self.self_penetration_m)} pairs"
+        )
+        lines.append(
+            f"exact signed-distance queries: {self.n_signed_distance_queries} "
+            f"(object samples near links: {self.n_object_points}); {self.time_s:.2f} s"
+        )
+        lines.append("PASSED" if self.passed else f"FAILED ({len(self.failures)}):")
+        lines.extend(f"  - {failure}" for failure in self.failures)
+        return "\n".join(lines)
+
+
+# --------------------------------------------------------------------------- geometry helpers
+
+
+def _pose(matrix: Any, name: str) -> np.ndarray:
+    X = np.asarray(matrix, dtype=float)
+    if X.shape != (4, 4) or not np.all(np.isfinite(X)):
+        raise ValueError(f"{name}: expected a finite 4x4 row-major pose, got shape {X.shape}")
+    return X
+
+
+def _load_mesh(path: str, base_dir: Path | None, cache: dict[str, trimesh.Trimesh]) -> trimesh.Trimesh:
+    resolved = Path(path)
+    if not resolved.is_absolute() and base_dir is not None:
+        resolved = base_dir / resolved
+    key = str(resolved)
+    if key not in cache:
+        if not resolved.is_file():
+            raise FileNotFoundError(f"mesh file {resolved} does not exist")
+        mesh = trimesh.load(str(resolved), force="mesh", process=True)
+        if not isinstance(mesh, trimesh.Trimesh) or len(mesh.faces) == 0:
+            raise ValueError(f"mesh file {resolved}: no triangles")
+        cache[key] = mesh
+    return cache[key]
+
+
+def _to_frame(X_WF: np.ndarray, p_W: np.ndarray) -> np.ndarray:
+    """Points (N, 3) in W expressed in frame F with pose X_WF."""
+    return (p_W - X_WF[:3, 3]) @ X_WF[:3, :3]
+
+
+def _to_world(X_WF: np.ndarray, p_F: np.ndarray) -> np.ndarray:
+    return p_F @ X_WF[:3, :3].T + X_WF[:3, 3]
+
+
+def sample_surface_lattice(vertices: np.ndarray, faces: np.ndarray, spacing: float) -> np.ndarray:
+    """Deterministic surface samples: each triangle's barycentric lattice with edges <= spacing,
+    plus vertices.
+
+    vertices: (V, 3) m; faces: (F, 3) int. Returns (N, 3) m; every surface point is within about
+    spacing / sqrt(3) of a sample (points on shared edges appear more than once).
+    """
+    if len(faces) == 0:
+        return np.asarray(vertices, dtype=float).reshape(-1, 3)
+    tri = vertices[faces]  # (F, 3, 3)
+    edges = np.linalg.norm(tri[:, [1, 2, 0]] - tri, axis=2).max(axis=1)
+    divisions = np.maximum(1, np.ceil(edges / spacing)).astype(int)
+    out = [np.asarray(vertices, dtype=float)]
+    for k in np.unique(divisions):
+        if k < 2:
+            continue
+        i, j = np.meshgrid(np.arange(k + 1), np.arange(k + 1), indexing="ij")
+        keep = (i + j <= k) & ~(((i == 0) & (j == 0)) | ((i == k) & (j == 0)) | ((i == 0) & (j == k)))
+        b1 = i[keep] / k
+        b2 = j[keep] / k
+        bary = np.stack([1.0 - b1 - b2, b1, b2], axis=1)  # (L, 3)
+        t = tri[divisions == k]  # (Fk, 3, 3)
+        out.append(np.einsum("lb,fbc->flc", bary, t).reshape(-1, 3))
+    return np.concatenate(out, axis=0)
+
+
+class _PosedMesh:
+    """A mesh with a world pose, its world AABB and a convex-hull prefilter in its own frame."""
+
+    def __init__(self, name: str, mesh: trimesh.Trimesh, X_W: np.ndarray):
+        self.name = name
+        self.mesh = mesh
+        self.X_W = X_W
+        world_vertices = _to_world(X_W, mesh.vertices)
+        self.aabb_W = np.stack([world_vertices.min(axis=0), world_vertices.max(axis=0)])
+        scale = float(np.linalg.norm(mesh.extents)) or 1.0
+        self._eps = 1e-9 * scale
+        try:
+            self._hull = ConvexHull(mesh.vertices).equations  # (H, 4): n . p + b <= 0 inside
+        except Exception:  # degenerate (flat) mesh: fall back to the AABB only
+            self._hull = None
+
+    def candidates_inside(self, p_W: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """Indices of the points (N, 3) in W that may lie inside the mesh, and those points in the
+        mesh frame."""
+        lo, hi = self.aabb_W[0] - self._eps, self.aabb_W[1] + self._eps
+        idx = np.flatnonzero(np.all((p_W >= lo) & (p_W <= hi), axis=1))
+        if idx.size == 0:
+            return idx, np.zeros((0, 3))
+        p_F = _to_frame(self.X_W, p_W[idx])
+        if self._hull is not None:
+            inside_hull = np.all(p_F @ self._hull[:, :3].T + self._hull[:, 3] <= self._eps, axis=1)
+            idx, p_F = idx[inside_hull], p_F[inside_hull]
+        return idx, p_F
+
+    def signed_distance_local(self, p_F: np.ndarray) -> np.ndarray:
+        """Exact signed distance (negative inside), m, of points (N, 3) given in the mesh frame."""
+        if len(p_F) == 0:
+            return np.zeros(0)
+        return -np.asarray(trimesh.proximity.signed_distance(self.mesh, p_F), dtype=float)
+
+    def penetration_of(self, p_W: np.ndarray) -> tuple[float, int]:
+        """Max depth (>= 0, m) of the points (N, 3) in W inside the mesh, and the number of exact queries."""
+        _, p_F = self.candidates_inside(p_W)
+        if len(p_F) == 0:
+            return 0.0, 0
+        depth = -self.signed_distance_local(p_F)
+        return float(max(0.0, depth.max())), len(p_F)
+
+
+def _aabbs_overlap(a: np.ndarray, b: np.ndarray) -> bool:
+    return bool(np.all(a[0] <= b[1]) and np.all(b[0] <= a[1]))
+
+
+# --------------------------------------------------------------------------- the checker
+
+
+def check_grasp_result(
+    result: dict | str | Path,
+    *,
+    cloud_spacing: float = 1e-3,
+    balance_limit: float = PAPER_BALANCE_LIMIT,
+    penetration_limit: float = PAPER_PENETRATION_LIMIT_M,
+    gap_limit: float = PAPER_GAP_LIMIT_NM,
+    self_penetration_limit: float = 1e-3,
+    contact_tolerance: float = CONTACT_DISTANCE_LIMIT_M,
+    relative_force_limit: float = RELATIVE_FORCE_LIMIT,
+    relative_torque_limit: float = RELATIVE_TORQUE_LIMIT,
+    gap_per_newton_limit: float = GAP_PER_NEWTON_LIMIT_M,
+    reported_distance_tolerance: float = 1.5e-3,
+    object_surface_tolerance: float = 2e-3,
+    cone_tolerance: float = 1e-6,
+    force_threshold: float = 1e-6,
+    metrics_balance_tolerance: float = 1e-4,
+    metrics_penetration_tolerance: float = 1e-3,
+    check_self_collision: bool = True,
+) -> CheckReport:
+    """Recompute the physics of a sipcc-grasp result from its JSON alone.
+
+    result: a parsed dict, or the path of the JSON file (mesh paths that are relative are
+    taken relative to it). cloud_spacing: object and link surface sampling, m. Limits and
+    tolerances in SI units (m, N, N*m); the defaults are the paper's success test and the
+    project's conditions beside it (module docstring), and 1.5 mm for agreement with the
+    reported (SDF) distances. Contacts whose normal force is below force_threshold (N) are not
+    held to the distance tolerance. Returns a CheckReport; never raises for a physically bad
+    result, only for an unreadable one (ValueError, FileNotFoundError, KeyError).
+    """
+    start = time.perf_counter()
+    path: str | None = None
+    base_dir: Path | None = None
+    if isinstance(result, (str, Path)):
+        path = str(result)
+        base_dir = Path(result).resolve().parent
+        result = json.loads(Path(result).read_text())
+    if not isinstance(result, dict):
+        raise ValueError("result: expected a dict or the path of a JSON file")
+    failures: list[str] = []
+    meshes: dict[str, trimesh.Trimesh] = {}
+
+    # ---- inputs
+    obj = result["object"]
+    mass = float(obj["mass"])
+    com_W = np.asarray(obj["com_W"], dtype=float)
+    gravity_W = np.asarray(result.get("gravity_W", [0.0, 0.0, -9.8]), dtype=float)
+    mu = float(result["friction"])
+    X_WO = _pose(obj["X_WO"], "object.X_WO")
+    object_posed = _PosedMesh(str(obj.get("name", "object")), _load_mesh(obj["mesh"], base_dir, meshes), X_WO)
+
+    # a body may have several collision geometries: one entry each, under the body's name
+    link_parts: dict[str, list[_PosedMesh]] = {}
+    for k, entry in enumerate(result.get("links", [])):
+        name = str(entry["name"])
+        posed = _PosedMesh(name, _load_mesh(entry["mesh"], base_dir, meshes),
+                           _pose(entry["X_WL"], f"links[{k}] ({name}).X_WL"))
+        link_parts.setdefault(name, []).append(posed)
+
+    contacts_in = result.get("contacts", [])
+    points = np.asarray([c["point_W"] for c in contacts_in], dtype=float).reshape(-1, 3)
+    normals = np.asarray([c["normal_W"] for c in contacts_in], dtype=float).reshape(-1, 3)
+    forces = np.asarray([c["force_W"] for c in contacts_in], dtype=float).reshape(-1, 3)
+    if not (np.all(np.isfinite(points)) and np.all(np.isfinite(normals)) and np.all(np.isfinite(forces))):
+        failures.append("input: a contact's point_W, normal_W or force_W is not finite")
+    norms = np.linalg.norm(normals, axis=1)
+    for i in np.flatnonzero(np.abs(norms - 1.0) > 1e-3):
+        failures.append(
+            f"input: contact {i} (link {contacts_in[i]['link']}): |normal_W| = {norms[i]:.4f}, expected 1"
+        )
+    unit_normals = normals / np.where(norms > 0, norms, 1.0)[:, None]
+
+    # ---- (a) balance
+    net_force = forces.sum(axis=0) + mass * gravity_W
+    net_torque = np.cross(points - com_W, forces).sum(axis=0) if len(points) else np.zeros(3)
+    balance = float(np.abs(np.concatenate([net_force, net_torque])).sum())
+    balance_l2 = float(np.linalg.norm(np.concatenate([net_force, net_torque])))
+    if not balance < balance_limit:
+        failures.append(
+            f"balance: L1 residual {balance:.3e} >= {balance_limit:g} "
+            f"(|sum F + m g| = {np.linalg.norm(net_force):.3e} N, "
+            f"|sum (p - com) x F| = {np.linalg.norm(net_torque):.3e} N*m)"
+        )
+    weight = mass * float(np.linalg.norm(gravity_W))
+    size = float(np.linalg.norm(object_posed.mesh.extents))
+    force_limit, torque_limit = relative_force_limit * weight, relative_torque_limit * weight * size
+    if not np.linalg.norm(net_force) <= force_limit:
+        failures.append(
+            f"balance: force residual {np.linalg.norm(net_force):.3e} N > {relative_force_limit:g} * m g "
+            f"= {force_limit:.3e} N"
+        )
+    if not np.linalg.norm(net_torque) <= torque_limit:
+        failures.append(
+            f"balance: torque residual {np.linalg.norm(net_torque):.3e} N*m > "
+            f"{relative_torque_limit:g} * m g L = "
+            f"{torque_limit:.3e} N*m (L = {size:.3f} m)"
+        )
+
+    # ---- (b) cone, (c) distances
+    contact_checks: list[ContactCheck] = []
+    n_queries = 0
+    for i, c in enumerate(contacts_in):
+        link_name = str(c["link"])
+        label = f"contact {i} (link {link_name})"
+        fn = float(-forces[i] @ unit_normals[i])
+        ft = float(np.linalg.norm(forces[i] + fn * unit_normals[i]))
+        margin = mu * fn - ft
+        if fn < -cone_tolerance:
+            failures.append(f"friction: {label}: normal force {fn:.4g} N < 0 (the robot pulls on the object)")
+        elif ft > mu * fn + cone_tolerance:
+            failures.append(
+                f"friction: {label}: tangential force {ft:.4g} N > mu * normal force = {mu * fn:.4g} N"
+            )
+        if "normal_force" in c and abs(float(c["normal_force"]) - fn) > 1e-6 + 1e-4 * abs(fn):
+            failures.append(f"metrics: {label}: reported normal_force {float(c['normal_force']):.6g} N "
+                            f"!= -force . normal = {fn:.6g} N")
+
+        parts = link_parts.get(link_name)
+        if parts is None:
+            failures.append(f"input: {label}: link is not in the result's links list")
+            distance = float("nan")
+        else:  # the nearest of the body's geometries
+            distance = min(
+                float(part.signed_distance_local(_to_frame(part.X_W, points[i : i + 1]))[0]) for part in parts
+            )
+            n_queries += len(parts)
+        reported = c.get("distance")
+        reported = None if reported is None else float(reported)
+        if fn > force_threshold and not abs(distance) <= contact_tolerance:
+            failures.append(f"distance: {label}: point is {distance * 1e3:.3f} mm from its link "
+                            f"(limit {contact_tolerance * 1e3:g} mm)")
+        if (reported is not None and np.isfinite(distance)
+                and abs(reported - distance) > reported_distance_tolerance):
+            failures.append(
+                f"distance: {label}: reported distance {reported * 1e3:.3f} mm, "
+                f"recomputed {distance * 1e3:.3f} mm "
+                f"(tolerance {reported_distance_tolerance * 1e3:g} mm)"
+            )
+        p_O = _to_frame(X_WO, points[i : i + 1])
+        closest, object_distance, triangle = trimesh.proximity.closest_point(object_posed.mesh, p_O)
+        object_distance = float(object_distance[0])
+        n_O = object_posed.mesh.face_normals[int(triangle[0])] @ X_WO[:3, :3].T
+        angle = float(np.degrees(np.arccos(np.clip(n_O @ unit_normals[i], -1.0, 1.0))))
+        if object_distance > object_surface_tolerance:
+            failures.append(
+                f"distance: {label}: point is {object_distance * 1e3:.3f} mm off the object surface"
+            )
+        contact_checks.append(
+            ContactCheck(i, link_name, fn, ft, margin, distance, reported, object_distance, angle)
+        )
+
+    force_contacts = [cc for cc in contact_checks if cc.normal_force > force_threshold]
+    gap = float(sum(max(cc.normal_force, 0.0) * abs(cc.distance_to_link)
+                    for cc in contact_checks if np.isfinite(cc.distance_to_link)))
+    gap_reported = float(
+        sum(max(cc.normal_force, 0.0) * abs(cc.reported_distance)
+            for cc in contact_checks if cc.reported_distance is not None)
+    )
+    if not gap < gap_limit:
+        failures.append(f"complementarity: gap (exact distances) {gap:.3e} N*m >= {gap_limit:g}")
+    total_normal = float(sum(max(cc.normal_force, 0.0) for cc in contact_checks))
+    if not gap <= gap_per_newton_limit * total_normal + 1e-12:
+        failures.append(
+            f"complementarity: gap (exact distances) {gap:.3e} N*m > "
+            f"{gap_per_newton_limit * 1e3:g} mm times the "
+            f"total normal force {total_normal:.3e} N"
+        )
+    if not force_contacts:
+        failures.append(
+            f"balance: no contact carries force (normal force > {force_threshold:g} N): nothing is held"
+        )
+
+    # ---- (d) penetration of the posed links into the object
+    link_penetration: dict[str, float] = {}
+    n_object_points = 0
+    faces_W = _to_world(X_WO, object_posed.mesh.vertices)[object_posed.mesh.faces]  # (F, 3, 3)
+    face_lo, face_hi = faces_W.min(axis=1), faces_W.max(axis=1)
+    for name, link in ((name, part) for name, parts in link_parts.items() for part in parts):
+        lo, hi = link.aabb_W
+        near = np.all((face_hi >= lo) & (face_lo <= hi), axis=1)
+        if not near.any():
+            link_penetration.setdefault(name, 0.0)
+            continue
+        # Sample only the object faces touching this link's box: cheap, and the samples are the
+        # same as sampling the whole object there.
+        used = np.unique(object_posed.mesh.faces[near])
+        remap = -np.ones(len(object_posed.mesh.vertices), dtype=int)
+        remap[used] = np.arange(len(used))
+        samples_O = sample_surface_lattice(
+            object_posed.mesh.vertices[used], remap[object_posed.mesh.faces[near]], cloud_spacing
+        )
+        samples_W = _to_world(X_WO, samples_O)
+        n_object_points += len(samples_W)
+        depth, queries = link.penetration_of(samples_W)
+        n_queries += queries
+        link_penetration[name] = max(link_penetration.get(name, 0.0), depth)
+    penetration = float(sum(link_penetration.values()))
+    if not penetration < penetration_limit:
+        deep = ", ".join(f"{k} {v * 1e3:.3f} mm" for k, v in link_penetration.items() if v > 0)
+        failures.append(f"penetration: L1 over links {penetration * 1e3:.3f} mm "
+                        f">= {penetration_limit * 1e3:g} mm ({deep})")
+
+    # ---- (e) self-collision
+    filtered = {frozenset(map(str, pair)) for pair in result.get("self_collision_filtered_pairs", [])}
+    self_penetration: dict[str, float] = {}
+    if check_self_collision:
+        link_samples: dict[int, np.ndarray] = {}
+        names = list(link_parts)
+        for a_i, a in enumerate(names):
+            for b in names[a_i + 1 :]:
+                if frozenset((a, b)) in filtered or a == b:
+                    continue
+                worst = 0.0
+                for la in link_parts[a]:
+                    for lb in link_parts[b]:
+                        if not _aabbs_overlap(la.aabb_W, lb.aabb_W):
+                            continue
+                        for src, dst in ((la, lb), (lb, la)):
+                            if id(src) not in link_samples:
+                                local = sample_surface_lattice(
+                                    src.mesh.vertices, src.mesh.faces, cloud_spacing
+                                )
+                                link_samples[id(src)] = _to_world(src.X_W, local)
+                            depth, queries = dst.penetration_of(link_samples[id(src)])
+                            n_queries += queries
+                            worst = max(worst, depth)
+                self_penetration[f"{a}|{b}"] = worst
+                if not worst < self_penetration_limit:
+                    failures.append(
+                        f"self_collision: links {a} and {b} interpenetrate by {worst * 1e3:.3f} mm "
+                        f"(limit {self_penetration_limit * 1e3:g} mm)"
+                    )
+    max_self = max(self_penetration.values(), default=0.0)
+
+    # ---- (f) reported metrics
+    metrics = dict(result.get("metrics", {}))
+    if ("balance_residual" in metrics
+            and abs(float(metrics["balance_residual"]) - balance) > metrics_balance_tolerance):
+        failures.append(f"metrics: reported balance_residual {float(metrics['balance_residual']):.3e}, "
+                        f"recomputed {balance:.3e}")
+    if ("penetration_m" in metrics
+            and abs(float(metrics["penetration_m"]) - penetration) > metrics_penetration_tolerance):
+        failures.append(
+            f"metrics: reported penetration_m {float(metrics['penetration_m']) * 1e3:.3f} mm, "
+            f"recomputed {penetration * 1e3:.3f} mm"
+        )
+    if "complementarity_gap" in metrics and contacts_in and all("distance" in c for c in contacts_in):
+        reported_gap = float(metrics["complementarity_gap"])
+        # Index points without force contribute nothing, so the contacts' sum is the whole gap.
+        if abs(reported_gap - gap_reported) > 1e-5 + 1e-2 * abs(gap_reported):
+            failures.append(
+                f"metrics: reported complementarity_gap {reported_gap:.3e} N*m, "
+                f"sum of normal_force * |distance| "
+                f"over contacts {gap_reported:.3e}"
+            )
+    if "success" in metrics and all(
+        k in metrics for k in ("penetration_m", "complementarity_gap", "balance_residual")
+    ):
+        expected = (
+            float(metrics["penetration_m"]) < PAPER_PENETRATION_LIMIT_M
+            and float(metrics["complementarity_gap"]) < PAPER_GAP_LIMIT_NM
+            and float(metrics["balance_residual"]) < PAPER_BALANCE_LIMIT
+        )
+        conditions = metrics.get("conditions") or {}
+        expected = expected and all(bool(c.get("passed")) for c in conditions.values())
+        if bool(metrics["success"]) and not expected:
+            failures.append(
+                f"metrics: reported success {metrics['success']} contradicts the reported metrics"
+            )
+    if str(result.get("status")) == "converged" and not bool(metrics.get("success", False)):
+        failures.append("metrics: status 'converged' but metrics.success is not true")
+
+    return CheckReport(
+        path=path,
+        status=result.get("status"),
+        n_contacts=len(contacts_in),
+        n_force_contacts=len(force_contacts),
+        net_force_W=net_force.tolist(),
+        net_torque_W=net_torque.tolist(),
+        balance_residual=balance,
+        balance_residual_l2=balance_l2,
+        contacts=contact_checks,
+        min_cone_margin=min((cc.cone_margin for cc in contact_checks), default=0.0),
+        max_contact_distance=max((abs(cc.distance_to_link) for cc in force_contacts), default=0.0),
+        complementarity_gap=gap,
+        complementarity_gap_reported_distances=gap_reported,
+        link_penetration_m=link_penetration,
+        penetration_m=penetration,
+        self_penetration_m=self_penetration,
+        max_self_penetration_m=max_self,
+        reported_metrics=metrics,
+        n_object_points=n_object_points,
+        n_signed_distance_queries=n_queries,
+        time_s=time.perf_counter() - start,
+        failures=failures,
+        passed=not failures,
+    )

@@ -1,0 +1,31 @@
+"""The independent checker is importable from the package and stays independent of the solver."""
+
+from __future__ import annotations
+
+import ast
+from pathlib import Path
+
+REPO = Path(__file__).resolve().parents[2]
+CHECKER = REPO / "sipcc_drake" / "checking" / "grasp_checker.py"
+
+
+def test_checker_imports_nothing_from_sipcc_drake():
+    """sipcc_drake/checking/grasp_checker.py imports no sipcc_drake module (success test, metrics)."""
+    names = []
+    for node in ast.walk(ast.parse(CHECKER.read_text())):
+        if isinstance(node, ast.Import):
+            names += [a.name for a in node.names]
+        elif isinstance(node, ast.ImportFrom):
+            names.append("." * node.level + (node.module or ""))
+    assert names, "no imports parsed"
+    assert not [n for n in names if n.startswith(("sipcc_drake", "."))], names
+
+
+def test_tests_copy_is_the_package_checker():
+    """tests/grasp_checker.py re-exports the package's check_grasp_result itself, not a copy."""
+    import grasp_checker
+
+    from sipcc_drake.checking import check_grasp_result
+
+    assert grasp_checker.check_grasp_result is check_grasp_result
+    assert callable(grasp_checker.main)
