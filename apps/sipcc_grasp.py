@@ -72,8 +72,9 @@ def build_parser() -> argparse.ArgumentParser:
                         help="pose of the object frame in world, m and rad "
                              "(default: the case's, else identity)")
     parser.add_argument("--start", default="close",
-                        help="close | far | circle:ANGLE_DEG:GAP_M (Table II sweep) | comma-separated q "
-                             "values | a JSON file ({'q': {name: value}} or a list)")
+                        help="close | far | circle:ANGLE_DEG:GAP_M (Table II sweep) | "
+                             "approach:AZIMUTH_DEG:ELEVATION_DEG:ROLL_DEG:GAP_M (any side) | "
+                             "comma-separated q values | a JSON file ({'q': {name: value}} or a list)")
     parser.add_argument("--oracle", default="LSO", type=str.upper, choices=sorted(ORACLES))
     parser.add_argument("--solver", default=solver.mpcc.solver, choices=["snopt", "ipopt"])
     parser.add_argument("--cloud-res", type=float, default=None,

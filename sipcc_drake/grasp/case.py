@@ -12,6 +12,7 @@ import numpy as np
 from pydrake.math import RigidTransform, RollPitchYaw
 
 from sipcc_drake.errors import InputError, ModelError
+from sipcc_drake.grasp.approach_starts import approach_reference, approach_start, parse_approach_start
 from sipcc_drake.grasp.settings import ContactSettings, DiscretizationSettings, GraspSettings
 from sipcc_drake.grasp.setup import GraspSetup, build_grasp_setup
 from sipcc_drake.grasp.solve import default_grasp_solver_settings
@@ -30,7 +31,8 @@ class GraspCase:
     """Everything that names one grasp problem; None fields take the robot's or object's defaults.
 
     object_pose: (x, y, z, roll, pitch, yaw) of the object frame in world, m and rad.
-    start: "close", "far", "circle:ANGLE_DEG:GAP_M" (grasp.sweep_starts), a named start of the
+    start: "close", "far", "circle:ANGLE_DEG:GAP_M" (grasp.sweep_starts),
+    "approach:AZIMUTH_DEG:ELEVATION_DEG:ROLL_DEG:GAP_M" (grasp.approach_starts), a named start of the
     robot's grasp sidecar, comma-separated q values, or a JSON file path.
     cloud_res, sdf_res: m.
     """
@@ -240,6 +242,10 @@ def start_reference(start: str, robot, palm: PalmSpec | None) -> np.ndarray | No
     if circle is not None:
         return None if palm is None else reference_matrix(
             circle_reference(robot.base_frame_rpy, palm, circle[0]), "circle start reference")
+    approach = parse_approach_start(start)
+    if approach is not None:
+        return None if palm is None else reference_matrix(
+            approach_reference(robot.base_frame_rpy, palm, approach), "approach start reference")
     path = Path(str(start).strip())
     if path.suffix.lower() == ".json" and path.is_file():
         data = read_json_file(path, "start file")
@@ -274,7 +280,8 @@ def resolve_start(start: str, setup: GraspSetup, palm: PalmSpec | None, defaults
         q = _named_start(scene, named[text], f"start {text!r} of {scene.robot.name}")
         return _in_scene_reference(scene, q)
     circle = parse_circle_start(text)
-    if text in ("close", "far") or circle is not None:
+    approach = parse_approach_start(text)
+    if text in ("close", "far") or circle is not None or approach is not None:
         if palm is None:
             sidecar = grasp_sidecar_path(scene.robot.description_path)
             state = "lacks them" if sidecar.is_file() else "is absent"
@@ -285,6 +292,8 @@ def resolve_start(start: str, setup: GraspSetup, palm: PalmSpec | None, defaults
             )
         if circle is not None:
             return circle_start(setup, palm, *circle)
+        if approach is not None:
+            return approach_start(setup, palm, approach)
         start_settings = StartSettings(
             standoff=float(defaults.get("standoff", StartSettings.standoff)),
             far_extra_standoff=float(defaults.get("far_extra_standoff", StartSettings.far_extra_standoff)),

@@ -69,7 +69,13 @@ def lone_finger_direction(angle_deg: float) -> np.ndarray:
 
 def circle_rotation(palm: PalmSpec, angle_deg: float) -> RotationMatrix:
     """R_WB of the robot's root at angle a (deg): palm normal along u(a), closing axis along w(a)."""
-    u, w = approach_direction(angle_deg), lone_finger_direction(angle_deg)
+    return facing_rotation(palm, approach_direction(angle_deg), lone_finger_direction(angle_deg))
+
+
+def facing_rotation(palm: PalmSpec, u: np.ndarray, w: np.ndarray) -> RotationMatrix:
+    """R_WB of the robot's root with the palm normal along the unit u and the closing axis (lone
+    finger) along the unit w, u perpendicular to w (both world)."""
+    u, w = np.asarray(u, dtype=float), np.asarray(w, dtype=float)
     R_W_target = np.column_stack([u, w, np.cross(u, w)])
     R_B_source = np.column_stack([palm.normal_B, palm.closing_B, np.cross(palm.normal_B, palm.closing_B)])
     return RotationMatrix.ProjectToRotationMatrix(R_W_target @ R_B_source.T)
@@ -95,12 +101,24 @@ def circle_start(setup, palm: PalmSpec, angle_deg: float, gap_m: float,
     """
     if not math.isfinite(angle_deg):
         raise InputError(f"must be a finite number of degrees, got {angle_deg!r}", field="angle_deg")
+    return start_facing(setup, palm, approach_direction(angle_deg), circle_rotation(palm, angle_deg), gap_m,
+                        joints, max_steps, label=f"circle start {angle_deg:g} deg")
+
+
+def start_facing(setup, palm: PalmSpec, u: np.ndarray, R_WB: RotationMatrix, gap_m: float,
+                 joints: dict[str, float] | None = None, max_steps: int = 200, *,
+                 label: str = "start") -> np.ndarray:
+    """q with the root at orientation R_WB, the palm facing the object's centre along the unit
+    approach u (world), backed off until the nearest link is gap_m (m) off the object.
+
+    The placement of circle_start for any approach (grasp.approach_starts uses it too); label
+    names the start in the warning when max_steps did not meet the gap.
+    """
     if not (0.0 <= gap_m <= MAX_GAP_M):
         raise InputError(f"must be a gap in metres in [0, {MAX_GAP_M:g}], got {gap_m!r}", field="gap_m")
     scene = setup.scene
     joints = palm.joints["close"] if joints is None else joints
-    u = approach_direction(angle_deg)
-    R_WB = circle_rotation(palm, angle_deg)
+    u = np.asarray(u, dtype=float)
     centre = np.asarray(setup.com_W, dtype=float)
     # the object's extent toward the palm, and the robot's beyond its palm face (link boxes)
     extent = float(np.max((centre - setup.cloud_W.points) @ u))
@@ -121,8 +139,7 @@ def circle_start(setup, palm: PalmSpec, angle_deg: float, gap_m: float,
                 break
             q[xyz] += (gap - gap_m) * u_P
         else:
-            logger.warning("circle start %g deg: the gap is %.4g m after %d steps, not %.4g m", angle_deg,
-                           gap, max_steps, gap_m)
+            logger.warning("%s: the gap is %.4g m after %d steps, not %.4g m", label, gap, max_steps, gap_m)
     return q
 
 
