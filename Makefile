@@ -9,7 +9,7 @@ STAMP := $(VENV)/.installed
 #   make bench ARGS=--gate   (every benchmark gets ARGS: use the flags they share, --gate, --write-baseline)
 ARGS ?=
 
-.PHONY: test lint demo table1 table2 bench models chromium
+.PHONY: test lint demo table1 table2 batch bench models chromium
 
 $(PY):
 	python3 -m venv $(VENV)
@@ -55,6 +55,11 @@ table1: $(STAMP)
 # Paper Table II / Fig. 4: the sphere sweep (sipcc-sweep; the full grid takes hours).
 table2: $(STAMP)
 	$(PY) -m apps.sipcc_sweep $(ARGS)
+
+# Batch grasp generation from a spec (sipcc-batch; docs/batch.md), e.g.
+#   make batch ARGS="examples/batch_small.json --out results/batch -j 2"
+batch: $(STAMP)
+	$(PY) -m apps.sipcc_batch $(ARGS)
 
 bench: $(STAMP)
 	@set -e; for f in benchmarks/*.py; do \

@@ -28,8 +28,9 @@ from sipcc_drake.batch.spec import Run
 PREPARED_CACHE_SIZE = 4
 _PREPARED: collections.OrderedDict = collections.OrderedDict()
 
-#: Test hook: "<kind>:<run id prefix>" makes the matching run fail on purpose in its worker.
-#: kind: ``raise`` (a Python exception), ``exit`` (os._exit(3)), ``segv`` (SIGSEGV to itself).
+#: Test hook: "<kind>:<run id prefix>[,<kind>:<prefix>...]" makes the matching runs fail on
+#: purpose in their worker. kind: ``raise`` (a Python exception), ``exit`` (os._exit(3)),
+#: ``segv`` (SIGSEGV to itself).
 FAULT_ENV = "SIPCC_BATCH_FAULT"
 
 
@@ -62,10 +63,11 @@ def _prepared(case, cache_dir):
 
 
 def _inject_fault(run_id: str) -> None:
-    spec = os.environ.get(FAULT_ENV, "")
-    kind, _, prefix = spec.partition(":")
-    if not prefix or not run_id.startswith(prefix):
+    faults = [entry.partition(":") for entry in os.environ.get(FAULT_ENV, "").split(",")]
+    kinds = [kind for kind, _, prefix in faults if prefix and run_id.startswith(prefix)]
+    if not kinds:
         return
+    kind = kinds[0]
     if kind == "raise":
         raise RuntimeError(f"fault injected by ${FAULT_ENV}")
     if kind == "exit":
