@@ -95,3 +95,17 @@ def test_a_retried_failure_replaces_its_row(tmp_path):
     again = BatchStore(store.folder)
     again.open()
     assert again.rows["b" * 16]["status"] == "converged"
+
+
+def test_hold_verdict_counts_the_judged_runs_pushes():
+    """The hold column: held and settled as reported, pushes passed over the judged run's pushes."""
+    from sipcc_drake.batch import hold_verdict
+
+    pushes = [{"direction": d, "passed": d != "-z"} for d in ("+x", "-x", "+y", "-y", "+z", "-z")]
+    report = {"held": False, "settled": True, "accepted_on": "settle",
+              "engines": {"drake": {"runs": [{"pushes": pushes}, {"pushes": []}]}}}
+    verdict = hold_verdict(report)
+    assert verdict == {"held": False, "settled": True, "pushes_passed": 5, "pushes": 6,
+                       "accepted_on": "settle"}
+    assert hold_verdict(None) is None
+    assert hold_verdict({"error": "hold check not run: x", "held": None})["held"] is None
