@@ -29,3 +29,23 @@ def test_tests_copy_is_the_package_checker():
 
     assert grasp_checker.check_grasp_result is check_grasp_result
     assert callable(grasp_checker.main)
+
+
+def test_every_exported_name_imports():
+    """Every name in sipcc_drake.checking.__all__ and sipcc_drake.batch.__all__ exists on the package."""
+    import sipcc_drake.batch as batch
+    import sipcc_drake.checking as checking
+
+    for package in (checking, batch):
+        for name in package.__all__:
+            assert getattr(package, name) is not None, name
+
+
+def test_the_batch_package_imports_no_dask():
+    """Importing sipcc_drake.batch (spec, store, worker) leaves Dask unimported: only the engine needs it."""
+    import subprocess
+    import sys
+
+    code = "import sys, sipcc_drake.batch; print('distributed' in sys.modules or 'dask' in sys.modules)"
+    out = subprocess.run([sys.executable, "-c", code], cwd=REPO, capture_output=True, text=True, timeout=120)
+    assert out.returncode == 0 and out.stdout.strip() == "False", out.stderr
