@@ -1,8 +1,8 @@
 """Running a batch's runs on Dask: local worker processes, or a distributed cluster.
 
 Local (the default): a ``LocalCluster`` of N worker processes with one thread each, on the
-loopback address, no dashboard. Cluster: ``Client(scheduler_address)`` of a running
-``dask scheduler`` whose ``dask worker`` processes can import sipcc_drake and reach the same
+loopback address (its HTTP server too, at a free port). Cluster: ``Client(scheduler_address)``
+of a running ``dask scheduler`` whose ``dask worker`` processes can import sipcc_drake and reach the same
 geometry cache folder (docs/batch.md). Either way a worker process lives for the whole batch
 and keeps its prepared cases warm (sipcc_drake.batch.worker).
 
@@ -86,8 +86,10 @@ def open_client(workers: int = 1, scheduler: str | None = None, *, memory_limit:
     config = {"distributed.scheduler.allowed-failures": LOCAL_TRIES - 1}
     try:
         with dask.config.set(config):
+            # the scheduler's HTTP server (health, metrics; the dashboard with bokeh) on the loopback
+            # too, at a free port: None would still start it, on 8787, warning when that is taken
             cluster = LocalCluster(n_workers=workers, threads_per_worker=1, processes=True, host="127.0.0.1",
-                                   dashboard_address=None, memory_limit=memory_limit)
+                                   dashboard_address="127.0.0.1:0", memory_limit=memory_limit)
             client = Client(cluster)
             try:
                 yield client, notes
