@@ -31,9 +31,14 @@ import tempfile
 import time
 from pathlib import Path
 
-from _report import Metric, finish, make_parser
-
 REPO = Path(__file__).resolve().parents[1]
+if str(REPO) not in sys.path:  # this checkout's sipcc_drake (the batch runs it too), not an installed one
+    sys.path.insert(0, str(REPO))
+
+from _report import Metric, finish, make_parser  # noqa: E402
+
+from sipcc_drake.batch import load_spec  # noqa: E402
+
 COARSE = {"cloud_res": 3e-3, "sdf_res": 3e-3, "check_cloud_spacing": 3e-3}
 
 
@@ -115,9 +120,6 @@ def kill_test(work: Path, n_runs: int, max_iters: int, env: dict, kills: int = 3
     proc = _batch(spec, out, 2, env)
     log = proc.communicate()[0]
     wall = time.perf_counter() - t0
-    sys.path.insert(0, str(REPO))
-    from sipcc_drake.batch import load_spec
-
     ids = [r.id for r in load_spec(spec).runs]
     lines = [x for x in (out / "index.jsonl").read_text().splitlines() if x.strip()]
     rows = [json.loads(x) for x in lines]
