@@ -178,6 +178,8 @@ def main() -> int:
             Metric("runs_per_min_2_workers", two["runs_per_min"], "runs/min", "higher"),
             Metric("grasps_per_min_1_worker", one["grasps_per_min"], "grasps/min", "higher"),
             Metric("grasps_per_min_2_workers", two["grasps_per_min"], "grasps/min", "higher"),
+            Metric("grasps_per_min_per_core_2_workers", two["grasps_per_min"] / 2, "grasps/min", "higher",
+                   note="one worker process per core"),
             Metric("speedup_2_workers", speedup, "x", "higher", note="target >= 1.8 on 2 idle cores"),
         ]
         extra.update(throughput={"warm_up": warm, "1": one, "2": two})
