@@ -11,10 +11,11 @@ Kill test: a batch of --kill-runs runs over the built-in objects the gripper gra
 wine glass, bowl; starts close, far, the 24 circle angles at 5 mm and random approaches, split
 evenly; --kill-max-iters outer iterations per run so that it finishes in minutes: the test is of
 the bookkeeping, not the grasps), with 2 local workers, killed with SIGKILL when a quarter, a
-half and three quarters of the runs are indexed, started again each time, and finished. Then:
+half and three quarters of the runs are indexed (each kill after a further random 0 to 4 s, so
+that it falls anywhere in a run), started again each time, and finished. Then:
 runs lost (in the spec, not in the index), duplicated (index lines of a run already indexed),
 mismatched (index row differs from its file's "batch" row), redone (a row written before a kill
-that changed after it) and the runs left in no file at all. All four must be 0.
+that changed after it). All four must be 0.
 
 Run: .venv/bin/python benchmarks/batch.py [--kill-runs 200] [--throughput-runs 8] [--skip-throughput]
 """
@@ -24,6 +25,7 @@ from __future__ import annotations
 import json
 import math
 import os
+import random
 import signal
 import subprocess
 import sys
@@ -97,17 +99,23 @@ def kill_spec(work: Path, n_runs: int, max_iters: int) -> tuple[Path, int]:
     return spec, per_object * len(objects)
 
 
-def kill_test(work: Path, n_runs: int, max_iters: int, env: dict, kills: int = 3) -> dict:
+def kill_test(work: Path, n_runs: int, max_iters: int, env: dict, kills: int = 3, seed: int = 0) -> dict:
     spec, total = kill_spec(work, n_runs, max_iters)
     out = work / "kill"
     snapshots: list[dict[str, dict]] = []
     killed_at = []
+    delays = []
+    rng = random.Random(seed)
     t0 = time.perf_counter()
     for k in range(1, kills + 1):
         target = math.floor(total * k / (kills + 1))
         proc = _batch(spec, out, 2, env)
         while proc.poll() is None and len(_rows(out)) < target:
-            time.sleep(0.2)
+            time.sleep(0.05)
+        # then a random wait, so that the kill falls anywhere in a run (writing a file, between a
+        # file and its row, solving), not just after a row
+        delays.append(rng.uniform(0.0, 4.0))
+        time.sleep(delays[-1])
         if proc.poll() is not None:
             raise RuntimeError(f"the batch ended before kill {k}: {proc.stdout.read()[-3000:]}")
         os.kill(proc.pid, signal.SIGKILL)
@@ -139,7 +147,8 @@ def kill_test(work: Path, n_runs: int, max_iters: int, env: dict, kills: int = 3
     statuses: dict[str, int] = {}
     for r in final.values():
         statuses[r["status"]] = statuses.get(r["status"], 0) + 1
-    return {"runs": total, "kills": kills, "indexed_at_kills": killed_at, "lost": len(lost),
+    return {"runs": total, "kills": kills, "indexed_at_kills": killed_at, "kill_delays_s": delays,
+            "lost": len(lost),
             "duplicated": duplicated, "mismatched": mismatched, "redone": redone, "wall_s": wall,
             "statuses": statuses, "crashed": statuses.get("crashed", 0), "error": statuses.get("error", 0),
             "final_log_tail": log[-1500:]}
