@@ -4,8 +4,10 @@ Throughput: one small batch (the gripper on the sphere from --throughput-runs st
 and circle starts near 0 degrees at 5 mm; 3 mm geometry, no restarts, --time-limit per run),
 run by `sipcc-batch -j 1` and by `sipcc-batch -j 2`, each in a fresh output folder after the
 geometry cache is warm. Figures: runs per minute and verified grasps per minute (converged and
-passed by the independent checker) over the batch's wall time, cluster start included, and the
-2-worker speed-up. The machine is shared: the load average at the start is in the JSON.
+passed by the independent checker) over the batch's wall time, cluster start included, the
+2-worker speed-up, the workers' busy fraction (time in runs over wall time x workers: what the
+engine leaves idle, a straggler at the end included) and the median time of a run (which grows
+with the workers when the cores are shared). The load average at the start is in the JSON.
 
 Kill test: a batch of --kill-runs runs over the built-in objects the gripper grasps (sphere,
 wine glass, bowl; starts close, far, the 24 circle angles at 5 mm and random approaches, split
@@ -27,6 +29,7 @@ import math
 import os
 import random
 import signal
+import statistics
 import subprocess
 import sys
 import tempfile
@@ -80,7 +83,10 @@ def throughput(work: Path, n_runs: int, jobs: int, env: dict, time_limit: float)
         raise RuntimeError(f"throughput batch -j {jobs}: {len(rows)} of {len(starts)} runs indexed\n"
                            f"{log[-3000:]}")
     success = sum(bool(r["success"]) for r in rows)
+    busy = sum(r["timings"].get("total_s", 0.0) for r in rows)  # seconds the workers spent in runs
     return {"jobs": jobs, "runs": len(rows), "success": success, "wall_s": wall,
+            "worker_busy_fraction": busy / (wall * jobs),
+            "median_run_s": statistics.median(r["timings"].get("total_s", 0.0) for r in rows),
             "runs_per_min": 60.0 * len(rows) / wall, "grasps_per_min": 60.0 * success / wall,
             "solve_s": [r["timings"].get("solve_s") for r in rows]}
 
@@ -190,6 +196,11 @@ def main() -> int:
             Metric("grasps_per_min_per_core_2_workers", two["grasps_per_min"] / 2, "grasps/min", "higher",
                    note="one worker process per core"),
             Metric("speedup_2_workers", speedup, "x", "higher", note="target >= 1.8 on 2 idle cores"),
+            Metric("worker_busy_fraction_2_workers", two["worker_busy_fraction"], "", None,
+                   note="time in runs / (wall * workers): the engine's idle share is 1 minus this"),
+            Metric("median_run_s_1_worker", one["median_run_s"], "s", None),
+            Metric("median_run_s_2_workers", two["median_run_s"], "s", None,
+                   note="longer than at 1 worker when the cores are shared with other work"),
         ]
         extra.update(throughput={"warm_up": warm, "1": one, "2": two})
     if not args.skip_kill:
