@@ -32,7 +32,7 @@ import time
 from pathlib import Path
 
 from apps._common import StopSignals, check_writable, emit, write_json
-from sipcc_drake.errors import SipccError
+from sipcc_drake.errors import InputError, SipccError
 
 SUMMARY_VERSION = 1
 
@@ -118,9 +118,20 @@ def _run(args: argparse.Namespace, stop: StopSignals) -> int:
     store = BatchStore(args.out)
     try:
         repair = store.open()
+    except InputError as e:
+        print(f"sipcc-batch: error: {e}", file=sys.stderr)
+        return 2
     except OSError as e:
         print(f"sipcc-batch: error: --out {args.out}: {e.strerror or e}", file=sys.stderr)
         return 2
+    try:
+        return _run_open(args, stop, spec, store, repair)
+    finally:
+        store.close()
+
+
+def _run_open(args: argparse.Namespace, stop: StopSignals, spec, store, repair) -> int:
+    """The batch on the opened (locked) store: the runs still to do, the summary; the exit code."""
     if repair.rewritten:
         emit(f"sipcc-batch: index repaired: {repair.n_restored} rows restored from files, "
              f"{repair.n_torn} torn lines and {repair.n_duplicates} duplicates dropped, "

@@ -8,6 +8,7 @@ Layout of OUT (docs/batch_schema.md):
   worker, or a worker that died under it); removed when a later try of the run succeeds.
 * ``index.jsonl``: one JSON row per finished run, appended and fsync'd as each run ends.
 * ``running/<id>.json``: where a run is being solved (host, pid, worker); removed once recorded.
+* ``lock``: held (flock) by the one batch process working on the folder.
 
 The files are the truth. On open, the index is rebuilt from them when it disagrees (a row missing
 because the process was killed between the file and the row, a torn last line, a duplicate): so
@@ -20,10 +21,12 @@ from __future__ import annotations
 import json
 import logging
 import os
+import socket
 from dataclasses import dataclass, field
 from pathlib import Path
 
 from sipcc_drake.atomic import write_text_atomic
+from sipcc_drake.errors import InputError
 
 logger = logging.getLogger(__name__)
 
@@ -63,7 +66,14 @@ class BatchStore:
     # ------------------------------------------------------------------ opening
 
     def open(self) -> Repair:
-        """Create the folders, read the files and the index, rebuild the index if they disagree."""
+        """Take the folder's lock, create the folders, read the files and the index, rebuild the
+        index if they disagree.
+
+        InputError when another process holds the lock (one batch per folder at a time: two would
+        both run the same runs). The lock (``lock``, flock) goes with this process, however it ends.
+        """
+        self.folder.mkdir(parents=True, exist_ok=True)
+        self._lock()
         for d in (self.runs_dir, self.errors_dir, self.running_dir):
             d.mkdir(parents=True, exist_ok=True)
         rep = Repair()
@@ -107,6 +117,34 @@ class BatchStore:
             stale.unlink(missing_ok=True)
         self.repair = rep
         return rep
+
+    def _lock(self) -> None:
+        try:
+            import fcntl
+        except ImportError:  # not POSIX: no lock
+            return
+        path = self.folder / "lock"
+        fd = os.open(path, os.O_RDWR | os.O_CREAT, 0o666)
+        try:
+            fcntl.flock(fd, fcntl.LOCK_EX | fcntl.LOCK_NB)
+        except OSError as e:
+            os.close(fd)
+            try:
+                holder = path.read_text().strip() or "another process"
+            except OSError:
+                holder = "another process"
+            raise InputError(f"--out {self.folder}: another sipcc-batch ({holder}) is running on this "
+                             "folder; wait for it or give another folder") from e
+        os.ftruncate(fd, 0)
+        os.write(fd, f"pid {os.getpid()} on {socket.gethostname()}".encode())
+        self._lock_fd = fd  # held until this process ends or close()
+
+    def close(self) -> None:
+        """Release the folder's lock."""
+        fd = getattr(self, "_lock_fd", None)
+        if fd is not None:
+            os.close(fd)
+            self._lock_fd = None
 
     def _index_lines(self) -> list[str]:
         try:

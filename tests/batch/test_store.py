@@ -38,6 +38,7 @@ def test_reopen_of_a_clean_folder_changes_nothing(tmp_path):
     """Opening a folder whose index agrees with its files keeps the index byte for byte."""
     store = _filled(tmp_path)
     before = store.index_path.read_bytes()
+    store.close()
     again = BatchStore(store.folder)
     repair = again.open()
     assert not repair.rewritten and again.index_path.read_bytes() == before and repair.n_finished == 3
@@ -48,6 +49,7 @@ def test_row_lost_after_its_file_is_restored(tmp_path):
     store = _filled(tmp_path)
     lines = store.index_path.read_text().splitlines()
     store.index_path.write_text("\n".join(lines[:2]) + "\n")
+    store.close()
     again = BatchStore(store.folder)
     repair = again.open()
     assert repair.n_restored == 1 and repair.rewritten
@@ -60,6 +62,7 @@ def test_torn_last_line_and_duplicates_are_dropped(tmp_path):
     text = store.index_path.read_text()
     lines = text.splitlines()
     store.index_path.write_text(text + lines[0] + "\n" + lines[1][: len(lines[1]) // 2])
+    store.close()
     again = BatchStore(store.folder)
     repair = again.open()
     assert repair.n_torn == 1 and repair.n_duplicates == 1
@@ -72,6 +75,7 @@ def test_append_after_a_torn_line_starts_a_new_line(tmp_path):
     with open(store.index_path, "a") as f:
         f.write('{"id": "torn')
     store.record(_row("d" * 16, 3), {"status": "converged", "metrics": {}})
+    store.close()
     again = BatchStore(store.folder)
     again.open()
     assert _index_ids(again) == ["a" * 16, "b" * 16, "c" * 16, "d" * 16]
@@ -81,6 +85,7 @@ def test_rows_without_a_file_are_redone(tmp_path):
     """A row whose result file is gone is dropped, so that the run is run again."""
     store = _filled(tmp_path)
     store.result_path("c" * 16).unlink()
+    store.close()
     again = BatchStore(store.folder)
     repair = again.open()
     assert repair.n_orphans == 1 and not again.finished("c" * 16) and again.finished("a" * 16)
@@ -92,6 +97,7 @@ def test_a_retried_failure_replaces_its_row(tmp_path):
     store.record(_row("b" * 16, 1), {"status": "converged", "metrics": {}})
     assert _index_ids(store).count("b" * 16) == 1
     assert not (store.errors_dir / f"{'b' * 16}.json").exists()
+    store.close()
     again = BatchStore(store.folder)
     again.open()
     assert again.rows["b" * 16]["status"] == "converged"
@@ -109,3 +115,17 @@ def test_hold_verdict_counts_the_judged_runs_pushes():
                        "accepted_on": "settle"}
     assert hold_verdict(None) is None
     assert hold_verdict({"error": "hold check not run: x", "held": None})["held"] is None
+
+
+def test_one_batch_per_folder(tmp_path):
+    """A second store on a folder another holds open is refused, naming the holder; free after close."""
+    import pytest
+
+    from sipcc_drake.errors import InputError
+
+    first = BatchStore(tmp_path / "out")
+    first.open()
+    with pytest.raises(InputError, match="another sipcc-batch"):
+        BatchStore(tmp_path / "out").open()
+    first.close()
+    BatchStore(tmp_path / "out").open()
