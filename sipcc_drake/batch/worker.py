@@ -103,12 +103,14 @@ def execute_run(run_json: dict, out_dir: str | None = None, cache_dir: str | Non
     run = Run.from_json(run_json)
     where = where_am_i()
     if out_dir is not None:
-        try:
-            from sipcc_drake.batch.store import BatchStore
+        from sipcc_drake.batch.store import BatchStore
 
-            BatchStore(out_dir).mark_running(run.id, {**where, "started": started_wall})
-        except OSError:
-            pass
+        store = BatchStore(out_dir)
+        if store.running_dir.is_dir():  # the batch's folder, seen from this machine (not made here)
+            try:
+                store.mark_running(run.id, {**where, "started": started_wall})
+            except OSError:
+                pass
     row = {"id": run.id, "index": run.index, "case": run_json["case"], "settings": run_json["settings"],
            "status": "error", "converged": False, "verified": False, "success": False,
            "check": None, "hold": None, "metrics": None, "error": None, "worker": where,
