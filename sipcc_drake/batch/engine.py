@@ -23,6 +23,7 @@ import datetime
 import logging
 import re
 import signal
+import time
 from collections.abc import Callable, Iterable
 from pathlib import Path
 
@@ -52,6 +53,18 @@ class _DeathNotes(logging.Handler):
         match = self._PID.search(text)
         if match and ("killed" in text or "exited" in text or "memory" in text):
             self.by_pid[int(match.group(1))] = text
+
+
+def _death_note(notes: _DeathNotes | None, where: dict | None, wait_s: float = 5.0) -> str | None:
+    """The nanny's message on the death of the worker process in ``where`` (its pid), waiting up to
+    wait_s for it: the scheduler can report the task's KilledWorker before the nanny logs the exit."""
+    if notes is None or not where or where.get("pid") is None:
+        return None
+    pid = int(where["pid"])
+    deadline = time.monotonic() + wait_s
+    while pid not in notes.by_pid and time.monotonic() < deadline:
+        time.sleep(0.05)
+    return notes.by_pid.get(pid)
 
 
 def _signal_name(text: str) -> str:
@@ -157,7 +170,7 @@ def run_batch(runs: Iterable[Run], store: BatchStore, client, *, cache_dir: str 
         except KilledWorker as e:
             where = store.running(run.id)
             why = "its worker process died while running it (a segfault, out of memory, or a kill)"
-            note = notes.by_pid.get(int(where["pid"])) if notes is not None and where else None
+            note = _death_note(notes, where)
             if note:
                 why += f": {_signal_name(note)}"
             row, data = crashed_row(run, f"{why}; Dask: {e}", where), None
