@@ -86,9 +86,10 @@ def build_parser() -> argparse.ArgumentParser:
                              "(default: the case's, else identity)")
     parser.add_argument("--start", default=GraspCase.start,
                         help="auto (default: candidates around the object, the restarts take the next) | "
-                             "close | far | circle:ANGLE_DEG:GAP_M (Table II sweep) | a named start of the "
-                             "robot | comma-separated q values | a JSON file ({'q': {name: value}} or a "
-                             "list)")
+                             "close | far | circle:ANGLE_DEG:GAP_M (Table II sweep) | "
+                             "approach:AZIMUTH_DEG:ELEVATION_DEG:ROLL_DEG:GAP_M (any side) | "
+                             "a named start of the robot | comma-separated q values | "
+                             "a JSON file ({'q': {name: value}} or a list)")
     parser.add_argument("--oracle", default=DEFAULT_ORACLE, type=str.upper, choices=sorted(ORACLES))
     parser.add_argument("--solver", default=solver.mpcc.solver, choices=list(SOLVER_NAMES))
     parser.add_argument("--cloud-res", type=float, default=None,

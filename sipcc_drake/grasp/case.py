@@ -14,6 +14,7 @@ from pydrake.math import RigidTransform, RollPitchYaw
 
 from sipcc_drake.errors import InputError, ModelError
 from sipcc_drake.geometry.sdf_budget import SdfBudget
+from sipcc_drake.grasp.approach_starts import approach_reference, approach_start, parse_approach_start
 from sipcc_drake.grasp.auto_starts import ApproachCandidate, candidate_configuration, rank_candidates
 from sipcc_drake.grasp.hand_palm import hand_opening, infer_hand_description, palm_spec
 from sipcc_drake.grasp.settings import (
@@ -42,8 +43,9 @@ class GraspCase:
 
     object_pose: (x, y, z, roll, pitch, yaw) of the object frame in world, m and rad.
     start: "auto" (candidates around the object, grasp.auto_starts; a robot without a palm takes
-    its named "close" start), "close", "far", "circle:ANGLE_DEG:GAP_M" (grasp.sweep_starts), a
-    named start of the robot's grasp sidecar, comma-separated q values, or a JSON file path.
+    its named "close" start), "close", "far", "circle:ANGLE_DEG:GAP_M" (grasp.sweep_starts),
+    "approach:AZIMUTH_DEG:ELEVATION_DEG:ROLL_DEG:GAP_M" (grasp.approach_starts), a named start of
+    the robot's grasp sidecar, comma-separated q values, or a JSON file path.
     cloud_res, sdf_res: m (sdf_res given here or by the robot's grasp sidecar: every link at
     exactly that resolution; otherwise the paper's, within the grid budget, geometry.sdf_budget,
     so an unknown big robot still builds in minutes). package_paths:
@@ -412,6 +414,10 @@ def start_reference(start: str, robot, palm: PalmSpec | None) -> np.ndarray | No
     if circle is not None:
         return None if palm is None else reference_matrix(
             circle_reference(robot.base_frame_rpy, palm, circle[0]), "circle start reference")
+    approach = parse_approach_start(start)
+    if approach is not None:
+        return None if palm is None else reference_matrix(
+            approach_reference(robot.base_frame_rpy, palm, approach), "approach start reference")
     path = Path(str(start).strip())
     if path.suffix.lower() == ".json" and path.is_file():
         data = read_json_file(path, "start file")
@@ -467,7 +473,8 @@ def resolve_start(start: str, setup: GraspSetup, palm: PalmSpec | None, defaults
         first = rank_candidates(setup.cloud_W.points, palm.opening)[0]
         return candidate_configuration(setup, palm, first, _standoff(defaults), _back_off_along)
     circle = parse_circle_start(text)
-    if text in ("auto", "close", "far") or circle is not None:
+    approach = parse_approach_start(text)
+    if text in ("auto", "close", "far") or circle is not None or approach is not None:
         if palm is None:
             sidecar = grasp_sidecar_path(scene.robot.description_path)
             state = "lacks them" if sidecar.is_file() else "is absent"
@@ -478,6 +485,8 @@ def resolve_start(start: str, setup: GraspSetup, palm: PalmSpec | None, defaults
             )
         if circle is not None:
             return circle_start(setup, palm, *circle)
+        if approach is not None:
+            return approach_start(setup, palm, approach)
         start_settings = StartSettings(
             standoff=float(defaults.get("standoff", StartSettings.standoff)),
             far_extra_standoff=float(defaults.get("far_extra_standoff", StartSettings.far_extra_standoff)),
