@@ -16,7 +16,7 @@ from sipcc_drake.grasp.settings import ContactSettings, DiscretizationSettings, 
 from sipcc_drake.grasp.setup import GraspSetup, build_grasp_setup
 from sipcc_drake.grasp.solve import default_grasp_solver_settings
 from sipcc_drake.grasp.starts import PalmSpec, StartSettings, start_configuration
-from sipcc_drake.grasp.sweep_starts import MAX_GAP_M, circle_reference, circle_start
+from sipcc_drake.grasp.sweep_starts import MAX_GAP_M, circle_joints, circle_reference, circle_start
 from sipcc_drake.json_file import json_type, read_json_file
 from sipcc_drake.models import resolve_object, resolve_robot
 from sipcc_drake.models.base_reference import base_pose_in_world, rebase, reference_matrix, steep
@@ -284,7 +284,8 @@ def resolve_start(start: str, setup: GraspSetup, palm: PalmSpec | None, defaults
                 f"give the start as {len(names)} comma-separated values or a JSON file"
             )
         if circle is not None:
-            return circle_start(setup, palm, *circle)
+            joints = circle_joints(defaults, palm, f"grasp sidecar of {scene.robot.name!r}")
+            return circle_start(setup, palm, *circle, joints=joints)
         start_settings = StartSettings(
             standoff=float(defaults.get("standoff", StartSettings.standoff)),
             far_extra_standoff=float(defaults.get("far_extra_standoff", StartSettings.far_extra_standoff)),

@@ -12,7 +12,18 @@ So 0 deg is the ``close`` start's orientation (palm on the -x side facing +x, lo
 top), 90 deg the palm above the object facing down, 180 deg the palm on the +x side facing -x
 with the lone finger underneath, 270 deg the palm below facing up; for a in (90, 270) the lone
 finger is underneath (w has a negative z component). The root's orientation is
-R_WB(a) = R_y(a) R_WB(0). The joints are the ``close`` start's.
+R_WB(a) = R_y(a) R_WB(0).
+
+Joints. A circle start's joints are the grasp sidecar's ``joints_pregrasp`` (``circle_joints``;
+the ``close`` start's when the sidecar has none): the hand open around the object, as the
+paper's Fig. 4 starts have it (their palm plane 0.06 to 0.12 m from the sphere's centre, the
+sphere between the fingers). The ``close`` joints curl the fingertips together in front of the
+palm, so the hand meets the object with its fingertips first, all near the point facing the
+palm: from above (45 to 135 deg) every link's closest points then lie on the sphere's upper half,
+whose normal forces can only push it down, and the MPCC's best step is no step (LSO 16 and MVO
+12 of the 24 angles at 25 mm converged so). The gripper's pre-grasp opens the fingers to their
+proximal limit with the medial joints bent: the sphere sits between them, the distal links
+reach past its middle and the palm stands about 0.1 m from its centre at the 5 mm gap.
 
 Distance. The paper gives 0.06 to 0.12 m "from the centre to the palm plane", which would put
 our palm face inside the 63 mm sphere (the fingers stand 0.06 m or more in front of the
@@ -40,7 +51,7 @@ import math
 import numpy as np
 from pydrake.math import RigidTransform, RollPitchYaw, RotationMatrix
 
-from sipcc_drake.errors import InputError
+from sipcc_drake.errors import InputError, ModelError
 from sipcc_drake.grasp.starts import PalmSpec, configuration_from
 
 logger = logging.getLogger(__name__)
@@ -53,6 +64,8 @@ SWEEP_GAPS_M = (0.005, 0.025, 0.045, 0.065)
 MAX_GAP_M = 0.3
 #: How close the placed gap is to the target, m.
 GAP_TOLERANCE_M = 1e-5
+#: The grasp sidecar's field with the circle starts' joint values ({joint name: rad or m}).
+PREGRASP_FIELD = "joints_pregrasp"
 
 
 def approach_direction(angle_deg: float) -> np.ndarray:
@@ -84,14 +97,37 @@ def circle_reference(base_frame_rpy, palm: PalmSpec, angle_deg: float) -> np.nda
     return (circle_rotation(palm, angle_deg) @ R_BF).matrix()
 
 
+def circle_joints(sidecar: dict, palm: PalmSpec, where: str = "grasp sidecar") -> dict[str, float]:
+    """The joint values of the circle starts: the sidecar's ``joints_pregrasp`` (PREGRASP_FIELD),
+    else the palm's ``close`` ones.
+
+    sidecar: the parsed grasp sidecar; where: its name in errors. ModelError unless the field is
+    a JSON object of joint names to finite numbers (unknown names fail when the start is built).
+    """
+    values = sidecar.get(PREGRASP_FIELD)
+    if values is None:
+        return dict(palm.joints["close"])
+    if not isinstance(values, dict):
+        raise ModelError(f"{where}: {PREGRASP_FIELD} must be a JSON object {{joint name: value}}, "
+                         f"got {type(values).__name__}")
+    out = {}
+    for name, value in values.items():
+        ok = isinstance(value, (int, float)) and not isinstance(value, bool) and math.isfinite(value)
+        if not ok:
+            raise ModelError(f"{where}: {PREGRASP_FIELD}.{name} must be a finite number, got {value!r}")
+        out[str(name)] = float(value)
+    return out
+
+
 def circle_start(setup, palm: PalmSpec, angle_deg: float, gap_m: float,
                  joints: dict[str, float] | None = None, max_steps: int = 200) -> np.ndarray:
     """q of the circle start at angle a (deg) with the nearest link gap_m (m) off the object.
 
     setup: a GraspSetup (its scene, cloud, centre of mass and distance queries); the base
     entries of q are measured about its scene's base reference. joints: joint values (default
-    the palm's ``close`` ones). InputError if the angle is not finite or the gap not in
-    [0, MAX_GAP_M]; the target is met to GAP_TOLERANCE_M (a warning if max_steps did not do).
+    the palm's ``close`` ones; sipcc-grasp's ``circle:`` starts pass ``circle_joints``).
+    InputError if the angle is not finite or the gap not in [0, MAX_GAP_M]; the target is met
+    to GAP_TOLERANCE_M (a warning if max_steps did not do).
     """
     if not math.isfinite(angle_deg):
         raise InputError(f"must be a finite number of degrees, got {angle_deg!r}", field="angle_deg")

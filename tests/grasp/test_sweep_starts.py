@@ -13,15 +13,17 @@ import pytest
 from pydrake.math import RigidTransform, RollPitchYaw, RotationMatrix
 
 from apps import sipcc_grasp
-from sipcc_drake.errors import InputError
+from sipcc_drake.errors import InputError, ModelError
 from sipcc_drake.grasp.case import GraspCase, parse_circle_start, prepare_case, resolve_start
 from sipcc_drake.grasp.solve import solve_grasp
 from sipcc_drake.grasp.starts import configuration_from
 from sipcc_drake.grasp.sweep_starts import (
+    PREGRASP_FIELD,
     SWEEP_ANGLES_DEG,
     SWEEP_GAPS_M,
     StartGap,
     approach_direction,
+    circle_joints,
     circle_start,
     lone_finger_direction,
 )
@@ -122,14 +124,45 @@ def test_the_lone_finger_is_on_top_at_0_and_underneath_at_180(sweep):
         np.testing.assert_allclose(closing_W, lone_finger_direction(angle), atol=1e-9)
 
 
-def test_angle_0_is_the_close_start(grasp_cache, coarse_sphere):
-    """circle:0 has the close start's orientation and joints, and keeps the world base (no reference)."""
+def test_angle_0_is_the_close_start_turned_and_open(grasp_cache, coarse_sphere):
+    """circle:0 has the close start's orientation and the sidecar's pre-grasp joints, and keeps the
+    world base (no reference); the close start keeps its own joints."""
     prepared = _case(grasp_cache, "circle:0:0.005")
     close = coarse_sphere[0]
     assert prepared.setup.scene.base_reference_R_W is None
     np.testing.assert_allclose(prepared.q_start[:3], close.q_start[:3], atol=1e-12)
-    np.testing.assert_array_equal(prepared.q_start[6:], close.q_start[6:])
+    names = prepared.setup.scene.q_names()
+    pregrasp = circle_joints(prepared.robot_defaults, prepared.palm)
+    assert pregrasp == prepared.robot_defaults[PREGRASP_FIELD] and pregrasp != prepared.palm.joints["close"]
+    for name, value in pregrasp.items():
+        assert prepared.q_start[names.index(name)] == value
+        assert close.q_start[names.index(name)] == prepared.palm.joints["close"].get(name, 0.0)
     assert close.setup.scene.base_reference_R_W is None  # the built-in starts are unchanged
+
+
+def test_the_pregrasp_puts_the_sphere_between_the_fingers(sweep):
+    """From above (90 deg) at the 5 mm gap, the palm stands 0.06 to 0.12 m from the sphere's centre
+    (the paper's Fig. 4 range) and some distal link's closest point lies below the equator: normal
+    forces there can lift the sphere, which no point of the upper half can."""
+    prepared, q = sweep[90, SWEEP_GAPS_M[0]]
+    setup = prepared.setup
+    X_WB = _pose(setup.scene, q)
+    face_W = X_WB.multiply(prepared.palm.face_offset * prepared.palm.normal_B)
+    assert 0.06 <= np.linalg.norm(setup.com_W - face_W) <= 0.12
+    points, _ = setup.distance.deepest_points(q)
+    heights = {name: float(setup.cloud_W.points[p][2] - setup.com_W[2])
+               for name, p in zip(setup.link_names, points)}
+    assert min(h for name, h in heights.items() if "distal" in name) < 0.0, heights
+
+
+def test_circle_joints_reads_the_sidecar_field(coarse_sphere):
+    """Without joints_pregrasp the circle starts take the close joints; a malformed field names it."""
+    palm = coarse_sphere[0].palm
+    assert circle_joints({}, palm) == palm.joints["close"]
+    assert circle_joints({PREGRASP_FIELD: {"a_medial_joint": 1}}, palm) == {"a_medial_joint": 1.0}
+    for bad in ([0.1], {"a_medial_joint": "x"}, {"a_medial_joint": float("nan")}, {"a_medial_joint": True}):
+        with pytest.raises(ModelError, match=PREGRASP_FIELD):
+            circle_joints({PREGRASP_FIELD: bad}, palm, "sidecar.json")
 
 
 def test_base_reference_round_trip(grasp_cache):
