@@ -18,6 +18,15 @@ beside the paper's row (apps/table2_paper.json); the summary JSON holds the tabl
 run; --figure draws Fig. 4 (one polar panel per mode: angle around, gap outward, green
 success, yellow failure).
 
+Circle starts take the grasp sidecar's pre-grasp joints (``joints_pregrasp``, see
+grasp.sweep_starts): the hand open around the sphere, as the paper's starts.
+
+--hold-check: every run that converged is then settled in physics (sipcc-hold's test, the
+sipcc-grasp --hold-check verifier, --hold-engine, --hold-push) after its solve, so single runs
+stay single runs; its verdict goes into the run's JSON ("hold") and row ("held", "holds",
+"pushes_passed") and the table gains a "hold" column: the share of all runs whose grasp held.
+Success stays the solver's test and the checker's.
+
 Exit status: 0 every run succeeded, 1 otherwise, 2 bad input (a flag, an unwritable --out-dir,
 --summary or --figure), 130 interrupted (Ctrl-C; 143 for SIGTERM: the finished runs, the
 summary and the figure are kept).
@@ -35,7 +44,7 @@ import time
 from pathlib import Path
 
 from apps._common import StopSignals, check_writable, emit, write_json
-from apps.table1 import _load_checker
+from apps.table1 import _hold_columns, _load_checker
 from sipcc_drake.errors import InputError, SipccError
 from sipcc_drake.grasp.case import GraspCase, prepare_case
 from sipcc_drake.grasp.restarts import RestartSettings, solve_grasp_with_restarts
@@ -63,6 +72,8 @@ COLUMNS = (
     "balance_residual_mean",
     "success_rate_pct",
 )
+#: the column --hold-check adds (the paper has none)
+HOLD_COLUMN = "hold_rate_pct"
 
 
 def load_paper(path: Path = PAPER_FILE) -> dict:
@@ -76,8 +87,12 @@ def run_name(mode: str, angle: float, gap: float) -> str:
 
 
 def run_one(mode: str, angle: float, gap: float, out_dir: Path, *, checker, cloud_res=None,
-            sdf_res=None, max_iters=None, time_limit=None) -> dict:
-    """Solve one start of the grid in one mode, write its JSON, check it; the summary's run row."""
+            sdf_res=None, max_iters=None, time_limit=None, hold=None) -> dict:
+    """Solve one start of the grid in one mode, write its JSON, check it; the summary's run row.
+
+    hold: a factory case_dict -> verify(result) -> (held, report) (physics.hold_verifier), run on a
+    converged result after the solve; None for no hold check (the row's "held" is then None).
+    """
     oracle, restarts = MODES[mode]
     start = f"circle:{angle:g}:{gap:g}"
     out = {"mode": mode, "oracle": oracle, "restarts": restarts, "angle_deg": angle, "gap_m": gap,
@@ -93,8 +108,17 @@ def run_one(mode: str, angle: float, gap: float, out_dir: Path, *, checker, clou
         )
     except SipccError as e:
         out.update(status="error", converged=False, success=False, error=str(e), check="n/a",
-                   check_failures=[], wall_s=time.perf_counter() - started)
+                   check_failures=[], held=None, wall_s=time.perf_counter() - started)
         return out
+    out["held"] = None
+    if hold is not None and result.converged:
+        try:
+            held, report = hold(inputs.describe())(result)
+        except SipccError as e:  # the check could not run: it says nothing about the grasp
+            held, report = None, {"error": f"hold check not run: {e}", "held": None}
+        result.verification = report
+        out["held"] = None if "error" in report else bool(held)  # None: not run (the report says why)
+        out.update(_hold_columns(report))
     data = result.to_json()
     data["settings"]["case"] = inputs.describe()
     data["settings"]["sweep_run"] = {k: out[k] for k in ("mode", "angle_deg", "gap_m")}
@@ -139,6 +163,7 @@ def mode_figures(runs: list[dict]) -> dict:
     """
     solved = [r for r in runs if r.get("status") != "error"]
     times = [r["time_s"] for r in solved]
+    checked = [r for r in runs if r.get("held") is not None]
     return {
         "n_runs": len(runs),
         "n_success": sum(r["success"] for r in runs),
@@ -151,6 +176,10 @@ def mode_figures(runs: list[dict]) -> dict:
         "complementarity_gap_mean": _mean([r["complementarity_gap"] for r in solved]),
         "balance_residual_mean": _mean([r["balance_residual"] for r in solved]),
         "success_rate_pct": 100.0 * sum(r["success"] for r in runs) / len(runs) if runs else None,
+        # --hold-check: held in physics, over all runs (a run that did not converge did not hold)
+        "n_held": sum(bool(r.get("held")) for r in runs),
+        "n_hold_checked": len(checked),
+        HOLD_COLUMN: 100.0 * sum(bool(r.get("held")) for r in runs) / len(runs) if runs and checked else None,
     }
 
 
@@ -161,10 +190,15 @@ def _num(value, fmt: str) -> str:
 
 
 def format_table(table: dict[str, dict], paper: dict[str, dict]) -> str:
-    """One line per mode (ours) and, under it, the paper's row for its oracle."""
+    """One line per mode (ours) and, under it, the paper's row for its oracle; a "hold" column
+    when some run was hold-checked (--hold-check)."""
+    with_hold = any(f.get(HOLD_COLUMN) is not None for f in table.values())
     header = ("mode", "runs", "time mean / std / median (s)", "pen mean (m)", "comp gap mean",
-              "bal res mean", "success")
+              "bal res mean", "success") + (("hold",) if with_hold else ())
     lines = []
+
+    def percent(value):
+        return _num(value, ".2f") + (" %" if value is not None else "")
 
     def row(label, f, runs):
         return (
@@ -174,8 +208,8 @@ def format_table(table: dict[str, dict], paper: dict[str, dict]) -> str:
             _num(f.get("penetration_mean_m"), ".1e"),
             _num(f.get("complementarity_gap_mean"), ".1e"),
             _num(f.get("balance_residual_mean"), ".1e"),
-            _num(f.get("success_rate_pct"), ".2f") + (" %" if f.get("success_rate_pct") is not None else ""),
-        )
+            percent(f.get("success_rate_pct")),
+        ) + ((percent(f.get(HOLD_COLUMN)),) if with_hold else ())
 
     for mode, f in table.items():
         lines.append(row(mode, f, f"{f['n_success']}/{f['n_runs']}"))
@@ -282,6 +316,17 @@ def build_parser() -> argparse.ArgumentParser:
     parser.add_argument("--max-iters", type=int, default=None, help="outer iterations per run at most")
     parser.add_argument("--time-limit", type=_positive, default=None, help="wall-clock limit per run, s")
     parser.add_argument("--no-check", action="store_true", help="skip the independent checker (no successes)")
+    parser.add_argument("--merge", type=Path, nargs="+", default=None, metavar="SUMMARY",
+                        help="solve nothing: the table, --summary and --figure of the runs of these "
+                             "summaries (e.g. modes or gaps run in parallel processes; a later file's run "
+                             "of the same mode, angle and gap replaces an earlier one's)")
+    parser.add_argument("--hold-check", action="store_true",
+                        help="settle every converged run in physics after its solve (sipcc-grasp's "
+                             "--hold-check verifier, not in the loop): the table gains a hold column")
+    parser.add_argument("--hold-engine", choices=("drake", "mujoco", "both"), default="drake",
+                        help="engine of --hold-check (default drake)")
+    parser.add_argument("--hold-push", action="store_true",
+                        help="--hold-check also pushes the settled object six ways (reported, not judged)")
     return parser
 
 
@@ -292,11 +337,34 @@ def main(argv: list[str] | None = None) -> int:
         return _run(args, stop)
 
 
+def merged_runs(paths: list[Path]) -> tuple[list[dict], dict]:
+    """The runs of several summaries (a later file's run of the same mode, angle and gap replaces an
+    earlier one's) and the first summary's grid; InputError naming a file that is not a summary."""
+    runs: dict[tuple, dict] = {}
+    grid = None
+    for path in paths:
+        data = read_json_file(Path(path), "--merge summary")
+        rows = data.get("runs") if isinstance(data, dict) else None
+        if not isinstance(rows, list) or not all(
+                isinstance(r, dict) and r.get("mode") in MODES and {"angle_deg", "gap_m", "success"} <= set(r)
+                for r in rows):
+            raise InputError(f"--merge {path}: not a sipcc-sweep summary (expected 'runs': a list of rows "
+                             f"with mode in {list(MODES)}, angle_deg, gap_m and success)")
+        grid = grid or data.get("grid")
+        for r in rows:
+            runs[r["mode"], float(r["angle_deg"]), float(r["gap_m"])] = r
+    return list(runs.values()), grid or {}
+
+
 def _run(args: argparse.Namespace, stop: StopSignals) -> int:
+    merged = None
     try:
+        if args.merge:
+            merged, merged_grid = merged_runs(args.merge)
         if args.max_iters is not None and args.max_iters < 1:
             raise InputError(f"--max-iters must be >= 1, got {args.max_iters}")
-        check_writable(args.out_dir, "--out-dir", folder=True)
+        if merged is None:  # --merge writes no run file
+            check_writable(args.out_dir, "--out-dir", folder=True)
         check_writable(args.summary, "--summary")
         if not args.no_figure:
             if args.figure.suffix.lower() != ".png":
@@ -306,18 +374,35 @@ def _run(args: argparse.Namespace, stop: StopSignals) -> int:
     except InputError as e:
         print(f"sipcc-sweep: error: {e}", file=sys.stderr)
         return 2
+    if merged is not None:
+        modes = [m for m in MODES if any(r["mode"] == m for r in merged)]
+        angles = sorted({float(r["angle_deg"]) for r in merged})
+        gaps = sorted({float(r["gap_m"]) for r in merged})
+        args.cloud_res = merged_grid.get("cloud_res")
+        args.sdf_res = merged_grid.get("sdf_res")
+        args.merged_hold_check = merged_grid.get("hold_check")
+        order = {m: i for i, m in enumerate(MODES)}
+        merged.sort(key=lambda r: (order[r["mode"]], r["gap_m"], r["angle_deg"]))
+        return _report(args, stop, paper, merged, modes, angles, gaps, len(merged), False)
     modes = list(dict.fromkeys(args.modes))
     angles = list(dict.fromkeys(args.angles))
     gaps = list(dict.fromkeys(args.gaps))
     grid = [(m, a, g) for m in modes for g in gaps for a in angles]
     checker = None if args.no_check else _load_checker()
+    hold = None
+    if args.hold_check:
+        from sipcc_drake.physics import hold_verifier
+
+        def hold(case: dict):
+            return hold_verifier(engine=args.hold_engine, push=args.hold_push, case=case)
     emit(f"sipcc-sweep: {len(grid)} runs ({len(modes)} modes x {len(angles)} angles x {len(gaps)} gaps)")
     runs: list[dict] = []
     interrupted = False
     try:
         for i, (mode, angle, gap) in enumerate(grid, 1):
             r = run_one(mode, angle, gap, args.out_dir, checker=checker, cloud_res=args.cloud_res,
-                        sdf_res=args.sdf_res, max_iters=args.max_iters, time_limit=args.time_limit)
+                        sdf_res=args.sdf_res, max_iters=args.max_iters, time_limit=args.time_limit,
+                        hold=hold)
             runs.append(r)
             if r["status"] == "error":
                 emit(f"[{i}/{len(grid)}] {mode} {r['start']}: error: {r['error']}")
@@ -325,6 +410,7 @@ def _run(args: argparse.Namespace, stop: StopSignals) -> int:
                 emit(f"[{i}/{len(grid)}] {mode} {r['start']}: {r['status']} in {r['time_s']:.2f} s "
                      f"({r['iterations']} iterations, {r['attempts']} tries), checker {r['check']}"
                      + (" -> success" if r["success"] else "")
+                     + ("" if r.get("held") is None else ", held" if r["held"] else ", DID NOT HOLD")
                      + "".join(f"\n        {f}" for f in r["check_failures"][:2]))
             if r["status"] == "interrupted":
                 interrupted = True
@@ -333,10 +419,19 @@ def _run(args: argparse.Namespace, stop: StopSignals) -> int:
         interrupted = True
     if interrupted:
         emit(f"sipcc-sweep: interrupted after {len(runs)} of {len(grid)} runs")
+    return _report(args, stop, paper, runs, modes, angles, gaps, len(grid), interrupted)
+
+
+def _report(args, stop, paper, runs, modes, angles, gaps, n_grid, interrupted) -> int:
+    """Print the table, write the summary and the figure; the exit code."""
     table = {m: mode_figures([r for r in runs if r["mode"] == m]) for m in modes
              if any(r["mode"] == m for r in runs)}
     emit()
     emit(format_table(table, paper))
+    if args.merge:
+        hold_info = args.merged_hold_check
+    else:
+        hold_info = {"engine": args.hold_engine, "push": args.hold_push} if args.hold_check else None
     with stop.deferred():
         summary = {
             "schema_version": SUMMARY_VERSION,
@@ -344,7 +439,10 @@ def _run(args: argparse.Namespace, stop: StopSignals) -> int:
             "machine": {"python": platform.python_version(), "platform": platform.platform()},
             "grid": {"modes": modes, "angles_deg": angles, "gaps_m": gaps,
                      "gap_measured": "sphere surface (cloud points) to the nearest robot link, m",
-                     "cloud_res": args.cloud_res, "sdf_res": args.sdf_res},
+                     "cloud_res": args.cloud_res, "sdf_res": args.sdf_res,
+                     "start_joints": "the grasp sidecar's joints_pregrasp (grasp.sweep_starts.circle_joints)",
+                     "hold_check": hold_info,
+                     "merged_from": [str(p) for p in args.merge] if args.merge else None},
             "modes": {m: {"oracle": MODES[m][0], "restarts": MODES[m][1]} for m in modes},
             "table": {m: {"ours": f, "paper": paper.get(MODES[m][0]) if MODES[m][1] == 0 else None}
                       for m, f in table.items()},
@@ -370,7 +468,7 @@ def _run(args: argparse.Namespace, stop: StopSignals) -> int:
         print(f"sipcc-sweep: error: --figure {args.figure}: {figure_error}", file=sys.stderr)
     emit(f"\nsummary written to {args.summary}"
          + (f", figure to {args.figure}" if summary["figure"] else "")
-         + f"; {sum(r['success'] for r in runs)} of {len(grid)} runs succeeded")
+         + f"; {sum(r['success'] for r in runs)} of {n_grid} runs succeeded")
     if interrupted or stop.received is not None:
         return stop.exit_status
     return 0 if summary["all_succeeded"] else 1

@@ -91,3 +91,94 @@ def test_bad_flags_exit_2_with_one_line(argv, word, capsys, tmp_path):
         code = e.code
     err = capsys.readouterr().err.strip().splitlines()
     assert code == 2 and len(err) == 1 and "error:" in err[0] and word in err[0], err
+
+
+def _row(success: bool, held) -> dict:
+    return {"mode": "LSO", "status": "converged" if success else "max_iterations", "converged": success,
+            "success": success, "held": held, "time_s": 1.0, "penetration_m": 0.0,
+            "complementarity_gap": 0.0, "balance_residual": 0.0}
+
+
+def test_hold_column_is_the_share_of_all_runs_that_held():
+    """With hold verdicts the table gains a hold column: held runs over all runs (3 of 5: 60 %, the run
+    that did not converge counts as not held); without any verdict neither figure nor column appears."""
+    runs = [_row(True, True), _row(True, True), _row(True, False), _row(False, None), _row(True, True)]
+    figures = sipcc_sweep.mode_figures(runs)
+    assert figures["n_held"] == 3 and figures["n_hold_checked"] == 4
+    assert figures[sipcc_sweep.HOLD_COLUMN] == pytest.approx(60.0)
+    text = sipcc_sweep.format_table({"LSO": figures}, sipcc_sweep.load_paper())
+    header, _, ours, paper = text.splitlines()
+    assert header.split()[-1] == "hold" and ours.endswith("60.00 %") and paper.rstrip().endswith("-")
+    plain = sipcc_sweep.mode_figures([_row(True, None)])
+    assert plain[sipcc_sweep.HOLD_COLUMN] is None
+    assert "hold" not in sipcc_sweep.format_table({"LSO": plain}, {}).splitlines()[0]
+
+
+def test_run_one_records_the_hold_verdict(grasp_cache, tmp_path):
+    """A converged run is handed to the hold check once, after its solve: its row and JSON carry the
+    verdict, and success stays the solver's test and the checker's."""
+    calls = []
+    run = {"feed_forward": True, "settle": {"passed": False}, "pushes": [{"passed": True}, {"passed": False}]}
+    report = {"held": False, "engines": {"drake": {"judged_feed_forward": True, "runs": [run]}}}
+
+    def hold(case):
+        assert case["start"] == "circle:0:0.005"
+
+        def verify(result):
+            calls.append(result.converged)
+            return False, report
+        return verify
+
+    row = sipcc_sweep.run_one("LSO", 0.0, 0.005, tmp_path, checker=sipcc_sweep._load_checker(),
+                              cloud_res=3e-3, sdf_res=3e-3, hold=hold)
+    assert calls == ([True] if row["converged"] else [])
+    if row["converged"]:
+        assert row["held"] is False and row["holds"] == {"drake": False}
+        assert row["pushes_passed"] == {"drake": [1, 2]}
+        assert json.loads((tmp_path / "LSO_a0_g5mm.json").read_text())["hold"] == report
+        assert row["success"] == (row["check"] == "pass")
+    else:
+        assert row["held"] is None
+
+
+def test_hold_flags_parse():
+    """--hold-check, --hold-engine and --hold-push are accepted (default: no hold check, drake)."""
+    args = sipcc_sweep.build_parser().parse_args(["--hold-check", "--hold-engine", "mujoco", "--hold-push"])
+    assert args.hold_check and args.hold_engine == "mujoco" and args.hold_push
+    assert not sipcc_sweep.build_parser().parse_args([]).hold_check
+
+
+def test_merge_builds_one_table_from_several_summaries(tmp_path):
+    """--merge solves nothing: the runs of two summaries (modes run apart) give one table, summary and
+    figure; a later file's run of the same start replaces the earlier one's."""
+    def summary(path, rows):
+        path.write_text(json.dumps({"grid": {"cloud_res": None, "sdf_res": None, "hold_check": None},
+                                    "runs": rows}))
+        return str(path)
+
+    def row(mode, angle, success):
+        return {**_row(success, None), "mode": mode, "angle_deg": angle, "gap_m": 0.025}
+
+    first = summary(tmp_path / "a.json", [row("LSO", 0.0, False), row("LSO", 15.0, True)])
+    second = summary(tmp_path / "b.json", [row("MVO", 0.0, False), row("LSO", 0.0, True)])
+    out, fig = tmp_path / "merged.json", tmp_path / "merged.png"
+    buf = io.StringIO()
+    with contextlib.redirect_stdout(buf):
+        code = sipcc_sweep.main(["--merge", first, second, "--summary", str(out), "--figure", str(fig)])
+    merged = json.loads(out.read_text())
+    assert code == 1  # the MVO run failed
+    assert merged["grid"]["modes"] == ["LSO", "MVO"] and merged["grid"]["angles_deg"] == [0.0, 15.0]
+    assert merged["table"]["LSO"]["ours"]["n_success"] == 2 and merged["table"]["LSO"]["ours"]["n_runs"] == 2
+    assert merged["table"]["MVO"]["ours"]["n_success"] == 0
+    assert merged["grid"]["merged_from"] == [first, second]
+    assert fig.read_bytes()[:8] == PNG_MAGIC
+    assert "paper LSO" in buf.getvalue() and "paper MVO" in buf.getvalue()
+
+
+def test_merge_of_a_file_that_is_no_summary_exits_2(tmp_path, capsys):
+    """--merge of a JSON file without sweep runs exits 2 with one line naming it."""
+    bad = tmp_path / "bad.json"
+    bad.write_text(json.dumps({"runs": [{"mode": "XYZ"}]}))
+    code = sipcc_sweep.main(["--merge", str(bad), "--summary", str(tmp_path / "s.json"), "--no-figure"])
+    err = capsys.readouterr().err.strip().splitlines()
+    assert code == 2 and len(err) == 1 and "--merge" in err[0] and str(bad) in err[0], err
