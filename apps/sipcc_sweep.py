@@ -102,10 +102,12 @@ def run_one(mode: str, angle: float, gap: float, out_dir: Path, *, checker, clou
         case = GraspCase(object="sphere", start=start, cloud_res=cloud_res, sdf_res=sdf_res)
         inputs = prepare_case(case)
         settings = inputs.solver_settings(max_iters=max_iters, time_limit=time_limit)
+        cpu = time.process_time()
         result = solve_grasp_with_restarts(
             inputs.setup, inputs.q_start, restart=RestartSettings(max_restarts=restarts, seed=case.seed),
             oracle=oracle, settings=settings,
         )
+        out["cpu_s"] = time.process_time() - cpu  # the solve's CPU time: on a shared machine, its cost
     except SipccError as e:
         out.update(status="error", converged=False, success=False, error=str(e), check="n/a",
                    check_failures=[], held=None, wall_s=time.perf_counter() - started)
@@ -164,6 +166,7 @@ def mode_figures(runs: list[dict]) -> dict:
     solved = [r for r in runs if r.get("status") != "error"]
     times = [r["time_s"] for r in solved]
     checked = [r for r in runs if r.get("held") is not None]
+    cpu = [r["cpu_s"] for r in solved if r.get("cpu_s") is not None]
     return {
         "n_runs": len(runs),
         "n_success": sum(r["success"] for r in runs),
@@ -172,6 +175,8 @@ def mode_figures(runs: list[dict]) -> dict:
         "time_mean_s": statistics.fmean(times) if times else None,
         "time_std_s": statistics.stdev(times) if len(times) > 1 else (0.0 if times else None),
         "time_median_s": statistics.median(times) if times else None,
+        # the solves' CPU time (the process's, all threads): wall time on a shared machine is not
+        "cpu_median_s": statistics.median(cpu) if cpu else None,
         "penetration_mean_m": _mean([r["penetration_m"] for r in solved]),
         "complementarity_gap_mean": _mean([r["complementarity_gap"] for r in solved]),
         "balance_residual_mean": _mean([r["balance_residual"] for r in solved]),
@@ -193,8 +198,8 @@ def format_table(table: dict[str, dict], paper: dict[str, dict]) -> str:
     """One line per mode (ours) and, under it, the paper's row for its oracle; a "hold" column
     when some run was hold-checked (--hold-check)."""
     with_hold = any(f.get(HOLD_COLUMN) is not None for f in table.values())
-    header = ("mode", "runs", "time mean / std / median (s)", "pen mean (m)", "comp gap mean",
-              "bal res mean", "success") + (("hold",) if with_hold else ())
+    header = ("mode", "runs", "time mean / std / median (s)", "cpu median (s)", "pen mean (m)",
+              "comp gap mean", "bal res mean", "success") + (("hold",) if with_hold else ())
     lines = []
 
     def percent(value):
@@ -205,6 +210,7 @@ def format_table(table: dict[str, dict], paper: dict[str, dict]) -> str:
             label,
             runs,
             " / ".join(_num(f.get(k), ".2f") for k in ("time_mean_s", "time_std_s", "time_median_s")),
+            _num(f.get("cpu_median_s"), ".2f"),
             _num(f.get("penetration_mean_m"), ".1e"),
             _num(f.get("complementarity_gap_mean"), ".1e"),
             _num(f.get("balance_residual_mean"), ".1e"),
@@ -408,6 +414,7 @@ def _run(args: argparse.Namespace, stop: StopSignals) -> int:
                 emit(f"[{i}/{len(grid)}] {mode} {r['start']}: error: {r['error']}")
             else:
                 emit(f"[{i}/{len(grid)}] {mode} {r['start']}: {r['status']} in {r['time_s']:.2f} s "
+                     f"(cpu {r['cpu_s']:.2f} s) "
                      f"({r['iterations']} iterations, {r['attempts']} tries), checker {r['check']}"
                      + (" -> success" if r["success"] else "")
                      + ("" if r.get("held") is None else ", held" if r["held"] else ", DID NOT HOLD")
