@@ -228,7 +228,8 @@ def format_table(table: dict[str, dict], paper: dict[str, dict]) -> str:
 
 
 def draw_figure(runs: list[dict], modes: list[str], path: Path) -> None:
-    """Fig. 4: a polar panel per mode, angle around, gap (mm) outward; green success, yellow failure."""
+    """Fig. 4: a polar panel per mode, angle around, gap (mm) outward; green success, yellow failure
+    (a red cross on a converged run that the hold check saw fall, with --hold-check)."""
     import matplotlib
 
     matplotlib.use("Agg")
@@ -236,19 +237,28 @@ def draw_figure(runs: list[dict], modes: list[str], path: Path) -> None:
 
     gaps = sorted({r["gap_m"] for r in runs}) or [0.0]
     fig, axes = plt.subplots(1, len(modes), subplot_kw={"projection": "polar"},
-                             figsize=(3.6 * len(modes), 3.9), squeeze=False)
+                             figsize=(max(3.6 * len(modes), 5.0), 3.9), squeeze=False)
     for ax, mode in zip(axes[0], modes):
         mine = [r for r in runs if r["mode"] == mode]
         for ok, color, label in ((True, "tab:green", "success"), (False, "gold", "failure")):
             sel = [r for r in mine if r["success"] == ok]
             ax.scatter([math.radians(r["angle_deg"]) for r in sel], [r["gap_m"] * 1e3 for r in sel],
                        c=color, s=60, edgecolors="k", linewidths=0.5, label=label, zorder=3)
+        dropped = [r for r in mine if r.get("held") is False]
+        if dropped:
+            ax.scatter([math.radians(r["angle_deg"]) for r in dropped], [r["gap_m"] * 1e3 for r in dropped],
+                       c="tab:red", marker="x", s=40, linewidths=1.5, label="did not hold", zorder=4)
         ax.set_rlim(0, max(gaps) * 1e3 * 1.15 + 1)
         ax.set_rticks([g * 1e3 for g in gaps])
         ax.set_yticklabels([f"{g * 1e3:g}" for g in gaps], fontsize=7)
         n_ok = sum(r["success"] for r in mine)
         ax.set_title(f"{mode}: {n_ok}/{len(mine)} succeed", fontsize=10)
-    axes[0][0].legend(loc="lower left", bbox_to_anchor=(-0.25, -0.2), fontsize=8)
+    handles = {}
+    for ax in axes[0]:
+        for handle, label in zip(*ax.get_legend_handles_labels()):
+            handles.setdefault(label, handle)
+    axes[0][0].legend(handles.values(), handles.keys(), loc="lower left", bbox_to_anchor=(-0.45, -0.22),
+                      fontsize=8)
     fig.suptitle("Sphere sweep (paper Fig. 4)\nangle (deg) around, gap to the nearest link (mm) outward",
                  fontsize=9)
     fig.tight_layout()
