@@ -188,6 +188,17 @@ def mode_figures(runs: list[dict]) -> dict:
     }
 
 
+def success_by_gap(runs: list[dict]) -> dict[str, dict[str, float]]:
+    """Mode -> gap (mm, as text) -> success rate (%) of its runs: how success falls with distance."""
+    out: dict[str, dict[str, float]] = {}
+    for mode in dict.fromkeys(r["mode"] for r in runs):
+        mine = [r for r in runs if r["mode"] == mode]
+        for gap in sorted({r["gap_m"] for r in mine}):
+            ring = [r for r in mine if r["gap_m"] == gap]
+            out.setdefault(mode, {})[f"{gap * 1e3:g}"] = 100.0 * sum(r["success"] for r in ring) / len(ring)
+    return out
+
+
 def _num(value, fmt: str) -> str:
     if value is None or (isinstance(value, float) and not math.isfinite(value)):
         return "-"
@@ -445,6 +456,11 @@ def _report(args, stop, paper, runs, modes, angles, gaps, n_grid, interrupted) -
              if any(r["mode"] == m for r in runs)}
     emit()
     emit(format_table(table, paper))
+    by_gap = success_by_gap(runs)
+    if any(len(rates) > 1 for rates in by_gap.values()):
+        emit("\nsuccess by gap (mm):")
+        for mode, rates in by_gap.items():
+            emit(f"  {mode:<8} " + "  ".join(f"{gap}: {rate:.1f} %" for gap, rate in rates.items()))
     if args.merge:
         hold_info = args.merged_hold_check
     else:
@@ -463,6 +479,7 @@ def _report(args, stop, paper, runs, modes, angles, gaps, n_grid, interrupted) -
             "modes": {m: {"oracle": MODES[m][0], "restarts": MODES[m][1]} for m in modes},
             "table": {m: {"ours": f, "paper": paper.get(MODES[m][0]) if MODES[m][1] == 0 else None}
                       for m, f in table.items()},
+            "success_by_gap": by_gap,
             "runs": runs,
             "interrupted": interrupted,
             "all_succeeded": bool(runs) and not interrupted and all(r["success"] for r in runs),

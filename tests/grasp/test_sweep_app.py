@@ -182,3 +182,11 @@ def test_merge_of_a_file_that_is_no_summary_exits_2(tmp_path, capsys):
     code = sipcc_sweep.main(["--merge", str(bad), "--summary", str(tmp_path / "s.json"), "--no-figure"])
     err = capsys.readouterr().err.strip().splitlines()
     assert code == 2 and len(err) == 1 and "--merge" in err[0] and str(bad) in err[0], err
+
+
+def test_success_by_gap_is_per_mode_and_ring():
+    """success_by_gap gives each mode's success rate per gap ring (mm), so a fall with distance shows."""
+    runs = [{**_row(ok, None), "mode": mode, "angle_deg": 0.0, "gap_m": gap}
+            for mode, gap, ok in (("MVO", 0.005, True), ("MVO", 0.005, True), ("MVO", 0.065, False),
+                                  ("MVO", 0.065, True), ("LSO", 0.065, True))]
+    assert sipcc_sweep.success_by_gap(runs) == {"MVO": {"5": 100.0, "65": 50.0}, "LSO": {"65": 100.0}}
