@@ -260,6 +260,7 @@ def draw_figure(runs: list[dict], modes: list[str], path: Path) -> None:
             ax.scatter([math.radians(r["angle_deg"]) for r in dropped], [r["gap_m"] * 1e3 for r in dropped],
                        c="tab:red", marker="x", s=40, linewidths=1.5, label="did not hold", zorder=4)
         ax.set_rlim(0, max(gaps) * 1e3 * 1.15 + 1)
+        ax.set_rorigin(-0.4 * max(gaps) * 1e3)  # a hole in the middle: the innermost ring is not a dot
         ax.set_rticks([g * 1e3 for g in gaps])
         ax.set_yticklabels([f"{g * 1e3:g}" for g in gaps], fontsize=7)
         n_ok = sum(r["success"] for r in mine)
