@@ -44,9 +44,11 @@ import time
 from pathlib import Path
 
 from apps._common import StopSignals, check_writable, emit, write_json
-from apps.table1 import _hold_columns, _load_checker
+from apps.table1 import _load_checker
+from apps.table1_rows import hold_columns
 from sipcc_drake.errors import InputError, SipccError
 from sipcc_drake.grasp.case import GraspCase, prepare_case
+from sipcc_drake.grasp.oracles import DEFAULT_ORACLE, ORACLE_NAMES
 from sipcc_drake.grasp.restarts import RestartSettings, solve_grasp_with_restarts
 from sipcc_drake.grasp.sweep_starts import SWEEP_ANGLES_DEG, SWEEP_GAPS_M
 from sipcc_drake.json_file import read_json_file
@@ -56,10 +58,8 @@ SUMMARY_VERSION = 1
 
 #: mode -> (oracle, restarts after a stall)
 MODES = {
-    "LSO": ("LSO", 0),
-    "MVO": ("MVO", 0),
-    "GSO": ("GSO", 0),
-    "default": ("LSO", RestartSettings().max_restarts),
+    **{name: (name, 0) for name in ORACLE_NAMES},  # LSO, MVO, GSO
+    "default": (DEFAULT_ORACLE, RestartSettings().max_restarts),
 }
 
 #: the summary's per-mode figures (Table II's columns), in the table's order
@@ -120,7 +120,7 @@ def run_one(mode: str, angle: float, gap: float, out_dir: Path, *, checker, clou
             held, report = None, {"error": f"hold check not run: {e}", "held": None}
         result.verification = report
         out["held"] = None if "error" in report else bool(held)  # None: not run (the report says why)
-        out.update(_hold_columns(report))
+        out.update(hold_columns(report))
     data = result.to_json()
     data["settings"]["case"] = inputs.describe()
     data["settings"]["sweep_run"] = {k: out[k] for k in ("mode", "angle_deg", "gap_m")}

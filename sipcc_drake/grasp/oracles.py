@@ -31,10 +31,9 @@ class _GraspOracle(Oracle):
         Y_star, g_star = query.deepest if query.deepest is not None else problem.deepest_points(query.x)
         links, points = problem.split(Y_star)
         g_star = np.asarray(g_star, dtype=float)
-        active = np.flatnonzero(~(g_star > self.settings.max_link_distance))
-        best = self._best_points(problem, query, links[active], points[active])
+        best = self._best_points(problem, query, links, points)
         chosen_links, chosen_points = [], []
-        for link, point, extra in zip(links[active], points[active], best):
+        for link, point, extra in zip(links, points, best):
             chosen_links.append(link)
             chosen_points.append(point)
             if extra is not None and extra != point:
@@ -63,7 +62,13 @@ class _GraspOracle(Oracle):
             wrenches = self._normal_wrenches(problem, in_cloud_order=True).take(positions, axis=0)
         else:
             wrenches = self._normal_wrenches(problem).take(candidates, axis=0)
-        return -(wrenches @ (residual / norm))
+        if residual.size == 6:
+            return -(wrenches @ (residual / norm))
+        # a robust grasp's S scenario residuals (6 each): a point scores by the scenario it helps
+        # most, all of them normalised by the largest residual (one scenario: the plain score)
+        per_scenario = residual.reshape(-1, 6)
+        largest = float(np.max(np.linalg.norm(per_scenario, axis=1)))
+        return np.max(-(wrenches @ per_scenario.T), axis=1) / largest
 
     def _normal_wrenches(self, problem: GraspProblem, in_cloud_order: bool = False) -> np.ndarray:
         """(P, 6) w_N(y) of every cloud point, computed once per problem (the object is fixed):
@@ -165,7 +170,8 @@ class _GraspOracle(Oracle):
 
 
 class MaximumViolationOracle(_GraspOracle):
-    """MVO: each link's closest (or deepest) object point."""
+    """MVO: each link's closest (or deepest) object point (the solver core's generic form of the
+    same rule is sipcc.DeepestPointOracle, named "deepest point")."""
 
     name = "MVO"
 
@@ -223,7 +229,13 @@ class GlobalScoreOracle(_GraspOracle):
         return self._best_of_links(problem, query, links, subsets, balances=[balance[c] for c in subsets])
 
 
-ORACLES = {"MVO": MaximumViolationOracle, "LSO": LocalScoreOracle, "GSO": GlobalScoreOracle}
+#: name -> oracle class, in the paper's Table II order (LSO, MVO), then ours (GSO): the one home
+#: of the oracle names (the CLIs' --oracle choices, the sweep's modes, the restarts' checks).
+ORACLES = {"LSO": LocalScoreOracle, "MVO": MaximumViolationOracle, "GSO": GlobalScoreOracle}
+#: The oracle names, in ORACLES' order.
+ORACLE_NAMES: tuple[str, ...] = tuple(ORACLES)
+#: The oracle of a grasp solve unless told otherwise (the paper's Table I runs: LSO).
+DEFAULT_ORACLE = "LSO"
 
 
 def make_oracle(name: str, settings: OracleSettings = OracleSettings()) -> Oracle:

@@ -30,12 +30,45 @@ _REFINE_STEPS = 4
 _REFINE_DAMPING = 1e-3
 
 
+def index_point_ids(Y: np.ndarray, num_links: int, num_points: int) -> tuple[np.ndarray, np.ndarray]:
+    """Grasp index points (N, 2) float ``[link, cloud point]`` -> (link ids, point ids), int64 (N,).
+
+    The solver core keeps every problem's index points as float rows (see SipccProblem); the
+    grasp's rows hold integer ids, and this is the one place they are turned back into ids.
+    InputError unless Y is (N, 2) of whole numbers with links in [0, num_links) and cloud
+    points in [0, num_points).
+    """
+    Y = np.asarray(Y)
+    if Y.ndim != 2 or Y.shape[1] != 2:
+        raise InputError(f"grasp index points must be an (N, 2) array of [link, cloud point] ids, "
+                         f"got shape {Y.shape}")
+    if not len(Y):
+        return np.zeros(0, np.int64), np.zeros(0, np.int64)
+    # the cast is exact for whole numbers; NaN and inf fail the comparison (checked before the cast)
+    ids = Y.astype(np.int64) if np.isfinite(Y).all() else None
+    if ids is None or not (ids == Y).all():
+        raise InputError("grasp index points must hold whole-number [link, cloud point] ids, "
+                         "got fractional or non-finite entries")
+    low, high = ids.min(axis=0), ids.max(axis=0)
+    for column, count, what in ((0, num_links, "link"), (1, num_points, "cloud point")):
+        if low[column] < 0 or high[column] >= count:
+            raise InputError(f"grasp index points: {what} ids must be in [0, {count}), "
+                             f"got {int(low[column])}..{int(high[column])}")
+    links, points = ids[:, 0].copy(), ids[:, 1].copy()
+    return links, points
+
+
 class GraspProblem(SipccProblem):
     """SIPCC of a robot holding an object in force and torque balance under gravity."""
 
     index_dim = 2
     num_aggregate = 6
     aggregate_is_linear = True
+    #: load scenarios, each with its own force field (RobustGraspProblem: 1 + disturbances)
+    num_scenarios = 1
+    scenario_names: tuple[str, ...] = ("gravity",)
+    #: (S, 6) what each scenario adds to the weight's wrench, N and N*m (here none)
+    scenario_wrenches = np.zeros((1, 6))
 
     def __init__(self, setup: GraspSetup, q_start: np.ndarray) -> None:
         self.setup = setup
@@ -83,15 +116,14 @@ class GraspProblem(SipccProblem):
                 current = joint.parent_body().index()
         return columns
 
-    @staticmethod
-    def split(Y: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-        """Index-point rows to (link indices, cloud point indices), both int (N,)."""
-        Y = np.asarray(Y)
-        return Y[:, 0].astype(np.int64), Y[:, 1].astype(np.int64)
+    def split(self, Y: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """Index-point rows to (link indices, cloud point indices), both int (N,), checked by
+        index_point_ids (whole numbers, within this setup's links and cloud)."""
+        return index_point_ids(Y, self.setup.num_links, len(self.setup.cloud_W.points))
 
     @staticmethod
     def join(links: np.ndarray, points: np.ndarray) -> np.ndarray:
-        """(N, 2) float index-point rows from link and point indices."""
+        """(N, 2) float index-point rows from link and point indices (the inverse of split)."""
         return np.column_stack([links, points]).astype(float)
 
     def unit_wrenches(self, Y: np.ndarray) -> np.ndarray:
@@ -102,6 +134,15 @@ class GraspProblem(SipccProblem):
         arms = self.setup.cloud_W.points[points] - self.setup.com_W  # (N, 3)
         torques = np.cross(arms[:, None, :], directions)
         return np.concatenate([directions, torques], axis=2)
+
+    def scenario_forces(self, Z: np.ndarray) -> np.ndarray:
+        """(S, N, r) the force field of each load scenario in Z (here S = 1: Z itself)."""
+        return np.asarray(Z, dtype=float)[None]
+
+    def scenario_residuals(self, Y: np.ndarray, Z: np.ndarray) -> np.ndarray:
+        """(S, 6) each scenario's balance residual [force N; torque N*m] (here S = 1)."""
+        s0, B = self._aggregate_matrices(Y)
+        return (s0 + B @ np.asarray(Z, dtype=float).ravel()).reshape(1, 6)
 
     # ----- SipccProblem -----------------------------------------------------
     def variable_bounds(self) -> tuple[np.ndarray, np.ndarray]:
@@ -197,8 +238,16 @@ class GraspProblem(SipccProblem):
         return dist
 
     def conic_matrix(self, Y: np.ndarray) -> np.ndarray:
-        """The friction pyramid's rows for each index point, (N, m_h, r)."""
-        return np.broadcast_to(self._pyramid, (len(Y),) + self._pyramid.shape).copy()
+        """The friction pyramid's rows for each index point, (N, m_h, r).
+
+        An index point on a link that must stay clear (GraspSetup.clear_links) gets the row
+        -sum(z) >= 0 instead, which with z >= 0 leaves it no force.
+        """
+        A = np.broadcast_to(self._pyramid, (len(Y),) + self._pyramid.shape).copy()
+        if self.setup.clear_links and len(Y):
+            links, _ = self.split(Y)
+            A[np.isin(links, self.setup.clear_links)] = -1.0
+        return A
 
     def aggregate_linear(self, Y: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """The balance s = s0 + B vec(Z): s0 (6,) the weight's wrench, B (6, N r) the unit wrenches."""
@@ -305,7 +354,7 @@ class GraspProblem(SipccProblem):
             return None
         Z = np.asarray(Z, dtype=float).reshape(len(Y), self.force_dim)
         success = self.setup.settings.success
-        loaded = Z[:, self.normal_force_index] > success.loaded_force
+        loaded = self.normal_load(Z) > success.loaded_force  # in any scenario
         if not np.any(loaded):
             return None
         test = self.success_test

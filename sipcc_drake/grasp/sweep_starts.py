@@ -69,7 +69,10 @@ PREGRASP_FIELD = "joints_pregrasp"
 
 
 def approach_direction(angle_deg: float) -> np.ndarray:
-    """u(a) = (cos a, 0, -sin a): the way the palm faces the object at angle a (deg), world."""
+    """u(a) = (cos a, 0, -sin a): the way the palm faces the object at angle a (deg), world.
+
+    The approach direction, as ``StartSettings.approach_W``: the palm moves toward the object along it.
+    """
     a = math.radians(angle_deg)
     return np.array([math.cos(a), 0.0, -math.sin(a)])
 
@@ -180,7 +183,7 @@ class StartGap:
         self._sg_context = self._scene_graph.GetMyContextFromRoot(self._context)
         self._robot = {geometry for index in self._plant.GetBodyIndices(scene.robot_instance)
                        for geometry in self._plant.GetCollisionGeometriesForBody(self._plant.get_body(index))}
-        self._slack = float(setup.settings.discretization.sdf_resolution) + 1e-4
+        self._slack = float(setup.settings.discretization.sdf_res) + 1e-4
 
     def _nearest(self, query, p_W: np.ndarray, threshold: float) -> float:
         hits = query.ComputeSignedDistanceToPoint(np.asarray(p_W, dtype=float), threshold)

@@ -8,6 +8,7 @@ from dataclasses import dataclass, field
 from sipcc_drake.physics.coacd_pieces import CoacdSettings
 from sipcc_drake.physics.mujoco_surface_prisms import SurfacePrismSettings
 from sipcc_drake.physics.settings import HoldSettings
+from sipcc_drake.validation import check_fields
 
 
 @dataclass(frozen=True)
@@ -51,7 +52,7 @@ class MujocoSettings:
     object_pieces: how a non-convex object becomes convex pieces: "coacd" (CoACD,
         coacd_pieces.py; ~150-200 pieces for the bowl or the glass, standing up to 2.7 mm proud of
         their 3 mm walls), "prisms" (one thin prism under each triangle,
-        mujoco_surface_prisms.py: the exact surface, 15-18 thousand geoms, ~5-10x slower), or
+        mujoco_surface_prisms.py: the exact surface, 15-18 thousand geoms, several times slower), or
         "auto" (the default): prisms for a thin-walled object (2 volume / area under 1 cm), CoACD
         otherwise. On Table I's bowl close grasp CoACD's pieces, proud of the wall, dropped the
         bowl (50 mm) where prisms and Drake's exact mesh hold it (0.36 and 0.30 mm).
@@ -89,6 +90,19 @@ class MujocoSettings:
     lost_factor: float | None = 10.0
     max_contacts_reported: int = 40
     unstable_deflection: float = 0.1
+
+    def __post_init__(self) -> None:
+        check_fields(
+            self,
+            positive=("contact_time_constant_s", "impratio", "torsional_friction_m", "solver_tolerance",
+                      "lost_factor", "unstable_deflection"),
+            non_negative=("contact_damping_ratio", "noslip_iterations", "joint_armature",
+                          "max_contacts_reported"),
+            at_least_one=("solver_iterations",),
+            choices={"friction_cone": ("elliptic", "pyramidal"), "condim": (3, 4),
+                     "integrator": ("discrete", "implicitfast", "implicit", "Euler", "RK4"),
+                     "object_pieces": ("auto", "coacd", "prisms")},
+        )
 
     @classmethod
     def from_hold_settings(cls, settings: HoldSettings) -> MujocoSettings:

@@ -9,16 +9,25 @@ Conventions
 * ``x``: (n,) float, the finite decision variables.
 * Index points are rows of a float array ``Y`` of shape (N, p); what a row
   means is the problem's business (the grasp uses ``[link_index, cloud_index]``).
+  Float for every problem, so the solver stacks, compares and deduplicates the rows of any
+  problem alike (a reference problem's rows are coordinates on its domain); a problem whose
+  rows hold integer ids turns them back into ids in one checked place (the grasp's
+  ``grasp.problem.index_point_ids``: whole numbers, within its links and cloud).
 * Forces: ``Z`` of shape (N, r), ``Z >= 0`` elementwise; column
-  ``normal_force_index`` is the component that takes part in complementarity.
+  ``normal_force_index`` is the component that takes part in complementarity. A problem
+  that carries several force fields per point (one per load case) names every normal
+  column in ``complementary_force_columns``: their sum takes part instead (with all
+  forces >= 0, g * sum = 0 iff each is complementary).
 * ``g(x, y) >= 0`` is the semi-infinite constraint (a signed distance for
   contact problems: negative means penetration).
 * Pointwise conic constraint, linear in z and independent of x:
   ``conic_matrix(Y)[i] @ Z[i] >= 0``.
 * Aggregate (integral) equality ``s(x, Y, Z) = s_x(x) + sum_i s_z(x, y_i, z_i) = 0``
-  of ``num_aggregate`` rows. When ``aggregate_is_linear`` is True the problem
-  also provides :meth:`aggregate_linear` (``s = s0 + B @ Z.ravel()``, constant in
-  x) and the MPCC adds it as a linear constraint.
+  of ``num_aggregate`` rows: the paper's name for the one equality that sums over all index
+  points together, where every other constraint holds point by point (in the grasp, force
+  and torque balance: the contact forces cancel the object's weight and its torque). When
+  ``aggregate_is_linear`` is True the problem also provides :meth:`aggregate_linear`
+  (``s = s0 + B @ Z.ravel()``, constant in x) and the MPCC adds it as a linear constraint.
 * Objective ``f_x(x) + sum_i f_z(x, y_i, z_i)``.
 """
 
@@ -66,12 +75,30 @@ class SipccProblem(abc.ABC):
     force_dim: int
     #: the column of Z complementary to g (the normal force).
     normal_force_index: int
+    #: the columns of Z whose sum is complementary to g; None: (normal_force_index,) alone.
+    complementary_force_columns: tuple[int, ...] | None = None
     #: p, the number of columns of an index-point array.
     index_dim: int
-    #: the number of rows of the aggregate equality s.
+    #: the number of rows of the aggregate equality s (the paper's equality summed over all
+    #: index points; the grasp's force and torque balance, 6 rows).
     num_aggregate: int
     #: True when s = s0 + B(Y) @ vec(Z) with s0, B independent of x.
     aggregate_is_linear: bool = False
+
+    def normal_force_columns(self) -> tuple[int, ...]:
+        """The columns of Z whose sum is complementary to g (complementary_force_columns, or
+        normal_force_index alone)."""
+        if self.complementary_force_columns is None:
+            return (int(self.normal_force_index),)
+        return tuple(int(c) for c in self.complementary_force_columns)
+
+    def normal_load(self, Z: np.ndarray) -> np.ndarray:
+        """(N,) the force complementary to g at each point: the sum of the normal_force_columns of
+        Z (N, r) (the one column itself when there is one)."""
+        columns = self.normal_force_columns()
+        if len(columns) == 1:
+            return Z[:, columns[0]]
+        return Z[:, list(columns)].sum(axis=1)
 
     # ----- decision variables -------------------------------------------------
     @abc.abstractmethod
@@ -144,6 +171,9 @@ class SipccProblem(abc.ABC):
     ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """s(x, Y, Z) and its Jacobians: ``(s (m,), ds_dx (m, n), ds_dZ (m, N*r))``.
 
+        s is the aggregate equality of paper problem (2): one constraint over all index points
+        together (the sum of their contributions plus a term of x alone), e.g. force and torque
+        balance; the solver asks s = 0 and reports ||s||_1 as the balance residual.
         ``ds_dZ`` columns follow ``Z.ravel()`` (row-major: point i, component j at
         column ``i * r + j``).
         """

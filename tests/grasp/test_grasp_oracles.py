@@ -128,17 +128,6 @@ def test_gso_scores_at_least_as_well_as_lso(coarse_glass):
             )
 
 
-def test_max_link_distance_skips_far_links(coarse_glass):
-    """With max_link_distance set, links farther than it from the object get no index point."""
-    prepared, problem = coarse_glass
-    query = next(queries(prepared, problem, n=1))
-    _, g_star = problem.deepest_points(query.x)
-    limit = float(np.median(g_star))
-    rows = LocalScoreOracle(OracleSettings(max_link_distance=limit)).propose(problem, query)
-    links, _ = problem.split(rows)
-    assert set(links.tolist()) == set(np.flatnonzero(g_star <= limit).tolist())
-
-
 @pytest.mark.parametrize("weights", [(1.0, 0.3, 0.01), (0.5, 3.0, 0.003), (2.0, 1.0, 0.05)])
 def test_gso_finds_the_best_score_of_the_whole_cloud_for_every_link(coarse_glass, weights):
     """However the terms are weighted, GSO's extra point per link has the best score over the whole cloud
@@ -154,3 +143,12 @@ def test_gso_finds_the_best_score_of_the_whole_cloud_for_every_link(coarse_glass
             everything = score(problem, settings, query.x, query.balance_residual, link, all_points)
             assert score(problem, settings, query.x, query.balance_residual, link, points).max() >= (
                 everything.max() - 1e-9)
+
+
+def test_the_two_maximum_violation_oracles_have_distinct_names():
+    """The core's generic MVO and the grasp's MVO are told apart by class and by name; the grasp's
+    keeps the name "MVO" that the CLI's --oracle and the result JSON use."""
+    from sipcc_drake.sipcc import DeepestPointOracle
+
+    assert DeepestPointOracle.name != MaximumViolationOracle.name == "MVO"
+    assert make_oracle("MVO").name == "MVO"

@@ -87,7 +87,12 @@ def assert_consistent(data: dict) -> None:
     """Poses are rigid transforms, vectors have their sizes, contacts name known links."""
     assert len(data["q_names"]) == len(data["q_vector"])
     assert set(data["q"]) <= set(data["q_names"])
-    for X in [data["object"]["X_WO"]] + [link["X_WL"] for link in data["links"]]:
+    discretization = data["settings"]["grasp"]["discretization"]  # new names and, kept, the first ones
+    assert discretization["cloud_res"] == discretization["cloud_spacing"] > 0
+    assert discretization["sdf_res"] == discretization["sdf_resolution"] > 0
+    for link in data["links"]:  # X_WG (Drake's name for the mesh frame) is X_WL under its first name
+        assert link["X_WG"] == link["X_WL"]
+    for X in [data["object"]["X_WO"]] + [link["X_WG"] for link in data["links"]]:
         X = np.array(X)
         assert X.shape == (4, 4)
         np.testing.assert_allclose(X[3], [0, 0, 0, 1])
@@ -137,7 +142,8 @@ def test_schema_doc_parses():
         "avg_active_index_points",
     ):
         assert field in schema["top"]
-    assert schema["nested"]["links"] == ["name", "mesh", "X_WL"]
+    assert schema["nested"]["links"] == ["name", "mesh", "X_WG", "X_WL", "body", "geometry", "sdf_resolution"]
+    assert schema["nested"]["robot"] == ["name", "urdf", "package_paths", "parsed_urdf"]
     assert {"point_W", "normal_W", "force_W", "distance", "link"} <= set(schema["contacts"])
     assert {"penetration_m", "complementarity_gap", "balance_residual"} <= set(schema["metrics"])
     assert "k" in schema["history"] and len(schema["history"]) >= 10
