@@ -25,7 +25,7 @@ from sipcc_drake.grasp.settings import (
 )
 from sipcc_drake.grasp.setup import GraspSetup, build_grasp_setup
 from sipcc_drake.grasp.starts import PalmSpec, StartSettings, joint_posture, start_configuration
-from sipcc_drake.grasp.sweep_starts import MAX_GAP_M, circle_reference, circle_start
+from sipcc_drake.grasp.sweep_starts import MAX_GAP_M, circle_joints, circle_reference, circle_start
 from sipcc_drake.json_file import json_type, read_json_file
 from sipcc_drake.models import build_scene, resolve_object, resolve_robot
 from sipcc_drake.models.base_reference import base_pose_in_world, rebase, reference_matrix, steep
@@ -484,9 +484,11 @@ def resolve_start(start: str, setup: GraspSetup, palm: PalmSpec | None, defaults
                 f"give the start as {len(names)} comma-separated values or a JSON file"
             )
         if circle is not None:
-            return circle_start(setup, palm, *circle)
-        if approach is not None:
-            return approach_start(setup, palm, approach)
+            joints = circle_joints(defaults, palm, f"grasp sidecar of {scene.robot.name!r}")
+            return circle_start(setup, palm, *circle, joints=joints)
+        if approach is not None:  # any side, like a circle start: the same pre-grasp posture
+            joints = circle_joints(defaults, palm, f"grasp sidecar of {scene.robot.name!r}")
+            return approach_start(setup, palm, approach, joints=joints)
         start_settings = StartSettings(
             standoff=float(defaults.get("standoff", StartSettings.standoff)),
             far_extra_standoff=float(defaults.get("far_extra_standoff", StartSettings.far_extra_standoff)),
