@@ -119,14 +119,25 @@ def palm_spec(hand: HandDescription, scene) -> PalmSpec:
 
 
 def fingertip_bodies(scene) -> list:
-    """The robot's leaf bodies (no joint below them) that have collision geometry, root excluded."""
+    """The deepest bodies with collision geometry: none below them has any; root excluded.
+
+    A leaf without geometry (the Psyonic hand's ``*_anchor`` frames) hands the role to the
+    nearest link above it that has some; a pad welded below a finger link is its fingertip.
+    """
     plant = scene.plant
-    parents = {plant.get_joint(j).parent_body().index() for j in plant.GetJointIndices(scene.robot_instance)}
+    children: dict = {}
+    for j in plant.GetJointIndices(scene.robot_instance):
+        joint = plant.get_joint(j)
+        children.setdefault(joint.parent_body().index(), []).append(joint.child_body().index())
     with_geometry = {link.body.index() for link in scene.contact_links}
+
+    def geometry_below(index, seen=()) -> bool:
+        return any(c in with_geometry or (c not in seen and geometry_below(c, (*seen, index)))
+                   for c in children.get(index, ()))
+
     bodies = [plant.get_body(b) for b in plant.GetBodyIndices(scene.robot_instance)]
-    # a leaf welded to its parent (a fingertip pad) counts for the link it is welded to, as a leaf
-    return [b for b in bodies if b.index() not in parents and b.index() in with_geometry
-            and b.index() != scene.base_body.index()]
+    return [b for b in bodies if b.index() in with_geometry and b.index() != scene.base_body.index()
+            and not geometry_below(b.index())]
 
 
 def _tip_positions_B(scene, q: np.ndarray) -> np.ndarray:
@@ -195,7 +206,7 @@ def _opened_prismatic(scene, joints: dict[str, float]) -> dict[str, float]:
 def infer_hand_description(scene, name: str | None = None) -> HandDescription:
     """A hand description from the robot's tree alone (docs/hand.md, "Inference").
 
-    Palm link: the root body B. Fingertips: the leaf links with collision geometry. Approach:
+    Palm link: the root body B. Fingertips: the deepest links with collision geometry. Approach:
     from the centre of B's collision geometry (B's origin without one) toward the centre of the
     fingertips' bounding box. Origin: that centre moved along the approach to the face of B's
     geometry. Closing: the direction across the approach in which the fingertips spread most,
@@ -210,7 +221,7 @@ def infer_hand_description(scene, name: str | None = None) -> HandDescription:
     tips = _tip_positions_B(scene, posture_q(scene, defaults))
     if len(tips) == 0:
         raise ModelError(f"robot description {str(scene.robot.description_path)!r}: cannot infer a hand "
-                         "description (no collision mesh on any link below the root); write one "
+                         "description (no collision geometry on any link below the root); write one "
                          "(docs/hand.md) and pass it with --hand")
     base_index = scene.base_body.index()
     root_links = [link for link in scene.contact_links if link.body.index() == base_index]
