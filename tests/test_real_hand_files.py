@@ -17,9 +17,11 @@ from example_robots import HANDS, hand_urdf, requires_example_robot_data
 from grasp_checker import check_grasp_result
 
 from sipcc_drake.grasp.case import GraspCase, prepare_case, resolve_start
+from sipcc_drake.grasp.hand_palm import fingertip_bodies, infer_hand_description
 from sipcc_drake.grasp.restarts import RestartSettings, solve_grasp_with_restarts
-from sipcc_drake.models import models_dir
+from sipcc_drake.models import build_scene, models_dir, resolve_object, resolve_robot
 from sipcc_drake.models.hand_description import load_hand_description
+from sipcc_drake.models.hand_subtree import cut_to_subtree
 
 HAND_FILES = {hand: models_dir() / "hands" / f"{hand}.json" for hand in HANDS}
 COARSE = {"cloud_res": 4e-3, "sdf_res": 4e-3}
@@ -84,3 +86,18 @@ def test_allegro_holds_the_wine_glass_and_the_checker_agrees(tmp_path):
     path.write_text(json.dumps(data))
     report = check_grasp_result(path)
     assert report.passed, report.summary()
+
+
+@requires_example_robot_data
+def test_psyonic_inference_takes_the_finger_links_above_the_anchors():
+    """Cut out of Alex's URDF, the Psyonic hand infers the palm of models/hands/psyonic.json: its
+    fingertips are the five *_L2 links (the *_anchor leaves below them carry no geometry)."""
+    robot = cut_to_subtree(resolve_robot(hand_urdf("psyonic")), "RightPsyonicAbilityBaseLink")
+    scene = build_scene(robot, resolve_object("sphere"))
+    assert sorted(b.name() for b in fingertip_bodies(scene)) == sorted(
+        f"Right_{finger}_L2" for finger in ("index", "middle", "ring", "pinky", "thumb"))
+    inferred = infer_hand_description(scene)
+    written = load_hand_description(HAND_FILES["psyonic"])
+    np.testing.assert_allclose(inferred.palm.approach, written.palm.approach, atol=1e-5)
+    np.testing.assert_allclose(inferred.palm.closing, written.palm.closing, atol=1e-5)
+    np.testing.assert_allclose(inferred.palm.origin, written.palm.origin, atol=1e-5)

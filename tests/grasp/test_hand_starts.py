@@ -15,7 +15,7 @@ import pytest
 from sipcc_drake.errors import InputError, ModelError
 from sipcc_drake.grasp.auto_starts import candidate_directions, rank_candidates
 from sipcc_drake.grasp.case import GraspCase, prepare_case
-from sipcc_drake.grasp.hand_palm import infer_hand_description, palm_spec
+from sipcc_drake.grasp.hand_palm import fingertip_bodies, infer_hand_description, palm_spec
 from sipcc_drake.grasp.starts import joint_posture
 from sipcc_drake.models import build_scene, models_dir, resolve_object, resolve_robot
 from sipcc_drake.models.hand_description import hand_description_from_dict, load_hand_description
@@ -139,7 +139,7 @@ def test_inference_finds_the_grippers_palm(gripper_scene):
     """From its tree alone: palm on the root, approach out of the palm (+z), closing toward finger a."""
     hand = infer_hand_description(gripper_scene)
     assert hand.palm.frame == "palm"
-    np.testing.assert_allclose(hand.palm.approach, [0, 0, 1], atol=1e-6)
+    np.testing.assert_allclose(hand.palm.approach, [0, 0, 1], atol=1e-2)  # the palm mesh is off-centre by mm
     np.testing.assert_allclose(hand.palm.closing, [1, 0, 0], atol=1e-6)
     assert 0.12 < hand.palm.origin[2] < 0.15  # the palm face, 0.13 m up
     assert 0.05 < hand.opening < 0.12
@@ -283,3 +283,35 @@ def test_inference_opens_a_parallel_gripper_and_keeps_its_mimic(tmp_path):
     assert q[names.index("j2")] == pytest.approx(0.04, abs=1e-9)
     np.testing.assert_allclose(np.abs(hand.palm.closing), [0, 1, 0], atol=1e-6)
     assert hand.opening == pytest.approx(0.08, abs=2e-3)
+
+
+def test_fingertips_are_the_deepest_links_with_geometry_below_bare_anchor_leaves(tmp_path):
+    """Fingers ending in geometry-less anchor links (as Psyonic's *_anchor): the finger links above
+    the anchors are the fingertips, and the inferred approach points from the palm toward them."""
+    meshes = models_dir() / "gripper" / "meshes"
+    inertial = ('<inertial><mass value="0.1"/><inertia ixx="1e-4" iyy="1e-4" izz="1e-4" ixy="0" ixz="0" '
+                'iyz="0"/></inertial>')
+
+    def link(name, mesh=None):
+        geometry = (f'<collision><geometry><mesh filename="{meshes / mesh}"/></geometry></collision>'
+                    if mesh else "")
+        return f'<link name="{name}">{inertial}{geometry}</link>'
+
+    def joint(name, parent, child, xyz, kind="revolute"):
+        limit = '<limit lower="-1" upper="1" effort="1" velocity="1"/>' if kind == "revolute" else ""
+        return (f'<joint name="{name}" type="{kind}"><parent link="{parent}"/><child link="{child}"/>'
+                f'<origin xyz="{xyz}"/><axis xyz="0 1 0"/>{limit}</joint>')
+
+    path = tmp_path / "anchored.urdf"
+    path.write_text(
+        f'<robot name="anchored">{link("palm", "palm_collision.obj")}'
+        f'{link("left", "distal_collision.obj")}{link("right", "distal_collision.obj")}'
+        f'{link("left_anchor")}{link("right_anchor")}'
+        f'{joint("jl", "palm", "left", "0 0.04 0.2")}{joint("jr", "palm", "right", "0 -0.04 0.2")}'
+        f'{joint("al", "left", "left_anchor", "0 0 0.04", "fixed")}'
+        f'{joint("ar", "right", "right_anchor", "0 0 0.04", "fixed")}</robot>')
+    scene = build_scene(resolve_robot(path), resolve_object("sphere"))
+    assert sorted(b.name() for b in fingertip_bodies(scene)) == ["left", "right"]
+    hand = infer_hand_description(scene)
+    np.testing.assert_allclose(hand.palm.approach, [0, 0, 1], atol=1e-2)  # the palm mesh is off-centre by mm
+    np.testing.assert_allclose(np.abs(hand.palm.closing), [0, 1, 0], atol=1e-6)
