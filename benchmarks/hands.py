@@ -19,6 +19,10 @@ benchmarks/results/hands/, compares with benchmarks/baselines/hands.json.
 
 Run: .venv/bin/python benchmarks/hands.py [--only HAND ...] [--objects ...] [--starts ...]
      [--seeds 0 1 2] [--inferred] [--time-limit S] [--gate [PCT]] [--write-baseline]
+At the paper's resolution (the CLI's defaults): --cloud-res 1e-3 --sdf-res 8e-4 --results-dir
+benchmarks/results/paper_res (its seed-0 run is committed as benchmarks/baselines/hands_paper_res.json,
+for the record; --gate compares with benchmarks/baselines/hands.json, the 2 mm run). --starts auto
+runs the CLI's default start.
 """
 
 from __future__ import annotations
