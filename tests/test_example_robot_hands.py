@@ -16,7 +16,7 @@ from sipcc_drake.grasp.settings import DiscretizationSettings, GraspSettings
 from sipcc_drake.grasp.setup import build_grasp_setup
 from sipcc_drake.models import resolve_object, resolve_robot
 
-COARSE = GraspSettings(discretization=DiscretizationSettings(cloud_spacing=5e-3, sdf_resolution=4e-3))
+COARSE = GraspSettings(discretization=DiscretizationSettings(cloud_res=5e-3, sdf_res=4e-3))
 
 
 @requires_example_robot_data

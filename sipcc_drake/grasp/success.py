@@ -113,7 +113,7 @@ class GraspSuccessTest:
         out = np.full(len(points_W), np.inf)
         for i, (link, p_W) in enumerate(zip(links, points_W)):
             wanted = self._link_geometries[int(link)]
-            hits = query.ComputeSignedDistanceToPoint(np.asarray(p_W, dtype=float), _POINT_QUERY_DISTANCE)
+            hits = _distances_to_point(query, np.asarray(p_W, dtype=float))
             for hit in hits:
                 if hit.id_G in wanted:
                     out[i] = min(out[i], float(hit.distance))
@@ -265,3 +265,19 @@ def _bounding_sphere(shape) -> tuple[np.ndarray, float] | None:
         return None
     centre = 0.5 * (vertices.min(axis=0) + vertices.max(axis=0))
     return centre, float(np.max(np.linalg.norm(vertices - centre, axis=1)))
+
+
+def _distances_to_point(query, p_W: np.ndarray) -> list:
+    """SceneGraph's signed distances (m, negative inside) to p_W within _POINT_QUERY_DISTANCE.
+
+    Drake refuses a point near a mesh edge whose two triangles fold very sharply (RuntimeError
+    "very sharp edge", seen on a Psyonic hand mesh): then the query is repeated within 2 mm and
+    0.5 mm (leaving the farther geometry out), and if it still fails the point gets no exact
+    distance (+inf: the SDF's figures stand for it), with a warning."""
+    for radius in (_POINT_QUERY_DISTANCE, 2e-3, 5e-4):
+        try:
+            return query.ComputeSignedDistanceToPoint(p_W, radius)
+        except RuntimeError as e:
+            error = e
+    logger.warning("exact distance to point %s not measured (Drake: %s)", np.round(p_W, 5), error)
+    return []
