@@ -7,26 +7,12 @@ geometry cache (tests/conftest.py).
 
 from __future__ import annotations
 
-import sys
-from pathlib import Path
-
 import pytest
 
 from sipcc_drake.grasp.case import GraspCase, prepare_case
 from sipcc_drake.grasp.problem import GraspProblem
 
-TESTS_DIR = Path(__file__).resolve().parents[1]
-REPO = TESTS_DIR.parent
 COARSE = 3e-3
-
-
-def load_checker():
-    """check_grasp_result from tests/grasp_checker.py (independent of sipcc_drake)."""
-    if str(TESTS_DIR) not in sys.path:
-        sys.path.insert(0, str(TESTS_DIR))
-    from grasp_checker import check_grasp_result
-
-    return check_grasp_result
 
 
 @pytest.fixture(scope="session")

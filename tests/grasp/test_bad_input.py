@@ -15,7 +15,7 @@ import sys
 
 import numpy as np
 import pytest
-from conftest import REPO
+from grasp_paths import REPO
 
 from apps import sipcc_grasp, sipcc_view, table1
 from sipcc_drake.errors import InputError, MeshError

@@ -16,7 +16,7 @@ import subprocess
 import sys
 
 import pytest
-from conftest import REPO
+from grasp_paths import REPO
 
 import apps.sipcc_grasp as sipcc_grasp
 import apps.table1 as table1

@@ -15,7 +15,7 @@ import sys
 import numpy as np
 import pytest
 from cli_checks import assert_clean_error
-from conftest import REPO
+from grasp_paths import REPO
 
 from apps.sipcc_grasp import main
 

@@ -8,7 +8,7 @@ import re
 
 import numpy as np
 import pytest
-from conftest import REPO, load_checker
+from grasp_paths import REPO, load_checker
 
 from sipcc_drake.grasp.solve import solve_grasp
 

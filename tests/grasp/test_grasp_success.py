@@ -7,7 +7,7 @@ import dataclasses
 
 import numpy as np
 import pytest
-from conftest import load_checker
+from grasp_paths import load_checker
 
 from sipcc_drake.grasp.problem import GraspProblem
 from sipcc_drake.grasp.settings import default_grasp_solver_settings

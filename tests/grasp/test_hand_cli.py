@@ -12,7 +12,7 @@ from types import SimpleNamespace
 import numpy as np
 import pytest
 from cli_checks import assert_clean_error
-from conftest import load_checker
+from grasp_paths import load_checker
 
 from apps.sipcc_grasp import main
 from sipcc_drake.grasp.restarts import RestartSettings, _StallDetector

@@ -12,7 +12,7 @@ from pathlib import Path
 
 import numpy as np
 import pytest
-from conftest import load_checker
+from grasp_paths import load_checker
 
 from sipcc_drake.errors import ModelError
 from sipcc_drake.grasp.case import GraspCase, apply_overrides, prepare_case

@@ -7,7 +7,7 @@ import subprocess
 import sys
 
 import pytest
-from conftest import REPO
+from grasp_paths import REPO
 
 from apps import table1, table1_rows
 from sipcc_drake.errors import InputError
