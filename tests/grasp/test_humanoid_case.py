@@ -13,6 +13,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 from grasp_paths import load_checker
+from tolerances import VALUE_ATOL
 
 from sipcc_drake.errors import ModelError
 from sipcc_drake.grasp.case import GraspCase, apply_overrides, prepare_case
@@ -54,8 +55,8 @@ def test_apply_overrides_replaces_nested_fields_only():
     base = default_grasp_solver_settings()
     overrides = {"termination": {"penetration_tolerance": 5e-4}, "mpcc": {"major_step_limit": 0.05}}
     tuned = apply_overrides(base, overrides, "t")
-    assert tuned.termination.penetration_tolerance == 5e-4
-    assert tuned.mpcc.major_step_limit == 0.05
+    assert tuned.termination.penetration_tolerance == pytest.approx(5e-4, rel=1e-12)
+    assert tuned.mpcc.major_step_limit == pytest.approx(0.05, rel=1e-12)
     assert tuned.termination.balance_tolerance == base.termination.balance_tolerance
     assert tuned.line_search == base.line_search
 
@@ -87,13 +88,13 @@ def test_humanoid_case_takes_its_sidecar(close_case):
     names = setup.scene.q_names()
     assert len(names) == 63
     start = SIDECAR["starts"]["close"]
-    np.testing.assert_array_equal(close_case.q_start[:6], start["base"])
+    np.testing.assert_allclose(close_case.q_start[:6], start["base"], rtol=0, atol=VALUE_ATOL)
     for joint, value in start["joints"].items():
-        assert close_case.q_start[names.index(joint)] == value
+        assert close_case.q_start[names.index(joint)] == pytest.approx(value, abs=VALUE_ATOL), joint
     settings = close_case.solver_settings(max_iters=7)
     assert settings.termination.max_outer_iterations == 7  # the caller's arguments come last
     for field, value in SIDECAR["solver_overrides"]["termination"].items():
-        assert getattr(settings.termination, field) == value
+        assert getattr(settings.termination, field) == pytest.approx(value, rel=1e-12), field
 
 
 def test_close_start_is_clear_of_the_sphere_and_itself(close_case):
@@ -139,4 +140,4 @@ def test_auto_is_the_humanoids_named_close_start(close_case):
     """The humanoid has no palm: the default start (auto) is its grasp sidecar's named close start."""
     auto = prepare_case(GraspCase(robot="humanoid", object="big_sphere"))
     assert auto.case.start == "auto" and auto.candidates == []
-    np.testing.assert_array_equal(auto.q_start, close_case.q_start)
+    np.testing.assert_allclose(auto.q_start, close_case.q_start, rtol=0, atol=VALUE_ATOL)

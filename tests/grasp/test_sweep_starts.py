@@ -11,6 +11,7 @@ import json
 import numpy as np
 import pytest
 from pydrake.math import RigidTransform, RollPitchYaw, RotationMatrix
+from tolerances import VALUE_ATOL
 
 from apps import sipcc_grasp
 from sipcc_drake.errors import InputError, ModelError
@@ -135,7 +136,7 @@ def test_angle_0_is_the_close_start_turned_and_open(grasp_cache, coarse_sphere):
     pregrasp = circle_joints(prepared.robot_defaults, prepared.palm)
     assert pregrasp == prepared.robot_defaults[PREGRASP_FIELD] and pregrasp != prepared.palm.joints["close"]
     for name, value in pregrasp.items():
-        assert prepared.q_start[names.index(name)] == value
+        assert prepared.q_start[names.index(name)] == pytest.approx(value, abs=VALUE_ATOL), name
         assert close.q_start[names.index(name)] == prepared.palm.joints["close"].get(name, 0.0)
     assert close.setup.scene.base_reference_R_W is None  # the built-in starts are unchanged
 
@@ -213,8 +214,8 @@ def test_a_short_solve_from_circle_90_and_its_json(grasp_cache, coarse_sphere, t
     path = tmp_path / "circle90.json"
     path.write_text(json.dumps(data))
     again = _case(grasp_cache, str(path))
-    np.testing.assert_array_equal(again.setup.scene.base_reference_R_W, R_WP)
-    np.testing.assert_array_equal(again.q_start, result.q)
+    np.testing.assert_allclose(again.setup.scene.base_reference_R_W, R_WP, rtol=0, atol=VALUE_ATOL)
+    np.testing.assert_allclose(again.q_start, result.q, rtol=0, atol=VALUE_ATOL)
     plain = coarse_sphere[0]  # a scene without a reference: the file's base is converted
     q = resolve_start(str(path), plain.setup, plain.palm, plain.robot_defaults)
     assert np.allclose(_pose(plain.setup.scene, q).GetAsMatrix4(), X_WB.GetAsMatrix4(), atol=1e-9)

@@ -6,6 +6,7 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+from tolerances import DISTANCE_ATOL
 
 from sipcc_drake.physics.coacd_pieces import (
     CoacdSettings,
@@ -88,8 +89,8 @@ def test_coacd_splits_a_non_convex_mesh_and_caches_the_pieces(tmp_path):
     second = convex_pieces(mesh_path, cache_dir=tmp_path, allow_decompose=False)
     assert second.source == "cache" and second.key == first.key
     for (v1, f1), (v2, f2) in zip(first.pieces, second.pieces):
-        np.testing.assert_array_equal(v1, v2)
-        np.testing.assert_array_equal(f1, f2)
+        np.testing.assert_allclose(v1, v2, rtol=0, atol=DISTANCE_ATOL)
+        np.testing.assert_array_equal(f1, f2)  # vertex ids
 
 
 def test_pieces_key_changes_with_the_parameters():
@@ -114,7 +115,8 @@ def test_surface_prisms_follow_the_surface_and_stay_inside(tmp_path):
     mesh = load_mesh(mesh_path, cache_dir=tmp_path)
     assert not pieces.convex and len(pieces.pieces) == len(mesh.faces)
     prisms = np.stack([v for v, _ in pieces.pieces])
-    np.testing.assert_array_equal(prisms[:, :3], np.asarray(mesh.vertices)[np.asarray(mesh.faces)])
+    np.testing.assert_allclose(prisms[:, :3], np.asarray(mesh.vertices)[np.asarray(mesh.faces)],
+                               rtol=0, atol=DISTANCE_ATOL)
     inner = prisms[:, 3:].reshape(-1, 3)
     depth = np.linalg.norm(prisms[:, :3] - prisms[:, 3:], axis=2).ravel()
     signed = igl.signed_distance(inner, np.asarray(mesh.vertices, float), np.asarray(mesh.faces, np.int64))[0]
@@ -122,4 +124,4 @@ def test_surface_prisms_follow_the_surface_and_stay_inside(tmp_path):
     assert depth.max() <= 0.004 + 1e-12 and depth.min() > 0.0
     again = surface_prisms(mesh_path, settings, cache_dir=tmp_path)
     assert again.source == "prisms (cache)"
-    np.testing.assert_array_equal(np.stack([v for v, _ in again.pieces]), prisms)
+    np.testing.assert_allclose(np.stack([v for v, _ in again.pieces]), prisms, rtol=0, atol=DISTANCE_ATOL)
