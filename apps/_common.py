@@ -92,15 +92,28 @@ class StopSignals:
         return 128 + int(self.received or signal.SIGINT)
 
 
-def nonnegative_int(text: str) -> int:
-    """Parse an integer >= 0 for argparse (a seed: numpy's generators take any such integer)."""
+class OneLineErrorParser(argparse.ArgumentParser):
+    """argparse whose errors are one line (no usage block): exit 2."""
+
+    def error(self, message: str):
+        """Print `PROG: error: MESSAGE (see --help)` and exit 2."""
+        self.exit(2, f"{self.prog}: error: {message} (see --help)\n")
+
+
+def whole_number(text: str, minimum: int = 0, what: str = "an integer") -> int:
+    """Parse a whole number >= minimum for argparse; the error says ``expected WHAT >= MINIMUM``."""
     try:
         value = int(text)
     except ValueError:
-        raise argparse.ArgumentTypeError(f"expected an integer >= 0, got {text!r}") from None
-    if value < 0:
-        raise argparse.ArgumentTypeError(f"expected an integer >= 0, got {text!r}")
+        raise argparse.ArgumentTypeError(f"expected {what} >= {minimum}, got {text!r}") from None
+    if value < minimum:
+        raise argparse.ArgumentTypeError(f"expected {what} >= {minimum}, got {text!r}")
     return value
+
+
+def nonnegative_int(text: str) -> int:
+    """Parse an integer >= 0 for argparse (a seed: numpy's generators take any such integer)."""
+    return whole_number(text)
 
 
 def check_writable(path: Path, flag: str, *, folder: bool = False) -> None:

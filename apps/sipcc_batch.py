@@ -31,28 +31,14 @@ import sys
 import time
 from pathlib import Path
 
-from apps._common import StopSignals, check_writable, emit, write_json
+from apps._common import OneLineErrorParser, StopSignals, check_writable, emit, whole_number, write_json
 from sipcc_drake.errors import InputError, SipccError
 
 SUMMARY_VERSION = 1
 
 
-class _Parser(argparse.ArgumentParser):
-    """argparse whose errors are one line (no usage block): exit 2."""
-
-    def error(self, message: str):
-        """Print `sipcc-batch: error: MESSAGE (see --help)` and exit 2."""
-        self.exit(2, f"{self.prog}: error: {message} (see --help)\n")
-
-
 def _workers(text: str) -> int:
-    try:
-        value = int(text)
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"expected a whole number of workers >= 1, got {text!r}") from None
-    if value < 1:
-        raise argparse.ArgumentTypeError(f"expected a whole number of workers >= 1, got {text!r}")
-    return value
+    return whole_number(text, 1, "a whole number of workers")
 
 
 def _scheduler(text: str) -> str:
@@ -63,7 +49,7 @@ def _scheduler(text: str) -> str:
 
 def build_parser() -> argparse.ArgumentParser:
     """The command line."""
-    parser = _Parser(prog="sipcc-batch", description=__doc__,
+    parser = OneLineErrorParser(prog="sipcc-batch", description=__doc__,
                      formatter_class=argparse.RawDescriptionHelpFormatter)
     parser.add_argument("spec", type=Path, help="the batch spec (.json, or .yaml/.yml with PyYAML)")
     parser.add_argument("--out", type=Path, required=True, help="output folder (runs/, errors/, index.jsonl)")

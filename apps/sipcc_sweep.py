@@ -43,7 +43,7 @@ import sys
 import time
 from pathlib import Path
 
-from apps._common import StopSignals, check_writable, emit, write_json
+from apps._common import OneLineErrorParser, StopSignals, check_writable, emit, write_json
 from apps.table1 import _load_checker
 from apps.table1_rows import hold_columns
 from sipcc_drake.errors import InputError, SipccError
@@ -309,17 +309,9 @@ def _gap(text: str) -> float:
     return value
 
 
-class _Parser(argparse.ArgumentParser):
-    """argparse, whose errors are one line (no usage block): exit 2."""
-
-    def error(self, message: str):
-        """Print `sipcc-sweep: error: MESSAGE (see --help)` and exit 2."""
-        self.exit(2, f"{self.prog}: error: {message} (see --help)\n")
-
-
 def build_parser() -> argparse.ArgumentParser:
     """The command line (defaults: the paper's full grid, results under results/)."""
-    parser = _Parser(
+    parser = OneLineErrorParser(
         prog="sipcc-sweep", description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter
     )
     parser.add_argument("--angles", type=_angle, nargs="+", default=[float(a) for a in SWEEP_ANGLES_DEG],
