@@ -16,6 +16,7 @@ import subprocess
 import sys
 
 import pytest
+from cli_checks import run_main
 from grasp_paths import REPO
 
 import apps.sipcc_grasp as sipcc_grasp
@@ -36,12 +37,7 @@ def cli(grasp_cache, monkeypatch, capsys):
     monkeypatch.setenv("SIPCC_DRAKE_CACHE", str(grasp_cache))
 
     def run(*argv):
-        try:
-            code = sipcc_grasp.main([str(a) for a in argv])
-        except SystemExit as e:  # argparse errors
-            code = e.code
-        out, err = capsys.readouterr()
-        return code, out, err
+        return run_main(sipcc_grasp.main, capsys, argv)
 
     return run
 

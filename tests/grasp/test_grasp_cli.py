@@ -14,7 +14,7 @@ import sys
 
 import numpy as np
 import pytest
-from cli_checks import assert_clean_error
+from cli_checks import assert_clean_error, run_main
 from grasp_paths import REPO
 
 from apps.sipcc_grasp import main
@@ -29,12 +29,7 @@ def cli(grasp_cache, monkeypatch, capsys):
     monkeypatch.setenv("SIPCC_DRAKE_CACHE", str(grasp_cache))
 
     def run(*argv):
-        try:
-            code = main([str(a) for a in argv])
-        except SystemExit as e:  # argparse errors
-            code = e.code
-        out, err = capsys.readouterr()
-        return code, out, err
+        return run_main(main, capsys, argv)
 
     return run
 

@@ -11,7 +11,7 @@ from types import SimpleNamespace
 
 import numpy as np
 import pytest
-from cli_checks import assert_clean_error
+from cli_checks import assert_clean_error, run_main
 from grasp_paths import load_checker
 
 from apps.sipcc_grasp import main
@@ -28,12 +28,7 @@ def cli(grasp_cache, monkeypatch, capsys):
     monkeypatch.setenv("SIPCC_DRAKE_CACHE", str(grasp_cache))
 
     def run(*argv):
-        try:
-            code = main([str(a) for a in argv])
-        except SystemExit as e:
-            code = e.code
-        out, err = capsys.readouterr()
-        return code, out, err
+        return run_main(main, capsys, argv)
 
     return run
 

@@ -8,7 +8,7 @@ import json
 
 import numpy as np
 import pytest
-from cli_checks import assert_clean_error
+from cli_checks import assert_clean_error, run_main
 
 from apps.sipcc_grasp import main
 from sipcc_drake.physics.scene import scene_from_result
@@ -22,12 +22,7 @@ def cli(grasp_cache, monkeypatch, capsys):
     monkeypatch.setenv("SIPCC_DRAKE_CACHE", str(grasp_cache))
 
     def run(*argv):
-        try:
-            code = main([str(a) for a in argv])
-        except SystemExit as e:
-            code = e.code
-        out, err = capsys.readouterr()
-        return code, out, err
+        return run_main(main, capsys, argv)
 
     return run
 

@@ -9,7 +9,7 @@ import importlib.util
 import json
 
 import pytest
-from cli_checks import assert_clean_error
+from cli_checks import assert_clean_error, run_main
 
 from apps.sipcc_hold import main
 
@@ -17,12 +17,7 @@ from apps.sipcc_hold import main
 @pytest.fixture
 def cli(capsys):
     def run(*argv):
-        try:
-            code = main([str(a) for a in argv])
-        except SystemExit as e:  # argparse errors
-            code = e.code
-        out, err = capsys.readouterr()
-        return code, out, err
+        return run_main(main, capsys, argv)
 
     return run
 
