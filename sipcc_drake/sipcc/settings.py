@@ -13,17 +13,11 @@ import math
 from dataclasses import dataclass, field
 from typing import Any
 
-from sipcc_drake.errors import InputError
-from sipcc_drake.validation import check_fields
+from sipcc_drake.validation import check_fields, require
 
 #: The accepted MpccSettings.solver names, the paper's SNOPT first (mpcc/solve.py has a backend
 #: module for each; the command lines offer them as --solver choices).
 SOLVER_NAMES: tuple[str, ...] = ("snopt", "ipopt")
-
-
-def _require(condition: bool, name: str, message: str) -> None:
-    if not condition:
-        raise InputError(f"{name}: {message}")
 
 
 @dataclass(frozen=True)
@@ -69,8 +63,8 @@ class TerminationSettings:
 
     def __post_init__(self) -> None:
         check_fields(self)
-        _require(self.max_outer_iterations >= 1, "TerminationSettings.max_outer_iterations", "must be >= 1")
-        _require(self.time_limit_s > 0, "TerminationSettings.time_limit_s", "must be > 0 (inf for none)")
+        require(self.max_outer_iterations >= 1, "TerminationSettings.max_outer_iterations", "must be >= 1")
+        require(self.time_limit_s > 0, "TerminationSettings.time_limit_s", "must be > 0 (inf for none)")
         for name in (
             "step_tolerance",
             "complementarity_gap_tolerance",
@@ -78,8 +72,8 @@ class TerminationSettings:
             "penetration_tolerance",
             "extra_constraint_tolerance",
         ):
-            _require(getattr(self, name) > 0, f"TerminationSettings.{name}", "must be > 0 (inf to disable)")
-        _require(
+            require(getattr(self, name) > 0, f"TerminationSettings.{name}", "must be > 0 (inf to disable)")
+        require(
             self.max_consecutive_infeasible is None or self.max_consecutive_infeasible >= 1,
             "TerminationSettings.max_consecutive_infeasible",
             "must be None or >= 1",
@@ -103,9 +97,9 @@ class ComplementaritySchedule:
 
     def __post_init__(self) -> None:
         check_fields(self)
-        _require(self.initial > 0, "ComplementaritySchedule.initial", "must be > 0")
-        _require(0 < self.rate <= 1, "ComplementaritySchedule.rate", "must be in (0, 1]")
-        _require(
+        require(self.initial > 0, "ComplementaritySchedule.initial", "must be > 0")
+        require(0 < self.rate <= 1, "ComplementaritySchedule.rate", "must be in (0, 1]")
+        require(
             0 <= self.minimum <= self.initial, "ComplementaritySchedule.minimum", "must be in [0, initial]"
         )
 
@@ -136,8 +130,8 @@ class ExchangeSettings:
 
     def __post_init__(self) -> None:
         check_fields(self)
-        _require(self.force_threshold >= 0, "ExchangeSettings.force_threshold", "must be >= 0")
-        _require(self.min_index_separation >= 0, "ExchangeSettings.min_index_separation", "must be >= 0")
+        require(self.force_threshold >= 0, "ExchangeSettings.force_threshold", "must be >= 0")
+        require(self.min_index_separation >= 0, "ExchangeSettings.min_index_separation", "must be >= 0")
 
 
 @dataclass(frozen=True)
@@ -164,7 +158,7 @@ class MeritWeights:
         check_fields(self)
         for name in ("constraint", "conic", "complementarity", "balance", "max_violation", "extra"):
             value = getattr(self, name)
-            _require(math.isfinite(value) and value >= 0, f"MeritWeights.{name}",
+            require(math.isfinite(value) and value >= 0, f"MeritWeights.{name}",
                      f"must be finite and >= 0, got {value!r}")
 
 
@@ -199,11 +193,11 @@ class LineSearchSettings:
 
     def __post_init__(self) -> None:
         check_fields(self)
-        _require(0 < self.shrink < 1, "LineSearchSettings.shrink", "must be in (0, 1)")
-        _require(self.max_backtracks >= 0, "LineSearchSettings.max_backtracks", "must be >= 0")
-        _require(self.mu_floor > 0, "LineSearchSettings.mu_floor", "must be > 0")
-        _require(self.violation_zero >= 0, "LineSearchSettings.violation_zero", "must be >= 0")
-        _require(self.penetration_limit <= 0, "LineSearchSettings.penetration_limit", "must be <= 0")
+        require(0 < self.shrink < 1, "LineSearchSettings.shrink", "must be in (0, 1)")
+        require(self.max_backtracks >= 0, "LineSearchSettings.max_backtracks", "must be >= 0")
+        require(self.mu_floor > 0, "LineSearchSettings.mu_floor", "must be > 0")
+        require(self.violation_zero >= 0, "LineSearchSettings.violation_zero", "must be >= 0")
+        require(self.penetration_limit <= 0, "LineSearchSettings.penetration_limit", "must be <= 0")
 
 
 @dataclass(frozen=True)
@@ -247,35 +241,35 @@ class MpccSettings:
 
     def __post_init__(self) -> None:
         check_fields(self)
-        _require(self.solver in SOLVER_NAMES, "MpccSettings.solver",
+        require(self.solver in SOLVER_NAMES, "MpccSettings.solver",
                  f"got {self.solver!r}; accepted: {SOLVER_NAMES}")
-        _require(self.major_iterations_initial >= 1, "MpccSettings.major_iterations_initial", "must be >= 1")
-        _require(self.major_iterations_growth >= 0, "MpccSettings.major_iterations_growth", "must be >= 0")
-        _require(
+        require(self.major_iterations_initial >= 1, "MpccSettings.major_iterations_initial", "must be >= 1")
+        require(self.major_iterations_growth >= 0, "MpccSettings.major_iterations_growth", "must be >= 0")
+        require(
             self.major_iterations_max >= self.major_iterations_initial,
             "MpccSettings.major_iterations_max",
             "must be >= major_iterations_initial",
         )
-        _require(
+        require(
             self.major_step_limit is None or self.major_step_limit > 0,
             "MpccSettings.major_step_limit",
             "must be None or > 0",
         )
-        _require(
+        require(
             self.trust_region is None or self.trust_region > 0,
             "MpccSettings.trust_region",
             "must be None or > 0",
         )
-        _require(self.minor_iterations_limit >= 1, "MpccSettings.minor_iterations_limit", "must be >= 1")
-        _require(
+        require(self.minor_iterations_limit >= 1, "MpccSettings.minor_iterations_limit", "must be >= 1")
+        require(
             self.aggregate_elastic_weight is None or self.aggregate_elastic_weight > 0,
             "MpccSettings.aggregate_elastic_weight",
             "must be None or > 0",
         )
         for name in ("feasibility_tolerance", "optimality_tolerance"):
             value = getattr(self, name)
-            _require(value is None or value > 0, f"MpccSettings.{name}", "must be None or > 0")
-        _require(isinstance(self.solver_options, dict), "MpccSettings.solver_options", "must be a dict")
+            require(value is None or value > 0, f"MpccSettings.{name}", "must be None or > 0")
+        require(isinstance(self.solver_options, dict), "MpccSettings.solver_options", "must be a dict")
 
     def major_iterations(self, k: int) -> int:
         """Major-iteration limit of outer iteration k >= 0."""
@@ -314,18 +308,18 @@ class ElasticComplementaritySettings:
 
     def __post_init__(self) -> None:
         check_fields(self)
-        _require(
+        require(
             self.initial is None or self.initial > 0,
             "ElasticComplementaritySettings.initial",
             "must be None or > 0",
         )
-        _require(self.growth >= 1, "ElasticComplementaritySettings.growth", "must be >= 1")
-        _require(
+        require(self.growth >= 1, "ElasticComplementaritySettings.growth", "must be >= 1")
+        require(
             self.initial is None or self.maximum >= self.initial,
             "ElasticComplementaritySettings.maximum",
             "must be >= initial",
         )
-        _require(
+        require(
             self.balance_gate is None or self.balance_gate > 0,
             "ElasticComplementaritySettings.balance_gate",
             "must be None or > 0",
@@ -361,8 +355,8 @@ class FullStepQueueSettings:
 
     def __post_init__(self) -> None:
         check_fields(self)
-        _require(self.threshold <= 0, "FullStepQueueSettings.threshold", "must be <= 0")
-        _require(self.max_per_group >= 1, "FullStepQueueSettings.max_per_group", "must be >= 1")
+        require(self.threshold <= 0, "FullStepQueueSettings.threshold", "must be <= 0")
+        require(self.max_per_group >= 1, "FullStepQueueSettings.max_per_group", "must be >= 1")
 
 
 @dataclass(frozen=True)
@@ -380,7 +374,7 @@ class ForceSupportSettings:
 
     def __post_init__(self) -> None:
         check_fields(self)
-        _require(self.distance >= 0, "ForceSupportSettings.distance", "must be >= 0 (inf for off)")
+        require(self.distance >= 0, "ForceSupportSettings.distance", "must be >= 0 (inf for off)")
 
     @property
     def enabled(self) -> bool:
@@ -407,8 +401,8 @@ class ForcePolishSettings:
 
     def __post_init__(self) -> None:
         check_fields(self)
-        _require(self.support_distance >= 0, "ForcePolishSettings.support_distance", "must be >= 0")
-        _require(self.gap_weight >= 0, "ForcePolishSettings.gap_weight", "must be >= 0")
+        require(self.support_distance >= 0, "ForcePolishSettings.support_distance", "must be >= 0")
+        require(self.gap_weight >= 0, "ForcePolishSettings.gap_weight", "must be >= 0")
 
 
 @dataclass(frozen=True)
@@ -426,7 +420,7 @@ class RefinementSettings:
 
     def __post_init__(self) -> None:
         check_fields(self)
-        _require(isinstance(self.enabled, bool), "RefinementSettings.enabled", "must be True or False")
+        require(isinstance(self.enabled, bool), "RefinementSettings.enabled", "must be True or False")
 
 
 @dataclass(frozen=True)
@@ -447,7 +441,7 @@ class GuardSettings:
 
     def __post_init__(self) -> None:
         check_fields(self)
-        _require(self.separation >= 0, "GuardSettings.separation", "must be >= 0")
+        require(self.separation >= 0, "GuardSettings.separation", "must be >= 0")
 
 
 @dataclass(frozen=True)
