@@ -47,19 +47,15 @@ from sipcc_drake.grasp.settings import default_grasp_solver_settings
 from sipcc_drake.sipcc.mpcc.solve import SOLVER_NAMES
 
 REPO = Path(__file__).resolve().parents[1]
-CHECKER_DIR = REPO / "tests"
 SUMMARY_VERSION = 1
 
 logger = logging.getLogger("table1")
 
 
 def _load_checker():
-    """check_grasp_result from tests/grasp_checker.py (None when the tests are not at hand)."""
-    if not (CHECKER_DIR / "grasp_checker.py").is_file():
-        return None
-    if str(CHECKER_DIR) not in sys.path:
-        sys.path.insert(0, str(CHECKER_DIR))
-    from grasp_checker import check_grasp_result
+    """The independent checker's check_grasp_result (sipcc_drake/checking; tests/grasp_checker.py
+    re-exports the same function), imported only when a run checks its results."""
+    from sipcc_drake.checking import check_grasp_result
 
     return check_grasp_result
 
