@@ -1,13 +1,17 @@
 """sipcc-batch: throughput at 1 and 2 local workers, and a batch killed 3 times with SIGKILL.
 
-Throughput: one small batch (the gripper on the sphere from --throughput-runs starts: close, far
-and circle starts near 0 degrees at 5 mm; 3 mm geometry, no restarts, --time-limit per run),
+Throughput: one batch (the gripper on the sphere from --throughput-runs distinct starts: close, far
+and the sweep's circle starts, 24 angles at 5 mm, then at 25 mm, ...; 3 mm geometry, no restarts,
+--time-limit per run),
 run by `sipcc-batch -j 1` and by `sipcc-batch -j 2`, each in a fresh output folder after the
 geometry cache is warm. Figures: runs per minute and verified grasps per minute (converged and
 passed by the independent checker) over the batch's wall time, cluster start included, the
 2-worker speed-up, the workers' busy fraction (time in runs over wall time x workers: what the
 engine leaves idle, a straggler at the end included) and the median time of a run (which grows
-with the workers when the cores are shared). The load average at the start is in the JSON.
+with the workers when the cores are shared). Beside the end-to-end figures, the steady-state rate:
+the runs after each worker's first over the time from the first rows to the last, which leaves out
+the start of the process, the cluster and each worker's preparation, and is what a long batch
+approaches. The load average at the start is in the JSON.
 
 Kill test: a batch of --kill-runs runs over the built-in objects the gripper grasps (sphere,
 wine glass, bowl; starts close, far, the 24 circle angles at 5 mm and random approaches, split
@@ -19,7 +23,7 @@ runs lost (in the spec, not in the index), duplicated (index lines of a run alre
 mismatched (index row differs from its file's "batch" row), redone (a row written before a kill
 that changed after it). All four must be 0.
 
-Run: .venv/bin/python benchmarks/batch.py [--kill-runs 200] [--throughput-runs 8] [--skip-throughput]
+Run: .venv/bin/python benchmarks/batch.py [--kill-runs 200] [--throughput-runs 40] [--skip-throughput]
 """
 
 from __future__ import annotations
@@ -67,28 +71,49 @@ def _rows(out: Path) -> list[dict]:
     return rows
 
 
+def throughput_starts(n_runs: int) -> list[str]:
+    """close, far, then the sweep's circle starts (24 angles) at 5 mm, 25 mm, 45 mm, ...: n_runs distinct."""
+    circle = [f"circle:{a}:{gap:.3f}" for gap in (0.005, 0.025, 0.045, 0.065) for a in range(0, 360, 15)]
+    starts = (["close", "far"] + circle)[:n_runs]
+    if len(starts) < n_runs:
+        raise SystemExit(f"--throughput-runs: at most {len(starts)} distinct starts, got {n_runs}")
+    return starts
+
+
 def throughput(work: Path, n_runs: int, jobs: int, env: dict, time_limit: float) -> dict:
-    angles = [0, 15, 345, 30, 330, 45, 315, 60, 300][: max(0, n_runs - 2)]
-    starts = (["close", "far"] + [f"circle:{a}:0.005" for a in angles])[:n_runs]
+    starts = throughput_starts(n_runs)
     spec = work / f"throughput_{jobs}.json"
     spec.write_text(json.dumps({"name": f"throughput-{jobs}", "objects": ["sphere"], "starts": starts,
                                 "settings": {**COARSE, "restarts": 0, "time_limit_s": time_limit}}))
     out = work / f"throughput_{jobs}"
+    log_path = work / f"throughput_{jobs}.log"
     t0 = time.perf_counter()
-    proc = _batch(spec, out, jobs, env)
-    log = proc.communicate()[0]
+    with open(log_path, "w") as log_file:
+        argv = [sys.executable, "-m", "apps.sipcc_batch", str(spec), "--out", str(out), "-j", str(jobs),
+                "--no-progress"]
+        proc = subprocess.Popen(argv, cwd=REPO, env=env, stdout=log_file, stderr=subprocess.STDOUT)
+        seen_at: list[float] = []  # seconds after t0 at which each index row was first seen
+        while proc.poll() is None:
+            n = len(_rows(out))
+            seen_at += [time.perf_counter() - t0] * (n - len(seen_at))
+            time.sleep(0.05)
     wall = time.perf_counter() - t0
     rows = _rows(out)
     if len(rows) != len(starts):
         raise RuntimeError(f"throughput batch -j {jobs}: {len(rows)} of {len(starts)} runs indexed\n"
-                           f"{log[-3000:]}")
+                           f"{log_path.read_text()[-3000:]}")
+    seen_at += [wall] * (len(rows) - len(seen_at))
     success = sum(bool(r["success"]) for r in rows)
     busy = sum(r["timings"].get("total_s", 0.0) for r in rows)  # seconds the workers spent in runs
+    # steady state: the rows after the first `jobs` (which include the process, cluster and
+    # preparation start-up) over the time from the jobs-th row to the last
+    steady_span = seen_at[-1] - seen_at[jobs - 1]
+    steady = 60.0 * (len(rows) - jobs) / steady_span if steady_span > 0 else float("nan")
     return {"jobs": jobs, "runs": len(rows), "success": success, "wall_s": wall,
-            "worker_busy_fraction": busy / (wall * jobs),
+            "first_row_s": seen_at[0], "worker_busy_fraction": busy / (wall * jobs),
             "median_run_s": statistics.median(r["timings"].get("total_s", 0.0) for r in rows),
             "runs_per_min": 60.0 * len(rows) / wall, "grasps_per_min": 60.0 * success / wall,
-            "solve_s": [r["timings"].get("solve_s") for r in rows]}
+            "steady_runs_per_min": steady, "solve_s": [r["timings"].get("solve_s") for r in rows]}
 
 
 def kill_spec(work: Path, n_runs: int, max_iters: int) -> tuple[Path, int]:
@@ -164,7 +189,8 @@ def main() -> int:
     parser = make_parser(__doc__)
     parser.add_argument("--kill-runs", type=int, default=200, help="runs of the kill test (default 200)")
     parser.add_argument("--kill-max-iters", type=int, default=1, help="outer iterations per kill-test run")
-    parser.add_argument("--throughput-runs", type=int, default=8, help="runs of each throughput batch")
+    parser.add_argument("--throughput-runs", type=int, default=40,
+                        help="runs of each throughput batch (at most 98)")
     parser.add_argument("--time-limit", type=float, default=60.0, help="wall clock per throughput run, s")
     parser.add_argument("--skip-throughput", action="store_true")
     parser.add_argument("--skip-kill", action="store_true")
@@ -184,10 +210,13 @@ def main() -> int:
         one = throughput(work, args.throughput_runs, 1, env, args.time_limit)
         two = throughput(work, args.throughput_runs, 2, env, args.time_limit)
         speedup = two["runs_per_min"] / one["runs_per_min"]
+        steady_speedup = two["steady_runs_per_min"] / one["steady_runs_per_min"]
         print(f"throughput: 1 worker {one['runs_per_min']:.2f} runs/min ({one['grasps_per_min']:.2f} "
               f"verified grasps/min), 2 workers {two['runs_per_min']:.2f} runs/min "
               f"({two['grasps_per_min']:.2f}); "
-              f"speed-up {speedup:.2f}x; load average at start {load[0]:.2f}")
+              f"speed-up {speedup:.2f}x (steady state {steady_speedup:.2f}x: "
+              f"{one['steady_runs_per_min']:.2f} and {two['steady_runs_per_min']:.2f} runs/min after the "
+              f"first run per worker); load average at start {load[0]:.2f}")
         metrics += [
             Metric("runs_per_min_1_worker", one["runs_per_min"], "runs/min", "higher"),
             Metric("runs_per_min_2_workers", two["runs_per_min"], "runs/min", "higher"),
@@ -196,6 +225,11 @@ def main() -> int:
             Metric("grasps_per_min_per_core_2_workers", two["grasps_per_min"] / 2, "grasps/min", "higher",
                    note="one worker process per core"),
             Metric("speedup_2_workers", speedup, "x", "higher", note="target >= 1.8 on 2 idle cores"),
+            Metric("steady_runs_per_min_1_worker", one["steady_runs_per_min"], "runs/min", "higher",
+                   note="after each worker's first run: no process, cluster or preparation start-up"),
+            Metric("steady_runs_per_min_2_workers", two["steady_runs_per_min"], "runs/min", "higher"),
+            Metric("steady_speedup_2_workers", steady_speedup, "x", "higher",
+                   note="what many runs per worker approach"),
             Metric("worker_busy_fraction_2_workers", two["worker_busy_fraction"], "", None,
                    note="time in runs / (wall * workers): the engine's idle share is 1 minus this"),
             Metric("median_run_s_1_worker", one["median_run_s"], "s", None),

@@ -6,11 +6,13 @@ of a running ``dask scheduler`` whose ``dask worker`` processes can import sipcc
 geometry cache folder (docs/batch.md). Either way a worker process lives for the whole batch
 and keeps its prepared cases warm (sipcc_drake.batch.worker).
 
-The client keeps at most as many runs in flight as the cluster has worker threads (so the
-scheduler never queues a run behind another on one worker), records each as it ends
-(BatchStore.record: its file, then its index row) and submits the next. A run whose worker
-process dies under it (a segfault, the out-of-memory killer, the nanny's memory limit, a kill)
-reaches the client as Dask's KilledWorker once the scheduler has seen it kill
+The client keeps twice as many runs submitted as the cluster has worker threads, records each
+as it ends (BatchStore.record: its file, then its index row) and submits the next. The runs beyond
+one per thread wait in the scheduler's queue (a local cluster hands a worker a run only when its
+thread is free: worker-saturation 1.0), so a worker that finishes starts its next run at once
+instead of idling for a round trip to the client, and no run waits behind another on a busy worker.
+A run whose worker process dies under it (a segfault, the out-of-memory killer, the nanny's memory
+limit, a kill) reaches the client as Dask's KilledWorker once the scheduler has seen it kill
 ``allowed_failures + 1`` workers; it is recorded as failed with that reason, never left out.
 Dask is imported only here (and only when a batch runs).
 """
@@ -32,6 +34,10 @@ from sipcc_drake.batch.store import BatchStore
 from sipcc_drake.batch.worker import execute_run
 
 logger = logging.getLogger(__name__)
+
+#: Runs submitted per worker thread: one running, the rest queued in the scheduler for the moment
+#: the thread frees.
+SUBMITTED_PER_THREAD = 2
 
 #: Tries of a run whose worker died before it is recorded as failed, on a local cluster (Dask's
 #: allowed-failures + 1): a second try tells a run that kills its worker from bad luck.
@@ -96,7 +102,8 @@ def open_client(workers: int = 1, scheduler: str | None = None, *, memory_limit:
     nanny_log.addHandler(notes)
     old_level = nanny_log.level
     nanny_log.setLevel(logging.INFO)
-    config = {"distributed.scheduler.allowed-failures": LOCAL_TRIES - 1}
+    config = {"distributed.scheduler.allowed-failures": LOCAL_TRIES - 1,
+              "distributed.scheduler.worker-saturation": 1.0}
     try:
         with dask.config.set(config):
             # the scheduler's HTTP server (health, metrics; the dashboard with bokeh) on the loopback
@@ -152,7 +159,7 @@ def run_batch(runs: Iterable[Run], store: BatchStore, client, *, cache_dir: str 
     cache = None if cache_dir is None else str(cache_dir)
 
     def submit_more() -> None:
-        capacity = _capacity(client)
+        capacity = SUBMITTED_PER_THREAD * _capacity(client)
         while pending and len(in_flight) < capacity and not (should_stop and should_stop()):
             run = pending.popleft()
             future = client.submit(execute_run, run.describe(), out_dir, cache, key=f"sipcc-run-{run.id}",
