@@ -8,7 +8,10 @@ is stopped once its best success-test score (the sum of the test's quantities ov
 improved by the factor ``stall_gain`` within ``stall_window`` outer iterations, counted from
 the end of the approach, the first iterations in which the robot moves toward the object before
 any contact carries force (the score does not move then, however well the robot closes in: bowl,
-close start, 20 such iterations before converging), and the next one starts
+close start, 20 such iterations before converging). The approach ends when the score first
+falls below its first value or when a contact first carries force, whichever comes first: a
+run whose contacts carry force while its score never falls is not approaching (Psyonic, wine
+glass, auto candidate 1: 78 iterations, forces on, score never below the first). The next one starts
 from the user's start turned and shifted at random, by default with the global score oracle
 (GSO: the whole cloud, where the first attempt's LSO searched near each link's closest point).
 The user's start stays the reference of the objective. The outer-iteration and wall-clock
@@ -122,7 +125,8 @@ class _StallDetector:
         self.why: str | None = None
         self.can_stall = can_stall  # False for the last attempt: it runs to the limits
         self.best: list[float] = []  # best score after each outer iteration
-        #: the first iteration whose best score is below the first one (None: still approaching)
+        #: the end of the approach: the first iteration whose best score is below the first one, or
+        #: in which a contact carries force (None: still approaching)
         self.since: int | None = None
         self.stalled = self.user_stopped = False
         self.rejected_in_a_row = 0
@@ -138,8 +142,11 @@ class _StallDetector:
         k, w = len(self.best), self.restart.stall_window
         self.rejected_in_a_row = 0 if record.accepted else self.rejected_in_a_row + 1
         Z = getattr(state, "Z", None)  # None: the forces are not known, and the rule is off
-        if Z is None or (np.size(Z) and float(np.max(np.sum(Z, axis=1))) > self.force_limit):
+        carried = Z is not None and bool(np.size(Z)) and float(np.max(np.sum(Z, axis=1))) > self.force_limit
+        if Z is None or carried:
             self.ever_force = True
+        if self.since is None and carried:
+            self.since = len(self.best) - 1  # the approach is over: a contact carries force
         step = float(getattr(record, "step_norm", np.inf))
         moved = record.accepted and not step <= self.restart.still_step
         self.still_in_a_row = 0 if moved else self.still_in_a_row + 1

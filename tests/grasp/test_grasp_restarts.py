@@ -77,6 +77,29 @@ def test_stall_detector_stops_a_flat_run_and_spares_an_improving_one():
     assert not improving.stalled
 
 
+def test_force_ends_the_approach_for_the_score_rule():
+    """A flat score with a contact carrying force from iteration 3 stalls ("score") stall_window
+    iterations later, not before stall_min_iterations; without force it is still approaching."""
+    restart = RestartSettings(max_restarts=1, stall_window=10, stall_min_iterations=15,
+                              stall_no_force_window=None, stall_no_force_iterations=None)
+    term = default_grasp_solver_settings().termination
+    loaded = np.zeros((4, 7))
+    loaded[1, 6] = 1.0
+
+    def run(force_from):
+        detector = _StallDetector(restart, term, None, weight=1.0)
+        for k in range(60):
+            Z = loaded if force_from is not None and k >= force_from else np.zeros((4, 7))
+            record = SimpleNamespace(passed=False, accepted=True, step_norm=1e-3)
+            if detector(record, SimpleNamespace(metrics=_Metrics(100.0), Z=Z)):
+                return k + 1, detector.why
+        return None, None
+
+    assert run(3) == (14 + 1, "score")  # approach over at k = 3, window of 10 ends at k = 13 < 15
+    assert run(8) == (8 + 10 + 1, "score")
+    assert run(None) == (None, None)
+
+
 def test_stall_detector_passes_the_user_stop_through():
     """A user callback returning True stops the attempt and is recorded as the user's stop."""
     restart = RestartSettings(max_restarts=1)
