@@ -8,8 +8,10 @@ closing direction c (the palm's closing axis, perpendicular to a), in this order
 3. from above (a = -z), c = +x, then +y;
 4. from below (a = +z), c = +x, then +y.
 
-Each is ranked by whether the object's extent across the closing axis (the span of its cloud
-along c) is at most the hand's opening (PalmSpec.opening): those that fit come first, the others
+Each is ranked by whether the object's extent across the hand's grip axis (the span of its cloud
+along the line on which the fingers close: c for a hand with an opposed finger, a x c for a
+parallel gripper whose fingers spread across its closing axis; PalmSpec.grip_B) is at most the
+hand's opening (PalmSpec.opening): those that fit come first, the others
 after, each group in the order above (so for an object no candidate fits, the first is the
 ``close`` start: from -x facing +x, the lone finger on top). The first is the start; the
 restarts after a stall take the next ones in turn (grasp.restarts, ``next_start``).
@@ -35,7 +37,7 @@ class ApproachCandidate:
     """One way to bring the palm to the object.
 
     label: e.g. "side+x/closing+z". approach_W, closing_W: (3,) unit, world. extent: m, the
-    object's span across the closing axis. fits: extent <= the hand's opening (False when the
+    object's span across the grip axis. fits: extent <= the hand's opening (False when the
     opening is unknown).
     """
 
@@ -66,12 +68,17 @@ def candidate_directions() -> list[tuple[str, np.ndarray, np.ndarray]]:
     return out
 
 
-def rank_candidates(points_W: np.ndarray, opening: float | None) -> list[ApproachCandidate]:
-    """The candidates for an object with surface points points_W (N, 3) m, ranked (see module)."""
+def rank_candidates(points_W: np.ndarray, opening: float | None,
+                    grip: tuple[float, float] = (1.0, 0.0)) -> list[ApproachCandidate]:
+    """The candidates for an object with surface points points_W (N, 3) m, ranked (see module).
+
+    grip: the grip axis's components along the closing axis and along approach x closing
+    (PalmSpec.grip_in_palm; the default is the closing axis itself).
+    """
     points_W = np.asarray(points_W, dtype=float)
     out = []
     for label, a, c in candidate_directions():
-        along = points_W @ c
+        along = points_W @ (grip[0] * c + grip[1] * np.cross(a, c))
         extent = float(along.max() - along.min())
         fits = opening is not None and extent <= opening
         out.append(ApproachCandidate(label, tuple(float(v) for v in a), tuple(float(v) for v in c),

@@ -306,7 +306,7 @@ def prepare_case(case: GraspCase, *, cache_dir: str | Path | None = None) -> Pre
         q_start[:6] = rebase(q_start[:6], reference, setup.scene.base_reference_R_W)
     candidates = []
     if str(case.start).strip() == "auto" and palm is not None:
-        candidates = rank_candidates(setup.cloud_W.points, palm.opening)
+        candidates = rank_candidates(setup.cloud_W.points, palm.opening, palm.grip_in_palm())
     if hand is not None:
         setup.hand_report = {
             "description": hand.to_json(), "inferred": inferred,
@@ -470,7 +470,7 @@ def resolve_start(start: str, setup: GraspSetup, palm: PalmSpec | None, defaults
         q = _named_start(scene, named[text], f"start {text!r} of {scene.robot.name}")
         return _in_scene_reference(scene, q)
     if text == "auto" and palm is not None:
-        first = rank_candidates(setup.cloud_W.points, palm.opening)[0]
+        first = rank_candidates(setup.cloud_W.points, palm.opening, palm.grip_in_palm())[0]
         return candidate_configuration(setup, palm, first, _standoff(defaults), _back_off_along)
     circle = parse_circle_start(text)
     approach = parse_approach_start(text)

@@ -5,7 +5,8 @@
   posture, the postures checked against the robot's joints.
 * ``infer_hand_description(scene)``: a description from the robot's tree alone, for a robot
   given without one (docs/hand.md, "Inference").
-* ``hand_opening(scene, palm, joints)``: how wide the open hand is across its closing axis.
+* ``grip_axis(scene, palm, joints)``: the line on which the open fingers close (closing or lateral).
+* ``hand_opening(scene, palm, joints)``: how wide the open hand is along that line.
 
 Errors in a description (an unknown link, frame or joint) are InputErrors naming the file and
 the field, listing the names the robot has.
@@ -113,6 +114,7 @@ def palm_spec(hand: HandDescription, scene) -> PalmSpec:
                     half_extents=(float(half_extents[0]), float(half_extents[1])),
                     joints={"close": dict(hand.pre_grasp_posture), "far": dict(hand.open_posture)},
                     origin_B=origin_B, opening=hand.opening)
+    palm = dataclasses.replace(palm, grip_B=grip_axis(scene, palm, hand.open_posture))
     if palm.opening is None:
         palm = dataclasses.replace(palm, opening=hand_opening(scene, palm, hand.open_posture))
     return palm
@@ -167,16 +169,33 @@ def _mesh_centre(path) -> np.ndarray:
     return 0.5 * (np.asarray(lower) + np.asarray(upper))
 
 
-def hand_opening(scene, palm: PalmSpec, joints: dict[str, float]) -> float | None:
-    """m: the spread of the fingertips across the closing axis in the given (open) posture.
+def grip_axis(scene, palm: PalmSpec, joints: dict[str, float]) -> np.ndarray:
+    """(3,) unit in B: of the closing axis and the lateral one (normal x closing), the one along
+    which the fingertips spread more in the given (open) posture: the line on which the fingers
+    close on the object. A description whose closing axis lies across a parallel gripper's two
+    fingers (the Panda hand's ``panda_hand_tcp`` +x: the fingers spread along its y) gets the
+    lateral axis; a hand with an opposed finger its closing axis (also with fewer than two tips).
+    """
+    closing = np.asarray(palm.closing_B, dtype=float)
+    tips = _tip_positions_B(scene, posture_q(scene, joints))
+    if len(tips) < 2:
+        return closing
+    lateral = np.cross(np.asarray(palm.normal_B, dtype=float), closing)
+    return lateral if np.ptp(tips @ lateral) > np.ptp(tips @ closing) else closing
 
-    The span along closing_B of the fingertip bodies' geometry centres, centre to centre; None
-    when the hand has fewer than two fingertips or they do not spread across the closing axis.
+
+def hand_opening(scene, palm: PalmSpec, joints: dict[str, float]) -> float | None:
+    """m: the spread of the fingertips across the grip axis in the given (open) posture.
+
+    The span along palm.grip_B (closing_B when None) of the fingertip bodies' geometry centres,
+    centre to centre; None when the hand has fewer than two fingertips or they do not spread
+    along it.
     """
     tips = _tip_positions_B(scene, posture_q(scene, joints))
     if len(tips) < 2:
         return None
-    along = tips @ np.asarray(palm.closing_B, dtype=float)
+    axis = palm.closing_B if palm.grip_B is None else palm.grip_B
+    along = tips @ np.asarray(axis, dtype=float)
     span = float(along.max() - along.min())
     return span if span > 1e-3 else None
 

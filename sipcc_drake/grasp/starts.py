@@ -55,8 +55,13 @@ class PalmSpec:
 
     origin_B: (3,) m, the palm face's centre in B when it is not on the normal through B's
     origin (a hand description's palm frame, grasp.hand_palm); None: face_offset * normal_B.
-    opening: m, the widest object extent across the closing axis that fits the open hand
+    opening: m, the widest object extent across the grip axis that fits the open hand
     (ranks the auto start candidates, grasp.auto_starts); None: not known.
+    grip_B: (3,) unit in B, across the normal: the line on which the open fingers close on the
+    object, the one along which their tips spread most (grasp.hand_palm.grip_axis). It is
+    closing_B for a hand with an opposed finger, and the palm's lateral axis for a parallel
+    gripper whose frame's closing axis lies across its fingers (the Panda hand's
+    ``panda_hand_tcp``). None: closing_B.
     """
 
     normal_B: np.ndarray
@@ -66,6 +71,16 @@ class PalmSpec:
     joints: dict[str, dict[str, float]]
     origin_B: np.ndarray | None = None
     opening: float | None = None
+    grip_B: np.ndarray | None = None
+
+    def grip_in_palm(self) -> tuple[float, float]:
+        """The grip axis's components along closing_B and along the lateral axis normal_B x closing_B."""
+        if self.grip_B is None:
+            return (1.0, 0.0)
+        grip = np.asarray(self.grip_B, dtype=float)
+        lateral = np.cross(self.normal_B, self.closing_B)
+        along = np.array([grip @ self.closing_B, grip @ lateral])
+        return tuple(float(v) for v in along / np.linalg.norm(along))
 
     def face_B(self) -> np.ndarray:
         """(3,) m: the palm face's centre in the root body frame B."""

@@ -107,6 +107,15 @@ def test_ranking_puts_fitting_candidates_first_in_the_listed_order():
     assert not any(c.fits for c in rank_candidates(points, opening=None))
 
 
+def test_a_lateral_grip_ranks_by_the_extent_across_approach_and_closing():
+    """Gripping along approach x closing (a parallel gripper whose closing axis lies across its
+    fingers), the 40 mm slab fits the side candidates whose closing axis is horizontal."""
+    rng = np.random.default_rng(0)
+    points = rng.uniform([-0.1, -0.1, -0.02], [0.1, 0.1, 0.02], size=(2000, 3))
+    fitting = [c.label for c in rank_candidates(points, opening=0.05, grip=(0.0, 1.0)) if c.fits]
+    assert fitting == ["side+x/closing+y", "side+y/closing-x", "side-x/closing-y", "side-y/closing+x"]
+
+
 def test_postures_are_clipped_into_limits_and_mimic_consistent(gripper_scene):
     """A posture beyond a joint's limit is clipped, and the scissor joint c follows b as its mimic says."""
     scene = gripper_scene
@@ -254,9 +263,9 @@ def test_a_hand_at_the_end_of_an_arm_is_found_for_inference(tmp_path):
     assert hand_root_link(models_dir() / "humanoid" / "humanoid.urdf") is None  # limbs end everywhere
 
 
-def test_inference_opens_a_parallel_gripper_and_keeps_its_mimic(tmp_path):
-    """Two prismatic fingers closed at their defaults: the inferred postures open them to their limit,
-    the mimic finger with them, and the opening is their spread."""
+def _parallel_gripper(tmp_path):
+    """A scene of a palm with two prismatic fingers 0.2 m out along its z, closing along y
+    (j2 mimics j1; both closed at their defaults, open at 0.04), beside the sphere."""
     meshes = models_dir() / "gripper" / "meshes"
     inertial = ('<inertial><mass value="0.1"/><inertia ixx="1e-4" iyy="1e-4" izz="1e-4" ixy="0" ixz="0" '
                 'iyz="0"/></inertial>')
@@ -275,7 +284,13 @@ def test_inference_opens_a_parallel_gripper_and_keeps_its_mimic(tmp_path):
     path.write_text(f'<robot name="parallel">{link("palm", "palm_collision.obj")}'
                     f'{link("left", "distal_collision.obj")}{link("right", "distal_collision.obj")}'
                     f'{finger("j1", "left", "0 1 0")}{finger("j2", "right", "0 -1 0", mimic)}</robot>')
-    scene = build_scene(resolve_robot(path), resolve_object("sphere"))
+    return build_scene(resolve_robot(path), resolve_object("sphere"))
+
+
+def test_inference_opens_a_parallel_gripper_and_keeps_its_mimic(tmp_path):
+    """Two prismatic fingers closed at their defaults: the inferred postures open them to their limit,
+    the mimic finger with them, and the opening is their spread."""
+    scene = _parallel_gripper(tmp_path)
     hand = infer_hand_description(scene)
     assert hand.open_posture["j1"] == pytest.approx(0.04, abs=1e-9)
     q = joint_posture(scene, scene.default_q(), hand.pre_grasp_posture)
@@ -283,6 +298,21 @@ def test_inference_opens_a_parallel_gripper_and_keeps_its_mimic(tmp_path):
     assert q[names.index("j2")] == pytest.approx(0.04, abs=1e-9)
     np.testing.assert_allclose(np.abs(hand.palm.closing), [0, 1, 0], atol=1e-6)
     assert hand.opening == pytest.approx(0.08, abs=2e-3)
+
+
+def test_a_closing_axis_across_a_parallel_grippers_fingers_grips_along_the_lateral_axis(tmp_path):
+    """A description whose closing axis lies across the two fingers (as the Panda hand's
+    panda_hand_tcp +x): the grip axis is the lateral one, along which the open fingers spread
+    80 mm; with the closing axis along the fingers' line the grip axis is the closing axis."""
+    scene = _parallel_gripper(tmp_path)
+    opened = {"j1": 0.04, "j2": 0.04}
+    for closing, grip in (([1, 0, 0], (0.0, 1.0)), ([0, 1, 0], (1.0, 0.0))):
+        hand = hand_description_from_dict({
+            "palm": {"link": "palm", "origin": [0, 0, 0.15], "approach": [0, 0, 1], "closing": closing},
+            "pre_grasp_posture": opened, "open_posture": opened}, "test")
+        palm = palm_spec(hand, scene)
+        np.testing.assert_allclose(np.abs(palm.grip_in_palm()), grip, atol=1e-9)
+        assert palm.opening == pytest.approx(0.08, abs=2e-3)
 
 
 def test_fingertips_are_the_deepest_links_with_geometry_below_bare_anchor_leaves(tmp_path):
