@@ -33,6 +33,7 @@ for _var in ("OMP_NUM_THREADS", "OPENBLAS_NUM_THREADS", "MKL_NUM_THREADS"):  # o
     os.environ.setdefault(_var, "1")
 
 import json  # noqa: E402
+import statistics  # noqa: E402
 import sys  # noqa: E402
 import tempfile  # noqa: E402
 import time  # noqa: E402
@@ -166,23 +167,48 @@ def line(run: dict) -> str:
 
 
 def _median(values: list) -> float:
-    return values[len(values) // 2] if values else float("nan")
+    return float(statistics.median(values)) if values else float("nan")
 
 
 def print_summary(runs: list[dict], cold: dict) -> None:
-    """Per hand: cold preparation, held (converged and checker passed) over runs, median solve."""
-    print(f"{'hand':24s} {'cold prep s':>11s} {'held/runs':>9s} {'median solve s':>14s} "
-          f"{'median iters':>12s}")
+    """Per hand: cold preparation, held (converged and checker passed) and converged over all its
+    runs (every object, start and seed), medians of warm solve time, iterations and attempts;
+    then per hand x object x start: held over the seeds."""
+    print(f"{'hand':24s} {'cold prep s':>11s} {'held/runs':>9s} {'conv/runs':>9s} {'median solve s':>14s} "
+          f"{'median iters':>12s} {'median att':>10s}")
     keys = sorted({(r["hand"], r["described"]) for r in runs})
     for hand, described in keys:
         mine = [r for r in runs if r["hand"] == hand and r["described"] == described and "error" not in r]
         held = sum(r["converged"] and r["checker_passed"] for r in mine)
+        converged = sum(r["converged"] for r in mine)
         total = sum(1 for r in runs if r["hand"] == hand and r["described"] == described)
-        solve = sorted(r["solve_s"] for r in mine)
-        iters = sorted(r["iterations"] for r in mine)
         name = hand if described else f"{hand} (inferred)"
         cold_s = f"{cold[hand]:.1f}" if described and hand in cold else "-"
-        print(f"{name:24s} {cold_s:>11s} {held:>4d}/{total:<4d} {_median(solve):14.1f} {_median(iters):12}")
+        medians = [_median([r[key] for r in mine]) for key in ("solve_s", "iterations", "attempts")]
+        print(f"{name:24s} {cold_s:>11s} {held:>4d}/{total:<4d} {converged:>4d}/{total:<4d} "
+              f"{medians[0]:14.1f} {medians[1]:12.1f} {medians[2]:10.1f}")
+    print()
+    print(f"{'hand':24s} {'object':10s} {'start':6s} {'held/seeds':>10s}  "
+          "per seed: verdict attempts/iterations/solve s")
+    for hand, described in keys:
+        for obj in sorted({r["object"] for r in runs}):
+            for start in sorted({r["start"] for r in runs}):
+                cell = sorted((r for r in runs if r["hand"] == hand and r["described"] == described
+                               and r["object"] == obj and r["start"] == start), key=lambda r: r["seed"])
+                if not cell:
+                    continue
+                held = sum(r.get("converged", False) and r.get("checker_passed", False) for r in cell)
+                name = hand if described else f"{hand} (inferred)"
+                print(f"{name:24s} {obj:10s} {start:6s} {held:>4d}/{len(cell):<5d}  "
+                      + "  ".join(f"s{r['seed']}: {_verdict(r)}" for r in cell))
+
+
+def _verdict(run: dict) -> str:
+    """held / conv (checker fails) / not, then attempts/iterations/solve seconds; or error."""
+    if "error" in run:
+        return "error"
+    verdict = "held" if run["converged"] and run["checker_passed"] else "conv" if run["converged"] else "not"
+    return f"{verdict} {run['attempts']}/{run['iterations']}/{run['solve_s']:.0f}"
 
 
 def main() -> int:
