@@ -169,19 +169,24 @@ def _mesh_centre(path) -> np.ndarray:
     return 0.5 * (np.asarray(lower) + np.asarray(upper))
 
 
+#: m: fingertips spread less than this along an axis do not close along it
+_MIN_SPREAD = 1e-3
+
+
 def grip_axis(scene, palm: PalmSpec, joints: dict[str, float]) -> np.ndarray:
-    """(3,) unit in B: of the closing axis and the lateral one (normal x closing), the one along
-    which the fingertips spread more in the given (open) posture: the line on which the fingers
-    close on the object. A description whose closing axis lies across a parallel gripper's two
-    fingers (the Panda hand's ``panda_hand_tcp`` +x: the fingers spread along its y) gets the
-    lateral axis; a hand with an opposed finger its closing axis (also with fewer than two tips).
+    """(3,) unit in B: the line on which the open fingers close on the object. The closing axis
+    when the fingertips spread along it in the given (open) posture; else the lateral axis
+    (normal x closing), along which a parallel gripper's two fingers lie when its closing axis is
+    given across them (the Panda hand's ``panda_hand_tcp`` +x: the fingers move along its y).
+    A hand with an opposed finger keeps its closing axis, even where its side-by-side fingers
+    spread wider (our gripper's two fingers against the lone one).
     """
     closing = np.asarray(palm.closing_B, dtype=float)
     tips = _tip_positions_B(scene, posture_q(scene, joints))
-    if len(tips) < 2:
+    if len(tips) < 2 or np.ptp(tips @ closing) > _MIN_SPREAD:
         return closing
     lateral = np.cross(np.asarray(palm.normal_B, dtype=float), closing)
-    return lateral if np.ptp(tips @ lateral) > np.ptp(tips @ closing) else closing
+    return lateral if np.ptp(tips @ lateral) > _MIN_SPREAD else closing
 
 
 def hand_opening(scene, palm: PalmSpec, joints: dict[str, float]) -> float | None:
@@ -197,7 +202,7 @@ def hand_opening(scene, palm: PalmSpec, joints: dict[str, float]) -> float | Non
     axis = palm.closing_B if palm.grip_B is None else palm.grip_B
     along = tips @ np.asarray(axis, dtype=float)
     span = float(along.max() - along.min())
-    return span if span > 1e-3 else None
+    return span if span > _MIN_SPREAD else None
 
 
 def _opened_prismatic(scene, joints: dict[str, float]) -> dict[str, float]:

@@ -58,10 +58,9 @@ class PalmSpec:
     opening: m, the widest object extent across the grip axis that fits the open hand
     (ranks the auto start candidates, grasp.auto_starts); None: not known.
     grip_B: (3,) unit in B, across the normal: the line on which the open fingers close on the
-    object, the one along which their tips spread most (grasp.hand_palm.grip_axis). It is
-    closing_B for a hand with an opposed finger, and the palm's lateral axis for a parallel
-    gripper whose frame's closing axis lies across its fingers (the Panda hand's
-    ``panda_hand_tcp``). None: closing_B.
+    object (grasp.hand_palm.grip_axis): closing_B when the fingertips spread along it, the
+    palm's lateral axis for a parallel gripper whose frame's closing axis lies across its
+    fingers (the Panda hand's ``panda_hand_tcp``). None: closing_B.
     """
 
     normal_B: np.ndarray

@@ -315,6 +315,13 @@ def test_a_closing_axis_across_a_parallel_grippers_fingers_grips_along_the_later
         assert palm.opening == pytest.approx(0.08, abs=2e-3)
 
 
+def test_a_hand_with_an_opposed_finger_grips_along_its_closing_axis(gripper_scene):
+    """Our gripper's file: its two side-by-side fingers spread across the closing axis too, yet
+    the lone finger opposes them along it, so the grip axis stays the closing axis."""
+    palm = palm_spec(load_hand_description(GRIPPER_HAND), gripper_scene)
+    np.testing.assert_allclose(palm.grip_in_palm(), (1.0, 0.0), atol=1e-9)
+
+
 def test_fingertips_are_the_deepest_links_with_geometry_below_bare_anchor_leaves(tmp_path):
     """Fingers ending in geometry-less anchor links (as Psyonic's *_anchor): the finger links above
     the anchors are the fingertips, and the inferred approach points from the palm toward them."""
