@@ -18,7 +18,7 @@ Prints a table, writes benchmarks/results/hands.json and the result JSONs under
 benchmarks/results/hands/, compares with benchmarks/baselines/hands.json.
 
 Run: .venv/bin/python benchmarks/hands.py [--only HAND ...] [--objects ...] [--starts ...]
-     [--seeds 0 1 2] [--inferred] [--time-limit S] [--gate [PCT]] [--write-baseline]
+     [--seeds 0 1 2] [--inferred | --inferred-only] [--time-limit S] [--gate [PCT]] [--write-baseline]
 At the paper's resolution (the CLI's defaults): --cloud-res 1e-3 --sdf-res 8e-4 --results-dir
 benchmarks/results/paper_res (its seed-0 run is committed as benchmarks/baselines/hands_paper_res.json,
 for the record; --gate compares with benchmarks/baselines/hands.json, the 2 mm run). --starts auto
@@ -39,11 +39,11 @@ import tempfile  # noqa: E402
 import time  # noqa: E402
 from pathlib import Path  # noqa: E402
 
-from _report import Metric, finish, make_parser  # noqa: E402
-
 REPO = Path(__file__).resolve().parents[1]
+# before _report (it imports sipcc_drake): this checkout's package, not an installed one elsewhere
 sys.path[:0] = [str(REPO), str(REPO / "tests")]
 
+from _report import Metric, finish, make_parser  # noqa: E402
 from example_robots import HANDS, SHARE, hand_urdf  # noqa: E402
 from grasp_checker import check_grasp_result  # noqa: E402
 
@@ -111,9 +111,10 @@ def benchmark(args) -> int:
     out_dir.mkdir(parents=True, exist_ok=True)
     cache_dir = Path(tempfile.mkdtemp(prefix="hands_warm_"))
     runs, metrics, cold = [], [], {}
-    plan = [(hand, obj, start, seed, True) for hand in (args.only or sorted(HANDS))
-            for obj in args.objects for start in args.starts for seed in args.seeds]
-    if args.inferred:
+    plan = [] if args.inferred_only else [
+        (hand, obj, start, seed, True) for hand in (args.only or sorted(HANDS))
+        for obj in args.objects for start in args.starts for seed in args.seeds]
+    if args.inferred or args.inferred_only:
         plan += [(hand, obj, "auto", seed, False) for hand in INFERRED if not args.only or hand in args.only
                  for obj in args.objects for seed in args.seeds]
     for hand, obj, start, seed, described in plan:
@@ -219,6 +220,8 @@ def main() -> int:
     parser.add_argument("--seeds", nargs="+", type=int, default=[0], help="seeds (default: 0)")
     parser.add_argument("--inferred", action="store_true",
                         help="also Allegro and the Panda hand without --hand (inferred description)")
+    parser.add_argument("--inferred-only", action="store_true",
+                        help="only Allegro and the Panda hand without --hand (no described runs)")
     parser.add_argument("--cloud-res", type=float, default=2e-3,
                         help="object cloud spacing, m (default 2e-3)")
     parser.add_argument("--sdf-res", type=float, default=2e-3, help="link SDF voxel, m (default 2e-3)")
