@@ -18,7 +18,7 @@ Prints a table, writes benchmarks/results/hands.json and the result JSONs under
 benchmarks/results/hands/, compares with benchmarks/baselines/hands.json.
 
 Run: .venv/bin/python benchmarks/hands.py [--only HAND ...] [--objects ...] [--starts ...]
-     [--seeds 0 1 2] [--inferred] [--time-limit S] [--gate [PCT]] [--write-baseline]
+     [--seeds 0 1 2] [--inferred | --inferred-only] [--time-limit S] [--gate [PCT]] [--write-baseline]
 At the paper's resolution (the CLI's defaults): --cloud-res 1e-3 --sdf-res 8e-4 --results-dir
 benchmarks/results/paper_res (its seed-0 run is committed as benchmarks/baselines/hands_paper_res.json,
 for the record; --gate compares with benchmarks/baselines/hands.json, the 2 mm run). --starts auto
@@ -33,16 +33,17 @@ for _var in ("OMP_NUM_THREADS", "OPENBLAS_NUM_THREADS", "MKL_NUM_THREADS"):  # o
     os.environ.setdefault(_var, "1")
 
 import json  # noqa: E402
+import statistics  # noqa: E402
 import sys  # noqa: E402
 import tempfile  # noqa: E402
 import time  # noqa: E402
 from pathlib import Path  # noqa: E402
 
-from _report import Metric, finish, make_parser  # noqa: E402
-
 REPO = Path(__file__).resolve().parents[1]
+# before _report (it imports sipcc_drake): this checkout's package, not an installed one elsewhere
 sys.path[:0] = [str(REPO), str(REPO / "tests")]
 
+from _report import Metric, finish, make_parser  # noqa: E402
 from example_robots import HANDS, SHARE, hand_urdf  # noqa: E402
 from grasp_checker import check_grasp_result  # noqa: E402
 
@@ -110,9 +111,10 @@ def benchmark(args) -> int:
     out_dir.mkdir(parents=True, exist_ok=True)
     cache_dir = Path(tempfile.mkdtemp(prefix="hands_warm_"))
     runs, metrics, cold = [], [], {}
-    plan = [(hand, obj, start, seed, True) for hand in (args.only or sorted(HANDS))
-            for obj in args.objects for start in args.starts for seed in args.seeds]
-    if args.inferred:
+    plan = [] if args.inferred_only else [
+        (hand, obj, start, seed, True) for hand in (args.only or sorted(HANDS))
+        for obj in args.objects for start in args.starts for seed in args.seeds]
+    if args.inferred or args.inferred_only:
         plan += [(hand, obj, "auto", seed, False) for hand in INFERRED if not args.only or hand in args.only
                  for obj in args.objects for seed in args.seeds]
     for hand, obj, start, seed, described in plan:
@@ -166,23 +168,48 @@ def line(run: dict) -> str:
 
 
 def _median(values: list) -> float:
-    return values[len(values) // 2] if values else float("nan")
+    return float(statistics.median(values)) if values else float("nan")
 
 
 def print_summary(runs: list[dict], cold: dict) -> None:
-    """Per hand: cold preparation, held (converged and checker passed) over runs, median solve."""
-    print(f"{'hand':24s} {'cold prep s':>11s} {'held/runs':>9s} {'median solve s':>14s} "
-          f"{'median iters':>12s}")
+    """Per hand: cold preparation, held (converged and checker passed) and converged over all its
+    runs (every object, start and seed), medians of warm solve time, iterations and attempts;
+    then per hand x object x start: held over the seeds."""
+    print(f"{'hand':24s} {'cold prep s':>11s} {'held/runs':>9s} {'conv/runs':>9s} {'median solve s':>14s} "
+          f"{'median iters':>12s} {'median att':>10s}")
     keys = sorted({(r["hand"], r["described"]) for r in runs})
     for hand, described in keys:
         mine = [r for r in runs if r["hand"] == hand and r["described"] == described and "error" not in r]
         held = sum(r["converged"] and r["checker_passed"] for r in mine)
+        converged = sum(r["converged"] for r in mine)
         total = sum(1 for r in runs if r["hand"] == hand and r["described"] == described)
-        solve = sorted(r["solve_s"] for r in mine)
-        iters = sorted(r["iterations"] for r in mine)
         name = hand if described else f"{hand} (inferred)"
         cold_s = f"{cold[hand]:.1f}" if described and hand in cold else "-"
-        print(f"{name:24s} {cold_s:>11s} {held:>4d}/{total:<4d} {_median(solve):14.1f} {_median(iters):12}")
+        medians = [_median([r[key] for r in mine]) for key in ("solve_s", "iterations", "attempts")]
+        print(f"{name:24s} {cold_s:>11s} {held:>4d}/{total:<4d} {converged:>4d}/{total:<4d} "
+              f"{medians[0]:14.1f} {medians[1]:12.1f} {medians[2]:10.1f}")
+    print()
+    print(f"{'hand':24s} {'object':10s} {'start':6s} {'held/seeds':>10s}  "
+          "per seed: verdict attempts/iterations/solve s")
+    for hand, described in keys:
+        for obj in sorted({r["object"] for r in runs}):
+            for start in sorted({r["start"] for r in runs}):
+                cell = sorted((r for r in runs if r["hand"] == hand and r["described"] == described
+                               and r["object"] == obj and r["start"] == start), key=lambda r: r["seed"])
+                if not cell:
+                    continue
+                held = sum(r.get("converged", False) and r.get("checker_passed", False) for r in cell)
+                name = hand if described else f"{hand} (inferred)"
+                print(f"{name:24s} {obj:10s} {start:6s} {held:>4d}/{len(cell):<5d}  "
+                      + "  ".join(f"s{r['seed']}: {_verdict(r)}" for r in cell))
+
+
+def _verdict(run: dict) -> str:
+    """held / conv (checker fails) / not, then attempts/iterations/solve seconds; or error."""
+    if "error" in run:
+        return "error"
+    verdict = "held" if run["converged"] and run["checker_passed"] else "conv" if run["converged"] else "not"
+    return f"{verdict} {run['attempts']}/{run['iterations']}/{run['solve_s']:.0f}"
 
 
 def main() -> int:
@@ -193,6 +220,8 @@ def main() -> int:
     parser.add_argument("--seeds", nargs="+", type=int, default=[0], help="seeds (default: 0)")
     parser.add_argument("--inferred", action="store_true",
                         help="also Allegro and the Panda hand without --hand (inferred description)")
+    parser.add_argument("--inferred-only", action="store_true",
+                        help="only Allegro and the Panda hand without --hand (no described runs)")
     parser.add_argument("--cloud-res", type=float, default=2e-3,
                         help="object cloud spacing, m (default 2e-3)")
     parser.add_argument("--sdf-res", type=float, default=2e-3, help="link SDF voxel, m (default 2e-3)")
