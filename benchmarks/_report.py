@@ -25,9 +25,14 @@ import sys
 from dataclasses import dataclass
 from pathlib import Path
 
-from sipcc_drake.atomic import write_text_atomic
-
 HERE = Path(__file__).resolve().parent
+# this checkout's package before any installed one (an editable install may point at another
+# checkout): every benchmark imports this module before sipcc_drake
+if str(HERE.parent) not in sys.path[:1]:
+    sys.path.insert(0, str(HERE.parent))
+
+from sipcc_drake.atomic import write_text_atomic  # noqa: E402
+
 RESULTS_DIR = HERE / "results"
 BASELINES_DIR = HERE / "baselines"
 SCHEMA_VERSION = 1
