@@ -9,8 +9,8 @@ from sipcc_drake.grasp.oracles import (
 from sipcc_drake.grasp.problem import GraspProblem, index_point_ids
 from sipcc_drake.grasp.restarts import RestartSettings, solve_grasp_with_restarts
 from sipcc_drake.grasp.result import Contact, GraspMetrics, GraspResult, grasp_metrics
-from sipcc_drake.grasp.robust import RobustGraspProblem, warm_start_from
-from sipcc_drake.grasp.scenarios import RobustSettings, parse_robust, read_wrench_file
+from sipcc_drake.grasp.robust import RobustGraspProblem, solve_from_plain, warm_start_from
+from sipcc_drake.grasp.scenarios import RobustSettings, RobustSolveSettings, parse_robust, read_wrench_file
 from sipcc_drake.grasp.settings import (
     ContactSettings,
     DiscretizationSettings,
@@ -43,6 +43,7 @@ __all__ = [
     "PalmSpec",
     "RobustGraspProblem",
     "RobustSettings",
+    "RobustSolveSettings",
     "SelfCollisionSettings",
     "StartSettings",
     "build_grasp_setup",
@@ -53,6 +54,7 @@ __all__ = [
     "parse_robust",
     "read_wrench_file",
     "solve_grasp",
+    "solve_from_plain",
     "start_configuration",
     "warm_start_from",
 ]

@@ -178,6 +178,9 @@ class GraspResult:
     #: the verification of the returned iterate the caller asked for (the physics hold check's
     #: report as a dict, under "hold" in the JSON); None when none was asked for or run.
     verification: dict | None = None
+    #: the earlier stages of a staged solve (a robust grasp's plain stage, grasp/robust.py
+    #: solve_from_plain), one dict each with its iterations and time_s; empty otherwise.
+    stages: list = dataclasses.field(default_factory=list)
 
     @property
     def status(self) -> str:
@@ -191,17 +194,19 @@ class GraspResult:
 
     @property
     def total_time_s(self) -> float:
-        """Solver seconds over all attempts (the returned run's own without restarts)."""
+        """Solver seconds over all attempts (the returned run's own without restarts), with its
+        earlier stages."""
         if self.attempts:
             return float(sum(a["time_s"] for a in self.attempts))
-        return float(self.sipcc.total_time_s)
+        return float(self.sipcc.total_time_s + sum(s["time_s"] for s in self.stages))
 
     @property
     def total_iterations(self) -> int:
-        """Outer iterations over all attempts (the returned run's own without restarts)."""
+        """Outer iterations over all attempts (the returned run's own without restarts), with its
+        earlier stages."""
         if self.attempts:
             return int(sum(a["iterations"] for a in self.attempts))
-        return int(self.sipcc.iterations)
+        return int(self.sipcc.iterations + sum(s["iterations"] for s in self.stages))
 
     def to_json(self) -> dict:
         """The documented JSON result (docs/result_schema.md), plain Python types only."""
@@ -295,6 +300,7 @@ class GraspResult:
             "avg_index_points": float(sip.avg_index_before_exchange),
             "avg_active_index_points": float(sip.avg_index_after_exchange),
             "attempts": _plain(self.attempts),
+            **({"stages": _plain(self.stages)} if self.stages else {}),
             "total_time_s": self.total_time_s,
             "total_iterations": self.total_iterations,
             **({"hold": _plain(self.verification)} if self.verification is not None else {}),

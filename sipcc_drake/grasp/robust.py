@@ -46,6 +46,9 @@ class RobustGraspProblem(GraspProblem):
         #: (1, r) one field's friction pyramid row
         self.field_cone = self._pyramid
         self._stacked_pyramid = stack_cones(self._pyramid, S)
+        #: 1/N, the weight of each scenario's normal forces: the mean over scenarios, weighed
+        #: force_weight_factor times as heavily as a plain grasp's (RobustSolveSettings)
+        self._scenario_force_weight = self._force_weight * robust.solve.force_weight_factor / S
 
     # ----- the fields -------------------------------------------------------
     def scenario_forces(self, Z: np.ndarray) -> np.ndarray:
@@ -98,15 +101,15 @@ class RobustGraspProblem(GraspProblem):
         return s, np.zeros((self.num_aggregate, self.num_variables)), B.copy()
 
     def objective(self, x, Y, Z):
-        """The start-distance term plus the force weight times the mean over scenarios of the normal
-        forces (the plain problem's balance of the two terms), with its gradients."""
+        """The start-distance term plus the force weight times force_weight_factor times the mean
+        over scenarios of the normal forces, with its gradients."""
         dq = np.asarray(x, dtype=float) - self.q_start
         Z = np.asarray(Z, dtype=float)
         f = self._start_weight * float(dq @ dq)
         grad_x = 2.0 * self._start_weight * dq
         grad_z = np.zeros(Z.size)
         if Z.size:
-            weight = self._force_weight / self.num_scenarios
+            weight = self._scenario_force_weight
             columns = list(self.complementary_force_columns)
             f += weight * float(Z[:, columns].sum())
             grad_z.reshape(Z.shape)[:, columns] = weight
@@ -116,7 +119,7 @@ class RobustGraspProblem(GraspProblem):
         """objective as (Q, b, c, w)."""
         Q, b, c, _ = super().objective_closed_form(Y)
         weights = np.zeros((len(Y), self.force_dim))
-        weights[:, list(self.complementary_force_columns)] = self._force_weight / self.num_scenarios
+        weights[:, list(self.complementary_force_columns)] = self._scenario_force_weight
         return Q, b, c, weights.ravel()
 
 
@@ -125,7 +128,7 @@ def warm_start_from(plain_result, num_scenarios: int) -> tuple[np.ndarray, np.nd
     its index points, and its gravity field as every scenario's field (the disturbed scenarios'
     balance is then off by their wrench alone)."""
     Y = np.asarray(plain_result.sipcc.index_points, dtype=float)
-    Z = np.asarray(plain_result.sipcc.forces, dtype=float).reshape(len(Y), -1)
+    Z = np.asarray(plain_result.sipcc.forces, dtype=float).reshape(len(Y), plain_result.problem.force_dim)
     return np.asarray(plain_result.q, dtype=float).copy(), Y, np.tile(Z, (1, num_scenarios))
 
 
@@ -139,3 +142,33 @@ def robust_solver_settings(settings, num_scenarios: int):
     mpcc = dataclasses.replace(
         settings.mpcc, minor_iterations_limit=int(settings.mpcc.minor_iterations_limit * num_scenarios))
     return dataclasses.replace(settings, mpcc=mpcc)
+
+
+def solve_from_plain(setup, q_start, robust, *, oracle, settings, callback=None, x0=None):
+    """The robust grasp solved in two stages (RobustSolveSettings.from_plain): the plain grasp
+    from the start, then the robust grasp from the plain result (warm_start_from).
+
+    The outer-iteration limit and the wall-clock limit of settings.termination hold for the two
+    stages together, except that the robust stage always gets at least one outer iteration. The returned GraspResult is the robust stage's; its ``stages`` lists the
+    plain stage (status, iterations, seconds), which its total_time_s and total_iterations count.
+    """
+    import time
+
+    from sipcc_drake.grasp.solve import solve_grasp
+
+    t0 = time.perf_counter()
+    plain = solve_grasp(setup, q_start, oracle=oracle, settings=settings, callback=callback, x0=x0)
+    term = settings.termination
+    budget = dataclasses.replace(
+        term,
+        max_outer_iterations=max(1, term.max_outer_iterations - int(plain.sipcc.iterations)),
+        time_limit_s=max(1e-3, term.time_limit_s - (time.perf_counter() - t0)),
+    )
+    q0, Y0, Z0 = warm_start_from(plain, 1 + len(robust.disturbances(1.0)[0]))
+    staged = dataclasses.replace(robust, solve=dataclasses.replace(robust.solve, from_plain=False))
+    result = solve_grasp(setup, q_start, oracle=oracle, settings=dataclasses.replace(settings, termination=budget),
+                         callback=callback, x0=q0, robust=staged, warm_start=(Y0, Z0) if len(Y0) else None)
+    result.stages = [{"stage": "plain", "status": plain.status, "converged": bool(plain.converged),
+                      "iterations": int(plain.sipcc.iterations), "time_s": float(plain.sipcc.total_time_s)}]
+    result.settings["robust"] = robust.describe()
+    return result

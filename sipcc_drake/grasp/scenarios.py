@@ -32,6 +32,33 @@ DEFAULT_SCALE = 0.5
 
 
 @dataclass(frozen=True)
+class RobustSolveSettings:
+    """How a robust grasp is solved (grasp/robust.py, solve_staged); off means the PR's first way:
+    a cold robust solve from the start, forces weighed as in a plain grasp.
+
+    from_plain: solve the plain grasp first and start the robust solve from its pose, index points
+        and gravity field (every scenario's field; the pushes' balance is then off by their wrench
+        alone). Cold robust solves of the gripper on the sphere and the bowl stalled (balance
+        about 0.16, SNOPT 41); started from the plain grasp the wine glass converged in 17 s
+        against 29 s cold, and the sphere and the bowl converged (README "Robust grasps").
+    force_weight_factor: the robust objective weighs the mean normal force over the scenarios by
+        this times the plain grasp's force weight (dimensionless; 10). At 1 the glass's cold
+        solve held the +x push with 38 N of normal force for a 1 N glass, its foot wedged between
+        palm and knuckles: forces a position-held hand cannot press (the knuckle force passes
+        through the joint axes). At 10 the same solve's largest field is 2.4 N, a pinch across
+        the glass's bowl.
+    """
+
+    from_plain: bool = True
+    force_weight_factor: float = 10.0
+
+    def __post_init__(self) -> None:
+        f = self.force_weight_factor
+        if isinstance(f, bool) or not isinstance(f, (int, float)) or not (math.isfinite(f) and f >= 0):
+            raise InputError(f"must be a finite number >= 0, got {f!r}", field="robust.force_weight_factor")
+
+
+@dataclass(frozen=True)
 class RobustSettings:
     """What a robust grasp must resist besides gravity.
 
@@ -40,11 +67,13 @@ class RobustSettings:
     wrenches: the disturbance wrenches, each (fx, fy, fz, tx, ty, tz) in N and N*m, world frame,
         torque about the centre of mass; None: the six axis forces of scale * m * g.
     names: a label per wrench (None: "+x".."-z" for the default set, "w1".. for a list).
+    solve: how the robust grasp is solved (RobustSolveSettings).
     """
 
     scale: float = DEFAULT_SCALE
     wrenches: tuple[tuple[float, ...], ...] | None = None
     names: tuple[str, ...] | None = None
+    solve: RobustSolveSettings = RobustSolveSettings()
 
     def __post_init__(self) -> None:
         if self.wrenches is None:
@@ -82,6 +111,8 @@ class RobustSettings:
             "scale": None if self.wrenches is not None else float(self.scale),
             "wrenches": None if self.wrenches is None else [list(map(float, w)) for w in self.wrenches],
             "names": None if self.names is None else list(self.names),
+            "solve": {"from_plain": bool(self.solve.from_plain),
+                      "force_weight_factor": float(self.solve.force_weight_factor)},
         }
 
 

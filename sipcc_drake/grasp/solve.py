@@ -38,8 +38,15 @@ def solve_grasp(
     finite, of the wrong size or outside the joint limits; non-convergence is a status in the
     result. robust: a grasp.scenarios.RobustSettings for a robust grasp (grasp/robust.py), or None.
     warm_start: (index points (M, 2), forces (M, force_dim)) of the first iterate, with x0.
+    A robust grasp without warm_start is solved from the plain grasp by default
+    (grasp.robust.solve_from_plain, RobustSolveSettings.from_plain).
     """
     settings = settings or default_grasp_solver_settings()
+    if robust is not None and robust.solve.from_plain and warm_start is None:
+        from sipcc_drake.grasp.robust import solve_from_plain
+
+        return solve_from_plain(setup, q_start, robust, oracle=oracle, settings=settings,
+                                callback=callback, x0=x0)
     if robust is None:
         problem = GraspProblem(setup, q_start)
     else:

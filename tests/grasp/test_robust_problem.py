@@ -11,7 +11,13 @@ from sipcc_drake.errors import InputError
 from sipcc_drake.grasp.oracles import LocalScoreOracle
 from sipcc_drake.grasp.result import robust_json
 from sipcc_drake.grasp.robust import RobustGraspProblem
-from sipcc_drake.grasp.scenarios import AXIS_NAMES, RobustSettings, parse_robust, read_wrench_file
+from sipcc_drake.grasp.scenarios import (
+    AXIS_NAMES,
+    RobustSettings,
+    RobustSolveSettings,
+    parse_robust,
+    read_wrench_file,
+)
 from sipcc_drake.sipcc.oracle import OracleQuery
 
 #: N and N*m: sums of a few dozen O(1) products
@@ -76,18 +82,26 @@ def test_each_field_has_its_own_pyramid(robust_sphere):
 
 
 def test_objective_weighs_the_mean_normal_force(robust_sphere):
-    """With every field equal to one plain field, the robust objective equals the plain one, and the
-    closed form agrees with it."""
-    _, plain, robust = robust_sphere
+    """With every field equal to one plain field and force_weight_factor 1, the robust objective
+    equals the plain one; the default factor (10) weighs its force term ten times; the closed form
+    agrees with both."""
+    prepared, plain, robust = robust_sphere
     Y = _some_points(plain, 5)
     rng = np.random.default_rng(3)
     z = rng.uniform(0.0, 1.0, (5, plain.force_dim))
     Z = np.tile(z, (1, 7))
     x = plain.q_start + 0.01
-    assert robust.objective(x, Y, Z)[0] == pytest.approx(plain.objective(x, Y, z)[0], abs=1e-12)
-    Q, b, c, w = robust.objective_closed_form(Y)
-    closed = 0.5 * x @ Q @ x + b @ x + c + w @ Z.ravel()
-    assert closed == pytest.approx(robust.objective(x, Y, Z)[0], abs=1e-9)
+    unit = RobustGraspProblem(prepared.setup, prepared.q_start,
+                              RobustSettings(scale=0.5, solve=RobustSolveSettings(force_weight_factor=1.0)))
+    assert unit.objective(x, Y, Z)[0] == pytest.approx(plain.objective(x, Y, z)[0], abs=1e-12)
+    start_term = plain.objective(x, Y, np.zeros_like(z))[0]
+    force_term = plain.objective(x, Y, z)[0] - start_term
+    assert robust.robust.solve.force_weight_factor == 10.0
+    assert robust.objective(x, Y, Z)[0] == pytest.approx(start_term + 10.0 * force_term, abs=1e-12)
+    for problem in (unit, robust):
+        Q, b, c, w = problem.objective_closed_form(Y)
+        closed = 0.5 * x @ Q @ x + b @ x + c + w @ Z.ravel()
+        assert closed == pytest.approx(problem.objective(x, Y, Z)[0], abs=1e-9)
 
 
 def test_oracle_scores_the_scenarios_together(robust_sphere):
@@ -154,6 +168,8 @@ def test_robust_settings_reject_bad_values(tmp_path):
         read_wrench_file(bad)
     with pytest.raises(InputError, match="not found"):
         parse_robust(str(tmp_path / "missing.json"))
+    with pytest.raises(InputError, match="robust.force_weight_factor must be a finite number >= 0"):
+        RobustSolveSettings(force_weight_factor=-1.0)
 
 
 def test_wrench_file_forces_and_torques(tmp_path):
@@ -171,8 +187,8 @@ def test_grasp_package_exports_the_robust_names():
     """The robust names are exported by sipcc_drake.grasp and exist there."""
     import sipcc_drake.grasp as grasp
 
-    names = {"RobustGraspProblem", "RobustSettings", "feed_forward_field", "parse_robust",
-             "read_wrench_file", "warm_start_from"}
+    names = {"RobustGraspProblem", "RobustSettings", "RobustSolveSettings", "feed_forward_field",
+             "parse_robust", "read_wrench_file", "solve_from_plain", "warm_start_from"}
     assert names <= set(grasp.__all__)
     for name in grasp.__all__:
         assert getattr(grasp, name) is not None
