@@ -149,8 +149,9 @@ def solve_from_plain(setup, q_start, robust, *, oracle, settings, callback=None,
     from the start, then the robust grasp from the plain result (warm_start_from).
 
     The outer-iteration limit and the wall-clock limit of settings.termination hold for the two
-    stages together, except that the robust stage always gets at least one outer iteration. The returned GraspResult is the robust stage's; its ``stages`` lists the
-    plain stage (status, iterations, seconds), which its total_time_s and total_iterations count.
+    stages together, except that the robust stage always gets at least one outer iteration. The
+    returned GraspResult is the robust stage's; its ``stages`` lists the plain stage (status,
+    iterations, seconds), which its total_time_s and total_iterations count.
     """
     import time
 
@@ -166,8 +167,9 @@ def solve_from_plain(setup, q_start, robust, *, oracle, settings, callback=None,
     )
     q0, Y0, Z0 = warm_start_from(plain, 1 + len(robust.disturbances(1.0)[0]))
     staged = dataclasses.replace(robust, solve=dataclasses.replace(robust.solve, from_plain=False))
-    result = solve_grasp(setup, q_start, oracle=oracle, settings=dataclasses.replace(settings, termination=budget),
-                         callback=callback, x0=q0, robust=staged, warm_start=(Y0, Z0) if len(Y0) else None)
+    result = solve_grasp(
+        setup, q_start, oracle=oracle, settings=dataclasses.replace(settings, termination=budget),
+        callback=callback, x0=q0, robust=staged, warm_start=(Y0, Z0) if len(Y0) else None)
     result.stages = [{"stage": "plain", "status": plain.status, "converged": bool(plain.converged),
                       "iterations": int(plain.sipcc.iterations), "time_s": float(plain.sipcc.total_time_s)}]
     result.settings["robust"] = robust.describe()
