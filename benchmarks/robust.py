@@ -1,18 +1,21 @@
 """Robust-grasp benchmark: plain vs robust (--robust SCALE) solve times, then the push test.
 
 For each case (the gripper on the sphere, the wine glass and the bowl, and the humanoid on the big
-sphere unless --no-humanoid), from the close start: the plain solve, then the robust solve from the
-same start ("cold") and, with --warm, the robust solve started from the plain result's pose,
-index points and gravity field ("warm", grasp.robust.warm_start_from). The result of each solve
+sphere unless --no-humanoid), from the close start: the plain solve, then the robust solve as
+--robust does it by default ("robust": the plain grasp first, then the robust grasp from it,
+grasp.robust.solve_from_plain; its time is the robust stage's, "robust_total" adds the plain
+stage) and, with --cold, the robust solve from the start with a plain grasp's force weight (the
+first way, RobustSolveSettings(from_plain=False, force_weight_factor=1)). The result of each solve
 that converged goes through the hold check with the six pushes of the robust SCALE (sipcc-hold
 --engine ENGINES --push --push-scale SCALE; the robust result presses with its hold_contacts, the
 squeeze of grasp/squeeze.py), unless --no-hold. Reported per case and solve: status, outer
 iterations, seconds, and per engine settle (1/0) and pushes passed (of 6). Targets (issue 17):
-robust converges and passes >= 5 of 6 pushes in Drake and MuJoCo; warm robust time <= 5x plain.
+robust converges and passes >= 5 of 6 pushes in Drake and MuJoCo; the robust solve warm-started
+from the plain result takes <= 5x the plain time.
 
 Prints a table, writes benchmarks/results/robust.json, compares with benchmarks/baselines/robust.json.
 
-Run: .venv/bin/python benchmarks/robust.py [--only NAME ...] [--scale 0.5] [--warm] [--no-humanoid]
+Run: .venv/bin/python benchmarks/robust.py [--only NAME ...] [--scale 0.5] [--cold] [--no-humanoid]
      [--cloud-res M --sdf-res M] [--max-iters N] [--engine both|drake|mujoco] [--no-hold]
      [--gate [PCT]] [--write-baseline]
 """
@@ -32,8 +35,7 @@ from _report import Metric, finish, make_parser  # noqa: E402
 
 from sipcc_drake.errors import SipccError  # noqa: E402
 from sipcc_drake.grasp.case import GraspCase, prepare_case  # noqa: E402
-from sipcc_drake.grasp.robust import warm_start_from  # noqa: E402
-from sipcc_drake.grasp.scenarios import DEFAULT_SCALE, RobustSettings  # noqa: E402
+from sipcc_drake.grasp.scenarios import DEFAULT_SCALE, RobustSettings, RobustSolveSettings  # noqa: E402
 from sipcc_drake.grasp.solve import solve_grasp  # noqa: E402
 
 #: name -> (robot, object)
@@ -76,6 +78,8 @@ def solve_record(prepared, settings, **kwargs) -> tuple[dict, object]:
         "converged": bool(result.converged),
         "iterations": int(result.sipcc.iterations),
         "time_s": float(result.sipcc.total_time_s),
+        "total_time_s": float(result.total_time_s),
+        "stages": list(result.stages),
         "wall_s": wall,
         "reason": str(result.sipcc.reason),
     }, result
@@ -94,12 +98,11 @@ def benchmark(args) -> int:
         solves = {}
         record, plain = solve_record(prepared, settings)
         solves["plain"] = (record, plain)
-        record, cold = solve_record(prepared, settings, robust=robust)
-        solves["robust"] = (record, cold)
-        if args.warm and plain.converged:
-            q0, Y0, Z0 = warm_start_from(plain, 1 + 6)
-            record, warm = solve_record(prepared, settings, robust=robust, x0=q0, warm_start=(Y0, Z0))
-            solves["robust_warm"] = (record, warm)
+        solves["robust"] = solve_record(prepared, settings, robust=robust)
+        if args.cold:
+            first_way = RobustSolveSettings(from_plain=False, force_weight_factor=1.0)
+            solves["robust_cold"] = solve_record(
+                prepared, settings, robust=dataclasses.replace(robust, solve=first_way))
         case = {}
         for label, (record, result) in solves.items():
             if result.converged and not args.no_hold:
@@ -116,14 +119,19 @@ def benchmark(args) -> int:
                     metrics.append(Metric(f"{name}_{label}_{engine}_pushes_passed",
                                           float(figures["pushes_passed"]), "of 6", "higher"))
         plain_s = case["plain"]["time_s"]
-        for label in ("robust", "robust_warm"):
-            if label in case and plain_s > 0:
-                metrics.append(Metric(f"{name}_{label}_over_plain", case[label]["time_s"] / plain_s, "x",
-                                      None, f"target <= {WARM_TARGET:g} (warm)"))
+        if plain_s > 0:
+            metrics.append(Metric(f"{name}_robust_over_plain", case["robust"]["time_s"] / plain_s, "x",
+                                  None, f"target <= {WARM_TARGET:g} (robust stage from the plain result)"))
+            metrics.append(Metric(f"{name}_robust_total_over_plain", case["robust"]["total_time_s"] / plain_s,
+                                  "x", None, "plain stage + robust stage"))
+            if "robust_cold" in case:
+                cold_s = case["robust_cold"]["time_s"]
+                metrics.append(Metric(f"{name}_robust_cold_over_plain", cold_s / plain_s,
+                                      "x", None, "the first way: cold, plain force weight"))
         cases[name] = case
         table.append((name, case))
     print()
-    print(f"{'case':22s} {'solve':12s} {'status':15s} {'iters':>5s} {'time s':>8s}  "
+    print(f"{'case':22s} {'solve':12s} {'status':15s} {'iters':>5s} {'time s':>8s} {'total s':>8s}  "
           "hold (settle/pushes per engine)")
     for name, case in table:
         for label, record in case.items():
@@ -131,7 +139,7 @@ def benchmark(args) -> int:
             cells = " ".join(f"{e}:{int(h['settle'])}/{h['pushes_passed']}" for e, h in hold.items()
                              if isinstance(h, dict) and "settle" in h) or "-"
             print(f"{name:22s} {label:12s} {record['status']:15s} {record['iterations']:5d} "
-                  f"{record['time_s']:8.1f}  {cells}")
+                  f"{record['time_s']:8.1f} {record['total_time_s']:8.1f}  {cells}")
     print()
     extra = {"cases": cases, "scale": args.scale, "cloud_res": args.cloud_res, "sdf_res": args.sdf_res,
              "engine": args.engine}
@@ -142,7 +150,8 @@ def main() -> int:
     parser = make_parser(__doc__)
     parser.add_argument("--only", nargs="*", default=None, help="cases whose name contains one of these")
     parser.add_argument("--scale", type=float, default=DEFAULT_SCALE, help="robust SCALE (fraction of m g)")
-    parser.add_argument("--warm", action="store_true", help="also the robust solve from the plain result")
+    parser.add_argument("--cold", action="store_true",
+                        help="also the first way: robust from the start, a plain grasp's force weight")
     parser.add_argument("--no-humanoid", action="store_true", help="skip the humanoid case (minutes)")
     parser.add_argument("--cloud-res", type=float, default=None, help="cloud spacing, m (default: case's)")
     parser.add_argument("--sdf-res", type=float, default=None, help="SDF voxel, m (default: the case's)")
