@@ -123,13 +123,15 @@ class RobustGraspProblem(GraspProblem):
         return Q, b, c, weights.ravel()
 
 
-def warm_start_from(plain_result, num_scenarios: int) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-    """(q (n,), Y (N, 2), Z (N, S r)) to start a robust solve from a plain grasp result: its pose,
-    its index points, and its gravity field as every scenario's field (the disturbed scenarios'
-    balance is then off by their wrench alone)."""
-    Y = np.asarray(plain_result.sipcc.index_points, dtype=float)
-    Z = np.asarray(plain_result.sipcc.forces, dtype=float).reshape(len(Y), plain_result.problem.force_dim)
-    return np.asarray(plain_result.q, dtype=float).copy(), Y, np.tile(Z, (1, num_scenarios))
+def warm_start_from(result, num_scenarios: int) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """(q (n,), Y (N, 2), Z (N, S r)) to start a robust solve from a grasp result: its pose, its
+    index points, and its forces: a plain result's gravity field as every scenario's field (the
+    disturbed scenarios' balance is then off by their wrench alone), a robust result's S fields."""
+    Y = np.asarray(result.sipcc.index_points, dtype=float)
+    Z = np.asarray(result.sipcc.forces, dtype=float).reshape(len(Y), result.problem.force_dim)
+    if result.problem.num_scenarios == 1:
+        Z = np.tile(Z, (1, num_scenarios))
+    return np.asarray(result.q, dtype=float).copy(), Y, Z
 
 
 def robust_solver_settings(settings, num_scenarios: int):
@@ -145,32 +147,56 @@ def robust_solver_settings(settings, num_scenarios: int):
 
 
 def solve_from_plain(setup, q_start, robust, *, oracle, settings, callback=None, x0=None):
-    """The robust grasp solved in two stages (RobustSolveSettings.from_plain): the plain grasp
-    from the start, then the robust grasp from the plain result (warm_start_from).
+    """The robust grasp solved in stages (RobustSolveSettings): the plain grasp from the start;
+    then the robust grasp from the plain result, for at most direct_iterations; if that did not
+    converge, the ramp: from the plain result again, the disturbances scaled by each fraction of
+    the ramp in turn, each stage started from the last.
 
-    The outer-iteration limit and the wall-clock limit of settings.termination hold for the two
-    stages together, except that the robust stage always gets at least one outer iteration. The
-    returned GraspResult is the robust stage's; its ``stages`` lists the plain stage (status,
-    iterations, seconds), which its total_time_s and total_iterations count.
+    Each stage gets at most settings.termination's outer iterations (the direct stage and the
+    ramp's stages before its last at most direct_iterations); its wall-clock limit holds for all
+    the stages together (every stage gets at least a millisecond). The
+    returned GraspResult is the last stage's; its ``stages`` lists the earlier ones ("plain",
+    "direct", "ramp x0.2", ...: status, iterations, seconds), which its total_time_s and
+    total_iterations count.
     """
     import time
 
     from sipcc_drake.grasp.solve import solve_grasp
 
     t0 = time.perf_counter()
-    plain = solve_grasp(setup, q_start, oracle=oracle, settings=settings, callback=callback, x0=x0)
+    plan = robust.solve
+    single = dataclasses.replace(robust, solve=dataclasses.replace(plan, from_plain=False))
+    num_scenarios = 1 + len(robust.disturbances(1.0)[0])
     term = settings.termination
-    budget = dataclasses.replace(
-        term,
-        max_outer_iterations=max(1, term.max_outer_iterations - int(plain.sipcc.iterations)),
-        time_limit_s=max(1e-3, term.time_limit_s - (time.perf_counter() - t0)),
-    )
-    q0, Y0, Z0 = warm_start_from(plain, 1 + len(robust.disturbances(1.0)[0]))
-    staged = dataclasses.replace(robust, solve=dataclasses.replace(robust.solve, from_plain=False))
-    result = solve_grasp(
-        setup, q_start, oracle=oracle, settings=dataclasses.replace(settings, termination=budget),
-        callback=callback, x0=q0, robust=staged, warm_start=(Y0, Z0) if len(Y0) else None)
-    result.stages = [{"stage": "plain", "status": plain.status, "converged": bool(plain.converged),
-                      "iterations": int(plain.sipcc.iterations), "time_s": float(plain.sipcc.total_time_s)}]
+    stages: list[dict] = []
+
+    def run(label, start, robust_settings, cap=None):
+        budget = dataclasses.replace(
+            term, max_outer_iterations=term.max_outer_iterations if cap is None
+            else min(cap, term.max_outer_iterations),
+            time_limit_s=max(1e-3, term.time_limit_s - (time.perf_counter() - t0)))
+        if start is not None:
+            q0, Y0, Z0 = warm_start_from(start, num_scenarios)
+            kwargs = {"x0": q0, "warm_start": (Y0, Z0) if len(Y0) else None}
+        else:
+            kwargs = {"x0": x0}
+        result = solve_grasp(
+            setup, q_start, oracle=oracle, settings=dataclasses.replace(settings, termination=budget),
+            callback=callback, robust=robust_settings, **kwargs)
+        stages.append({"stage": label, "status": result.status, "converged": bool(result.converged),
+                       "iterations": int(result.sipcc.iterations),
+                       "time_s": float(result.sipcc.total_time_s)})
+        return result
+
+    plain = run("plain", None, None)
+    result = None
+    if plan.direct_iterations > 0:
+        result = run("direct", plain, single, cap=plan.direct_iterations if plan.ramp else None)
+    if (result is None or not result.converged) and plan.ramp:
+        previous = plain
+        for fraction in plan.ramp:
+            cap = None if fraction == plan.ramp[-1] else plan.direct_iterations or None
+            previous = result = run(f"ramp x{fraction:g}", previous, single.scaled(fraction), cap=cap)
+    result.stages = stages[:-1]
     result.settings["robust"] = robust.describe()
     return result

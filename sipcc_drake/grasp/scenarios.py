@@ -16,6 +16,7 @@ list alone; 3 numbers are a force at the centre of mass, 6 a force and a torque 
 
 from __future__ import annotations
 
+import dataclasses
 import math
 from dataclasses import dataclass
 from pathlib import Path
@@ -33,29 +34,55 @@ DEFAULT_SCALE = 0.5
 
 @dataclass(frozen=True)
 class RobustSolveSettings:
-    """How a robust grasp is solved (grasp/robust.py, solve_staged); off means the PR's first way:
-    a cold robust solve from the start, forces weighed as in a plain grasp.
+    """How a robust grasp is solved (grasp/robust.py, solve_from_plain). The first way, a cold
+    robust solve from the start with a plain grasp's force weight, is
+    ``RobustSolveSettings(from_plain=False, force_weight_factor=1)``.
 
     from_plain: solve the plain grasp first and start the robust solve from its pose, index points
         and gravity field (every scenario's field; the pushes' balance is then off by their wrench
-        alone). Cold robust solves of the gripper on the sphere and the bowl stalled (balance
-        about 0.16, SNOPT 41); started from the plain grasp the wine glass converged in 17 s
-        against 29 s cold, and the sphere and the bowl converged (README "Robust grasps").
+        alone). Cold, the gripper's robust solves on the sphere and the bowl stalled (balance about
+        0.16, SNOPT 41).
+    direct_iterations: outer iterations the robust solve at the full disturbances gets, from the
+        plain grasp, before the ramp is tried (count; 15). The wine glass and the humanoid's big
+        sphere converge within it (13 and 1 iterations); the bowl's stalled at iteration 18 and
+        never converged in 60.
+    ramp: when the direct solve did not converge (or direct_iterations is 0), the robust grasp is
+        solved again from the plain grasp with the disturbances scaled by each of these fractions
+        in turn, each stage from the last (dimensionless, increasing, ending at 1; (0.2, 0.5, 1)).
+        Empty: no ramp, the direct solve gets every iteration.
     force_weight_factor: the robust objective weighs the mean normal force over the scenarios by
         this times the plain grasp's force weight (dimensionless; 10). At 1 the glass's cold
         solve held the +x push with 38 N of normal force for a 1 N glass, its foot wedged between
         palm and knuckles: forces a position-held hand cannot press (the knuckle force passes
-        through the joint axes). At 10 the same solve's largest field is 2.4 N, a pinch across
-        the glass's bowl.
+        through the joint axes).
     """
 
     from_plain: bool = True
+    direct_iterations: int = 15
+    ramp: tuple[float, ...] = (0.2, 0.5, 1.0)
     force_weight_factor: float = 10.0
 
     def __post_init__(self) -> None:
         f = self.force_weight_factor
         if isinstance(f, bool) or not isinstance(f, (int, float)) or not (math.isfinite(f) and f >= 0):
             raise InputError(f"must be a finite number >= 0, got {f!r}", field="robust.force_weight_factor")
+        n = self.direct_iterations
+        if isinstance(n, bool) or not isinstance(n, int) or n < 0:
+            raise InputError(f"must be a whole number >= 0, got {n!r}", field="robust.direct_iterations")
+        ramp = tuple(self.ramp)
+        ok = all(isinstance(v, (int, float)) and not isinstance(v, bool) and math.isfinite(v) for v in ramp)
+        increasing = ok and all(0.0 < b and a < b for a, b in zip((0.0,) + ramp, ramp))
+        if not ok or (ramp and (ramp[-1] != 1.0 or not increasing)):
+            raise InputError(
+                f"must be increasing fractions in (0, 1] ending at 1, or empty; got {self.ramp!r}",
+                field="robust.ramp")
+        if n == 0 and not ramp:
+            raise InputError("of 0 needs a ramp (got an empty one)", field="robust.direct_iterations")
+
+    def describe(self) -> dict:
+        """The settings as plain JSON values."""
+        return {"from_plain": bool(self.from_plain), "direct_iterations": int(self.direct_iterations),
+                "ramp": [float(v) for v in self.ramp], "force_weight_factor": float(self.force_weight_factor)}
 
 
 @dataclass(frozen=True)
@@ -105,14 +132,20 @@ class RobustSettings:
         names = self.names or tuple(f"w{i + 1}" for i in range(len(W)))
         return W, tuple(names)
 
+    def scaled(self, fraction: float) -> "RobustSettings":
+        """These settings with every disturbance times fraction (a stage of the ramp)."""
+        if self.wrenches is None:
+            return dataclasses.replace(self, scale=self.scale * fraction)
+        wrenches = tuple(tuple(v * fraction for v in w) for w in self.wrenches)
+        return dataclasses.replace(self, wrenches=wrenches)
+
     def describe(self) -> dict:
         """The settings as plain JSON values (the result's settings.robust)."""
         return {
             "scale": None if self.wrenches is not None else float(self.scale),
             "wrenches": None if self.wrenches is None else [list(map(float, w)) for w in self.wrenches],
             "names": None if self.names is None else list(self.names),
-            "solve": {"from_plain": bool(self.solve.from_plain),
-                      "force_weight_factor": float(self.solve.force_weight_factor)},
+            "solve": self.solve.describe(),
         }
 
 

@@ -49,8 +49,8 @@ def test_malformed_wrench_file_exits_2(cli, tmp_path):
 
 def test_robust_run_writes_every_scenario(cli, tmp_path):
     """--robust 0.5 for two iterations: the JSON has 7 scenarios (gravity and the six pushes of
-    0.5 m g), the feed-forward rule, hold_contacts, settings.robust and the plain stage it started
-    from, counted in the totals; a plain run has none."""
+    0.5 m g), the feed-forward rule, hold_contacts, settings.robust and the stages before the
+    returned one (plain, direct, the ramp's), counted in the totals; a plain run has none."""
     out_json = tmp_path / "robust.json"
     code, _, _ = cli("--robust", "--max-iters", "2", "--restarts", "0", "--json", out_json, *COARSE)
     assert code == 1
@@ -64,11 +64,15 @@ def test_robust_run_writes_every_scenario(cli, tmp_path):
     assert robust["feed_forward"]["rule"] == "gravity_balanced_envelope"
     assert isinstance(data["hold_contacts"], list)
     assert data["settings"]["robust"]["scale"] == 0.5
-    assert data["settings"]["robust"]["solve"] == {"from_plain": True, "force_weight_factor": 10.0}
-    (stage,) = data["stages"]
-    assert stage["stage"] == "plain" and stage["iterations"] == 2
-    assert data["iterations"] == 1 and data["total_iterations"] == 3
-    assert data["total_time_s"] == pytest.approx(data["time_s"] + stage["time_s"], rel=1e-12)
+    assert data["settings"]["robust"]["solve"] == {
+        "from_plain": True, "direct_iterations": 15, "ramp": [0.2, 0.5, 1.0], "force_weight_factor": 10.0}
+    # two iterations cannot converge: plain, direct, then the ramp's stages, each of at most two
+    labels = [stage["stage"] for stage in data["stages"]]
+    assert labels == ["plain", "direct", "ramp x0.2", "ramp x0.5"]
+    assert all(1 <= stage["iterations"] <= 2 for stage in data["stages"]) and data["iterations"] <= 2
+    assert data["total_iterations"] == data["iterations"] + sum(s["iterations"] for s in data["stages"])
+    assert data["total_time_s"] == pytest.approx(data["time_s"] + sum(s["time_s"] for s in data["stages"]),
+                                                 rel=1e-12)
     plain_json = tmp_path / "plain.json"
     cli("--max-iters", "1", "--restarts", "0", "--json", plain_json, *COARSE)
     plain = json.loads(plain_json.read_text())

@@ -170,6 +170,24 @@ def test_robust_settings_reject_bad_values(tmp_path):
         parse_robust(str(tmp_path / "missing.json"))
     with pytest.raises(InputError, match="robust.force_weight_factor must be a finite number >= 0"):
         RobustSolveSettings(force_weight_factor=-1.0)
+    for ramp in [(0.5, 0.2, 1.0), (0.2, 0.5), (0.0, 1.0), (0.5, 1.0, 1.0)]:
+        with pytest.raises(InputError, match="robust.ramp must be increasing fractions"):
+            RobustSolveSettings(ramp=ramp)
+    with pytest.raises(InputError, match="robust.direct_iterations of 0 needs a ramp"):
+        RobustSolveSettings(direct_iterations=0, ramp=())
+    RobustSolveSettings(ramp=())  # no ramp: the direct solve gets every iteration
+
+
+def test_scaled_settings_scale_every_disturbance():
+    """A ramp stage's settings: the default set's scale, or each wrench of a list, times the fraction."""
+    weight = 9.8
+    half, _ = RobustSettings(scale=0.5).scaled(0.2).disturbances(weight)
+    full, _ = RobustSettings(scale=0.5).disturbances(weight)
+    np.testing.assert_allclose(half, 0.2 * full, atol=1e-15)
+    listed = RobustSettings(wrenches=((1.0, 0, 0, 0, 0, 0.5),), names=("a",)).scaled(0.5)
+    wrenches, names = listed.disturbances(weight)
+    np.testing.assert_allclose(wrenches, [[0.5, 0, 0, 0, 0, 0.25]], atol=1e-15)
+    assert names == ("a",)
 
 
 def test_wrench_file_forces_and_torques(tmp_path):
