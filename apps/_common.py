@@ -163,6 +163,10 @@ def print_summary(data: dict) -> None:
     if data.get("attempts"):
         print(f"attempts    {len(data['attempts'])}: " + ", ".join(a["status"] for a in data["attempts"])
               + f"  (all attempts: {data['total_time_s']:.2f} s, {data['total_iterations']} iterations)")
+    if data.get("stages"):
+        print("stages      before this one: " + ", ".join(
+            f"{s['stage']} {s['status']} {s['iterations']} it. {s['time_s']:.1f} s" for s in data["stages"])
+              + f"  (all stages: {data['total_time_s']:.2f} s, {data['total_iterations']} iterations)")
     print(f"penetration {m['penetration_m']:.2e} m   comp gap {m['complementarity_gap']:.2e} N*m"
           f"   balance {m['balance_residual']:.2e}   success {m['success']}")
     per_link = collections.Counter(c["link"] for c in data["contacts"])
