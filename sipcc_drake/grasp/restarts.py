@@ -272,8 +272,8 @@ def solve_grasp_with_restarts(
             "attempt": attempt,
             "status": "stalled" if detector.stalled else result.status if accepted or not converged
             else SipccStatus.REJECTED.value,
-            "iterations": int(sip.iterations),
-            "time_s": float(sip.total_time_s),
+            "iterations": int(result.total_iterations),
+            "time_s": float(result.total_time_s),
             "score": float(score),
             "converged": bool(converged),
             "oracle": attempt_oracle,
@@ -284,7 +284,7 @@ def solve_grasp_with_restarts(
         })
         logger.info("grasp attempt %d: %s after %d iterations (score %.3g)",
                     attempt, attempts[-1]["status"], sip.iterations, score)
-        iterations_left -= sip.iterations
+        iterations_left -= result.total_iterations
         # a converged attempt that its verification rejected ranks first among the rest
         rank = (0 if accepted else 1 if converged else 2, score)
         if best is None or rank < best[0]:
