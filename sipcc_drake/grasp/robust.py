@@ -135,14 +135,20 @@ def warm_start_from(result, num_scenarios: int) -> tuple[np.ndarray, np.ndarray,
 
 
 def robust_solver_settings(settings, num_scenarios: int):
-    """settings (SipccSettings) for a robust solve: SNOPT's minor-iteration limit times S.
+    """settings (SipccSettings) for a robust solve: SNOPT's minor-iteration limit times S, and
+    the elastic aggregate's weight (when there is one) times S.
 
     An MPCC of S fields has S times the force variables and conic rows of a plain one; with the
     plain limit (10,000) its solves stopped on the minor limit (SNOPT code 31) before their
-    major-iteration limit, even at 200 majors, on the gripper and the sphere.
+    major-iteration limit, even at 200 majors, on the gripper and the sphere. The aggregate rows
+    are divided by S (RobustGraspProblem._aggregate_matrices): times S, the slack's weight per
+    newton of a scenario's residual is a plain grasp's.
     """
     mpcc = dataclasses.replace(
         settings.mpcc, minor_iterations_limit=int(settings.mpcc.minor_iterations_limit * num_scenarios))
+    if mpcc.aggregate_elastic_weight is not None:
+        weight = mpcc.aggregate_elastic_weight * num_scenarios
+        mpcc = dataclasses.replace(mpcc, aggregate_elastic_weight=weight)
     return dataclasses.replace(settings, mpcc=mpcc)
 
 
