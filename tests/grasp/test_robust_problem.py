@@ -210,3 +210,20 @@ def test_grasp_package_exports_the_robust_names():
     assert names <= set(grasp.__all__)
     for name in grasp.__all__:
         assert getattr(grasp, name) is not None
+
+
+def test_robust_solver_settings_scale_the_minor_limit_and_the_balance_slack():
+    """A robust solve of S fields gets S times SNOPT's minor-iteration limit and S times the
+    elastic aggregate's weight (its rows are divided by S); without an elastic aggregate none."""
+    import dataclasses
+
+    from sipcc_drake.grasp.robust import robust_solver_settings
+    from sipcc_drake.grasp.settings import default_grasp_solver_settings
+
+    base = default_grasp_solver_settings()
+    robust = robust_solver_settings(base, 7)
+    assert robust.mpcc.minor_iterations_limit == 7 * base.mpcc.minor_iterations_limit
+    expected = 7 * base.mpcc.aggregate_elastic_weight
+    assert robust.mpcc.aggregate_elastic_weight == pytest.approx(expected, rel=1e-15)
+    exact = dataclasses.replace(base, mpcc=dataclasses.replace(base.mpcc, aggregate_elastic_weight=None))
+    assert robust_solver_settings(exact, 7).mpcc.aggregate_elastic_weight is None
