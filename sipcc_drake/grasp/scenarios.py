@@ -43,18 +43,17 @@ class RobustSolveSettings:
         alone). Cold, the gripper's robust solves on the sphere and the bowl stalled (balance about
         0.16, SNOPT 41).
     direct_iterations: outer iterations the robust solve at the full disturbances gets, from the
-        plain grasp, before the ramp is tried (count; 15). The wine glass and the humanoid's big
-        sphere converge within it (13 and 1 iterations); the bowl's stalled at iteration 18 and
-        never converged in 60.
+        plain grasp, before the ramp is tried (count; 15). The gripper's wine glass and the
+        humanoid's big sphere converge within it (10 and 1 iterations); the bowl's stalled.
     ramp: when the direct solve did not converge (or direct_iterations is 0), the robust grasp is
         solved again from the plain grasp with the disturbances scaled by each of these fractions
-        in turn, each stage from the last (dimensionless, increasing, ending at 1; (0.2, 0.5, 1)).
-        Empty: no ramp, the direct solve gets every iteration.
+        in turn, each stage from the last (dimensionless, increasing, ending at 1; (0.2, 0.5, 1):
+        the bowl converges through it). Empty: no ramp, the direct solve gets every iteration.
     force_weight_factor: the robust objective weighs the mean normal force over the scenarios by
         this times the plain grasp's force weight (dimensionless; 10). At 1 the glass's cold
         solve held the +x push with 38 N of normal force for a 1 N glass, its foot wedged between
         palm and knuckles: forces a position-held hand cannot press (the knuckle force passes
-        through the joint axes).
+        through the joint axes); and the bowl's ramp failed at its 0.5 stage.
     """
 
     from_plain: bool = True
