@@ -23,6 +23,11 @@ before the push comes, while the object stays in equilibrium without a push. Whe
 admit no internal force (a cradle on opposing-free supports) it reduces to the gravity field.
 The cost is convex: solved with Drake's QP solvers; if the QP fails or balances worse than the
 gravity field, the gravity field is returned.
+
+Measured limit: under the hold check's stiff PD (1e4 N*m/rad) the gripper's feed-forward moves a
+joint by about 1e-5 rad and the settled contact forces with and without it agree to 0.01 N, so
+this squeeze is the right feed-forward for a hand that presses by torque but changes little in
+that check (README "Robust grasps").
 """
 
 from __future__ import annotations
