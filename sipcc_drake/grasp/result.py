@@ -178,8 +178,8 @@ class GraspResult:
     #: the verification of the returned iterate the caller asked for (the physics hold check's
     #: report as a dict, under "hold" in the JSON); None when none was asked for or run.
     verification: dict | None = None
-    #: the earlier stages of a staged solve (a robust grasp's plain stage, grasp/robust.py
-    #: solve_from_plain), one dict each with its iterations and time_s; empty otherwise.
+    #: the earlier stages of a staged solve (a robust grasp's plain, direct and ramp stages,
+    #: grasp/robust.py solve_from_plain), one dict each with its iterations and time_s; else empty.
     stages: list = dataclasses.field(default_factory=list)
 
     @property

@@ -41,7 +41,7 @@ class RobustSolveSettings:
     from_plain: solve the plain grasp first and start the robust solve from its pose, index points
         and gravity field (every scenario's field; the pushes' balance is then off by their wrench
         alone). Cold, the gripper's robust solves on the sphere and the bowl stalled (balance about
-        0.16, SNOPT 41).
+        0.16, SNOPT 41). direct_iterations and ramp apply only with from_plain.
     direct_iterations: outer iterations the robust solve at the full disturbances gets, from the
         plain grasp, before the ramp is tried (count; 15). The gripper's wine glass and the
         humanoid's big sphere converge within it (10 and 1 iterations); the bowl's stalled.
