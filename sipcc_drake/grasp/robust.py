@@ -46,6 +46,9 @@ class RobustGraspProblem(GraspProblem):
         #: (1, r) one field's friction pyramid row
         self.field_cone = self._pyramid
         self._stacked_pyramid = stack_cones(self._pyramid, S)
+        #: 1/N, the weight of each scenario's normal forces: the mean over scenarios, weighed
+        #: force_weight_factor times as heavily as a plain grasp's (RobustSolveSettings)
+        self._scenario_force_weight = self._force_weight * robust.solve.force_weight_factor / S
 
     # ----- the fields -------------------------------------------------------
     def scenario_forces(self, Z: np.ndarray) -> np.ndarray:
@@ -98,15 +101,15 @@ class RobustGraspProblem(GraspProblem):
         return s, np.zeros((self.num_aggregate, self.num_variables)), B.copy()
 
     def objective(self, x, Y, Z):
-        """The start-distance term plus the force weight times the mean over scenarios of the normal
-        forces (the plain problem's balance of the two terms), with its gradients."""
+        """The start-distance term plus the force weight times force_weight_factor times the mean
+        over scenarios of the normal forces, with its gradients."""
         dq = np.asarray(x, dtype=float) - self.q_start
         Z = np.asarray(Z, dtype=float)
         f = self._start_weight * float(dq @ dq)
         grad_x = 2.0 * self._start_weight * dq
         grad_z = np.zeros(Z.size)
         if Z.size:
-            weight = self._force_weight / self.num_scenarios
+            weight = self._scenario_force_weight
             columns = list(self.complementary_force_columns)
             f += weight * float(Z[:, columns].sum())
             grad_z.reshape(Z.shape)[:, columns] = weight
@@ -116,26 +119,90 @@ class RobustGraspProblem(GraspProblem):
         """objective as (Q, b, c, w)."""
         Q, b, c, _ = super().objective_closed_form(Y)
         weights = np.zeros((len(Y), self.force_dim))
-        weights[:, list(self.complementary_force_columns)] = self._force_weight / self.num_scenarios
+        weights[:, list(self.complementary_force_columns)] = self._scenario_force_weight
         return Q, b, c, weights.ravel()
 
 
-def warm_start_from(plain_result, num_scenarios: int) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-    """(q (n,), Y (N, 2), Z (N, S r)) to start a robust solve from a plain grasp result: its pose,
-    its index points, and its gravity field as every scenario's field (the disturbed scenarios'
-    balance is then off by their wrench alone)."""
-    Y = np.asarray(plain_result.sipcc.index_points, dtype=float)
-    Z = np.asarray(plain_result.sipcc.forces, dtype=float).reshape(len(Y), -1)
-    return np.asarray(plain_result.q, dtype=float).copy(), Y, np.tile(Z, (1, num_scenarios))
+def warm_start_from(result, num_scenarios: int) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """(q (n,), Y (N, 2), Z (N, S r)) to start a robust solve from a grasp result: its pose, its
+    index points, and its forces: a plain result's gravity field as every scenario's field (the
+    disturbed scenarios' balance is then off by their wrench alone), a robust result's S fields."""
+    Y = np.asarray(result.sipcc.index_points, dtype=float)
+    Z = np.asarray(result.sipcc.forces, dtype=float).reshape(len(Y), result.problem.force_dim)
+    if result.problem.num_scenarios == 1:
+        Z = np.tile(Z, (1, num_scenarios))
+    return np.asarray(result.q, dtype=float).copy(), Y, Z
 
 
 def robust_solver_settings(settings, num_scenarios: int):
-    """settings (SipccSettings) for a robust solve: SNOPT's minor-iteration limit times S.
+    """settings (SipccSettings) for a robust solve: SNOPT's minor-iteration limit times S, and
+    the elastic aggregate's weight (when there is one) times S.
 
     An MPCC of S fields has S times the force variables and conic rows of a plain one; with the
     plain limit (10,000) its solves stopped on the minor limit (SNOPT code 31) before their
-    major-iteration limit, even at 200 majors, on the gripper and the sphere.
+    major-iteration limit, even at 200 majors, on the gripper and the sphere. The aggregate rows
+    are divided by S (RobustGraspProblem._aggregate_matrices): times S, the slack's weight per
+    newton of a scenario's residual is a plain grasp's.
     """
     mpcc = dataclasses.replace(
         settings.mpcc, minor_iterations_limit=int(settings.mpcc.minor_iterations_limit * num_scenarios))
+    if mpcc.aggregate_elastic_weight is not None:
+        weight = mpcc.aggregate_elastic_weight * num_scenarios
+        mpcc = dataclasses.replace(mpcc, aggregate_elastic_weight=weight)
     return dataclasses.replace(settings, mpcc=mpcc)
+
+
+def solve_from_plain(setup, q_start, robust, *, oracle, settings, callback=None, x0=None):
+    """The robust grasp solved in stages (RobustSolveSettings): the plain grasp from the start;
+    then the robust grasp from the plain result, for at most direct_iterations; if that did not
+    converge, the ramp: from the plain result again, the disturbances scaled by each fraction of
+    the ramp in turn, each stage started from the last.
+
+    Each stage gets at most settings.termination's outer iterations (the direct stage and the
+    ramp's stages before its last at most direct_iterations); its wall-clock limit holds for all
+    the stages together (every stage gets at least a millisecond). The
+    returned GraspResult is the last stage's; its ``stages`` lists the earlier ones ("plain",
+    "direct", "ramp x0.2", ...: status, iterations, seconds), which its total_time_s and
+    total_iterations count.
+    """
+    import time
+
+    from sipcc_drake.grasp.solve import solve_grasp
+
+    t0 = time.perf_counter()
+    plan = robust.solve
+    single = dataclasses.replace(robust, solve=dataclasses.replace(plan, from_plain=False))
+    num_scenarios = 1 + len(robust.disturbances(1.0)[0])
+    term = settings.termination
+    stages: list[dict] = []
+
+    def run(label, start, robust_settings, cap=None):
+        budget = dataclasses.replace(
+            term, max_outer_iterations=term.max_outer_iterations if cap is None
+            else min(cap, term.max_outer_iterations),
+            time_limit_s=max(1e-3, term.time_limit_s - (time.perf_counter() - t0)))
+        if start is not None:
+            q0, Y0, Z0 = warm_start_from(start, num_scenarios)
+            kwargs = {"x0": q0, "warm_start": (Y0, Z0) if len(Y0) else None}
+        else:
+            kwargs = {"x0": x0}
+        result = solve_grasp(
+            setup, q_start, oracle=oracle, settings=dataclasses.replace(settings, termination=budget),
+            callback=callback, robust=robust_settings, **kwargs)
+        stages.append({"stage": label, "status": result.status, "converged": bool(result.converged),
+                       "iterations": int(result.sipcc.iterations),
+                       "time_s": float(result.sipcc.total_time_s)})
+        return result
+
+    plain = run("plain", None, None)
+    result = None
+    if plan.direct_iterations > 0:
+        result = run("direct", plain, single, cap=plan.direct_iterations if plan.ramp else None)
+    if (result is None or not result.converged) and plan.ramp:
+        previous = plain
+        for fraction in plan.ramp:
+            cap = None if fraction == plan.ramp[-1] else plan.direct_iterations or None
+            previous = result = run(f"ramp x{fraction:g}", previous, single.scaled(fraction), cap=cap)
+    result.stages = stages[:-1]
+    result.settings["robust"] = robust.describe()
+    return result

@@ -16,6 +16,7 @@ list alone; 3 numbers are a force at the centre of mass, 6 a force and a torque 
 
 from __future__ import annotations
 
+import dataclasses
 import math
 from dataclasses import dataclass
 from pathlib import Path
@@ -32,6 +33,58 @@ DEFAULT_SCALE = 0.5
 
 
 @dataclass(frozen=True)
+class RobustSolveSettings:
+    """How a robust grasp is solved (grasp/robust.py, solve_from_plain). The first way, a cold
+    robust solve from the start with a plain grasp's force weight, is
+    ``RobustSolveSettings(from_plain=False, force_weight_factor=1)``.
+
+    from_plain: solve the plain grasp first and start the robust solve from its pose, index points
+        and gravity field (every scenario's field; the pushes' balance is then off by their wrench
+        alone). Cold, the gripper's robust solves on the sphere and the bowl stalled (balance about
+        0.16, SNOPT 41). direct_iterations and ramp apply only with from_plain.
+    direct_iterations: outer iterations the robust solve at the full disturbances gets, from the
+        plain grasp, before the ramp is tried (count; 15). The gripper's wine glass and the
+        humanoid's big sphere converge within it (10 and 1 iterations); the bowl's stalled.
+    ramp: when the direct solve did not converge (or direct_iterations is 0), the robust grasp is
+        solved again from the plain grasp with the disturbances scaled by each of these fractions
+        in turn, each stage from the last (dimensionless, increasing, ending at 1; (0.2, 0.5, 1):
+        the bowl converges through it). Empty: no ramp, the direct solve gets every iteration.
+    force_weight_factor: the robust objective weighs the mean normal force over the scenarios by
+        this times the plain grasp's force weight (dimensionless; 10). At 1 the glass's cold
+        solve held the +x push with 38 N of normal force for a 1 N glass, its foot wedged between
+        palm and knuckles: forces a position-held hand cannot press (the knuckle force passes
+        through the joint axes); and the bowl's ramp failed at its 0.5 stage.
+    """
+
+    from_plain: bool = True
+    direct_iterations: int = 15
+    ramp: tuple[float, ...] = (0.2, 0.5, 1.0)
+    force_weight_factor: float = 10.0
+
+    def __post_init__(self) -> None:
+        f = self.force_weight_factor
+        if isinstance(f, bool) or not isinstance(f, (int, float)) or not (math.isfinite(f) and f >= 0):
+            raise InputError(f"must be a finite number >= 0, got {f!r}", field="robust.force_weight_factor")
+        n = self.direct_iterations
+        if isinstance(n, bool) or not isinstance(n, int) or n < 0:
+            raise InputError(f"must be a whole number >= 0, got {n!r}", field="robust.direct_iterations")
+        ramp = tuple(self.ramp)
+        ok = all(isinstance(v, (int, float)) and not isinstance(v, bool) and math.isfinite(v) for v in ramp)
+        increasing = ok and all(0.0 < b and a < b for a, b in zip((0.0,) + ramp, ramp))
+        if not ok or (ramp and (ramp[-1] != 1.0 or not increasing)):
+            raise InputError(
+                f"must be increasing fractions in (0, 1] ending at 1, or empty; got {self.ramp!r}",
+                field="robust.ramp")
+        if n == 0 and not ramp:
+            raise InputError("of 0 needs a ramp (got an empty one)", field="robust.direct_iterations")
+
+    def describe(self) -> dict:
+        """The settings as plain JSON values."""
+        return {"from_plain": bool(self.from_plain), "direct_iterations": int(self.direct_iterations),
+                "ramp": [float(v) for v in self.ramp], "force_weight_factor": float(self.force_weight_factor)}
+
+
+@dataclass(frozen=True)
 class RobustSettings:
     """What a robust grasp must resist besides gravity.
 
@@ -40,11 +93,13 @@ class RobustSettings:
     wrenches: the disturbance wrenches, each (fx, fy, fz, tx, ty, tz) in N and N*m, world frame,
         torque about the centre of mass; None: the six axis forces of scale * m * g.
     names: a label per wrench (None: "+x".."-z" for the default set, "w1".. for a list).
+    solve: how the robust grasp is solved (RobustSolveSettings).
     """
 
     scale: float = DEFAULT_SCALE
     wrenches: tuple[tuple[float, ...], ...] | None = None
     names: tuple[str, ...] | None = None
+    solve: RobustSolveSettings = RobustSolveSettings()
 
     def __post_init__(self) -> None:
         if self.wrenches is None:
@@ -76,12 +131,20 @@ class RobustSettings:
         names = self.names or tuple(f"w{i + 1}" for i in range(len(W)))
         return W, tuple(names)
 
+    def scaled(self, fraction: float) -> "RobustSettings":
+        """These settings with every disturbance times fraction (a stage of the ramp)."""
+        if self.wrenches is None:
+            return dataclasses.replace(self, scale=self.scale * fraction)
+        wrenches = tuple(tuple(v * fraction for v in w) for w in self.wrenches)
+        return dataclasses.replace(self, wrenches=wrenches)
+
     def describe(self) -> dict:
         """The settings as plain JSON values (the result's settings.robust)."""
         return {
             "scale": None if self.wrenches is not None else float(self.scale),
             "wrenches": None if self.wrenches is None else [list(map(float, w)) for w in self.wrenches],
             "names": None if self.names is None else list(self.names),
+            "solve": self.solve.describe(),
         }
 
 
