@@ -346,3 +346,24 @@ def test_converged_without_success_fails(reference: dict) -> None:
     bad["metrics"]["success"] = False
     report = check_grasp_result(bad)
     assert "metrics" in report.failure_categories
+
+
+def test_box_edge_pressed_into_a_face_fails_on_its_features(reference: dict, tmp_path: Path) -> None:
+    """A box link pressed edge-first 1.3 mm into a flat face: the face inside it is under 1 mm deep
+    (the object-side figure passes), but its edge is 1.3 mm in the object and the check fails."""
+    result = copy.deepcopy(reference)
+    slab = trimesh.creation.box(extents=[0.1, 0.1, 0.1])  # its +x face at x = 0.05 in O = W
+    result["object"]["mesh"] = _write(slab, tmp_path / "slab.obj")
+    result["object"]["X_WO"] = np.eye(4).tolist()
+    edge = trimesh.creation.box(extents=[0.01, 0.02, 0.01])
+    result["links"] = [{"name": "edge", "mesh": _write(edge, tmp_path / "edge.obj"), "X_WL": None}]
+    c, s = np.cos(np.pi / 4), np.sin(np.pi / 4)
+    X_WL = np.eye(4)
+    X_WL[:3, :3] = [[c, 0.0, -s], [0.0, 1.0, 0.0], [s, 0.0, c]]  # 45 degrees about y: an edge leads
+    X_WL[0, 3] = 0.05 + 0.005 * np.sqrt(2.0) - 1.3e-3
+    result["links"][0]["X_WL"] = X_WL.tolist()
+    result["contacts"] = []
+    report = check_grasp_result(result)
+    assert report.feature_penetration_m == pytest.approx(1.3e-3, abs=1e-6)
+    assert report.penetration_m < 1e-3  # the face inside the edge: at most 1.3 / sqrt(2) mm
+    assert any("corners and edges" in f for f in report.failures)

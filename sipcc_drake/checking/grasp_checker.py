@@ -13,7 +13,10 @@ sipcc_drake), whether a reported grasp is physically what it claims to be:
     a body with several collision meshes counts the nearest) and on the object's mesh, the
     reported ``distance`` agrees, and the complementarity gap on exact distances is at most
     2e-4 m times the total normal force;
-(d) L1 over links of the maximum depth of object surface points inside each posed link mesh;
+(d) L1 over links of the maximum depth of object surface points inside each posed link mesh,
+    and beside it L1 over links of the maximum depth of each link's own sharp features (its
+    vertices and points along the edges whose faces fold by 20 degrees or more) inside the
+    object: a box edge pressed into a flat face goes in between any object samples;
 (e) the deepest interpenetration of two posed link meshes not exempted by
     ``self_collision_filtered_pairs``;
 (f) the reported ``metrics`` agree with the recomputed figures.
@@ -85,6 +88,9 @@ class CheckReport:
     complementarity_gap_reported_distances: float  # same with the JSON's distances, N*m
     link_penetration_m: dict[str, float]  # max depth of object surface points inside each link, m
     penetration_m: float  # L1 over links, m
+    #: max depth of each link's vertices and sharp-edge points inside the object, m
+    link_feature_penetration_m: dict[str, float]
+    feature_penetration_m: float  # L1 over links, m
     self_penetration_m: dict[str, float]  # "a|b" -> max depth of one link in the other, m (checked pairs)
     max_self_penetration_m: float
     reported_metrics: dict[str, Any]
@@ -115,6 +121,11 @@ class CheckReport:
             f"penetration (L1 over links): {self.penetration_m * 1e3:.3f} mm",
         ]
         deep = {k: v for k, v in self.link_penetration_m.items() if v > 0}
+        if deep:
+            lines.append("  per link [mm]: " + ", ".join(f"{k} {v * 1e3:.3f}" for k, v in deep.items()))
+        lines.append(f"link corners and edges in the object (L1 over links): "
+                     f"{self.feature_penetration_m * 1e3:.3f} mm")
+        deep = {k: v for k, v in self.link_feature_penetration_m.items() if v > 0}
         if deep:
             lines.append("  per link [mm]: " + ", ".join(f"{k} {v * 1e3:.3f}" for k, v in deep.items()))
         lines.append(
@@ -187,6 +198,46 @@ def sample_surface_lattice(vertices: np.ndarray, faces: np.ndarray, spacing: flo
         bary = np.stack([1.0 - b1 - b2, b1, b2], axis=1)  # (L, 3)
         t = tri[divisions == k]  # (Fk, 3, 3)
         out.append(np.einsum("lb,fbc->flc", bary, t).reshape(-1, 3))
+    return np.concatenate(out, axis=0)
+
+
+def sharp_feature_points(vertices: np.ndarray, faces: np.ndarray, spacing: float,
+                         angle_deg: float = 20.0) -> np.ndarray:
+    """A mesh's vertices and points along its sharp edges (the two faces' normals at least
+    angle_deg apart, or one face only), at most spacing apart: where a link goes deepest.
+
+    vertices: (V, 3) m; faces: (F, 3) int. Returns (N, 3) m.
+    """
+    vertices = np.asarray(vertices, dtype=float)
+    faces = np.asarray(faces, dtype=np.int64)
+    if len(faces) == 0:
+        return vertices.reshape(-1, 3)
+    tri = vertices[faces]
+    normal = np.cross(tri[:, 1] - tri[:, 0], tri[:, 2] - tri[:, 0])
+    normal /= np.maximum(np.linalg.norm(normal, axis=1, keepdims=True), 1e-300)
+    # each undirected edge with the faces beside it
+    ends = np.sort(faces[:, [0, 1, 1, 2, 2, 0]].reshape(-1, 2), axis=1)
+    face_of = np.repeat(np.arange(len(faces)), 3)
+    order = np.lexsort((ends[:, 1], ends[:, 0]))
+    ends, face_of = ends[order], face_of[order]
+    new = np.ones(len(ends), dtype=bool)
+    new[1:] = np.any(ends[1:] != ends[:-1], axis=1)
+    group = np.cumsum(new) - 1
+    first = np.flatnonzero(new)
+    count = np.bincount(group)
+    a_face = face_of[first]
+    b_face = np.where(count >= 2, face_of[np.minimum(first + 1, len(face_of) - 1)], a_face)
+    cos = np.einsum("ij,ij->i", normal[a_face], normal[b_face])
+    sharp = (count < 2) | (cos <= np.cos(np.radians(angle_deg)))
+    p, r = vertices[ends[first][sharp, 0]], vertices[ends[first][sharp, 1]]
+    out = [vertices]
+    pieces = np.ceil(np.linalg.norm(r - p, axis=1) / spacing).astype(int)
+    for k in np.unique(pieces):
+        if k < 2:
+            continue
+        t = np.arange(1, k)[None, :, None] / k
+        chosen = pieces == k
+        out.append((p[chosen][:, None] + t * (r - p)[chosen][:, None]).reshape(-1, 3))
     return np.concatenate(out, axis=0)
 
 
@@ -442,6 +493,19 @@ def check_grasp_result(
         deep = ", ".join(f"{k} {v * 1e3:.3f} mm" for k, v in link_penetration.items() if v > 0)
         failures.append(f"penetration: L1 over links {penetration * 1e3:.3f} mm "
                         f">= {penetration_limit * 1e3:g} mm ({deep})")
+    # the other direction: the links' corners and sharp edges inside the object
+    feature_penetration: dict[str, float] = {}
+    for name, link in ((name, part) for name, parts in link_parts.items() for part in parts):
+        features_W = _to_world(link.X_W, sharp_feature_points(link.mesh.vertices, link.mesh.faces,
+                                                              cloud_spacing))
+        depth, queries = object_posed.penetration_of(features_W)
+        n_queries += queries
+        feature_penetration[name] = max(feature_penetration.get(name, 0.0), depth)
+    feature_total = float(sum(feature_penetration.values()))
+    if not feature_total < penetration_limit:
+        deep = ", ".join(f"{k} {v * 1e3:.3f} mm" for k, v in feature_penetration.items() if v > 0)
+        failures.append(f"penetration: link corners and edges in the object, L1 over links "
+                        f"{feature_total * 1e3:.3f} mm >= {penetration_limit * 1e3:g} mm ({deep})")
 
     # ---- (e) self-collision
     filtered = {frozenset(map(str, pair)) for pair in result.get("self_collision_filtered_pairs", [])}
@@ -529,6 +593,8 @@ def check_grasp_result(
         complementarity_gap_reported_distances=gap_reported,
         link_penetration_m=link_penetration,
         penetration_m=penetration,
+        link_feature_penetration_m=feature_penetration,
+        feature_penetration_m=feature_total,
         self_penetration_m=self_penetration,
         max_self_penetration_m=max_self,
         reported_metrics=metrics,

@@ -52,6 +52,13 @@ class GraspMetrics:
     n_loaded_contacts: index points carrying more than SuccessSettings.loaded_force.
     exact_penetration_m: L1 over links of the deepest exact penetration (m), measured at the cloud
         points the SDF puts near each link; exact_penetration_measured False: an SDF estimate.
+    surface_penetration_m: what the exact_penetration condition tests: L1 over contact links of
+        each link's deepest exact penetration among those cloud points and the object's surface
+        lattice (half the cloud spacing, at most 0.5 mm) inside it (plus the force-free meshes'
+        cloud figure), m; nan unless measured. object_surface_penetration_m: the lattice's alone.
+    link_feature_penetration_m: what the feature_penetration condition tests: L1 over contact
+        links of the deepest of each link's vertices and sharp-edge points inside the object, m
+        (nan unless measured).
     conditions: the grasp's own conditions (grasp/success.py): name -> value, limit, unit, passed.
     success: the paper's three tests under their tolerances and every condition.
     """
@@ -68,6 +75,9 @@ class GraspMetrics:
     n_loaded_contacts: int = 0
     exact_penetration_m: float = float("nan")
     exact_penetration_measured: bool = False
+    surface_penetration_m: float = float("nan")
+    object_surface_penetration_m: float = float("nan")
+    link_feature_penetration_m: float = float("nan")
     conditions: dict = dataclasses.field(default_factory=dict)
     paper_success: bool = False
 
@@ -118,8 +128,12 @@ def grasp_metrics(problem: GraspProblem, q, Y, Z, tolerances) -> tuple[GraspMetr
         max_contact_distance_m=figures.max_contact_distance,
         self_penetration_m=figures.self_penetration,
         n_loaded_contacts=figures.n_loaded,
-        exact_penetration_m=figures.penetration,
+        exact_penetration_m=figures.cloud_penetration if figures.penetration_exact else figures.penetration,
         exact_penetration_measured=figures.penetration_exact,
+        surface_penetration_m=figures.penetration if figures.penetration_exact else float("nan"),
+        object_surface_penetration_m=figures.object_surface_penetration,
+        link_feature_penetration_m=(figures.link_feature_penetration if figures.penetration_exact
+                                    else float("nan")),
         conditions={
             c.name: {"value": float(c.value), "limit": float(c.limit), "unit": c.unit, "passed": c.passed}
             for c in conditions

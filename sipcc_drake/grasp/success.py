@@ -10,7 +10,12 @@ measured at the returned pose with the returned forces:
 * a complementarity gap that scales with the load;
 * no link deeper in the object than the paper's 1 mm (L1 over links) on the exact geometry: the
   cloud points the SDF puts within its own error of a contact link are queried exactly, and so
-  are those inside the bounding sphere of every collision mesh that may carry no force;
+  are those inside the bounding sphere of every collision mesh that may carry no force; what
+  slips between cloud points is measured on the meshes (grasp.surface_penetration): the
+  object's surface on a lattice at half the cloud spacing inside each link (a link's depth is
+  the deeper of its cloud points' and its lattice samples');
+* the links' corners and sharp edges no deeper in the object than the same 1 mm (L1 over links),
+  the other direction, which the independent checker measures too;
 * at least one loaded contact;
 * no unfiltered pair of robot links overlapping (SceneGraph's pairwise signed distances).
 """
@@ -23,6 +28,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from sipcc_drake.grasp.surface_penetration import SurfacePenetration
 from sipcc_drake.sipcc.problem import SuccessCondition
 
 logger = logging.getLogger(__name__)
@@ -55,10 +61,19 @@ class GraspFigures:
     contact_distances: np.ndarray
     max_contact_distance: float
     self_penetration: float
-    #: m, L1 over links of the deepest exact penetration among the candidate cloud points; the
+    #: m, L1 over links of each link's deepest exact penetration: the deeper of its candidate
+    #: cloud points and the object lattice samples inside it (and the force-free meshes'); the
     #: SDF's figure instead when exact is False (the other conditions failed: not worth querying)
     penetration: float = 0.0
     penetration_exact: bool = False
+    #: m, L1 over contact links of the deepest vertex or sharp-edge point inside the object; 0
+    #: until exact (then the other conditions failed, and the test with them)
+    link_feature_penetration: float = 0.0
+    #: m, L1 over links of the candidate cloud points' exact penetration alone (and the
+    #: force-free meshes'); nan unless exact
+    cloud_penetration: float = float("nan")
+    #: m, L1 over contact links of the deepest object lattice sample inside each; nan unless exact
+    object_surface_penetration: float = float("nan")
 
 
 class GraspSuccessTest:
@@ -97,6 +112,7 @@ class GraspSuccessTest:
                     continue
                 centre_G, radius = sphere
                 self._clearance.append((body, inspector.GetPoseInFrame(geometry).multiply(centre_G), radius))
+        self.surface = SurfacePenetration(setup)
         self._robot_geometries = {
             geometry for index in self._plant.GetBodyIndices(scene.robot_instance)
             for geometry in self._plant.GetCollisionGeometriesForBody(self._plant.get_body(index))
@@ -166,8 +182,13 @@ class GraspSuccessTest:
         _, g_star = problem.deepest_points(q)
         sdf_penetration = float(np.sum(np.maximum(-np.asarray(g_star), 0.0)))
         if all(c.passed for c in self.conditions(figures)):
-            depths = self.exact_penetration(problem, q)
-            return dataclasses.replace(figures, penetration=float(depths.sum()), penetration_exact=True)
+            parts = self.penetration_depths(problem, q)
+            return dataclasses.replace(
+                figures, penetration=float(self.exact_penetration_of(parts).sum()), penetration_exact=True,
+                link_feature_penetration=float(parts["link_features"].sum()),
+                cloud_penetration=float(parts["cloud"].sum() + parts["clearance"].sum()),
+                object_surface_penetration=float(parts["object_surface"].sum()),
+            )
         return dataclasses.replace(figures, penetration=sdf_penetration)
 
     def penetrating_candidates(self, problem, q: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
@@ -188,14 +209,35 @@ class GraspSuccessTest:
         return np.concatenate(links).astype(int), np.concatenate(points).astype(int)
 
     def exact_penetration(self, problem, q: np.ndarray) -> np.ndarray:
-        """(L + C,) the deepest exact penetration (m, >= 0) of each contact link among its
-        candidates, then of each of the C force-free (clearance) collision meshes."""
+        """(L + C,) the deepest exact penetration (m, >= 0) of the object into each contact link
+        (its cloud points' or its lattice samples'), then into each of the C force-free meshes."""
+        return self.exact_penetration_of(self.penetration_depths(problem, q))
+
+    @staticmethod
+    def exact_penetration_of(parts: dict[str, np.ndarray]) -> np.ndarray:
+        """exact_penetration from penetration_depths' parts."""
+        return np.concatenate([np.maximum(parts["cloud"], parts["object_surface"]), parts["clearance"]])
+
+    def penetration_depths(self, problem, q: np.ndarray) -> dict[str, np.ndarray]:
+        """Exact penetration depths (m, >= 0) at q: "cloud" (L,) of each contact link at its
+        candidate cloud points, "object_surface" (L,) at the object's lattice samples near it
+        (links the SDF puts within the band plus one cloud spacing of the cloud), "link_features"
+        (L,) of its own vertices and sharp-edge points in the object, and "clearance" (C,) of
+        each force-free collision mesh at the cloud points in its bounding sphere."""
         depths = np.zeros(self.setup.num_links)
         links, points = self.penetrating_candidates(problem, q)
         if links.size:
             d = self.exact_distances(q, links, self.setup.cloud_W.points[points])
             np.maximum.at(depths, links, np.maximum(-d, 0.0))
-        return np.concatenate([depths, self.clearance_penetration(q)])
+        reach = self.surface.band + self.setup.cloud_W.cloud_res
+        _, g_star = self.setup.distance.deepest_points(q)
+        near = np.flatnonzero(np.asarray(g_star) <= reach)
+        return {
+            "cloud": depths,
+            "object_surface": self.surface.object_in_links(q, near),
+            "link_features": self.surface.links_in_object(q, np.arange(self.setup.num_links)),
+            "clearance": self.clearance_penetration(q),
+        }
 
     def clearance_penetration(self, q: np.ndarray) -> np.ndarray:
         """(C,) per force-free collision mesh, the deepest exact penetration (m, >= 0) of the cloud
@@ -243,9 +285,12 @@ class GraspSuccessTest:
         ]
 
     def conditions_with_penetration(self, figures: GraspFigures) -> list[SuccessCondition]:
-        """conditions() and the exact penetration's (an SDF estimate until the others pass)."""
+        """conditions() and the exact penetrations' (the object into the links: an SDF estimate
+        until the others pass; the links' features into the object: 0 until then)."""
         return self.conditions(figures) + [
-            SuccessCondition("exact_penetration", figures.penetration, self.settings.penetration, "m")
+            SuccessCondition("exact_penetration", figures.penetration, self.settings.penetration, "m"),
+            SuccessCondition("feature_penetration", figures.link_feature_penetration,
+                             self.settings.penetration, "m"),
         ]
 
 

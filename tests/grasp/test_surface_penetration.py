@@ -1,0 +1,143 @@
+"""What slips between the object's cloud points (grasp/surface_penetration.py): box edges pressed into
+a flat face are measured on the meshes, in both directions, and the success test sees them."""
+
+from __future__ import annotations
+
+import dataclasses
+import json
+
+import numpy as np
+import pytest
+from pydrake.math import RigidTransform, RollPitchYaw, RotationMatrix
+
+from sipcc_drake.geometry.mesh_features import feature_points, sharp_edges, surface_lattice
+from sipcc_drake.grasp.case import GraspCase, prepare_case
+from sipcc_drake.grasp.problem import GraspProblem
+
+COARSE = 3e-3
+#: the two boxes of the test hand (m), 10 mm apart along their short edges
+_BOX = (0.012, 0.004, 0.012)
+_OFFSET_Y = 0.01
+
+
+def _two_box_hand(tmp_path) -> tuple[str, str]:
+    """A one-body robot with two box collision geometries side by side (two contact links)."""
+    def collision(name, y):
+        return (f'<collision name="{name}"><origin xyz="0 {y} 0"/><geometry><box size="{_BOX[0]} {_BOX[1]} '
+                f'{_BOX[2]}"/></geometry></collision>')
+
+    urdf = tmp_path / "boxes.urdf"
+    urdf.write_text(
+        '<robot name="boxes"><link name="palm"><inertial><mass value="0.1"/><inertia ixx="1e-4" iyy="1e-4" '
+        'izz="1e-4" ixy="0" ixz="0" iyz="0"/></inertial>'
+        f'{collision("left", -_OFFSET_Y / 2)}{collision("right", _OFFSET_Y / 2)}</link></robot>'
+    )
+    hand = tmp_path / "boxes.json"
+    hand.write_text(json.dumps({"palm": {"link": "palm", "origin": [0, 0, 0], "approach": [1, 0, 0],
+                                         "closing": [0, 1, 0]}}))
+    return str(urdf), str(hand)
+
+
+@pytest.fixture(scope="module")
+def boxes_case(grasp_cache, tmp_path_factory):
+    urdf, hand = _two_box_hand(tmp_path_factory.mktemp("boxes"))
+    prepared = prepare_case(GraspCase(robot=urdf, hand=hand, object="box", start="close", cloud_res=COARSE,
+                                      sdf_res=COARSE), cache_dir=grasp_cache)
+    return prepared, GraspProblem(prepared.setup, prepared.q_start)
+
+
+def _between_cloud_points(cloud_O: np.ndarray, x_face: float) -> tuple[float, float]:
+    """(y, z) in O on the +x face where no cloud point lies within 1 mm of either box's leading edge
+    (the segments along z of the boxes' length, _OFFSET_Y apart): the cloud cannot see them."""
+    face = cloud_O[np.abs(cloud_O[:, 0] - x_face) < 1e-9]
+    for y in np.arange(-0.06, 0.06, 2.5e-4):
+        for z in np.arange(-0.09, 0.09, 1e-3):
+            clear = True
+            for dz in (-_OFFSET_Y / 2, _OFFSET_Y / 2):
+                near = (np.abs(face[:, 1] - y) < 1e-3) & (np.abs(face[:, 2] - z - dz) < _BOX[1] / 2 + 1e-3)
+                clear = clear and not near.any()
+            if clear:
+                return float(y), float(z)
+    raise AssertionError("no place on the face between cloud points")
+
+
+def _edge_pressed(prepared, depth: float) -> np.ndarray:
+    """q with the palm turned 45 degrees about the object's z axis, both boxes' leading vertical edges
+    depth (m) inside the object's +x face (negative: that far outside), where no cloud point is."""
+    setup = prepared.setup
+    scene = setup.scene
+    X_WO = scene.X_WO
+    cloud_O = (setup.cloud_W.points - X_WO.translation()) @ X_WO.rotation().matrix()
+    x_face = float(np.max(cloud_O[:, 0]))
+    y, z = _between_cloud_points(cloud_O, x_face)
+    # in O: boxes' y along O's z, turned 45 degrees about it so that one edge leads into -x
+    R_OB = RotationMatrix.MakeZRotation(np.pi / 4) @ RotationMatrix.MakeXRotation(np.pi / 2)
+    R_WB = X_WO.rotation() @ R_OB
+    half = np.array(_BOX) / 2
+    corners_B = np.array(np.meshgrid(*[[-1.0, 1.0]] * 3)).reshape(3, -1).T * half
+    lead = np.min((corners_B @ R_OB.matrix().T)[:, 0])  # the leading edge's x in O, body at 0
+    p_OB = np.array([x_face - depth - lead, y, z])
+    X_WB = X_WO @ RigidTransform(R_OB, p_OB)
+    R_WP = scene.base_reference_R_W if scene.base_reference_R_W is not None else np.eye(3)
+    q = np.array(prepared.q_start, dtype=float)
+    q[:3] = RollPitchYaw(RotationMatrix(R_WP.T @ R_WB.matrix())).vector()
+    q[3:6] = R_WP.T @ X_WB.translation()
+    return q
+
+
+def test_feature_points_of_a_box_are_its_corners_and_edges():
+    """A tessellated box's sharp edges are its 12 edges (not the face diagonals), sampled at the spacing."""
+    import trimesh
+
+    box = trimesh.creation.box(extents=[0.01, 0.02, 0.03])
+    assert len(sharp_edges(box.vertices, box.faces)) == 12
+    points = feature_points(box.vertices, box.faces, 1e-3)
+    # 8 corners and (10 - 1) + (20 - 1) + (30 - 1) interior points on each of 4 parallel edges
+    assert len(points) == 8 + 4 * (9 + 19 + 29)
+    on_edge = np.sum(np.isclose(np.abs(points), [0.005, 0.01, 0.015], atol=1e-12), axis=1) >= 2
+    assert on_edge.all()
+
+
+def test_surface_lattice_covers_a_triangle_within_its_spacing():
+    """Every point of a triangle lies within spacing / sqrt(3) of a lattice sample."""
+    vertices = np.array([[0.0, 0.0, 0.0], [0.02, 0.0, 0.0], [0.0, 0.013, 0.0]])
+    samples = surface_lattice(vertices, np.array([[0, 1, 2]]), 1e-3)
+    rng = np.random.default_rng(0)
+    u, v = rng.uniform(size=(2, 2000))
+    flip = u + v > 1
+    u[flip], v[flip] = 1 - u[flip], 1 - v[flip]
+    points = u[:, None] * vertices[1] + v[:, None] * vertices[2]
+    gaps = np.min(np.linalg.norm(points[:, None] - samples[None], axis=2), axis=1)
+    assert gaps.max() <= 1e-3 / np.sqrt(3) + 1e-12
+
+
+def test_box_edges_between_cloud_points_fail_the_success_test(boxes_case):
+    """Two box links pressed edge-first 0.8 mm into a flat face: the cloud points alone see less than
+    the 1 mm limit (here nothing), but the links' edges inside the object sum to 1.6 mm and the test
+    fails."""
+    prepared, problem = boxes_case
+    test = problem.success_test
+    q = _edge_pressed(prepared, 8e-4)
+    parts = test.penetration_depths(problem, q)
+    np.testing.assert_allclose(parts["link_features"], [8e-4, 8e-4], atol=1e-6)
+    # the face inside a 90 degree edge turned 45 degrees is at most 0.8 mm / sqrt(2) deep in the link
+    assert np.all(parts["object_surface"] <= 8e-4 / np.sqrt(2) + 1e-6)
+    assert np.all(parts["object_surface"] >= 8e-4 / np.sqrt(2) - 2e-4)  # sampled at 0.5 mm
+    np.testing.assert_allclose(parts["cloud"], 0.0, atol=0.0)  # what the old test saw: it passed
+    assert parts["link_features"].sum() > test.settings.penetration
+    figures = test.figures(problem, q, np.zeros((0, 2)), np.zeros((0, problem.force_dim)))
+    measured = dataclasses.replace(figures, penetration_exact=True,
+                                   link_feature_penetration=float(parts["link_features"].sum()))
+    failed = {c.name for c in test.conditions_with_penetration(measured) if not c.passed}
+    assert "feature_penetration" in failed
+
+
+def test_box_edges_just_off_the_face_pass(boxes_case):
+    """The same two links 0.2 mm off the face: nothing of them is in the object, nothing of it in them."""
+    prepared, problem = boxes_case
+    test = problem.success_test
+    q = _edge_pressed(prepared, -2e-4)
+    parts = test.penetration_depths(problem, q)
+    for name in ("cloud", "object_surface", "link_features"):
+        np.testing.assert_allclose(parts[name], 0.0, atol=0.0, err_msg=name)
+    assert test.exact_penetration(problem, q).sum() < test.settings.penetration
