@@ -17,6 +17,7 @@ from pydrake.multibody.inverse_kinematics import MinimumDistanceLowerBoundConstr
 
 from sipcc_drake.errors import InputError
 from sipcc_drake.geometry.recent import RecentResults
+from sipcc_drake.grasp.feature_clearance import FeatureClearance
 from sipcc_drake.grasp.friction import force_directions, pyramid_matrix
 from sipcc_drake.grasp.setup import GraspSetup
 from sipcc_drake.grasp.success import GraspFigures, GraspSuccessTest
@@ -96,6 +97,9 @@ class GraspProblem(SipccProblem):
         self._thinned: tuple[float, np.ndarray] | None = None
         self._success_test: GraspSuccessTest | None = None
         self._figures_memo: RecentResults[GraspFigures] = RecentResults(4)
+        self._feature_clearance: FeatureClearance | None = None
+        #: the success test refused an iterate for its links' features (feature_rows_active)
+        self._features_refused = False
 
     # ----- helpers ----------------------------------------------------------
     def _link_dependencies(self) -> np.ndarray:
@@ -299,7 +303,8 @@ class GraspProblem(SipccProblem):
         return Q, b, c, weights.ravel()
 
     def add_extra_constraints(self, prog, x_vars):
-        """The mimic couplings as linear equalities and, when enabled, the self-collision bound."""
+        """The mimic couplings as linear equalities and, when enabled, the self-collision bound and
+        the links' sharp features kept out of the object (FeatureClearanceSettings)."""
         bindings = []
         for joint, mimicked, multiplier, offset in self.setup.scene.robot.couplings:
             plant = self.setup.plant
@@ -318,7 +323,28 @@ class GraspProblem(SipccProblem):
             constraint = self._self_collision_constraint()
             if constraint is not None:
                 bindings.append(prog.AddConstraint(constraint, x_vars))
+        if self.feature_rows_active:
+            bindings.append(self.feature_clearance.add_to(prog, x_vars))
         return bindings
+
+    @property
+    def feature_rows_active(self) -> bool:
+        """Whether the MPCCs get the feature rows: when enabled, from the start with from_start,
+        else once the success test has refused an iterate for its features alone (the rows then
+        join every later MPCC of this solve; the merit, whose constraints are fixed at the start
+        of a solve, does not see them). A grasp whose links never go in that way (the gripper's,
+        the humanoid's: Table I) is solved as without them."""
+        settings = self.setup.settings.feature_clearance
+        return settings.enabled and (settings.from_start or self._features_refused)
+
+    @property
+    def feature_clearance(self) -> FeatureClearance:
+        """The links' sharp features kept out of the object (grasp.feature_clearance), built on first use."""
+        if self._feature_clearance is None:
+            self._feature_clearance = FeatureClearance(
+                self.setup, self.setup.settings.feature_clearance, self._link_columns
+            )
+        return self._feature_clearance
 
     def _self_collision_constraint(self):
         if getattr(self, "_collision_constraint", None) is None:
@@ -398,6 +424,11 @@ class GraspProblem(SipccProblem):
         if figures is None:
             figures = self.success_test.figures(self, *arrays)
             self._figures_memo.put(key, figures)
+            if (figures.penetration_exact and not self._features_refused
+                    and figures.link_feature_penetration > self.setup.settings.success.penetration):
+                logger.info("links' corners and edges %.3g mm in the object: feature rows join the MPCC",
+                            1e3 * figures.link_feature_penetration)
+                self._features_refused = True
         return figures
 
     def describe_index_points(self, Y: np.ndarray) -> list[str]:

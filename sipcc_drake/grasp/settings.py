@@ -99,6 +99,35 @@ class SelfCollisionSettings:
 
 
 @dataclass(frozen=True)
+class FeatureClearanceSettings:
+    """The links' corners and sharp edges kept out of the object (grasp.feature_clearance): the
+    cloud points, about cloud_res apart, let a box edge into a flat face between them.
+
+    One smooth row per contact link on x: sum over its features of depth^2 / max_depth, at most
+    max_depth (a single feature max_depth deep meets the bound); a feature outside the object
+    adds nothing, so a link away from it adds a zero row. Depths come from an SDF grid of the
+    object (built once, cached as the links' are).
+    """
+
+    #: add the rows to the MPCCs (see from_start).
+    enabled: bool = True
+    #: True: to every MPCC; False: once the success test has refused an iterate for its links'
+    #: features alone, to that solve's later MPCCs (grasps that never go in that way, Table I's,
+    #: are solved as without the rows).
+    from_start: bool = False
+    #: the bound, m: no feature deeper than this in the object (the success test allows 1 mm
+    #: L1 over links).
+    max_depth: float = 1e-4
+    #: node spacing of the object's SDF grid, m.
+    object_sdf_res: float = 1e-3
+    #: edges whose two faces fold by at least this are sharp (degrees).
+    sharp_angle_deg: float = 20.0
+
+    def __post_init__(self) -> None:
+        check_fields(self, positive=("max_depth", "object_sdf_res"), non_negative=("sharp_angle_deg",))
+
+
+@dataclass(frozen=True)
 class OracleSettings:
     """The oracles of paper Sec. IV.D."""
 
@@ -193,6 +222,7 @@ class GraspSettings:
     contact: ContactSettings = ContactSettings()
     objective: ObjectiveSettings = ObjectiveSettings()
     self_collision: SelfCollisionSettings = SelfCollisionSettings()
+    feature_clearance: FeatureClearanceSettings = FeatureClearanceSettings()
     oracle: OracleSettings = OracleSettings()
     guards: GuardPointSettings = GuardPointSettings()
     success: SuccessSettings = SuccessSettings()

@@ -141,3 +141,36 @@ def test_box_edges_just_off_the_face_pass(boxes_case):
     for name in ("cloud", "object_surface", "link_features"):
         np.testing.assert_allclose(parts[name], 0.0, atol=0.0, err_msg=name)
     assert test.exact_penetration(problem, q).sum() < test.settings.penetration
+
+
+def test_feature_clearance_rows_see_the_pressed_edges(boxes_case):
+    """The MPCC's feature rows: each pressed link's edge 0.8 mm deep (the object SDF's figure) puts its
+    row over the bound; 0.2 mm off, every row and its gradient are zero."""
+    prepared, problem = boxes_case
+    assert not problem.feature_rows_active  # until the success test refuses features
+    clearance = problem.feature_clearance
+    bound = prepared.setup.settings.feature_clearance.max_depth
+    pressed = _edge_pressed(prepared, 8e-4)
+    np.testing.assert_allclose(clearance.depths(pressed), [8e-4, 8e-4], atol=5e-5)  # 1 mm grid, flat face
+    values, _ = clearance.values_and_jacobian(pressed)
+    assert np.all(values > bound)
+    off_values, off_J = clearance.values_and_jacobian(_edge_pressed(prepared, -2e-4))
+    np.testing.assert_allclose(off_values, 0.0, atol=0.0)
+    np.testing.assert_allclose(off_J, 0.0, atol=0.0)
+
+
+def test_feature_clearance_gradient_matches_finite_differences(boxes_case):
+    """dc/dq of the feature rows agrees with central differences of c (1e-7 rad and m steps)."""
+    prepared, problem = boxes_case
+    clearance = problem.feature_clearance
+    q = _edge_pressed(prepared, 5e-4) + np.r_[0.01, -0.02, 0.015, 0.0, 0.0, 0.0]
+    _, J = clearance.values_and_jacobian(q)
+    step = 1e-7
+    numeric = np.zeros_like(J)
+    for i in range(q.size):
+        dq = np.zeros(q.size)
+        dq[i] = step
+        plus, minus = clearance.values_and_jacobian(q + dq)[0], clearance.values_and_jacobian(q - dq)[0]
+        numeric[:, i] = (plus - minus) / (2 * step)
+    assert np.abs(J).max() > 0
+    np.testing.assert_allclose(J, numeric, atol=1e-6 * np.abs(J).max() + 1e-9)
