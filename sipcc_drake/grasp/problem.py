@@ -425,7 +425,7 @@ class GraspProblem(SipccProblem):
             figures = self.success_test.figures(self, *arrays)
             self._figures_memo.put(key, figures)
             if (figures.penetration_exact and not self._features_refused
-                    and figures.link_feature_penetration > self.setup.settings.success.penetration):
+                    and not self.success_test.features_pass(figures)):
                 logger.info("links' corners and edges %.3g mm in the object: feature rows join the MPCC",
                             1e3 * figures.link_feature_penetration)
                 self._features_refused = True

@@ -42,6 +42,10 @@ _POINT_QUERY_DISTANCE = 0.005
 _PENETRATION_CANDIDATES = 48
 #: per force-free collision mesh, at most this many cloud points in its bounding sphere are queried
 _CLEARANCE_CANDIDATES = 2000
+#: the two exact penetration figures are tested this much (m) under their limit: the independent
+#: checker measures them with trimesh on its own samples, and the two agree to a few micrometres
+#: (6 um seen on the Talos gripper's fingertips against the sphere)
+_CHECKER_MARGIN = 2e-5
 
 
 @dataclass(frozen=True)
@@ -284,13 +288,18 @@ class GraspSuccessTest:
             SuccessCondition("self_penetration", figures.self_penetration, st.self_penetration, "m"),
         ]
 
+    def features_pass(self, figures: GraspFigures) -> bool:
+        """Whether the links' features pass conditions_with_penetration's feature_penetration."""
+        return bool(figures.link_feature_penetration <= self.settings.penetration - _CHECKER_MARGIN)
+
     def conditions_with_penetration(self, figures: GraspFigures) -> list[SuccessCondition]:
         """conditions() and the exact penetrations' (the object into the links: an SDF estimate
-        until the others pass; the links' features into the object: 0 until then)."""
+        until the others pass; the links' features into the object: 0 until then), each tested
+        _CHECKER_MARGIN under SuccessSettings.penetration."""
+        limit = self.settings.penetration - _CHECKER_MARGIN
         return self.conditions(figures) + [
-            SuccessCondition("exact_penetration", figures.penetration, self.settings.penetration, "m"),
-            SuccessCondition("feature_penetration", figures.link_feature_penetration,
-                             self.settings.penetration, "m"),
+            SuccessCondition("exact_penetration", figures.penetration, limit, "m"),
+            SuccessCondition("feature_penetration", figures.link_feature_penetration, limit, "m"),
         ]
 
 
