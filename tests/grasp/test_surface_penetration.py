@@ -174,3 +174,28 @@ def test_feature_clearance_gradient_matches_finite_differences(boxes_case):
         numeric[:, i] = (plus - minus) / (2 * step)
     assert np.abs(J).max() > 0
     np.testing.assert_allclose(J, numeric, atol=1e-6 * np.abs(J).max() + 1e-9)
+
+
+def test_feature_rows_join_once_the_success_test_refuses_features(boxes_case, monkeypatch):
+    """No feature rows in the MPCC until an iterate is refused for its links' features; then they are
+    added to every later program (and with from_start, from the first)."""
+    from pydrake.solvers import MathematicalProgram
+
+    prepared, _ = boxes_case
+    problem = GraspProblem(prepared.setup, prepared.q_start)
+
+    def names(p):
+        prog = MathematicalProgram()
+        x = prog.NewContinuousVariables(p.num_variables, "x")
+        return [b.evaluator().get_description() for b in p.add_extra_constraints(prog, x)]
+
+    assert "feature_clearance" not in names(problem)
+    real = problem.success_test.figures
+    refused = lambda *a: dataclasses.replace(real(*a), penetration_exact=True, link_feature_penetration=2e-3)  # noqa: E731
+    monkeypatch.setattr(problem.success_test, "figures", refused)
+    problem.success_figures(prepared.q_start, np.zeros((0, 2)), np.zeros((0, problem.force_dim)))
+    assert problem.feature_rows_active and "feature_clearance" in names(problem)
+    settings = dataclasses.replace(prepared.setup.settings, feature_clearance=dataclasses.replace(
+        prepared.setup.settings.feature_clearance, from_start=True))
+    eager = GraspProblem(dataclasses.replace(prepared.setup, settings=settings), prepared.q_start)
+    assert "feature_clearance" in names(eager)
