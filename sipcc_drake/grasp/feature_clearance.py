@@ -10,9 +10,10 @@ smooth row per link,
 
 d the object's signed distance (negative inside) from an SDF grid of its mesh, built once and
 cached like the links' (so a single feature max_depth deep meets the bound, and a link with no
-feature inside the object has a zero row and a zero gradient). In the manner of Drake's
-MinimumDistanceLowerBoundConstraint, but with the penalty starting at the surface: a link face
-resting on the object adds nothing.
+feature inside the object has a zero row and a zero gradient). The same row also sums the
+object's own features (a box's corners and edges, fixed in W) inside the link, by the link's
+SDF. In the manner of Drake's MinimumDistanceLowerBoundConstraint, but with the penalty
+starting at the surface: a link face resting on the object adds nothing.
 """
 
 from __future__ import annotations
@@ -62,6 +63,13 @@ class FeatureClearance:
         self.owner = np.concatenate([np.full(len(f), i) for i, f in enumerate(per_link)]).astype(np.int64)
         self._lower_O = self.field.mesh_lower
         self._upper_O = self.field.mesh_upper
+        # the other way: the object's own corners and sharp edges (a box's), fixed in W, against
+        # each link's SDF
+        vertices, faces = load_mesh_arrays(Path(scene.object.mesh_path))
+        self.object_features_W = (feature_points(vertices, faces, spacing, settings.sharp_angle_deg)
+                                  @ self.R_WO.T + self.p_WO)
+        self._box_centre_G = np.array([0.5 * (f.mesh_lower + f.mesh_upper) for f in setup.sdfs])
+        self._box_half_G = np.array([0.5 * (f.mesh_upper - f.mesh_lower) for f in setup.sdfs])
         self._memo: tuple[bytes, np.ndarray, np.ndarray] | None = None
         logger.debug("feature clearance: %d features on %d links at %.2g m", len(self.owner), len(per_link),
                      spacing)
@@ -72,10 +80,13 @@ class FeatureClearance:
         return self.setup.num_links
 
     def depths(self, q: np.ndarray) -> np.ndarray:
-        """(L,) the deepest feature of each link inside the object at q (m, >= 0; the SDF's figure)."""
+        """(L,) per link at q, the deepest of its features inside the object and of the object's
+        features inside it (m, >= 0; the SDFs' figures)."""
         inside, d, _, _ = self._inside(q)
         out = np.zeros(self.num_rows)
         np.maximum.at(out, self.owner[inside], np.maximum(-d, 0.0))
+        links, d, _, _ = self._object_features_inside(q)
+        np.maximum.at(out, links, np.maximum(-d, 0.0))
         return out
 
     def _inside(self, q: np.ndarray):
@@ -117,8 +128,47 @@ class FeatureClearance:
             rows = (np.einsum("mi,min->mn", dv, J_body[bodies, 3:])
                     + np.einsum("mi,min->mn", dw, J_body[bodies, :3]))
             np.add.at(J, links, rows)
+        # the object's features inside the links: the link moves, the point stays (hence the sign)
+        links, d, grad_W, p_W = self._object_features_inside(q)
+        if links.size:
+            np.add.at(values, links, d * d / bound)
+            kinematics = self.setup.distance.kinematics
+            bodies = kinematics.link_body[links]
+            J_body = kinematics.body_jacobians(np.unique(bodies).tolist())
+            arm = p_W - kinematics.p_WB[links]
+            weight = (-2.0 * d / bound)[:, None]
+            dv, dw = weight * grad_W, weight * np.cross(arm, grad_W)
+            rows = (np.einsum("mi,min->mn", dv, J_body[bodies, 3:])
+                    + np.einsum("mi,min->mn", dw, J_body[bodies, :3]))
+            np.add.at(J, links, rows)
         self._memo = (key, values, J)
         return values.copy(), J.copy()
+
+    def _object_features_inside(self, q: np.ndarray):
+        """The object's features inside a link at q: (links (M,), link SDF values < 0 (M,), their
+        gradients in W (M, 3), the points in W (M, 3))."""
+        kinematics = self.setup.distance.kinematics
+        kinematics.set_q(q)
+        links_out, d_out, grad_out, p_out = [], [], [], []
+        points = self.object_features_W
+        for link in range(self.num_rows):
+            p_G = kinematics.to_G(link, points)
+            in_box = np.abs(p_G - self._box_centre_G[link]) <= self._box_half_G[link]
+            near = np.flatnonzero(np.all(in_box, axis=1))
+            if not near.size:
+                continue
+            d, grad_G = self.setup.sdfs[link].distance_and_gradient(p_G[near])
+            keep = d < 0.0
+            if not keep.any():
+                continue
+            links_out.append(np.full(int(keep.sum()), link))
+            d_out.append(d[keep])
+            grad_out.append(np.asarray(grad_G)[keep] @ kinematics.R_WG[link].T)
+            p_out.append(points[near[keep]])
+        if not links_out:
+            return np.zeros(0, dtype=np.int64), np.zeros(0), np.zeros((0, 3)), np.zeros((0, 3))
+        return (np.concatenate(links_out).astype(np.int64), np.concatenate(d_out), np.concatenate(grad_out),
+                np.concatenate(p_out))
 
     def __call__(self, x: np.ndarray) -> np.ndarray:
         """The rows at x (floats, or AutoDiffXd carrying the Jacobian): a Drake constraint function."""

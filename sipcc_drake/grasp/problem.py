@@ -330,7 +330,8 @@ class GraspProblem(SipccProblem):
     @property
     def feature_rows_active(self) -> bool:
         """Whether the MPCCs get the feature rows: when enabled, from the start with from_start,
-        else once the success test has refused an iterate for its features alone (the rows then
+        else once the success test has refused an iterate for what lies between the cloud points
+        (GraspSuccessTest.refused_between_cloud_points; the rows then
         join every later MPCC of this solve; the merit, whose constraints are fixed at the start
         of a solve, does not see them). A grasp whose links never go in that way (the gripper's,
         the humanoid's: Table I) is solved as without them."""
@@ -425,9 +426,10 @@ class GraspProblem(SipccProblem):
             figures = self.success_test.figures(self, *arrays)
             self._figures_memo.put(key, figures)
             if (figures.penetration_exact and not self._features_refused
-                    and not self.success_test.features_pass(figures)):
-                logger.info("links' corners and edges %.3g mm in the object: feature rows join the MPCC",
-                            1e3 * figures.link_feature_penetration)
+                    and self.success_test.refused_between_cloud_points(figures)):
+                logger.info("%.3g mm of links in the object, %.3g mm of it in them between its cloud points: "
+                            "feature rows join the MPCC", 1e3 * figures.link_feature_penetration,
+                            1e3 * figures.penetration)
                 self._features_refused = True
         return figures
 

@@ -199,3 +199,33 @@ def test_feature_rows_join_once_the_success_test_refuses_features(boxes_case, mo
         prepared.setup.settings.feature_clearance, from_start=True))
     eager = GraspProblem(dataclasses.replace(prepared.setup, settings=settings), prepared.q_start)
     assert "feature_clearance" in names(eager)
+
+
+def test_object_corner_inside_a_link_has_its_row_and_gradient(boxes_case):
+    """An object corner inside a link (a box link on the box's corner, turned a little): the
+    link's row counts it, and dc/dq still agrees with central differences."""
+    prepared, problem = boxes_case
+    setup = prepared.setup
+    clearance = problem.feature_clearance
+    X_WO = setup.scene.X_WO
+    corner_O = np.array([0.03, 0.08, 0.105])  # the box object's (+x, +y, +z) corner
+    R_OB = RotationMatrix(RollPitchYaw(0.1, -0.05, 0.08))
+    half = np.array(_BOX) / 2
+    # the left box's centre placed so that the corner is 1 mm inside its -x, -y, -z corner region
+    p_OB = corner_O + R_OB.multiply(half - 1e-3) - R_OB.multiply(np.array([0.0, -_OFFSET_Y / 2, 0.0]))
+    X_WB = X_WO @ RigidTransform(R_OB, p_OB)
+    R_WP = setup.scene.base_reference_R_W if setup.scene.base_reference_R_W is not None else np.eye(3)
+    q = np.array(prepared.q_start, dtype=float)
+    q[:3] = RollPitchYaw(RotationMatrix(R_WP.T @ X_WB.rotation().matrix())).vector()
+    q[3:6] = R_WP.T @ X_WB.translation()
+    links, d, _, _ = clearance._object_features_inside(q)
+    assert links.size and np.min(d) < 0.0  # (a 3 mm SDF of a 4 mm thick box: far from exact)
+    _, J = clearance.values_and_jacobian(q)
+    step = 1e-7
+    numeric = np.zeros_like(J)
+    for i in range(q.size):
+        dq = np.zeros(q.size)
+        dq[i] = step
+        plus, minus = clearance.values_and_jacobian(q + dq)[0], clearance.values_and_jacobian(q - dq)[0]
+        numeric[:, i] = (plus - minus) / (2 * step)
+    np.testing.assert_allclose(J, numeric, atol=1e-5 * np.abs(J).max() + 1e-9)
