@@ -10,9 +10,9 @@ smooth row per link,
 
 d the object's signed distance (negative inside) from an SDF grid of its mesh, built once and
 cached like the links' (so a single feature max_depth deep meets the bound, and a link with no
-feature inside the object has a zero row and a zero gradient). The same row also sums the
-object's own features (a box's corners and edges, fixed in W) inside the link, by the link's
-SDF. In the manner of Drake's MinimumDistanceLowerBoundConstraint, but with the penalty
+feature inside the object has a zero row and a zero gradient). With object_features, the
+same row also sums the object's own features (a box's corners and edges, fixed in W) inside the
+link, by the link's SDF. In the manner of Drake's MinimumDistanceLowerBoundConstraint, but with the penalty
 starting at the surface: a link face resting on the object adds nothing.
 """
 
@@ -80,13 +80,14 @@ class FeatureClearance:
         return self.setup.num_links
 
     def depths(self, q: np.ndarray) -> np.ndarray:
-        """(L,) per link at q, the deepest of its features inside the object and of the object's
-        features inside it (m, >= 0; the SDFs' figures)."""
+        """(L,) per link at q, the deepest of its features inside the object and (object_features)
+        of the object's features inside it (m, >= 0; the SDFs' figures)."""
         inside, d, _, _ = self._inside(q)
         out = np.zeros(self.num_rows)
         np.maximum.at(out, self.owner[inside], np.maximum(-d, 0.0))
-        links, d, _, _ = self._object_features_inside(q)
-        np.maximum.at(out, links, np.maximum(-d, 0.0))
+        if self.settings.object_features:
+            links, d, _, _ = self._object_features_inside(q)
+            np.maximum.at(out, links, np.maximum(-d, 0.0))
         return out
 
     def _inside(self, q: np.ndarray):
@@ -129,7 +130,8 @@ class FeatureClearance:
                     + np.einsum("mi,min->mn", dw, J_body[bodies, :3]))
             np.add.at(J, links, rows)
         # the object's features inside the links: the link moves, the point stays (hence the sign)
-        links, d, grad_W, p_W = self._object_features_inside(q)
+        links, d, grad_W, p_W = self._object_features_inside(q) if self.settings.object_features else (
+            np.zeros(0, dtype=np.int64), None, None, None)
         if links.size:
             np.add.at(values, links, d * d / bound)
             kinematics = self.setup.distance.kinematics

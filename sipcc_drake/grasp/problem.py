@@ -426,7 +426,8 @@ class GraspProblem(SipccProblem):
             figures = self.success_test.figures(self, *arrays)
             self._figures_memo.put(key, figures)
             if (figures.penetration_exact and not self._features_refused
-                    and self.success_test.refused_between_cloud_points(figures)):
+                    and self.success_test.refused_between_cloud_points(
+                        figures, self.setup.settings.feature_clearance.object_features)):
                 logger.info("%.3g mm of links in the object, %.3g mm of it in them between its cloud points: "
                             "feature rows join the MPCC", 1e3 * figures.link_feature_penetration,
                             1e3 * figures.penetration)

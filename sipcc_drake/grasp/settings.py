@@ -120,6 +120,10 @@ class FeatureClearanceSettings:
     max_depth: float = 1e-4
     #: node spacing of the object's SDF grid, m.
     object_sdf_res: float = 1e-3
+    #: the rows also sum the object's own corners and sharp edges inside each link (by its SDF),
+    #: and join once the object's lattice in the links is refused too. Off: on the Talos gripper
+    #: it slowed the wine glass far start past its 90 s and still did not hold the box (close).
+    object_features: bool = False
     #: edges whose two faces fold by at least this are sharp (degrees).
     sharp_angle_deg: float = 20.0
 

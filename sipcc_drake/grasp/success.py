@@ -288,15 +288,15 @@ class GraspSuccessTest:
             SuccessCondition("self_penetration", figures.self_penetration, st.self_penetration, "m"),
         ]
 
-    def refused_between_cloud_points(self, figures: GraspFigures) -> bool:
-        """Whether measured figures fail a penetration condition only for what the cloud points
-        cannot see: the links' features in the object, or the object's lattice in the links
-        beyond what its cloud points show."""
+    def refused_between_cloud_points(self, figures: GraspFigures, object_surface: bool = False) -> bool:
+        """Whether measured figures fail a penetration condition for what the cloud points cannot
+        see: the links' features in the object, or (object_surface) the object's lattice in the
+        links beyond what its cloud points show."""
         limit = self.settings.penetration - _CHECKER_MARGIN
         if not figures.penetration_exact:
             return False
-        return bool(figures.link_feature_penetration > limit
-                    or (figures.penetration > limit and figures.cloud_penetration <= limit))
+        lattice_only = figures.penetration > limit and figures.cloud_penetration <= limit
+        return bool(figures.link_feature_penetration > limit or (object_surface and lattice_only))
 
     def conditions_with_penetration(self, figures: GraspFigures) -> list[SuccessCondition]:
         """conditions() and the exact penetrations' (the object into the links: an SDF estimate

@@ -202,11 +202,13 @@ def test_feature_rows_join_once_the_success_test_refuses_features(boxes_case, mo
 
 
 def test_object_corner_inside_a_link_has_its_row_and_gradient(boxes_case):
-    """An object corner inside a link (a box link on the box's corner, turned a little): the
-    link's row counts it, and dc/dq still agrees with central differences."""
-    prepared, problem = boxes_case
-    setup = prepared.setup
-    clearance = problem.feature_clearance
+    """With object_features, an object corner inside a link (a box link on the box's corner, turned
+    a little): the link's row counts it, and dc/dq still agrees with central differences."""
+    prepared, _ = boxes_case
+    settings = dataclasses.replace(prepared.setup.settings, feature_clearance=dataclasses.replace(
+        prepared.setup.settings.feature_clearance, object_features=True))
+    setup = dataclasses.replace(prepared.setup, settings=settings)
+    clearance = GraspProblem(setup, prepared.q_start).feature_clearance
     X_WO = setup.scene.X_WO
     corner_O = np.array([0.03, 0.08, 0.105])  # the box object's (+x, +y, +z) corner
     R_OB = RotationMatrix(RollPitchYaw(0.1, -0.05, 0.08))
