@@ -43,9 +43,9 @@ _PENETRATION_CANDIDATES = 48
 #: per force-free collision mesh, at most this many cloud points in its bounding sphere are queried
 _CLEARANCE_CANDIDATES = 2000
 #: the two exact penetration figures are tested this much (m) under their limit: the independent
-#: checker measures them with trimesh on its own samples, and the two agree to a few micrometres
-#: (6 um seen on the Talos gripper's fingertips against the sphere)
-_CHECKER_MARGIN = 2e-5
+#: checker measures them with trimesh on its own samples, which read deeper than libigl by up to
+#: 30 um (a gripper finger's edge in the bowl's wall; 6 um on the Talos fingertips in the sphere)
+_CHECKER_MARGIN = 5e-5
 
 
 @dataclass(frozen=True)

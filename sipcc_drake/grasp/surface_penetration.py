@@ -9,7 +9,8 @@ mesh's pseudonormals):
   spacing (and 0.5 mm) apart, the samples the link's SDF puts within its error band of the
   link measured against the link's mesh;
 * link in object: each link mesh's vertices and points along its sharp edges
-  (geometry.mesh_features) measured against the object's mesh.
+  (geometry.mesh_features, a quarter of the lattice spacing apart) measured against the
+  object's mesh.
 
 Depths are m, >= 0, one per contact link.
 """
@@ -31,6 +32,9 @@ logger = logging.getLogger(__name__)
 _LATTICE_FRACTION = 0.5
 #: ... and at most this (m): half the checker's 1 mm
 _LATTICE_MAX_SPACING = 5e-4
+#: link edges are sampled at this fraction of the lattice spacing: where an edge crosses a sharp
+#: edge of the object (the bowl's rim) its depth has a kink, and coarser samples miss its top
+_FEATURE_FRACTION = 0.25
 #: a link feature further than this (m, or the cloud spacing if more) in front of its nearest cloud
 #: point, along that point's outward normal, is outside the object and not measured exactly
 _OUTSIDE_MARGIN = 1e-3
@@ -86,7 +90,8 @@ class SurfacePenetration:
                 v, f = load_mesh_arrays(key)
                 v = np.ascontiguousarray(v, dtype=np.float64)
                 f = np.ascontiguousarray(f, dtype=np.int64)
-                meshes[key] = (v, f, feature_points(v, f, self.spacing), v.min(axis=0), v.max(axis=0))
+                meshes[key] = (v, f, feature_points(v, f, _FEATURE_FRACTION * self.spacing), v.min(axis=0),
+                               v.max(axis=0))
             self.link_meshes.append(meshes[key])
         logger.debug("surface penetration: object lattice at %.2g m, %d link features", self.spacing,
                      sum(len(m[2]) for m in self.link_meshes))
