@@ -8,6 +8,7 @@ from dataclasses import dataclass
 from sipcc_drake.errors import InputError
 from sipcc_drake.sipcc.settings import (
     ComplementaritySchedule,
+    ContactApproachSettings,
     ElasticComplementaritySettings,
     ExchangeSettings,
     ForcePolishSettings,
@@ -218,7 +219,10 @@ def default_grasp_solver_settings() -> SipccSettings:
     - refinement: loaded contacts moved onto the links' true surfaces when only the SDF's error
       keeps a balanced iterate from the success test (GraspProblem.refine);
     - guards 6 mm apart: links kept from passing through thin walls where the MPCC has no index
-      point (GuardPointSettings; the separation's measurements: benchmarks/baselines/README.md).
+      point (GuardPointSettings; the separation's measurements: benchmarks/baselines/README.md);
+    - contact approach: a run stalled with every index point over 2 mm away (a hand above the
+      object whose nearest points cannot carry its weight) moves toward its index points instead
+      of repeating one rejected step until the iteration limit (docs/table2_sweep.txt).
     """
     return SipccSettings(
         mpcc=MpccSettings(
@@ -243,4 +247,5 @@ def default_grasp_solver_settings() -> SipccSettings:
         exchange=ExchangeSettings(distance_threshold=2e-3, force_threshold=1e-3),
         complementarity=ComplementaritySchedule(initial=1e-2, rate=0.5, minimum=1e-7),
         guards=GuardSettings(enabled=True, separation=6e-3),
+        contact_approach=ContactApproachSettings(enabled=True, weight=1.0, contact_distance=2e-3),
     )

@@ -29,6 +29,7 @@ from sipcc_drake.sipcc.result import (
 )
 from sipcc_drake.sipcc.settings import (
     ComplementaritySchedule,
+    ContactApproachSettings,
     ElasticComplementaritySettings,
     ExchangeSettings,
     ForcePolishSettings,
@@ -46,6 +47,7 @@ from sipcc_drake.sipcc.solver import SipccState, solve_sipcc
 
 __all__ = [
     "ComplementaritySchedule",
+    "ContactApproachSettings",
     "DeepestPointOracle",
     "ElasticComplementaritySettings",
     "ForceSupportSettings",

@@ -360,6 +360,37 @@ class FullStepQueueSettings:
 
 
 @dataclass(frozen=True)
+class ContactApproachSettings:
+    """Approach the domain when the loop is stuck apart from it (ours; part:
+    parts/contact_approach.py).
+
+    With no index point within ``contact_distance`` no contact force is admissible, so the merit
+    f + mu ||v||_1 is flat or rising along a step toward contact: the MPCC's step is zero (its
+    index set cannot balance) or the line search rejects it, and with stay_on_failure the same
+    iteration repeats until the iteration limit. Once that happens, the next MPCCs also minimise
+    ``weight`` * sum_i g(x, y_i), the index points' distances, and their step is taken when the
+    line search rejects it but it neither penetrates nor worsens the extra constraints, until an
+    index point is within contact_distance. A run that never stalls apart is unchanged.
+    """
+
+    #: approach at all.
+    enabled: bool = False
+    #: weight of sum_i g(x, y_i) in the MPCC's objective while approaching (units of f per unit
+    #: of g; grasp: per metre).
+    weight: float = 1.0
+    #: the approach ends once an index point has g <= this (units of g; grasp: m).
+    contact_distance: float = 2e-3
+    #: a step of alpha * ||x_d - x_k|| at most this counts as none (units of x).
+    min_step: float = 1e-12
+
+    def __post_init__(self) -> None:
+        check_fields(self)
+        require(self.weight > 0, "ContactApproachSettings.weight", "must be > 0")
+        require(self.contact_distance >= 0, "ContactApproachSettings.contact_distance", "must be >= 0")
+        require(self.min_step >= 0, "ContactApproachSettings.min_step", "must be >= 0")
+
+
+@dataclass(frozen=True)
 class ForceSupportSettings:
     """Forces only on contacts (part: parts/force_support.py).
 
@@ -462,6 +493,7 @@ class SipccSettings:
     )
     full_step_queue: FullStepQueueSettings = field(default_factory=FullStepQueueSettings)
     force_support: ForceSupportSettings = field(default_factory=ForceSupportSettings)
+    contact_approach: ContactApproachSettings = field(default_factory=ContactApproachSettings)
 
     def __post_init__(self) -> None:
         check_fields(self)

@@ -1,4 +1,5 @@
-"""The MPCC's Python evaluators: contact rows, a nonlinear aggregate equality, the objective.
+"""The MPCC's Python evaluators: contact rows, a nonlinear aggregate equality, the objective,
+and the approach cost (parts/contact_approach.py).
 
 Each binds to the variables it uses only ([x, zN] for contact, [x, vec(Z)] for the aggregate
 equality s = 0 (SipccProblem.aggregate: the one constraint summed over all index points, e.g. force
@@ -149,3 +150,26 @@ class ObjectiveEvaluator:
         if not is_identity(seed):
             grad = grad @ seed
         return AutoDiffXd(float(f), grad)
+
+
+class ApproachEvaluator:
+    """weight * sum_i g(x, y_i) over x: the index points' distances, the cost that moves a robot
+    stalled apart toward contact (parts/contact_approach.py). weight: units of f per unit of g."""
+
+    def __init__(
+        self, problem: SipccProblem, Y: np.ndarray, weight: float, counter: EvaluatorCounter
+    ) -> None:
+        self.problem, self.Y, self.weight, self.counter = problem, Y, float(weight), counter
+
+    def __call__(self, v: np.ndarray) -> Any:
+        """The cost at x = v (a float, or an AutoDiffXd carrying the gradient)."""
+        self.counter.hit("approach")
+        x, seed = split_seed(v)
+        g, Jg = self.problem.constraint(x, self.Y)
+        value = self.weight * float(np.sum(g))
+        if seed is None:
+            return value
+        grad = self.weight * np.asarray(Jg, dtype=float).sum(axis=0)
+        if not is_identity(seed):
+            grad = grad @ seed
+        return AutoDiffXd(value, grad)

@@ -21,6 +21,7 @@ from pydrake.solvers import MathematicalProgram
 from sipcc_drake.errors import InputError
 from sipcc_drake.sipcc.mpcc.evaluators import (
     AggregateEvaluator,
+    ApproachEvaluator,
     ContactEvaluator,
     EvaluatorCounter,
     ObjectiveEvaluator,
@@ -38,7 +39,7 @@ class MpccProgram:
 
     prog: the Drake MathematicalProgram. x_vars: (n,) and Z_vars: (N, r) its decision variables.
     bindings: name -> Binding (or list of bindings for "extra"); names among "x_bounds",
-    "z_bounds", "conic", "aggregate", "contact", "objective", "extra", "guards".
+    "z_bounds", "conic", "aggregate", "contact", "objective", "extra", "guards", "approach".
     contact_evaluator: the Python evaluator behind bindings["contact"] (None when N = 0).
     """
 
@@ -57,6 +58,8 @@ class MpccProgram:
     counter: EvaluatorCounter = field(default_factory=EvaluatorCounter)
     #: (M, p) the guard points of the "guards" binding (M = 0: none).
     guards: np.ndarray = field(default_factory=lambda: np.zeros((0, 0)))
+    #: the evaluator of the "approach" cost (None: no approach cost).
+    approach_evaluator: ApproachEvaluator | None = None
 
 
 def _x_box(problem: SipccProblem, x_k: np.ndarray, settings: MpccSettings) -> tuple[np.ndarray, np.ndarray]:
@@ -91,12 +94,15 @@ def build_mpcc(
     major_iterations: int | None = None,
     complementarity_weight: float | None = None,
     guards: np.ndarray | None = None,
+    approach_weight: float | None = None,
 ) -> MpccProgram:
     """Instantiate problem (3) at the index set Y (N, p), warm-started from x_k (n,), Z_k (N, r).
 
     tau: the complementarity relaxation g_i * z_i[normal] <= tau. major_iterations: the solver's
     major-iteration limit for this build (default settings.major_iterations_initial).
     guards: (M, p) points where g >= 0 holds too, with no force (SipccProblem.guard_points).
+    approach_weight: with index points, the objective gains approach_weight * sum_i g(x, y_i)
+    (parts/contact_approach.py); None = no such term.
     """
     n, r = problem.num_variables, problem.force_dim
     x_k = np.asarray(x_k, dtype=float).ravel()
@@ -216,6 +222,11 @@ def build_mpcc(
             np.zeros(len(guards)), np.full(len(guards), np.inf), x_vars, "guards",
         )
 
+    approach_evaluator = None
+    if approach_weight is not None and N:
+        approach_evaluator = ApproachEvaluator(problem, Y, approach_weight, counter)
+        bindings["approach"] = prog.AddCost(approach_evaluator, x_vars)
+
     mpcc = MpccProgram(
         prog=prog,
         x_vars=x_vars,
@@ -231,6 +242,7 @@ def build_mpcc(
         aggregate_evaluator=aggregate_evaluator,
         counter=counter,
         guards=guards,
+        approach_evaluator=approach_evaluator,
     )
     _recentre(mpcc, x_k, Z_k, tau, settings, major_iterations, complementarity_weight)
     return mpcc
@@ -276,6 +288,7 @@ def rewarm_mpcc(
     *,
     major_iterations: int | None = None,
     complementarity_weight: float | None = None,
+    approach_weight: float | None = None,
 ) -> bool:
     """Re-centre mpcc in place on a new iterate (x_k, Z_k) over the same index set.
 
@@ -283,12 +296,16 @@ def rewarm_mpcc(
     objective) stays; the x box, tau, the complementarity weight, the major-iteration limit and
     the warm start are set as a fresh build with these arguments would set them, so the solve
     is the same. Returns False (mpcc untouched) when the program's structure would differ: the
-    elastic complementarity switched on or off.
+    elastic complementarity or the approach cost switched on or off.
     """
     elastic = "complementarity_slack_cost" in mpcc.bindings
     if elastic != (complementarity_weight is not None and mpcc.contact_evaluator is not None
                    and mpcc.contact_evaluator.with_forces):
         return False
+    if (mpcc.approach_evaluator is not None) != (approach_weight is not None and len(mpcc.Y) > 0):
+        return False
+    if mpcc.approach_evaluator is not None:
+        mpcc.approach_evaluator.weight = float(approach_weight)
     _recentre(mpcc, x_k, Z_k, tau, settings, major_iterations, complementarity_weight)
     return True
 
@@ -305,6 +322,7 @@ def prepare_mpcc(
     major_iterations: int | None = None,
     complementarity_weight: float | None = None,
     guards: np.ndarray | None = None,
+    approach_weight: float | None = None,
 ) -> MpccProgram:
     """The MPCC of this outer iteration: the previous one re-centred when its index set and guards
     are unchanged and its structure allows (rewarm_mpcc), else a fresh build_mpcc."""
@@ -313,10 +331,10 @@ def prepare_mpcc(
                 and np.array_equal(previous.guards, guards))
     if same_set and rewarm_mpcc(
         previous, x_k, Z_k, tau, settings, major_iterations=major_iterations,
-        complementarity_weight=complementarity_weight,
+        complementarity_weight=complementarity_weight, approach_weight=approach_weight,
     ):
         return previous
     return build_mpcc(
         problem, x_k, Y, Z_k, tau, settings, major_iterations=major_iterations,
-        complementarity_weight=complementarity_weight, guards=guards,
+        complementarity_weight=complementarity_weight, guards=guards, approach_weight=approach_weight,
     )

@@ -2,7 +2,9 @@
 
 Options by SNOPT's own names (see MpccSettings for units and defaults): the major-iteration limit
 of this build, the minor "Iterations limit", and, when set, "Major step limit" and the major
-feasibility and optimality tolerances.
+feasibility and optimality tolerances. "Verify level" -1: SNOPT's default (0) checks the
+gradients by finite differences at the start of every solve, extra evaluations whose verdict
+only goes to its print file; the iterates are the same without it.
 """
 
 from __future__ import annotations
@@ -25,6 +27,7 @@ def solver_options(solver: SnoptSolver, major_iterations: int, settings: MpccSet
     sid = solver.solver_id()
     options.SetOption(sid, "Major iterations limit", major_iterations)
     options.SetOption(sid, "Iterations limit", settings.minor_iterations_limit)
+    options.SetOption(sid, "Verify level", -1)
     if settings.major_step_limit is not None:
         options.SetOption(sid, "Major step limit", float(settings.major_step_limit))
     if settings.feasibility_tolerance is not None:
