@@ -179,6 +179,8 @@ class IterationRecord:
     mpcc_balance_residual: float = math.nan
     #: weight rho of the elastic complementarity in this MPCC (nan: none).
     complementarity_weight: float = math.nan
+    #: weight of the approach cost in this MPCC (ContactApproachSettings; nan: none).
+    approach_weight: float = math.nan
     #: guard points of this MPCC (SipccSettings.guards), beside its n_index index points.
     n_guards: int = 0
 

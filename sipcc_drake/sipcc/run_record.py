@@ -66,6 +66,7 @@ def iteration_record(
     oracle_time: float,
     line_search_time: float,
     queued: int,
+    approach_weight: float | None = None,
 ) -> IterationRecord:
     """The history's row of one outer iteration."""
     step, search, metrics = outcome.step, outcome.search, accepted.metrics
@@ -101,6 +102,7 @@ def iteration_record(
         major_iterations_limit=major_iterations,
         mpcc_balance_residual=outcome.endpoint_balance,
         complementarity_weight=complementarity_weight if complementarity_weight is not None else math.nan,
+        approach_weight=approach_weight if approach_weight is not None else math.nan,
         passed=accepted.passed,
     )
 

@@ -157,6 +157,7 @@ def solve_sipcc(
                     major_iterations=major, tau=tau, oracle_time=oracle_phase.seconds,
                     complementarity_weight=weights.get("complementarity_weight"),
                     line_search_time=ls_phase.seconds, queued=len(queued),
+                    approach_weight=weights.get("approach_weight"),
                 )
                 run.add(record, accepted)
                 stop = False
