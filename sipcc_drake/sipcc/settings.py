@@ -367,7 +367,8 @@ class ContactApproachSettings:
     With no index point within ``contact_distance`` no contact force is admissible, so the merit
     f + mu ||v||_1 is flat or rising along a step toward contact: the MPCC's step is zero (its
     index set cannot balance) or the line search rejects it, and with stay_on_failure the same
-    iteration repeats until the iteration limit. Once that happens, the next MPCCs also minimise
+    iteration repeats until the iteration limit. Once it has repeated (two iterations in a row at
+    the same x with the same index set, all of it apart), the next MPCCs also minimise
     ``weight`` * sum_i g(x, y_i), the index points' distances, and their step is taken when the
     line search rejects it but it neither penetrates nor worsens the extra constraints, until an
     index point is within contact_distance. A run that never stalls apart is unchanged.

@@ -104,8 +104,9 @@ def _outcome(x_d, Y):
 
 
 def test_an_approach_step_is_taken_only_when_it_does_not_penetrate():
-    """Stalled apart, the part activates; a step toward the disk that stays clear is taken, one
-    that would push the walls 20 mm into the disk at every trial length is not."""
+    """Stalled apart twice at the same x and index set, the part activates (once is not enough); a
+    step toward the disk that stays clear is then taken, one that would push the walls 20 mm into
+    the disk at every trial length is not."""
     problem = DiskInCradleProblem()
     termination = TerminationSettings()
     ctx = LoopContext(problem, ExtraConstraints(problem), termination, evaluate_point,
@@ -114,6 +115,8 @@ def test_an_approach_step_is_taken_only_when_it_does_not_penetrate():
     Y = TopPointsOracle().propose(problem, None)
     part = ContactApproach(ContactApproachSettings())
     stalled = _stalled_iterate(problem, ctx, x, Y)
+    assert part.on_acceptance(ctx, stalled) is stalled and not part.active
+    assert part.mpcc_weights(0) == {}
     assert part.on_acceptance(ctx, stalled) is stalled and part.active
     assert part.mpcc_weights(0) == {"approach_weight": 1.0}
     part.after_line_search(ctx, _outcome(x + np.array([0.0, 0.01]), Y))  # 10 mm up: still clear

@@ -4,11 +4,13 @@ Apart from every index point no force is admissible, so nothing in the merit rew
 toward contact: the MPCC returns a zero step when its index set cannot balance (a hand above a
 sphere, every nearest point on its top) or a step the line search rejects (the forces it loads
 still apart cost more complementarity than they gain balance). With stay_on_failure the loop
-then repeats one iteration until its limit. This part notices the stall, adds the index points'
-distances to the next MPCCs' objective (ContactApproachSettings.weight) and takes their step
-when the line search rejects it but it is safe: no penetration beyond the success test's
-tolerance, the extra constraints no worse, the index set nearer. It ends at the first index
-point within contact_distance; a run that never stalls apart is unchanged.
+then repeats one iteration until its limit. This part notices the stall (two iterations in a row
+that stay at the same x with the same index set and none of its points within contact_distance:
+the loop repeats itself), adds the index points' distances to the next MPCCs' objective
+(ContactApproachSettings.weight) and takes their step when the line search rejects it but it is
+safe: no penetration beyond the success test's tolerance, the extra constraints no worse, the
+index set nearer. It ends at the first index point within contact_distance; a run that never
+stalls apart is unchanged.
 """
 
 from __future__ import annotations
@@ -31,9 +33,11 @@ class ContactApproach(LoopPart):
 
     def __init__(self, settings: ContactApproachSettings) -> None:
         self.settings = settings
-        #: True from a stall apart until an index point is within contact_distance.
+        #: True from a repeated stall apart until an index point is within contact_distance.
         self.active = False
         self._outcome: StepOutcome | None = None
+        #: (x, Y) of the previous iteration when it stalled apart, else None.
+        self._stall: tuple[np.ndarray, np.ndarray] | None = None
 
     def mpcc_weights(self, k: int) -> dict[str, Any]:
         """The approach weight while approaching."""
@@ -45,19 +49,22 @@ class ContactApproach(LoopPart):
         return None
 
     def on_acceptance(self, ctx: LoopContext, iterate: Iterate) -> Iterate:
-        """Start the approach at a stall apart; while approaching, take a rejected step when safe."""
+        """Start the approach when a stall apart repeats itself; while approaching, take a rejected
+        step when safe."""
         s = self.settings
         g = iterate.ev.g
         if g.size and float(g.min()) <= s.contact_distance:
-            self.active = False
+            self.active, self._stall = False, None
             return iterate
         if iterate.passed or iterate.step_norm > s.min_step:
+            self._stall = None
             return iterate
-        if self.active and self._outcome is not None:
-            taken = self._approach_step(ctx, iterate, self._outcome)
-            if taken is not None:
-                return taken
-        self.active = True
+        if self.active:
+            taken = None if self._outcome is None else self._approach_step(ctx, iterate, self._outcome)
+            return iterate if taken is None else taken
+        previous, self._stall = self._stall, (iterate.x.copy(), iterate.Y.copy())
+        self.active = previous is not None and np.array_equal(previous[0], iterate.x) and np.array_equal(
+            previous[1], iterate.Y)
         return iterate
 
     def _approach_step(self, ctx: LoopContext, iterate: Iterate, outcome: StepOutcome) -> Iterate | None:
