@@ -222,7 +222,8 @@ def default_grasp_solver_settings() -> SipccSettings:
       point (GuardPointSettings; the separation's measurements: benchmarks/baselines/README.md);
     - contact approach: a run stalled with every index point over 2 mm away (a hand above the
       object whose nearest points cannot carry its weight) moves toward its index points instead
-      of repeating one rejected step until the iteration limit (docs/table2_sweep.txt).
+      of repeating one rejected step until the iteration limit (docs/table2_sweep.txt); not from
+      over 0.3 m (about twice the gripper's size): a start that far off is a wrong start.
     """
     return SipccSettings(
         mpcc=MpccSettings(
@@ -247,5 +248,7 @@ def default_grasp_solver_settings() -> SipccSettings:
         exchange=ExchangeSettings(distance_threshold=2e-3, force_threshold=1e-3),
         complementarity=ComplementaritySchedule(initial=1e-2, rate=0.5, minimum=1e-7),
         guards=GuardSettings(enabled=True, separation=6e-3),
-        contact_approach=ContactApproachSettings(enabled=True, weight=1.0, contact_distance=2e-3),
+        contact_approach=ContactApproachSettings(
+            enabled=True, weight=1.0, contact_distance=2e-3, max_distance=0.3
+        ),
     )

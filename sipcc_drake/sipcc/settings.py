@@ -381,6 +381,9 @@ class ContactApproachSettings:
     weight: float = 1.0
     #: the approach ends once an index point has g <= this (units of g; grasp: m).
     contact_distance: float = 2e-3
+    #: no approach starts while every index point is farther than this (units of g; grasp: m): a
+    #: start that far off is a wrong start, not a stall; inf = no such limit.
+    max_distance: float = math.inf
     #: a step of alpha * ||x_d - x_k|| at most this counts as none (units of x).
     min_step: float = 1e-12
 
@@ -388,6 +391,8 @@ class ContactApproachSettings:
         check_fields(self)
         require(self.weight > 0, "ContactApproachSettings.weight", "must be > 0")
         require(self.contact_distance >= 0, "ContactApproachSettings.contact_distance", "must be >= 0")
+        require(self.max_distance > self.contact_distance, "ContactApproachSettings.max_distance",
+                "must be > contact_distance")
         require(self.min_step >= 0, "ContactApproachSettings.min_step", "must be >= 0")
 
 

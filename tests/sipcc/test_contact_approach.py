@@ -104,9 +104,9 @@ def _outcome(x_d, Y):
 
 
 def test_an_approach_step_is_taken_only_when_it_does_not_penetrate():
-    """Stalled apart twice at the same x and index set, the part activates (once is not enough); a
-    step toward the disk that stays clear is then taken, one that would push the walls 20 mm into
-    the disk at every trial length is not."""
+    """Stalled apart twice at the same x and index set, the part activates (once is not enough,
+    nor ever beyond max_distance); a step toward the disk that stays clear is then taken, one that
+    would push the walls 20 mm into the disk at every trial length is not."""
     problem = DiskInCradleProblem()
     termination = TerminationSettings()
     ctx = LoopContext(problem, ExtraConstraints(problem), termination, evaluate_point,
@@ -115,6 +115,9 @@ def test_an_approach_step_is_taken_only_when_it_does_not_penetrate():
     Y = TopPointsOracle().propose(problem, None)
     part = ContactApproach(ContactApproachSettings())
     stalled = _stalled_iterate(problem, ctx, x, Y)
+    far_off = ContactApproach(ContactApproachSettings(max_distance=0.01))  # every wall 15 mm off
+    for _ in range(3):
+        assert far_off.on_acceptance(ctx, stalled) is stalled and not far_off.active
     assert part.on_acceptance(ctx, stalled) is stalled and not part.active
     assert part.mpcc_weights(0) == {}
     assert part.on_acceptance(ctx, stalled) is stalled and part.active

@@ -10,7 +10,7 @@ the loop repeats itself), adds the index points' distances to the next MPCCs' ob
 (ContactApproachSettings.weight) and takes their step when the line search rejects it but it is
 safe: no penetration beyond the success test's tolerance, the extra constraints no worse, the
 index set nearer. It ends at the first index point within contact_distance; a run that never
-stalls apart is unchanged.
+stalls apart, or stalls farther than max_distance off, is unchanged.
 """
 
 from __future__ import annotations
@@ -62,6 +62,9 @@ class ContactApproach(LoopPart):
         if self.active:
             taken = None if self._outcome is None else self._approach_step(ctx, iterate, self._outcome)
             return iterate if taken is None else taken
+        if g.size and float(g.min()) > s.max_distance:
+            self._stall = None  # too far off to approach: a wrong start
+            return iterate
         previous, self._stall = self._stall, (iterate.x.copy(), iterate.Y.copy())
         self.active = previous is not None and np.array_equal(previous[0], iterate.x) and np.array_equal(
             previous[1], iterate.Y)
