@@ -198,6 +198,10 @@ class SuccessSettings:
     contact_distance: float = 2e-4
     #: complementarity gap at most this times the total normal force (m).
     gap_per_newton: float = 2e-4
+    #: and at most this (N*m), both on the exact distances: the paper's eps_gap, which the core
+    #: tests on the SDF's distances; a squeeze of hundreds of newtons turns the SDF's error into
+    #: a gap the exact distances do not meet. Paper: 1e-2.
+    complementarity_gap: float = 1e-2
     #: a contact whose normal force exceeds this is loaded (N; the checker's 1e-6).
     loaded_force: float = 1e-6
     #: loaded contacts at least (count): a "grasp" without touching is none.
@@ -214,7 +218,7 @@ class SuccessSettings:
         check_fields(
             self,
             positive=("relative_force", "relative_torque", "contact_distance", "gap_per_newton",
-                      "self_penetration", "penetration", "sdf_error_factor"),
+                      "complementarity_gap", "self_penetration", "penetration", "sdf_error_factor"),
             non_negative=("loaded_force", "min_loaded_contacts"),
         )
 

@@ -285,6 +285,8 @@ class GraspSuccessTest:
                 "complementarity_gap_per_load", figures.complementarity_gap,
                 st.gap_per_newton * figures.total_normal_force, "N*m",
             ),
+            SuccessCondition("complementarity_gap_exact", figures.complementarity_gap,
+                             st.complementarity_gap, "N*m"),
             SuccessCondition("self_penetration", figures.self_penetration, st.self_penetration, "m"),
         ]
 

@@ -166,3 +166,20 @@ def test_friction_margin_narrows_the_solvers_pyramid(coarse_sphere):
     assert A @ z == pytest.approx(0.0, abs=1e-12)  # at the narrowed edge
     z[0] = setup.friction
     assert (A @ z).min() < 0  # the true cone's edge is outside
+
+
+def test_a_hard_squeeze_must_meet_the_papers_gap_on_the_exact_distances(coarse_sphere):
+    """500 N of squeeze, each contact 56 um off its link's true surface: 2.8e-2 N*m of gap passes
+    the per-load limit (2e-4 m x 500 N = 0.1 N*m) but not the paper's 1e-2 on the exact distances
+    (the checker's test), though the SDF's own distances may put it under 1e-2."""
+    prepared, problem = coarse_sphere
+    test = problem.success_test
+    figures = dataclasses.replace(
+        test.figures(problem, prepared.q_start, np.zeros((0, 2)), np.zeros((0, 7))),
+        total_normal_force=500.0, complementarity_gap=2.8e-2,
+    )
+    failed = {c.name for c in test.conditions(figures) if not c.passed}
+    assert failed >= {"complementarity_gap_exact"}
+    assert "complementarity_gap_per_load" not in failed
+    under = dataclasses.replace(figures, complementarity_gap=0.9e-2)
+    assert "complementarity_gap_exact" not in {c.name for c in test.conditions(under) if not c.passed}
