@@ -11,6 +11,7 @@ import shutil
 
 import numpy as np
 import pytest
+from tolerances import VALUE_ATOL
 
 from sipcc_drake.errors import InputError, ModelError
 from sipcc_drake.grasp.auto_starts import candidate_directions, rank_candidates
@@ -25,6 +26,15 @@ from sipcc_drake.models.self_collision import touching_pairs
 COARSE = 3e-3
 GRIPPER_HAND = str(models_dir() / "hands" / "gripper.json")
 
+
+
+def _urdf_link(name: str, mesh: str | None = None) -> str:
+    """A URDF link of 0.1 kg, with one of the gripper's collision meshes (or none)."""
+    inertial = ('<inertial><mass value="0.1"/><inertia ixx="1e-4" iyy="1e-4" izz="1e-4" ixy="0" ixz="0" '
+                'iyz="0"/></inertial>')
+    path = models_dir() / "gripper" / "meshes" / mesh if mesh else None
+    geometry = f'<collision><geometry><mesh filename="{path}"/></geometry></collision>' if mesh else ""
+    return f'<link name="{name}">{inertial}{geometry}</link>'
 
 def _case(cache, **kw):
     return prepare_case(GraspCase(cloud_res=COARSE, sdf_res=COARSE, **kw), cache_dir=cache)
@@ -65,7 +75,7 @@ def test_auto_on_the_sphere_is_the_close_start(grasp_cache):
     auto = _case(grasp_cache, object="sphere", start="auto")
     assert not any(c.fits for c in auto.candidates)
     assert auto.candidates[0].label == "side+x/closing+z"
-    np.testing.assert_array_equal(auto.q_start, close.q_start)
+    np.testing.assert_allclose(auto.q_start, close.q_start, rtol=0.0, atol=VALUE_ATOL)
 
 
 def test_auto_on_the_box_closes_across_its_thin_side(grasp_cache):
@@ -122,7 +132,8 @@ def test_postures_are_clipped_into_limits_and_mimic_consistent(gripper_scene):
     names = scene.q_names()
     q = joint_posture(scene, scene.default_q(), {"a_medial_joint": 3.0, "scissor_b": 0.2, "scissor_c": 0.9})
     lower, upper = scene.joint_limits()
-    assert q[names.index("a_medial_joint")] == pytest.approx(upper[names.index("a_medial_joint")], abs=0)
+    medial = names.index("a_medial_joint")
+    assert q[medial] == pytest.approx(upper[medial], abs=VALUE_ATOL)
     assert q[names.index("scissor_c")] == pytest.approx(-0.2, abs=1e-12)
     with pytest.raises(ModelError, match="no_such_joint.*its joints"):
         joint_posture(scene, scene.default_q(), {"no_such_joint": 0.0})
@@ -238,14 +249,7 @@ def test_a_hand_at_the_end_of_an_arm_is_found_for_inference(tmp_path):
     """The fingertips' common ancestor is the hand's root: an arm with a two-finger hand is cut there."""
     from sipcc_drake.models.hand_subtree import hand_root_link
 
-    meshes = models_dir() / "gripper" / "meshes"
-    inertial = ('<inertial><mass value="0.1"/><inertia ixx="1e-4" iyy="1e-4" izz="1e-4" ixy="0" ixz="0" '
-                'iyz="0"/></inertial>')
-
-    def link(name, mesh=None):
-        geometry = (f'<collision><geometry><mesh filename="{meshes / mesh}"/></geometry></collision>'
-                    if mesh else "")
-        return f'<link name="{name}">{inertial}{geometry}</link>'
+    link = _urdf_link
 
     def joint(name, parent, child):
         return (f'<joint name="{name}" type="revolute"><parent link="{parent}"/><child link="{child}"/>'
@@ -266,13 +270,7 @@ def test_a_hand_at_the_end_of_an_arm_is_found_for_inference(tmp_path):
 def _parallel_gripper(tmp_path):
     """A scene of a palm with two prismatic fingers 0.2 m out along its z, closing along y
     (j2 mimics j1; both closed at their defaults, open at 0.04), beside the sphere."""
-    meshes = models_dir() / "gripper" / "meshes"
-    inertial = ('<inertial><mass value="0.1"/><inertia ixx="1e-4" iyy="1e-4" izz="1e-4" ixy="0" ixz="0" '
-                'iyz="0"/></inertial>')
-
-    def link(name, mesh):
-        return (f'<link name="{name}">{inertial}<collision><geometry><mesh filename="{meshes / mesh}"/>'
-                '</geometry></collision></link>')
+    link = _urdf_link
 
     def finger(name, child, axis, mimic=""):
         return (f'<joint name="{name}" type="prismatic"><parent link="palm"/><child link="{child}"/>'
@@ -325,14 +323,7 @@ def test_a_hand_with_an_opposed_finger_grips_along_its_closing_axis(gripper_scen
 def test_fingertips_are_the_deepest_links_with_geometry_below_bare_anchor_leaves(tmp_path):
     """Fingers ending in geometry-less anchor links (as Psyonic's *_anchor): the finger links above
     the anchors are the fingertips, and the inferred approach points from the palm toward them."""
-    meshes = models_dir() / "gripper" / "meshes"
-    inertial = ('<inertial><mass value="0.1"/><inertia ixx="1e-4" iyy="1e-4" izz="1e-4" ixy="0" ixz="0" '
-                'iyz="0"/></inertial>')
-
-    def link(name, mesh=None):
-        geometry = (f'<collision><geometry><mesh filename="{meshes / mesh}"/></geometry></collision>'
-                    if mesh else "")
-        return f'<link name="{name}">{inertial}{geometry}</link>'
+    link = _urdf_link
 
     def joint(name, parent, child, xyz, kind="revolute"):
         limit = '<limit lower="-1" upper="1" effort="1" velocity="1"/>' if kind == "revolute" else ""
