@@ -159,19 +159,24 @@ def test_feature_clearance_rows_see_the_pressed_edges(boxes_case):
     np.testing.assert_allclose(off_J, 0.0, atol=0.0)
 
 
+
+def _central_differences(clearance, q: np.ndarray, step: float = 1e-7) -> np.ndarray:
+    """dc/dq of the feature rows by central differences of their values (step in rad and m)."""
+    numeric = np.zeros((clearance.values_and_jacobian(q)[0].size, q.size))
+    for i in range(q.size):
+        dq = np.zeros(q.size)
+        dq[i] = step
+        plus, minus = clearance.values_and_jacobian(q + dq)[0], clearance.values_and_jacobian(q - dq)[0]
+        numeric[:, i] = (plus - minus) / (2 * step)
+    return numeric
+
 def test_feature_clearance_gradient_matches_finite_differences(boxes_case):
     """dc/dq of the feature rows agrees with central differences of c (1e-7 rad and m steps)."""
     prepared, problem = boxes_case
     clearance = problem.feature_clearance
     q = _edge_pressed(prepared, 5e-4) + np.r_[0.01, -0.02, 0.015, 0.0, 0.0, 0.0]
     _, J = clearance.values_and_jacobian(q)
-    step = 1e-7
-    numeric = np.zeros_like(J)
-    for i in range(q.size):
-        dq = np.zeros(q.size)
-        dq[i] = step
-        plus, minus = clearance.values_and_jacobian(q + dq)[0], clearance.values_and_jacobian(q - dq)[0]
-        numeric[:, i] = (plus - minus) / (2 * step)
+    numeric = _central_differences(clearance, q)
     assert np.abs(J).max() > 0
     np.testing.assert_allclose(J, numeric, atol=1e-6 * np.abs(J).max() + 1e-9)
 
@@ -223,11 +228,5 @@ def test_object_corner_inside_a_link_has_its_row_and_gradient(boxes_case):
     links, d, _, _ = clearance._object_features_inside(q)
     assert links.size and np.min(d) < 0.0  # (a 3 mm SDF of a 4 mm thick box: far from exact)
     _, J = clearance.values_and_jacobian(q)
-    step = 1e-7
-    numeric = np.zeros_like(J)
-    for i in range(q.size):
-        dq = np.zeros(q.size)
-        dq[i] = step
-        plus, minus = clearance.values_and_jacobian(q + dq)[0], clearance.values_and_jacobian(q - dq)[0]
-        numeric[:, i] = (plus - minus) / (2 * step)
+    numeric = _central_differences(clearance, q)
     np.testing.assert_allclose(J, numeric, atol=1e-5 * np.abs(J).max() + 1e-9)
