@@ -8,6 +8,7 @@ geometry cache (tests/conftest.py).
 from __future__ import annotations
 
 import pytest
+from cli_checks import run_main
 
 from sipcc_drake.grasp.case import GraspCase, prepare_case
 from sipcc_drake.grasp.problem import GraspProblem
@@ -50,3 +51,17 @@ def glass_solve():
     data = result.to_json()
     data["settings"]["case"] = prepared.describe()
     return prepared, result, data
+
+
+@pytest.fixture
+def cli(grasp_cache, monkeypatch, capsys):
+    """Run sipcc-grasp's main(argv) in this process with the session's cache: (exit code, stdout,
+    stderr)."""
+    from apps.sipcc_grasp import main
+
+    monkeypatch.setenv("SIPCC_DRAKE_CACHE", str(grasp_cache))
+
+    def run(*argv):
+        return run_main(main, capsys, argv)
+
+    return run

@@ -16,7 +16,6 @@ import subprocess
 import sys
 
 import pytest
-from cli_checks import run_main
 from grasp_paths import REPO
 
 import apps.sipcc_grasp as sipcc_grasp
@@ -29,17 +28,6 @@ COARSE = ["--cloud-res", "3e-3", "--sdf-res", "3e-3"]
 ENDLESS = ["--start", ",".join(["0"] * 17), "--object-pose", "100", "0", "0", "0", "0", "0",
            "--max-iters", "100000", "--restarts", "0", "--time-limit", "300"]
 TIMEOUT = 240  # s, for any one subprocess: generous, the runs take a few seconds
-
-
-@pytest.fixture
-def cli(grasp_cache, monkeypatch, capsys):
-    """Run sipcc-grasp's main(argv) here, with the session's cache: (exit code, stdout, stderr)."""
-    monkeypatch.setenv("SIPCC_DRAKE_CACHE", str(grasp_cache))
-
-    def run(*argv):
-        return run_main(sipcc_grasp.main, capsys, argv)
-
-    return run
 
 
 def assert_one_error_line(code, err, *words):

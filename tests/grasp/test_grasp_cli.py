@@ -14,24 +14,11 @@ import sys
 
 import numpy as np
 import pytest
-from cli_checks import assert_clean_error, run_main
+from cli_checks import assert_clean_error
 from grasp_paths import REPO
-
-from apps.sipcc_grasp import main
 
 COARSE = ["--cloud-res", "3e-3", "--sdf-res", "3e-3"]
 N_Q = 17  # the gripper's q: 6 base + 11 joints
-
-
-@pytest.fixture
-def cli(grasp_cache, monkeypatch, capsys):
-    """Run main(argv) in this process with the session's temporary cache: (exit code, stdout, stderr)."""
-    monkeypatch.setenv("SIPCC_DRAKE_CACHE", str(grasp_cache))
-
-    def run(*argv):
-        return run_main(main, capsys, argv)
-
-    return run
 
 
 def start_values(**changes):

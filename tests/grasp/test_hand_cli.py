@@ -10,27 +10,14 @@ import shutil
 from types import SimpleNamespace
 
 import numpy as np
-import pytest
-from cli_checks import assert_clean_error, run_main
+from cli_checks import assert_clean_error
 from grasp_paths import load_checker
 
-from apps.sipcc_grasp import main
 from sipcc_drake.grasp.restarts import RestartSettings, _StallDetector
 from sipcc_drake.models import models_dir
 
 COARSE = ["--cloud-res", "3e-3", "--sdf-res", "3e-3"]
 GRIPPER_HAND = str(models_dir() / "hands" / "gripper.json")
-
-
-@pytest.fixture
-def cli(grasp_cache, monkeypatch, capsys):
-    """Run main(argv) in this process with the session's cache: (exit code, stdout, stderr)."""
-    monkeypatch.setenv("SIPCC_DRAKE_CACHE", str(grasp_cache))
-
-    def run(*argv):
-        return run_main(main, capsys, argv)
-
-    return run
 
 
 def test_the_gripper_holds_the_box_from_auto_with_its_hand_file(cli, tmp_path):

@@ -8,23 +8,11 @@ import json
 
 import numpy as np
 import pytest
-from cli_checks import assert_clean_error, run_main
+from cli_checks import assert_clean_error
 
-from apps.sipcc_grasp import main
 from sipcc_drake.physics.scene import scene_from_result
 
 COARSE = ["--cloud-res", "3e-3", "--sdf-res", "3e-3"]
-
-
-@pytest.fixture
-def cli(grasp_cache, monkeypatch, capsys):
-    """Run main(argv) in this process with the session's temporary cache: (exit code, stdout, stderr)."""
-    monkeypatch.setenv("SIPCC_DRAKE_CACHE", str(grasp_cache))
-
-    def run(*argv):
-        return run_main(main, capsys, argv)
-
-    return run
 
 
 @pytest.mark.parametrize("value, words", [
