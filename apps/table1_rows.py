@@ -12,7 +12,7 @@ import math
 from pathlib import Path
 
 from sipcc_drake.errors import InputError, SipccError
-from sipcc_drake.grasp.case import grasp_sidecar_path
+from sipcc_drake.grasp.sidecar import grasp_sidecar_path
 from sipcc_drake.json_file import json_type, read_json_file
 
 CASES_FILE = Path(__file__).resolve().with_name("table1_cases.json")

@@ -16,7 +16,8 @@ import pytest
 from example_robots import HANDS, hand_urdf, requires_example_robot_data
 from grasp_checker import check_grasp_result
 
-from sipcc_drake.grasp.case import GraspCase, prepare_case, resolve_start
+from sipcc_drake.grasp.case import GraspCase, prepare_case
+from sipcc_drake.grasp.case_start import resolve_start
 from sipcc_drake.grasp.hand_palm import fingertip_bodies, infer_hand_description
 from sipcc_drake.grasp.restarts import RestartSettings, solve_grasp_with_restarts
 from sipcc_drake.models import build_scene, models_dir, resolve_object, resolve_robot

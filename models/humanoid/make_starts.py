@@ -231,7 +231,7 @@ def main() -> None:
 
 
 def write_grasp_sidecar(starts: dict) -> None:
-    """Write humanoid.grasp.json, the grasp-side facts sipcc_drake.grasp.case reads.
+    """Write humanoid.grasp.json, the grasp-side facts sipcc_drake.grasp.sidecar reads.
 
     starts: the content of starts.json. The named starts take the sidecar's format
     {"base": [roll, pitch, yaw, x, y, z], "joints": {name: rad}} for the big sphere at the world
@@ -247,7 +247,7 @@ def write_grasp_sidecar(starts: dict) -> None:
             "up to ~0.8 mm each between cloud points and inside the interpolated SDF, so the exact "
             "check (tests/grasp_checker.py, 1 mm samples, L1 over links < 1 mm) fails. "
             + RESOLUTION_NOTE
-            + " solver_overrides (applied by sipcc_drake.grasp.case.apply_overrides): "
+            + " solver_overrides (applied by sipcc_drake.grasp.sidecar.apply_overrides): "
             + OVERRIDES_NOTE
         ),
         "cloud_res": CLOUD_RES,

@@ -19,7 +19,8 @@ from typing import Any
 
 from sipcc_drake.errors import InputError, ModelError
 from sipcc_drake.grasp.approach_starts import parse_approach_start, random_approaches
-from sipcc_drake.grasp.case import GraspCase, parse_circle_start
+from sipcc_drake.grasp.case import GraspCase
+from sipcc_drake.grasp.case_start import parse_circle_start
 from sipcc_drake.grasp.oracles import ORACLES
 from sipcc_drake.grasp.restarts import RestartSettings
 from sipcc_drake.grasp.sweep_starts import MAX_GAP_M, SWEEP_ANGLES_DEG, SWEEP_GAPS_M

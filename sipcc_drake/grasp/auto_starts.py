@@ -27,7 +27,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from sipcc_drake.grasp.starts import PalmSpec, configuration_from, palm_pose_along
+from sipcc_drake.grasp.starts import PalmSpec, back_off_along, configuration_from, palm_pose_along
 
 _X, _Y, _Z = np.eye(3)
 
@@ -86,14 +86,14 @@ def rank_candidates(points_W: np.ndarray, opening: float | None,
     return sorted(out, key=lambda cand: not cand.fits)  # stable: the order above within each group
 
 
-def candidate_configuration(setup, palm: PalmSpec, candidate: ApproachCandidate, standoff: float,
-                            back_off) -> np.ndarray:
+def candidate_configuration(setup, palm: PalmSpec, candidate: ApproachCandidate,
+                            standoff: float) -> np.ndarray:
     """q of a candidate for the robot of ``setup`` (base entries about its scene's reference).
 
-    back_off(setup, q, approach_W): the start moved back along the approach until no link is
-    closer than half the standoff (grasp.case.back_off).
+    The start is moved back along the approach until no link is closer than half the default
+    standoff (grasp.starts.back_off_along).
     """
     X_WB = palm_pose_along(setup.cloud_W.points, setup.com_W, palm, candidate.approach_W,
                            candidate.closing_W, standoff)
     q = configuration_from(setup.scene, X_WB, palm.joints["close"])
-    return back_off(setup, q, candidate.approach_W)
+    return back_off_along(setup, q, candidate.approach_W)

@@ -23,11 +23,15 @@ from __future__ import annotations
 import json
 from dataclasses import dataclass
 from pathlib import Path
+from typing import TYPE_CHECKING
 
 import numpy as np
 from pydrake.math import RigidTransform, RotationMatrix
 
 from sipcc_drake.errors import InputError, ModelError
+
+if TYPE_CHECKING:
+    from sipcc_drake.grasp.setup import GraspSetup
 
 
 @dataclass(frozen=True)
@@ -36,7 +40,7 @@ class StartSettings:
 
     approach_W: the approach direction, world, unit-free (normalised): the horizontal direction
         in which the palm moves toward the object, so the palm faces the object along it and a
-        start is backed off against it (grasp.case.back_off).
+        start is backed off against it (back_off).
     standoff: m, palm-to-object gap of the close start.
     far_extra_standoff: m, added gap of the far start.
     far_yaw, far_roll: rad, turn of the far start.
@@ -179,6 +183,35 @@ def start_configuration(
         p = com_W + (turn @ roll).multiply(X_WB.translation() - com_W)
         X_WB = RigidTransform(R, p)
     return configuration_from(scene, X_WB, palm.joints[kind])
+
+
+def back_off(setup: GraspSetup, q: np.ndarray, settings: StartSettings, max_steps: int = 50) -> np.ndarray:
+    """Move a computed start away from the object until no link is closer than half the standoff.
+
+    The palm pose keeps the palm clear, but flexed fingers of a wide object may
+    still reach into it; a start is meant to be near, not inside.
+    """
+    approach = np.asarray(settings.approach_W, dtype=float)
+    approach = approach / np.linalg.norm(approach)
+    if setup.scene.base_reference_R_W is not None:  # base x, y, z are measured in the reference
+        approach = setup.scene.base_reference_R_W.T @ approach
+    base = [i for i, name in enumerate(setup.scene.q_names()) if name in ("base_x", "base_y", "base_z")]
+    if len(base) != 3:
+        return q
+    q = q.copy()
+    clearance = 0.5 * settings.standoff
+    for _ in range(max_steps):
+        _, g = setup.distance.deepest_points(q)
+        worst = float(np.min(g))
+        if worst >= clearance:
+            break
+        q[base] -= (clearance - worst + 1e-3) * approach
+    return q
+
+
+def back_off_along(setup: GraspSetup, q: np.ndarray, approach_W) -> np.ndarray:
+    """back_off along approach_W with the default standoff (auto start candidates)."""
+    return back_off(setup, q, StartSettings(approach_W=tuple(float(v) for v in approach_W)))
 
 
 def _axis_angle(axis: np.ndarray, angle: float) -> np.ndarray:

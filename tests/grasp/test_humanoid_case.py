@@ -16,9 +16,10 @@ from grasp_paths import load_checker
 from tolerances import VALUE_ATOL
 
 from sipcc_drake.errors import ModelError
-from sipcc_drake.grasp.case import GraspCase, apply_overrides, prepare_case
+from sipcc_drake.grasp.case import GraspCase, prepare_case
 from sipcc_drake.grasp.problem import GraspProblem
 from sipcc_drake.grasp.settings import default_grasp_solver_settings
+from sipcc_drake.grasp.sidecar import apply_overrides
 from sipcc_drake.grasp.solve import solve_grasp
 
 HUMANOID_DIR = Path(__file__).resolve().parents[2] / "models" / "humanoid"

@@ -10,7 +10,7 @@ import pytest
 
 from sipcc_drake.errors import ModelError
 from sipcc_drake.geometry import ObjectPointCloud, load_point_cloud, sample_point_cloud
-from sipcc_drake.grasp import case
+from sipcc_drake.grasp import case, sidecar
 from sipcc_drake.grasp.settings import DiscretizationSettings
 
 
@@ -26,16 +26,16 @@ def test_the_resolutions_have_the_cli_names_down_to_the_sampler():
 @pytest.mark.parametrize("key", ["cloud_res", "sdf_res"])
 def test_a_sidecar_with_the_older_name_still_reads(key):
     """A sidecar key under its older name (cloud_spacing, sdf_resolution) gives the same value."""
-    old = case.SIDECAR_OLD_NAMES[key]
+    old = sidecar.SIDECAR_OLD_NAMES[key]
     where = Path("robot.grasp.json")
-    assert case._sidecar_value({old: 2e-3}, key, where, 1e-3) == 2e-3
-    assert case._sidecar_value({key: 3e-3}, key, where, 1e-3) == 3e-3
-    assert case._sidecar_value({key: 3e-3, old: 3e-3}, key, where, 1e-3) == 3e-3
-    assert case._sidecar_value({}, key, where, 1e-3) == 1e-3
+    assert sidecar.sidecar_value({old: 2e-3}, key, where, 1e-3) == 2e-3
+    assert sidecar.sidecar_value({key: 3e-3}, key, where, 1e-3) == 3e-3
+    assert sidecar.sidecar_value({key: 3e-3, old: 3e-3}, key, where, 1e-3) == 3e-3
+    assert sidecar.sidecar_value({}, key, where, 1e-3) == 1e-3
 
 
 def test_a_sidecar_with_both_names_disagreeing_is_refused():
     """Both names with different values: a ModelError naming the file and both keys."""
     with pytest.raises(ModelError, match=r"robot\.grasp\.json.*cloud_res.*cloud_spacing"):
-        case._sidecar_value({"cloud_res": 1e-3, "cloud_spacing": 2e-3}, "cloud_res",
+        sidecar.sidecar_value({"cloud_res": 1e-3, "cloud_spacing": 2e-3}, "cloud_res",
                             Path("robot.grasp.json"), 1e-3)

@@ -15,7 +15,8 @@ from tolerances import VALUE_ATOL
 
 from apps import sipcc_grasp
 from sipcc_drake.errors import InputError, ModelError
-from sipcc_drake.grasp.case import GraspCase, parse_circle_start, prepare_case, resolve_start
+from sipcc_drake.grasp.case import GraspCase, prepare_case
+from sipcc_drake.grasp.case_start import parse_circle_start, resolve_start
 from sipcc_drake.grasp.solve import solve_grasp
 from sipcc_drake.grasp.starts import configuration_from
 from sipcc_drake.grasp.sweep_starts import (
