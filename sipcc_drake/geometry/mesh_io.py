@@ -21,6 +21,7 @@ import functools
 import hashlib
 import importlib.metadata
 import logging
+import os
 from pathlib import Path
 from typing import TYPE_CHECKING
 
@@ -95,6 +96,21 @@ def load_mesh_digest(
     return mesh_digest(
         load_mesh(path, require_watertight=require_watertight, flip_inward=flip_inward, cache_dir=cache_dir)
     )
+
+
+def mesh_identity(
+    mesh_or_path: trimesh.Trimesh | str | os.PathLike, cache_dir: str | Path | None = None
+) -> tuple[trimesh.Trimesh | None, str, str]:
+    """(mesh, name, digest) of a mesh or a mesh file, for a cache keyed on the mesh's content.
+
+    A path gives mesh None (its digest comes from the mesh cache, load_mesh_digest, so the
+    caller loads the mesh only when its own cache misses) and is named by itself; an in-memory
+    mesh is checked (check_mesh) and named "mesh". name: for log lines and error messages.
+    """
+    if isinstance(mesh_or_path, (str, os.PathLike)):
+        return None, str(mesh_or_path), load_mesh_digest(mesh_or_path, cache_dir=cache_dir)
+    mesh = check_mesh(mesh_or_path)
+    return mesh, "mesh", mesh_digest(mesh)
 
 
 def _entry_as_is(path: Path, cache_dir, require_watertight: bool, flip_inward: bool):

@@ -10,7 +10,6 @@ from __future__ import annotations
 
 import logging
 import math
-import os
 import time
 from dataclasses import dataclass
 from pathlib import Path
@@ -20,7 +19,7 @@ import numpy as np
 
 from sipcc_drake.errors import InputError, MeshError
 from sipcc_drake.geometry import cache
-from sipcc_drake.geometry.mesh_io import check_mesh, load_mesh, load_mesh_digest, mesh_digest
+from sipcc_drake.geometry.mesh_io import check_mesh, load_mesh, mesh_digest, mesh_identity
 from sipcc_drake.memory import format_bytes, memory_budget, round_up
 
 if TYPE_CHECKING:
@@ -391,13 +390,7 @@ def load_signed_distance_field(
     global build_count
     resolution, margin = _check_resolution(resolution, margin)
     # a path is keyed by its digest from the mesh cache: its Trimesh is built only to build
-    mesh = None
-    if isinstance(mesh_or_path, (str, os.PathLike)):
-        name = str(mesh_or_path)
-        digest = load_mesh_digest(mesh_or_path, cache_dir=cache_dir)
-    else:
-        mesh, name = check_mesh(mesh_or_path), "mesh"
-        digest = mesh_digest(mesh)
+    mesh, name, digest = mesh_identity(mesh_or_path, cache_dir)
     key = cache.cache_key("sdf", digest, resolution, margin, SDF_FORMAT_VERSION)
     path = cache.resolve_cache_dir(cache_dir) / f"sdf_{key}.npz"
     arrays = cache.try_load_npz(path)

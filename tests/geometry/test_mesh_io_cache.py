@@ -161,6 +161,21 @@ def test_mesh_digest_from_cache_matches_load_mesh(tmp_path, monkeypatch):
     assert mesh_io.trimesh_version() == trimesh.__version__
 
 
+def test_mesh_identity_keys_a_file_and_its_mesh_alike(tmp_path):
+    """A mesh file and the mesh loaded from it have one digest; the file gives no mesh (the cache
+    key needs none), an inward-wound mesh comes back flipped and keyed as flipped."""
+    cache = tmp_path / "cache"
+    path = tmp_path / "box.obj"
+    box_mesh().export(path)
+    mesh, name, digest = mesh_io.mesh_identity(path, cache)
+    assert mesh is None and name == str(path)
+    loaded, loaded_name, loaded_digest = mesh_io.mesh_identity(load_mesh(path, cache_dir=cache))
+    assert loaded is not None and loaded_name == "mesh" and loaded_digest == digest
+    inward = trimesh.Trimesh(box_mesh().vertices, box_mesh().faces[:, ::-1], process=False)
+    flipped, _, flipped_digest = mesh_io.mesh_identity(inward)
+    assert flipped_digest == mesh_digest(flipped) != mesh_digest(inward)
+
+
 def test_cloud_and_sdf_by_path_need_no_mesh_when_warm(tmp_path, monkeypatch):
     """A point cloud and an SDF asked for by path come from their cache entries (equal to the
     ones built from the mesh) without the mesh being parsed or built."""
