@@ -37,7 +37,7 @@ class ApproachCandidate:
     """One way to bring the palm to the object.
 
     label: e.g. "side+x/closing+z". approach_W, closing_W: (3,) unit, world. extent: m, the
-    object's span across the grip axis. fits: extent <= the hand's opening (False when the
+    object's span along the grip axis. fits: extent <= the hand's opening (False when the
     opening is unknown).
     """
 

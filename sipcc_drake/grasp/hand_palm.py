@@ -190,7 +190,7 @@ def grip_axis(scene, palm: PalmSpec, joints: dict[str, float]) -> np.ndarray:
 
 
 def hand_opening(scene, palm: PalmSpec, joints: dict[str, float]) -> float | None:
-    """m: the spread of the fingertips across the grip axis in the given (open) posture.
+    """m: the spread of the fingertips along the grip axis in the given (open) posture.
 
     The span along palm.grip_B (closing_B when None) of the fingertip bodies' geometry centres,
     centre to centre; None when the hand has fewer than two fingertips or they do not spread

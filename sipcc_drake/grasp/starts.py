@@ -59,7 +59,7 @@ class PalmSpec:
 
     origin_B: (3,) m, the palm face's centre in B when it is not on the normal through B's
     origin (a hand description's palm frame, grasp.hand_palm); None: face_offset * normal_B.
-    opening: m, the widest object extent across the grip axis that fits the open hand
+    opening: m, the widest object extent along the grip axis that fits the open hand
     (ranks the auto start candidates, grasp.auto_starts); None: not known.
     grip_B: (3,) unit in B, across the normal: the line on which the open fingers close on the
     object (grasp.hand_palm.grip_axis): closing_B when the fingertips spread along it, the

@@ -11,8 +11,11 @@ names frames and links of the robot's own description, so the URDF is used as it
   finger (the thumb, or the gripper's lone finger).
 * ``palm_half_extents``: m, half width (across approach and closing) and half height (along
   closing) of the area in front of the palm that the starts keep clear of the object.
-* ``opening``: m, the widest object extent across the closing axis that fits between the open
-  fingers (ranks the approach candidates of ``--start auto``).
+* ``opening``: m, the widest object extent along the grip axis that fits between the open
+  fingers (ranks the approach candidates of ``--start auto``). The grip axis is the closing
+  axis when the open fingertips spread along it, else the lateral one, approach x closing (a
+  parallel gripper whose closing axis lies across its fingers; grasp.hand_palm.grip_axis).
+  Default: the open fingertips' spread along the grip axis, centre to centre.
 * ``root_link``: for a hand inside a whole-robot URDF, the hand's root link; every link not
   below it is cut away (models.hand_subtree).
 * ``collision_link_names`` (cuRobo's word): the links that may carry force; ``clear_link_names``:
