@@ -9,8 +9,9 @@ smooth row per link,
     c_l(q) = sum_k max(-d(p_k(q)), 0)^2 / max_depth  <=  max_depth,
 
 d the object's signed distance (negative inside) from an SDF grid of its mesh, built once and
-cached like the links' (so a single feature max_depth deep meets the bound, and a link with no
-feature inside the object has a zero row and a zero gradient). With object_features, the
+cached like the links' (in the setup's cache folder, the run's --cache-dir). So a single feature
+max_depth deep meets the bound, and a link with no feature inside the object has a zero row and
+a zero gradient. With object_features, the
 same row also sums the object's own features (a box's corners and edges, fixed in W) inside the
 link, by the link's SDF. In the manner of Drake's MinimumDistanceLowerBoundConstraint, but with the penalty
 starting at the surface: a link face resting on the object adds nothing.
@@ -46,7 +47,8 @@ class FeatureClearance:
         self.settings = settings
         self.link_columns = np.asarray(link_columns, dtype=bool)
         scene = setup.scene
-        self.field = load_signed_distance_field(Path(scene.object.mesh_path), settings.object_sdf_res)
+        self.field = load_signed_distance_field(Path(scene.object.mesh_path), settings.object_sdf_res,
+                                                cache_dir=setup.cache_dir)
         X_WO = scene.X_WO.GetAsMatrix4()
         self.R_WO, self.p_WO = X_WO[:3, :3].copy(), X_WO[:3, 3].copy()
         spacing = min(setup.cloud_W.cloud_res, _MAX_FEATURE_SPACING)
@@ -55,7 +57,7 @@ class FeatureClearance:
         for path in setup.link_meshes:
             key = Path(path)
             if key not in features:
-                vertices, faces = load_mesh_arrays(key)
+                vertices, faces = load_mesh_arrays(key, cache_dir=setup.cache_dir)
                 features[key] = feature_points(vertices, faces, spacing, settings.sharp_angle_deg)
             per_link.append(features[key])
         #: (K, 3) every link's features in its G frame, and (K,) the link each belongs to
@@ -65,7 +67,7 @@ class FeatureClearance:
         self._upper_O = self.field.mesh_upper
         # the other way: the object's own corners and sharp edges (a box's), fixed in W, against
         # each link's SDF
-        vertices, faces = load_mesh_arrays(Path(scene.object.mesh_path))
+        vertices, faces = load_mesh_arrays(Path(scene.object.mesh_path), cache_dir=setup.cache_dir)
         self.object_features_W = (feature_points(vertices, faces, spacing, settings.sharp_angle_deg)
                                   @ self.R_WO.T + self.p_WO)
         self._box_centre_G = np.array([0.5 * (f.mesh_lower + f.mesh_upper) for f in setup.sdfs])

@@ -67,6 +67,9 @@ class GraspSetup:
     #: what the hand description (given or inferred) made of the case, for the result's
     #: settings.hand (None: the robot's grasp sidecar was used, or none)
     hand_report: dict | None = None
+    #: the cache folder this setup's geometry was built in (None: geometry.cache's default);
+    #: geometry built later for it (the feature rows' object SDF) goes there too
+    cache_dir: Path | None = None
 
     @property
     def plant(self):
@@ -213,5 +216,6 @@ def build_grasp_setup(
         setup_times=times,
         clear_links=clear_links,
         self_collision_ignored=ignored,
+        cache_dir=None if cache_dir is None else Path(cache_dir),
     )
 

@@ -66,7 +66,7 @@ class SurfacePenetration:
             return
         setup = self.setup
         scene = setup.scene
-        vertices, faces = load_mesh_arrays(scene.object.mesh_path)
+        vertices, faces = load_mesh_arrays(scene.object.mesh_path, cache_dir=setup.cache_dir)
         self.object_vertices_O = np.ascontiguousarray(vertices, dtype=np.float64)
         self.object_faces = np.ascontiguousarray(faces, dtype=np.int64)
         self.object_lower_O = vertices.min(axis=0)
@@ -87,7 +87,7 @@ class SurfacePenetration:
         for path in setup.link_meshes:
             key = Path(path)
             if key not in meshes:
-                v, f = load_mesh_arrays(key)
+                v, f = load_mesh_arrays(key, cache_dir=setup.cache_dir)
                 v = np.ascontiguousarray(v, dtype=np.float64)
                 f = np.ascontiguousarray(f, dtype=np.int64)
                 meshes[key] = (v, f, feature_points(v, f, _FEATURE_FRACTION * self.spacing), v.min(axis=0),

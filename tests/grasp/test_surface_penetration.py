@@ -5,6 +5,7 @@ from __future__ import annotations
 
 import dataclasses
 import json
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -204,6 +205,23 @@ def test_feature_rows_join_once_the_success_test_refuses_features(boxes_case, mo
         prepared.setup.settings.feature_clearance, from_start=True))
     eager = GraspProblem(dataclasses.replace(prepared.setup, settings=settings), prepared.q_start)
     assert "feature_clearance" in names(eager)
+
+
+def test_feature_rows_build_the_object_sdf_in_the_runs_cache(boxes_case, grasp_cache, tmp_path, monkeypatch):
+    """The feature rows' object SDF (and the meshes they and the exact depths read) go to the setup's
+    cache folder, the run's --cache-dir: the default folder gets nothing."""
+    prepared, _ = boxes_case
+    assert prepared.setup.cache_dir == Path(grasp_cache)
+    run_cache, default_cache = tmp_path / "run", tmp_path / "default"
+    monkeypatch.setenv("SIPCC_DRAKE_CACHE", str(default_cache))
+    settings = dataclasses.replace(prepared.setup.settings, feature_clearance=dataclasses.replace(
+        prepared.setup.settings.feature_clearance, object_sdf_res=COARSE))  # quick to build
+    setup = dataclasses.replace(prepared.setup, settings=settings, cache_dir=run_cache)
+    problem = GraspProblem(setup, prepared.q_start)
+    assert problem.feature_clearance.field.spacing == pytest.approx(COARSE, rel=1e-12)
+    problem.success_test.surface.links_in_object(prepared.q_start, np.arange(setup.num_links))
+    assert len(list(run_cache.glob("sdf_*.npz"))) == 1
+    assert not default_cache.exists() or not any(default_cache.iterdir())
 
 
 def test_object_corner_inside_a_link_has_its_row_and_gradient(boxes_case):
