@@ -9,6 +9,7 @@ import argparse
 import collections
 import contextlib
 import json
+import math
 import os
 import signal
 import sys
@@ -108,6 +109,17 @@ def whole_number(text: str, minimum: int = 0, what: str = "an integer") -> int:
         raise argparse.ArgumentTypeError(f"expected {what} >= {minimum}, got {text!r}") from None
     if value < minimum:
         raise argparse.ArgumentTypeError(f"expected {what} >= {minimum}, got {text!r}")
+    return value
+
+
+def finite_number(text: str, what: str, valid=lambda value: True) -> float:
+    """Parse a finite float with valid(value) for argparse; the error says ``expected WHAT``."""
+    try:
+        value = float(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"expected {what}, got {text!r}") from None
+    if not (math.isfinite(value) and valid(value)):
+        raise argparse.ArgumentTypeError(f"expected {what}, got {text!r}")
     return value
 
 

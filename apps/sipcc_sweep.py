@@ -43,14 +43,14 @@ import sys
 import time
 from pathlib import Path
 
-from apps._common import OneLineErrorParser, StopSignals, check_writable, emit, write_json
+from apps._common import OneLineErrorParser, StopSignals, check_writable, emit, finite_number, write_json
 from apps.table1 import _load_checker
 from apps.table1_rows import hold_columns
 from sipcc_drake.errors import InputError, SipccError
 from sipcc_drake.grasp.case import GraspCase, prepare_case
 from sipcc_drake.grasp.oracles import DEFAULT_ORACLE, ORACLE_NAMES
 from sipcc_drake.grasp.restarts import RestartSettings, solve_grasp_with_restarts
-from sipcc_drake.grasp.sweep_starts import SWEEP_ANGLES_DEG, SWEEP_GAPS_M
+from sipcc_drake.grasp.sweep_starts import MAX_GAP_M, SWEEP_ANGLES_DEG, SWEEP_GAPS_M
 from sipcc_drake.json_file import read_json_file
 
 PAPER_FILE = Path(__file__).resolve().with_name("table2_paper.json")
@@ -280,33 +280,15 @@ def draw_figure(runs: list[dict], modes: list[str], path: Path) -> None:
 
 
 def _positive(text: str) -> float:
-    try:
-        value = float(text)
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"expected a number > 0, got {text!r}") from None
-    if not (math.isfinite(value) and value > 0):
-        raise argparse.ArgumentTypeError(f"expected a finite number > 0, got {text!r}")
-    return value
+    return finite_number(text, "a finite number > 0", lambda value: value > 0)
 
 
 def _angle(text: str) -> float:
-    try:
-        value = float(text)
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"expected an angle in degrees, got {text!r}") from None
-    if not math.isfinite(value):
-        raise argparse.ArgumentTypeError(f"expected a finite angle in degrees, got {text!r}")
-    return value
+    return finite_number(text, "a finite angle in degrees")
 
 
 def _gap(text: str) -> float:
-    try:
-        value = float(text)
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"expected a gap in m (0 to 0.3), got {text!r}") from None
-    if not (math.isfinite(value) and 0.0 <= value <= 0.3):
-        raise argparse.ArgumentTypeError(f"expected a gap in m from 0 to 0.3, got {text!r}")
-    return value
+    return finite_number(text, f"a gap in m from 0 to {MAX_GAP_M:g}", lambda value: 0.0 <= value <= MAX_GAP_M)
 
 
 def build_parser() -> argparse.ArgumentParser:

@@ -93,6 +93,24 @@ def test_bad_flags_exit_2_with_one_line(argv, word, capsys, tmp_path):
     assert code == 2 and len(err) == 1 and "error:" in err[0] and word in err[0], err
 
 
+@pytest.mark.parametrize(
+    "flag, value, expected",
+    [
+        ("--gaps", "0.31", "a gap in m from 0 to 0.3"),
+        ("--gaps", "x", "a gap in m from 0 to 0.3"),
+        ("--angles", "nan", "a finite angle in degrees"),
+        ("--cloud-res", "inf", "a finite number > 0"),
+        ("--sdf-res", "-1e-3", "a finite number > 0"),
+    ],
+)
+def test_bad_numbers_say_what_is_expected(flag, value, expected, capsys, tmp_path):
+    """A number flag given a non-number, a non-finite or an out-of-range value says what it accepts."""
+    with pytest.raises(SystemExit) as e:
+        sipcc_sweep.main([f"{flag}={value}", "--out-dir", str(tmp_path / "runs")])
+    err = capsys.readouterr().err.strip()
+    assert e.value.code == 2 and flag in err and f"expected {expected}, got {value!r}" in err, err
+
+
 def _row(success: bool, held) -> dict:
     return {"mode": "LSO", "status": "converged" if success else "max_iterations", "converged": success,
             "success": success, "held": held, "time_s": 1.0, "penetration_m": 0.0,
