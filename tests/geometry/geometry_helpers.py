@@ -8,10 +8,19 @@ import numpy as np
 import pytest
 import trimesh
 from pydrake.geometry import SceneGraph
-from pydrake.math import RigidTransform
+from pydrake.math import RigidTransform, RollPitchYaw
 from pydrake.multibody.parsing import Parser
 from pydrake.multibody.plant import MultibodyPlant
 from pydrake.multibody.tree import RpyFloatingJoint
+
+from sipcc_drake.geometry import (
+    RobotObjectDistance,
+    SignedDistanceField,
+    load_point_cloud,
+    load_signed_distance_field,
+    sample_point_cloud,
+)
+from sipcc_drake.geometry.plant_links import collision_mesh_links
 
 REPO = Path(__file__).resolve().parents[2]
 GRIPPER_URDF = REPO / "models" / "gripper" / "gripper.urdf"
@@ -77,32 +86,49 @@ def toy_plant(tmp_path: Path):
 </robot>"""
     path = tmp_path / "toy.urdf"
     path.write_text(urdf)
-    plant = MultibodyPlant(0.0)
-    scene_graph = SceneGraph()
-    plant.RegisterAsSourceForSceneGraph(scene_graph)
-    Parser(plant).AddModels(str(path))
-    body_palm = plant.GetBodyByName("palm")
-    plant.AddJoint(RpyFloatingJoint("base", plant.world_frame(), body_palm.body_frame()))
-    plant.Finalize()
-    from pydrake.math import RollPitchYaw
-
+    plant, scene_graph = floating_plant(path, "palm")
     links = [
-        (body_palm, RigidTransform()),
+        (plant.GetBodyByName("palm"), RigidTransform()),
         (plant.GetBodyByName("finger"), RigidTransform(RollPitchYaw(0.2, 0.0, 0.1), [0, 0.002, 0.003])),
     ]
     return plant, scene_graph, links, [palm, finger]
 
 
-def gripper_plant():
-    """The project's gripper URDF on an RpyFloatingJoint base: (plant, scene_graph)."""
+def floating_plant(urdf: Path, root: str) -> tuple[MultibodyPlant, SceneGraph]:
+    """The robot of ``urdf`` with an RpyFloatingJoint "base" at its link ``root``, finalised:
+    (plant, scene_graph)."""
     plant = MultibodyPlant(0.0)
     scene_graph = SceneGraph()
     plant.RegisterAsSourceForSceneGraph(scene_graph)
-    Parser(plant).AddModels(str(GRIPPER_URDF))
-    palm = plant.GetBodyByName("palm")
-    plant.AddJoint(RpyFloatingJoint("base", plant.world_frame(), palm.body_frame()))
+    Parser(plant).AddModels(str(urdf))
+    plant.AddJoint(RpyFloatingJoint("base", plant.world_frame(), plant.GetBodyByName(root).body_frame()))
     plant.Finalize()
     return plant, scene_graph
+
+
+def gripper_plant():
+    """The project's gripper URDF on an RpyFloatingJoint base: (plant, scene_graph)."""
+    return floating_plant(GRIPPER_URDF, "palm")
+
+
+def toy_sphere_distance(tmp_path: Path):
+    """The toy hand (1 mm SDFs) and a 30 mm sphere's 1.5 mm cloud centred 50 mm above the world
+    origin: (RobotObjectDistance, scene_graph)."""
+    plant, scene_graph, links, meshes = toy_plant(tmp_path)
+    sdfs = [SignedDistanceField.from_mesh(m, 1e-3) for m in meshes]
+    sphere = trimesh.creation.icosphere(subdivisions=3, radius=0.03)
+    cloud_W = sample_point_cloud(sphere, 1.5e-3).transformed(RigidTransform([0.0, 0.0, 0.05]))
+    return RobotObjectDistance(plant, links, sdfs, cloud_W), scene_graph
+
+
+def gripper_glass_distance(cache_dir: Path) -> RobotObjectDistance:
+    """The gripper's collision meshes (2 mm SDFs) and the wine glass's 2 mm cloud, cached in
+    cache_dir."""
+    plant, scene_graph = gripper_plant()
+    found = collision_mesh_links(plant, scene_graph)
+    sdfs = [load_signed_distance_field(f.load_mesh(), 2e-3, cache_dir=cache_dir) for f in found]
+    cloud = load_point_cloud(WINEGLASS_OBJ, 2e-3, cache_dir=cache_dir)
+    return RobotObjectDistance(plant, [(f.body, f.X_BG) for f in found], sdfs, cloud)
 
 
 requires_gripper = pytest.mark.skipif(

@@ -4,36 +4,24 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
-import trimesh
 from geometry_helpers import (
     GRIPPER_URDF,
     WINEGLASS_OBJ,
     away_from_cell_faces,
-    gripper_plant,
+    gripper_glass_distance,
     requires_gripper,
-    toy_plant,
+    toy_sphere_distance,
 )
-from pydrake.math import RigidTransform
 from tolerances import DISTANCE_ATOL, SQUARED_DISTANCE_ATOL, assert_k_smallest, assert_selection
 
 from sipcc_drake.errors import InputError
-from sipcc_drake.geometry import (
-    RobotObjectDistance,
-    SignedDistanceField,
-    load_point_cloud,
-    load_signed_distance_field,
-    sample_point_cloud,
-)
+from sipcc_drake.geometry import RobotObjectDistance
 from sipcc_drake.geometry.plant_links import collision_mesh_links
 
 
 @pytest.fixture(scope="module")
 def toy(tmp_path_factory):
-    plant, scene_graph, links, meshes = toy_plant(tmp_path_factory.mktemp("toy"))
-    sdfs = [SignedDistanceField.from_mesh(m, 1e-3) for m in meshes]
-    sphere = trimesh.creation.icosphere(subdivisions=3, radius=0.03)
-    cloud_W = sample_point_cloud(sphere, 1.5e-3).transformed(RigidTransform([0.0, 0.0, 0.05]))
-    return RobotObjectDistance(plant, links, sdfs, cloud_W), scene_graph
+    return toy_sphere_distance(tmp_path_factory.mktemp("toy"))
 
 
 def toy_configurations(n, seed):
@@ -189,12 +177,7 @@ def test_bad_inputs(toy):
 
 @pytest.fixture(scope="module")
 def gripper(tmp_path_factory):
-    cache = tmp_path_factory.mktemp("cache")
-    plant, scene_graph = gripper_plant()
-    found = collision_mesh_links(plant, scene_graph)
-    sdfs = [load_signed_distance_field(f.load_mesh(), 2e-3, cache_dir=cache) for f in found]
-    cloud = load_point_cloud(WINEGLASS_OBJ, 2e-3, cache_dir=cache)
-    return RobotObjectDistance(plant, [(f.body, f.X_BG) for f in found], sdfs, cloud)
+    return gripper_glass_distance(tmp_path_factory.mktemp("cache"))
 
 
 def gripper_configurations(distance, n, seed):

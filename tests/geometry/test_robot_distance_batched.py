@@ -10,21 +10,11 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
-import trimesh
-from geometry_helpers import WINEGLASS_OBJ, gripper_plant, requires_gripper, toy_plant
-from pydrake.math import RigidTransform
+from geometry_helpers import gripper_glass_distance, requires_gripper, toy_sphere_distance
 from pydrake.multibody.tree import JacobianWrtVariable
 from tolerances import DISTANCE_ATOL, assert_selection
 
 from sipcc_drake.errors import InputError
-from sipcc_drake.geometry import (
-    RobotObjectDistance,
-    SignedDistanceField,
-    load_point_cloud,
-    load_signed_distance_field,
-    sample_point_cloud,
-)
-from sipcc_drake.geometry.plant_links import collision_mesh_links
 
 
 def reference_distances(distance, q, links, points):
@@ -66,21 +56,12 @@ def mixed_pairs(distance, q, rng, per_link=12):
 
 @pytest.fixture(scope="module")
 def toy(tmp_path_factory):
-    plant, _, links, meshes = toy_plant(tmp_path_factory.mktemp("toy_batched"))
-    sdfs = [SignedDistanceField.from_mesh(m, 1e-3) for m in meshes]
-    sphere = trimesh.creation.icosphere(subdivisions=3, radius=0.03)
-    cloud_W = sample_point_cloud(sphere, 1.5e-3).transformed(RigidTransform([0.0, 0.0, 0.05]))
-    return RobotObjectDistance(plant, links, sdfs, cloud_W)
+    return toy_sphere_distance(tmp_path_factory.mktemp("toy_batched"))[0]
 
 
 @pytest.fixture(scope="module")
 def gripper(tmp_path_factory):
-    cache = tmp_path_factory.mktemp("cache_batched")
-    plant, scene_graph = gripper_plant()
-    found = collision_mesh_links(plant, scene_graph)
-    sdfs = [load_signed_distance_field(f.load_mesh(), 2e-3, cache_dir=cache) for f in found]
-    cloud = load_point_cloud(WINEGLASS_OBJ, 2e-3, cache_dir=cache)
-    return RobotObjectDistance(plant, [(f.body, f.X_BG) for f in found], sdfs, cloud)
+    return gripper_glass_distance(tmp_path_factory.mktemp("cache_batched"))
 
 
 def check_against_reference(distance, configurations, rng):
