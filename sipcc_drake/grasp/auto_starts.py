@@ -8,7 +8,7 @@ closing direction c (the palm's closing axis, perpendicular to a), in this order
 3. from above (a = -z), c = +x, then +y;
 4. from below (a = +z), c = +x, then +y.
 
-Each is ranked by whether the object's extent across the hand's grip axis (the span of its cloud
+Each is ranked by whether the object's extent along the hand's grip axis (the span of its cloud
 along the line on which the fingers close: c for a hand with an opposed finger, a x c for a
 parallel gripper whose fingers spread across its closing axis; PalmSpec.grip_B) is at most the
 hand's opening (PalmSpec.opening): those that fit come first, the others
