@@ -148,7 +148,7 @@ def resolve_start(start: str, setup: GraspSetup, palm: PalmSpec | None, defaults
             joints = circle_joints(defaults, palm, f"grasp sidecar of {scene.robot.name!r}")
             return approach_start(setup, palm, approach, joints=joints)
         start_settings = StartSettings(
-            standoff=float(defaults.get("standoff", StartSettings.standoff)),
+            standoff=sidecar_standoff(defaults),
             far_extra_standoff=float(defaults.get("far_extra_standoff", StartSettings.far_extra_standoff)),
         )
         q = start_configuration(text, scene, setup.cloud_W.points, setup.com_W, palm, start_settings)
