@@ -2,7 +2,8 @@
 
 The robot is welded at the result's base pose, its joints held at q by a stiff PD plus
 feed-forward torques that press with the result's contact forces; the object is free under
-gravity. Settle: 2 s, pass when the object's centre moves < 5 mm and it turns < 5 degrees.
+gravity. A robust result (sipcc-grasp --robust) presses with its squeeze (hold_contacts), its
+joints held by a softer PD (--squeeze-stiffness) so that the contacts, not the joints, take it. Settle: 2 s, pass when the object's centre moves < 5 mm and it turns < 5 degrees.
 --push: then, from the settled state each time, a push of --push-scale times the weight at the
 centre of mass along +x, -x, +y, -y, +z, -z for 1 s each; pass < 2 cm and < 15 degrees.
 By default a control run without feed-forward (settle only) follows, which tells a cradle
@@ -62,6 +63,18 @@ def build_parser() -> argparse.ArgumentParser:
         default=defaults.time_step_s,
         help="simulation time step, s (default %(default)s)",
     )
+    parser.add_argument(
+        "--squeeze-stiffness",
+        type=float,
+        default=defaults.squeeze_joint_stiffness,
+        help="joint stiffness a robust result (one with hold_contacts) is held with, N*m/rad "
+        "(default %(default)s; README \"Robust grasps\")",
+    )
+    parser.add_argument(
+        "--position-hold",
+        action="store_true",
+        help="hold a robust result's joints as stiffly as a plain one's (joint_stiffness)",
+    )
     parser.add_argument("--json", type=Path, help="write the hold report here (docs/hold_schema.md)")
     parser.add_argument(
         "--html", type=Path, help="write an HTML replay of the Drake run here (works offline)"
@@ -92,7 +105,15 @@ def main(argv: list[str] | None = None) -> int:
     if not args.time_step > 0.0:
         print(f"sipcc-hold: error: --time-step must be > 0, got {args.time_step}", file=sys.stderr)
         return 2
-    settings = dataclasses.replace(HoldSettings(), push_scale=args.push_scale, time_step_s=args.time_step)
+    if not args.squeeze_stiffness > 0.0:
+        print(f"sipcc-hold: error: --squeeze-stiffness must be > 0, got {args.squeeze_stiffness}",
+              file=sys.stderr)
+        return 2
+    squeeze = None if args.position_hold else args.squeeze_stiffness
+    defaults = HoldSettings()
+    damping = defaults.squeeze_joint_damping * args.squeeze_stiffness / defaults.squeeze_joint_stiffness
+    settings = dataclasses.replace(defaults, push_scale=args.push_scale, time_step_s=args.time_step,
+                                   squeeze_joint_stiffness=squeeze, squeeze_joint_damping=damping)
     try:
         report = hold_check(
             args.result,

@@ -61,12 +61,15 @@ def hold_check(
         PD alone (False). control: also run the other setting (without the pushes), which tells a
         cradle from a squeeze (HoldReport's kind). push: the judged run also does the pushes.
     html_path: write an HTML replay of the Drake engine's judged run there (needs engine drake).
+    A robust result (scene.squeeze) is held with the squeeze gains (HoldSettings.held_as); the
+    report's settings are the ones used.
     Raises InputError (bad result, unknown engine) or ModelError (robot or mesh unloadable).
     """
     start = time.perf_counter()
     settings = settings or HoldSettings()
     names = engine_names(engine)
     scene = result if isinstance(result, HoldScene) else scene_from_result(result)
+    settings = settings.held_as(scene.squeeze)
     if html_path is not None and "drake" not in names:
         raise InputError(f"needs engine 'drake' (the HTML replays the Drake engine's run), got "
                          f"{', '.join(names)}", field="html_path")
@@ -96,5 +99,6 @@ def hold_check(
         verdicts=tuple(verdicts),
         settings=dataclasses.asdict(settings),
         push=push,
+        joint_hold="squeeze" if scene.squeeze and settings.squeeze_joint_stiffness is not None else "position",
         wall_time_s=time.perf_counter() - start,
     )

@@ -162,7 +162,8 @@ class HoldReport:
     """The hold check of one result: every engine's verdict, and where the engines disagree.
 
     source: the result file (or "<result>"). held: every engine's judged run held.
-    settings: the HoldSettings used, as a dict.
+    settings: the HoldSettings used, as a dict. joint_hold: "position" (the stiff hold of a
+    plain result) or "squeeze" (a robust result's, HoldSettings.squeeze_joint_stiffness).
     """
 
     source: str
@@ -172,6 +173,7 @@ class HoldReport:
     settings: dict
     push: bool
     wall_time_s: float
+    joint_hold: str = "position"
 
     @property
     def held(self) -> bool:
@@ -228,6 +230,7 @@ class HoldReport:
                 },
                 "disagreements": self.disagreements,
                 "settings": self.settings,
+                "joint_hold": self.joint_hold,
                 "wall_time_s": self.wall_time_s,
             }
         )
@@ -238,6 +241,9 @@ class HoldReport:
             f"hold check of {self.source} ({self.robot_name}, {self.object_name}): "
             f"{'HELD' if self.held else 'DID NOT HOLD'}"
         ]
+        if self.joint_hold == "squeeze":
+            lines.append(f"  robust result: joints held at {self.settings.get('joint_stiffness', 0):g} N*m/rad, "
+                         "pressing with its squeeze (hold_contacts)")
         for v in self.verdicts:
             kind = f", {v.kind}: {HOLD_KINDS[v.kind]}" if v.kind else ""
             lines.append(f"  {v.engine}: {'held' if v.held else 'did not hold'}{kind}")

@@ -102,6 +102,8 @@ class HoldScene:
     object: the held object. robot: None for an object alone (free fall).
     gravity_W: (3,) m/s^2. friction: Coulomb coefficient mu (static = dynamic) of every
     robot-object contact. source: where the scene came from (a file name), for messages.
+    squeeze: the robot presses with a robust result's squeeze (the result names hold_contacts,
+    grasp/squeeze.py): its joints are held with HoldSettings' squeeze gains (HoldSettings.held_as).
     """
 
     object: HoldObject
@@ -109,6 +111,7 @@ class HoldScene:
     gravity_W: np.ndarray = field(default_factory=lambda: np.array(GRAVITY_W))
     friction: float = 0.7
     source: str = "<scene>"
+    squeeze: bool = False
 
     @property
     def weight_N(self) -> float:
@@ -238,6 +241,7 @@ def scene_from_result(result: dict | str | Path) -> HoldScene:
         gravity_W=gravity,
         friction=friction,
         source=source,
+        squeeze=key == "hold_contacts",
     )
 
 

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import dataclasses
 from dataclasses import dataclass
 
 from sipcc_drake.validation import check_fields
@@ -37,6 +38,16 @@ class HoldSettings:
         prismatic joint). Stiff enough that the feed-forward torques of a few N*m deflect a
         joint by about 1e-4 rad.
     joint_damping: derivative gain of each joint's hold, N*m*s/rad.
+    squeeze_joint_stiffness: the joints' proportional gain when the result is a robust grasp
+        (it names hold_contacts, the squeeze of grasp/squeeze.py), N*m/rad; None: held with
+        joint_stiffness like a plain result. A position hold as stiff as joint_stiffness cannot
+        press: joint and contact act as springs in series, the stiff joint takes the
+        feed-forward and the contact almost none (the gripper's glass settled with the same
+        forces, to 0.01 N, with and without it). A hand that squeezes holds its fingers with an
+        impedance softer than its contacts and presses by torque (README "Robust grasps": the
+        choice of the value and the pushes measured at 10, 100 and 1e4).
+    squeeze_joint_damping: the joints' derivative gain with squeeze_joint_stiffness,
+        N*m*s/rad (the plain hold's ratio damping / stiffness, 5 ms).
     contact_link_distance_m: only robot links whose collision mesh comes within this distance
         of the object (at the result's pose) get contact geometry, m; the others cannot touch
         the object during a hold that passes (a hold moving more than this has failed anyway).
@@ -68,6 +79,8 @@ class HoldSettings:
     time_step_s: float = 1e-3
     joint_stiffness: float = 1e4
     joint_damping: float = 50.0
+    squeeze_joint_stiffness: float | None = 100.0
+    squeeze_joint_damping: float = 0.5
     contact_link_distance_m: float = 0.02
     drake_hydroelastic_modulus_pa: float = 1e7
     drake_hunt_crossley_dissipation_s_per_m: float = 5.0
@@ -83,9 +96,17 @@ class HoldSettings:
             positive=("settle_duration_s", "settle_translation_limit_m", "settle_rotation_limit_deg",
                       "drift_window_s", "push_duration_s", "push_translation_limit_m",
                       "push_rotation_limit_deg", "time_step_s", "joint_stiffness",
-                      "contact_link_distance_m", "drake_hydroelastic_modulus_pa",
+                      "squeeze_joint_stiffness", "contact_link_distance_m", "drake_hydroelastic_modulus_pa",
                       "drake_link_resolution_hint_m", "drake_object_resolution_hint_m",
                       "drake_record_dt_s"),
-            non_negative=("push_scale", "joint_damping", "drake_hunt_crossley_dissipation_s_per_m",
-                          "drake_margin_m", "drake_sap_near_rigid_threshold"),
+            non_negative=("push_scale", "joint_damping", "squeeze_joint_damping",
+                          "drake_hunt_crossley_dissipation_s_per_m", "drake_margin_m", "drake_sap_near_rigid_threshold"),
         )
+
+    def held_as(self, squeeze: bool) -> "HoldSettings":
+        """The settings a scene's joints are held with: a robust result's (squeeze: it presses
+        with hold_contacts) with the squeeze gains unless squeeze_joint_stiffness is None."""
+        if not squeeze or self.squeeze_joint_stiffness is None:
+            return self
+        return dataclasses.replace(self, joint_stiffness=float(self.squeeze_joint_stiffness),
+                                   joint_damping=float(self.squeeze_joint_damping))
