@@ -3,7 +3,8 @@
 The robot is welded at the result's base pose, its joints held at q by a stiff PD plus
 feed-forward torques that press with the result's contact forces; the object is free under
 gravity. A robust result (sipcc-grasp --robust) presses with its squeeze (hold_contacts), its
-joints held by a softer PD (--squeeze-stiffness) so that the contacts, not the joints, take it. Settle: 2 s, pass when the object's centre moves < 5 mm and it turns < 5 degrees.
+joints held by a softer PD (--squeeze-stiffness) so that the contacts, not the joints, take it.
+Settle: 2 s, pass when the object's centre moves < 5 mm and it turns < 5 degrees.
 --push: then, from the settled state each time, a push of --push-scale times the weight at the
 centre of mass along +x, -x, +y, -y, +z, -z for 1 s each; pass < 2 cm and < 15 degrees.
 By default a control run without feed-forward (settle only) follows, which tells a cradle

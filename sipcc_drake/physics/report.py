@@ -242,8 +242,9 @@ class HoldReport:
             f"{'HELD' if self.held else 'DID NOT HOLD'}"
         ]
         if self.joint_hold == "squeeze":
-            lines.append(f"  robust result: joints held at {self.settings.get('joint_stiffness', 0):g} N*m/rad, "
-                         "pressing with its squeeze (hold_contacts)")
+            stiffness = self.settings.get("joint_stiffness", 0.0)
+            lines.append(f"  robust result: joints held at {stiffness:g} N*m/rad, pressing with its "
+                         "squeeze (hold_contacts)")
         for v in self.verdicts:
             kind = f", {v.kind}: {HOLD_KINDS[v.kind]}" if v.kind else ""
             lines.append(f"  {v.engine}: {'held' if v.held else 'did not hold'}{kind}")

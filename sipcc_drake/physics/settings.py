@@ -100,7 +100,8 @@ class HoldSettings:
                       "drake_link_resolution_hint_m", "drake_object_resolution_hint_m",
                       "drake_record_dt_s"),
             non_negative=("push_scale", "joint_damping", "squeeze_joint_damping",
-                          "drake_hunt_crossley_dissipation_s_per_m", "drake_margin_m", "drake_sap_near_rigid_threshold"),
+                          "drake_hunt_crossley_dissipation_s_per_m", "drake_margin_m",
+                          "drake_sap_near_rigid_threshold"),
         )
 
     def held_as(self, squeeze: bool) -> "HoldSettings":

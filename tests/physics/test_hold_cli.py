@@ -70,8 +70,32 @@ def test_cli_bad_inputs(cli, coarse_result, tmp_path):
     assert_clean_error(*cli(tmp_path / "broken.json")[::2], "object.mass")
     assert_clean_error(*cli(path, "--push-scale", "-1")[::2], "--push-scale")
     assert_clean_error(*cli(path, "--time-step", "0")[::2], "--time-step")
+    assert_clean_error(*cli(path, "--squeeze-stiffness", "0")[::2], "--squeeze-stiffness")
     code, _, err = cli(path, "--engine", "bullet")
     assert code == 2 and "bullet" in err
+
+
+def test_cli_squeeze_flags_reach_the_settings(cli, coarse_result, monkeypatch):
+    """--squeeze-stiffness K sets the squeeze gains (damping at the default's ratio, 5 ms);
+    --position-hold turns the squeeze hold off (None); the default is HoldSettings'."""
+    from sipcc_drake.errors import InputError
+    from sipcc_drake.physics import HoldSettings
+
+    path, _ = coarse_result
+    seen = []
+
+    def capture(result, settings, *args, **kwargs):
+        seen.append(settings)
+        raise InputError("captured")
+
+    monkeypatch.setattr("apps.sipcc_hold.hold_check", capture)
+    for argv in ((), ("--squeeze-stiffness", "30"), ("--position-hold",)):
+        assert cli(path, *argv)[0] == 2
+    default, thirty, position = seen
+    assert default.squeeze_joint_stiffness == HoldSettings().squeeze_joint_stiffness
+    assert thirty.squeeze_joint_stiffness == 30.0
+    assert thirty.squeeze_joint_damping == pytest.approx(30.0 * 5e-3, rel=1e-12)
+    assert position.squeeze_joint_stiffness is None
 
 
 def test_html_without_the_drake_engine_names_the_argument_and_the_flag(cli, coarse_result, tmp_path):
