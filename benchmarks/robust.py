@@ -8,7 +8,8 @@ stage) and, with --cold, the robust solve from the start with a plain grasp's fo
 first way, RobustSolveSettings(from_plain=False, force_weight_factor=1)). The result of each solve
 that converged goes through the hold check with the six pushes of the robust SCALE (sipcc-hold
 --engine ENGINES --push --push-scale SCALE; the robust result presses with its hold_contacts, the
-squeeze of grasp/squeeze.py), unless --no-hold. Reported per case and solve: status, outer
+squeeze of grasp/squeeze.py, its joints held with HoldSettings.squeeze_joint_stiffness; the plain
+result with the stiff position hold), unless --no-hold. Reported per case and solve: status, outer
 iterations, seconds, and per engine settle (1/0) and pushes passed (of 6). Targets (issue 17):
 robust converges and passes >= 5 of 6 pushes in Drake and MuJoCo; the robust solve warm-started
 from the plain result takes <= 5x the plain time.
@@ -66,6 +67,8 @@ def hold_figures(data: dict, scale: float, engine: str) -> dict:
             "pushes": {p.direction: bool(p.passed) for p in run.pushes},
         }
     out["wall_s"] = report.wall_time_s
+    out["joint_hold"] = report.joint_hold  # a robust result: the squeeze hold (HoldSettings.held_as)
+    out["joint_stiffness"] = report.settings["joint_stiffness"]
     return out
 
 
