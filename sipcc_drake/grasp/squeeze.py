@@ -24,10 +24,11 @@ admit no internal force (a cradle on opposing-free supports) it reduces to the g
 The cost is convex: solved with Drake's QP solvers; if the QP fails or balances worse than the
 gravity field, the gravity field is returned.
 
-Measured limit: under the hold check's stiff PD (1e4 N*m/rad) the gripper's feed-forward moves a
-joint by about 1e-5 rad and the settled contact forces with and without it agree to 0.01 N, so
-this squeeze is the right feed-forward for a hand that presses by torque but changes little in
-that check (README "Robust grasps").
+The hold check presses with it through joints held softer than a plain result's
+(HoldSettings.squeeze_joint_stiffness): under the plain stiff PD (1e4 N*m/rad) the gripper's
+feed-forward moved a joint by about 1e-5 rad and the settled contact forces with and without it
+agreed to 0.01 N. Internal forces between two links of one finger cancel in that finger's
+torques J^T f, so no joint hold reproduces those (README "Robust grasps").
 """
 
 from __future__ import annotations
