@@ -18,6 +18,7 @@ import dataclasses
 
 import numpy as np
 
+from sipcc_drake.grasp.friction import pyramid_matrix
 from sipcc_drake.grasp.problem import GraspProblem
 from sipcc_drake.grasp.scenarios import RobustSettings, stack_cones, stack_scenarios
 from sipcc_drake.grasp.setup import GraspSetup
@@ -43,6 +44,9 @@ class RobustGraspProblem(GraspProblem):
         self.normal_force_index = self.num_edges
         self.complementary_force_columns = tuple(j * r + self.num_edges for j in range(S))
         self.num_aggregate = 6 * S
+        if robust.solve.friction_margin > 0.0:  # every field leaves that fraction of mu unused
+            kept = (1.0 - setup.settings.contact.friction_margin) * (1.0 - robust.solve.friction_margin)
+            self._pyramid = pyramid_matrix(setup.friction * kept, self.num_edges)
         #: (1, r) one field's friction pyramid row
         self.field_cone = self._pyramid
         self._stacked_pyramid = stack_cones(self._pyramid, S)

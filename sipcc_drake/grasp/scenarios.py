@@ -54,17 +54,27 @@ class RobustSolveSettings:
         solve held the +x push with 38 N of normal force for a 1 N glass, its foot wedged between
         palm and knuckles: forces a position-held hand cannot press (the knuckle force passes
         through the joint axes); and the bowl's ramp failed at its 0.5 stage.
+    friction_margin: fraction of the friction coefficient every field of the robust solve leaves
+        unused, on top of ContactSettings.friction_margin (dimensionless, in [0, 1); 0: off). The
+        robust objective drives normal forces down, so its fields sit at the edge of their cones
+        (the bowl's at 0.87 to 1.0 of mu at every loaded contact); the physics produces a field
+        of its own, and at the edge it slips. At 0.2 the bowl's grasp passed 4 of 6 pushes in
+        both engines instead of 3; at 0.3 the wine glass did not converge (README "Robust grasps").
     """
 
     from_plain: bool = True
     direct_iterations: int = 15
     ramp: tuple[float, ...] = (0.2, 0.5, 1.0)
     force_weight_factor: float = 10.0
+    friction_margin: float = 0.0
 
     def __post_init__(self) -> None:
         f = self.force_weight_factor
         if isinstance(f, bool) or not isinstance(f, (int, float)) or not (math.isfinite(f) and f >= 0):
             raise InputError(f"must be a finite number >= 0, got {f!r}", field="robust.force_weight_factor")
+        m = self.friction_margin
+        if isinstance(m, bool) or not isinstance(m, (int, float)) or not 0.0 <= m < 1.0:
+            raise InputError(f"must be a number in [0, 1), got {m!r}", field="robust.friction_margin")
         n = self.direct_iterations
         if isinstance(n, bool) or not isinstance(n, int) or n < 0:
             raise InputError(f"must be a whole number >= 0, got {n!r}", field="robust.direct_iterations")
@@ -81,7 +91,8 @@ class RobustSolveSettings:
     def describe(self) -> dict:
         """The settings as plain JSON values."""
         return {"from_plain": bool(self.from_plain), "direct_iterations": int(self.direct_iterations),
-                "ramp": [float(v) for v in self.ramp], "force_weight_factor": float(self.force_weight_factor)}
+                "ramp": [float(v) for v in self.ramp], "force_weight_factor": float(self.force_weight_factor),
+                "friction_margin": float(self.friction_margin)}
 
 
 @dataclass(frozen=True)

@@ -81,6 +81,27 @@ def test_each_field_has_its_own_pyramid(robust_sphere):
         np.testing.assert_allclose(rows[:, j], plain_rows, atol=SUM_ATOL)
 
 
+def test_friction_margin_narrows_every_fields_pyramid(robust_sphere):
+    """With RobustSolveSettings.friction_margin 0.2 each field's pyramid is the plain one at 0.8 mu:
+    a field whose friction uses 0.9 mu is inside the plain pyramid and outside the narrowed one."""
+    prepared, plain, _ = robust_sphere
+    narrowed = RobustGraspProblem(prepared.setup, prepared.q_start,
+                                  RobustSettings(scale=0.5, solve=RobustSolveSettings(friction_margin=0.2)))
+    mu = prepared.setup.friction * (1.0 - prepared.setup.settings.contact.friction_margin)
+    r = plain.force_dim
+    field = np.zeros(r)
+    field[plain.num_edges] = 1.0  # 1 N normal, friction 0.9 mu along the first edge
+    field[0] = 0.9 * mu
+    Y = _some_points(plain, 1)
+    Z = np.tile(field, 7)[None, :]
+    assert np.all(np.einsum("iar,ir->ia", plain.conic_matrix(Y), field[None, :]) >= 0.0)
+    rows = np.einsum("iar,ir->ia", narrowed.conic_matrix(Y), Z)[0]
+    np.testing.assert_allclose(rows, 0.8 * mu - 0.9 * mu, atol=SUM_ATOL)
+    assert narrowed.robust.describe()["solve"]["friction_margin"] == 0.2
+    with pytest.raises(InputError, match="robust.friction_margin must be a number in"):
+        RobustSolveSettings(friction_margin=1.0)
+
+
 def test_objective_weighs_the_mean_normal_force(robust_sphere):
     """With every field equal to one plain field and force_weight_factor 1, the robust objective
     equals the plain one; the default factor (10) weighs its force term ten times; the closed form
