@@ -19,7 +19,10 @@ sipcc_drake), whether a reported grasp is physically what it claims to be:
     object: a box edge pressed into a flat face goes in between any object samples;
 (e) the deepest interpenetration of two posed link meshes not exempted by
     ``self_collision_filtered_pairs``;
-(f) the reported ``metrics`` agree with the recomputed figures.
+(f) the reported ``metrics`` agree with the recomputed figures;
+(g) every loaded contact within cloud_spacing of a sharp edge of the object (faces folding by
+    20 degrees or more) pushes within the Coulomb cone about its link's outward normal: the
+    object's normal is undefined there, and a link touching the edge can push only along its own.
 
 Signed distances in this module are negative inside (trimesh's own are positive inside and
 are negated at the one place they are called).
@@ -67,6 +70,9 @@ class ContactCheck:
     reported_distance: float | None  # the JSON's "distance", m
     distance_to_object: float  # exact unsigned distance of point_W to the posed object mesh, m
     normal_angle_deg: float  # angle between normal_W and the object mesh normal at the nearest face
+    #: angle between force_W and the link's outward normal, degrees, for a loaded contact within
+    #: cloud_spacing of a sharp object edge (where the object's normal is undefined); else None
+    edge_force_angle_deg: float | None = None
 
 
 @dataclass
@@ -93,6 +99,8 @@ class CheckReport:
     feature_penetration_m: float  # L1 over links, m
     self_penetration_m: dict[str, float]  # "a|b" -> max depth of one link in the other, m (checked pairs)
     max_self_penetration_m: float
+    #: the largest edge_force_angle_deg over the contacts (0 when none lies near a sharp edge)
+    max_edge_force_angle_deg: float
     reported_metrics: dict[str, Any]
     n_object_points: int  # object surface samples near the links (after the AABB prefilter)
     n_signed_distance_queries: int  # points handed to trimesh's exact signed distance
@@ -103,7 +111,7 @@ class CheckReport:
     @property
     def failure_categories(self) -> set[str]:
         """Categories of the failures: balance, friction, distance, complementarity, penetration,
-        self_collision, metrics, input."""
+        self_collision, metrics, edge, input."""
         return {failure.split(":", 1)[0] for failure in self.failures}
 
     def summary(self) -> str:
@@ -128,6 +136,8 @@ class CheckReport:
         deep = {k: v for k, v in self.link_feature_penetration_m.items() if v > 0}
         if deep:
             lines.append("  per link [mm]: " + ", ".join(f"{k} {v * 1e3:.3f}" for k, v in deep.items()))
+        lines.append(f"largest force angle from the link's normal at object edges: "
+                     f"{self.max_edge_force_angle_deg:.1f} deg")
         lines.append(
             f"max self-penetration: {self.max_self_penetration_m * 1e3:.3f} mm "
             f"over {len(self.self_penetration_m)} pairs"
@@ -202,16 +212,17 @@ def sample_surface_lattice(vertices: np.ndarray, faces: np.ndarray, spacing: flo
 
 
 def sharp_feature_points(vertices: np.ndarray, faces: np.ndarray, spacing: float,
-                         angle_deg: float = 20.0) -> np.ndarray:
+                         angle_deg: float = 20.0, with_vertices: bool = True) -> np.ndarray:
     """A mesh's vertices and points along its sharp edges (the two faces' normals at least
     angle_deg apart, or one face only), at most spacing apart: where a link goes deepest.
+    with_vertices False: the sharp edges' points alone (their end points included).
 
     vertices: (V, 3) m; faces: (F, 3) int. Returns (N, 3) m.
     """
     vertices = np.asarray(vertices, dtype=float)
     faces = np.asarray(faces, dtype=np.int64)
     if len(faces) == 0:
-        return vertices.reshape(-1, 3)
+        return vertices.reshape(-1, 3) if with_vertices else np.zeros((0, 3))
     tri = vertices[faces]
     normal = np.cross(tri[:, 1] - tri[:, 0], tri[:, 2] - tri[:, 0])
     normal /= np.maximum(np.linalg.norm(normal, axis=1, keepdims=True), 1e-300)
@@ -230,7 +241,7 @@ def sharp_feature_points(vertices: np.ndarray, faces: np.ndarray, spacing: float
     cos = np.einsum("ij,ij->i", normal[a_face], normal[b_face])
     sharp = (count < 2) | (cos <= np.cos(np.radians(angle_deg)))
     p, r = vertices[ends[first][sharp, 0]], vertices[ends[first][sharp, 1]]
-    out = [vertices]
+    out = [vertices] if with_vertices else [p, r]
     pieces = np.ceil(np.linalg.norm(r - p, axis=1) / spacing).astype(int)
     for k in np.unique(pieces):
         if k < 2:
@@ -239,6 +250,25 @@ def sharp_feature_points(vertices: np.ndarray, faces: np.ndarray, spacing: float
         chosen = pieces == k
         out.append((p[chosen][:, None] + t * (r - p)[chosen][:, None]).reshape(-1, 3))
     return np.concatenate(out, axis=0)
+
+
+def _link_normal(parts: list, p_W: np.ndarray) -> np.ndarray | None:
+    """The outward unit normal (3,) in W of the nearest of a link's posed meshes at the point p_W
+    (3,): from its closest point to p_W when they are apart, else that triangle's normal; None
+    without meshes."""
+    best = None
+    for part in parts:
+        p_F = _to_frame(part.X_W, p_W[None])
+        closest, distance, triangle = trimesh.proximity.closest_point(part.mesh, p_F)
+        if best is None or float(distance[0]) < best[0]:
+            offset = p_F[0] - closest[0]
+            inside = bool(part.signed_distance_local(p_F)[0] < 0.0)
+            if float(distance[0]) > 1e-5:
+                n_F = offset / float(distance[0]) * (-1.0 if inside else 1.0)
+            else:
+                n_F = part.mesh.face_normals[int(triangle[0])]
+            best = (float(distance[0]), part.X_W[:3, :3] @ n_F)
+    return None if best is None else best[1] / np.linalg.norm(best[1])
 
 
 class _PosedMesh:
@@ -311,6 +341,7 @@ def check_grasp_result(
     metrics_balance_tolerance: float = 1e-4,
     metrics_penetration_tolerance: float = 1e-3,
     check_self_collision: bool = True,
+    edge_angle_tolerance_deg: float = 0.5,
 ) -> CheckReport:
     """Recompute the physics of a sipcc-grasp result from its JSON alone.
 
@@ -319,8 +350,9 @@ def check_grasp_result(
     tolerances in SI units (m, N, N*m); the defaults are the paper's success test and the
     project's conditions beside it (module docstring), and 1.5 mm for agreement with the
     reported (SDF) distances. Contacts whose normal force is below force_threshold (N) are not
-    held to the distance tolerance. Returns a CheckReport; never raises for a physically bad
-    result, only for an unreadable one (ValueError, FileNotFoundError, KeyError).
+    held to the distance tolerance; edge_angle_tolerance_deg: degrees beyond atan(mu) a force at
+    an object edge may lean from its link's normal (g). Returns a CheckReport; never raises for
+    a physically bad result, only for an unreadable one (ValueError, FileNotFoundError, KeyError).
     """
     start = time.perf_counter()
     path: str | None = None
@@ -539,6 +571,29 @@ def check_grasp_result(
                     )
     max_self = max(self_penetration.values(), default=0.0)
 
+    # ---- (g) loaded contacts at sharp object edges push along their link's normal
+    edge_points_W = _to_world(X_WO, sharp_feature_points(object_posed.mesh.vertices, object_posed.mesh.faces,
+                                                         0.25 * cloud_spacing, with_vertices=False))
+    if len(edge_points_W) and force_contacts:
+        cone_deg = float(np.degrees(np.arctan(mu)))
+        for cc in force_contacts:
+            if not np.min(np.linalg.norm(edge_points_W - points[cc.index], axis=1)) <= cloud_spacing:
+                continue
+            normal_L = _link_normal(link_parts.get(cc.link, []), points[cc.index])
+            if normal_L is None:
+                continue
+            f = forces[cc.index]
+            cc.edge_force_angle_deg = float(np.degrees(np.arccos(np.clip(
+                f @ normal_L / max(float(np.linalg.norm(f)), 1e-300), -1.0, 1.0))))
+            if cc.edge_force_angle_deg > cone_deg + edge_angle_tolerance_deg:
+                failures.append(
+                    f"edge: contact {cc.index} (link {cc.link}) lies within {cloud_spacing * 1e3:g} mm of a "
+                    f"sharp object edge and its force is {cc.edge_force_angle_deg:.1f} deg from the link's "
+                    f"normal (friction cone {cone_deg:.1f} deg): the link cannot push that way"
+                )
+    max_edge_angle = max((cc.edge_force_angle_deg for cc in contact_checks
+                          if cc.edge_force_angle_deg is not None), default=0.0)
+
     # ---- (f) reported metrics
     metrics = dict(result.get("metrics", {}))
     if ("balance_residual" in metrics
@@ -597,6 +652,7 @@ def check_grasp_result(
         feature_penetration_m=feature_total,
         self_penetration_m=self_penetration,
         max_self_penetration_m=max_self,
+        max_edge_force_angle_deg=max_edge_angle,
         reported_metrics=metrics,
         n_object_points=n_object_points,
         n_signed_distance_queries=n_queries,

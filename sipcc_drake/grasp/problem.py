@@ -17,6 +17,7 @@ from pydrake.multibody.inverse_kinematics import MinimumDistanceLowerBoundConstr
 
 from sipcc_drake.errors import InputError
 from sipcc_drake.geometry.recent import RecentResults
+from sipcc_drake.grasp.edge_contact import EdgeContact
 from sipcc_drake.grasp.feature_clearance import FeatureClearance
 from sipcc_drake.grasp.friction import force_directions, pyramid_matrix
 from sipcc_drake.grasp.setup import GraspSetup
@@ -89,6 +90,10 @@ class GraspProblem(SipccProblem):
         self._pyramid = pyramid_matrix(setup.friction * (1.0 - contact.friction_margin), self.num_edges)
         self._lower, self._upper = setup.scene.joint_limits()
         self._link_columns = self._link_dependencies()
+        #: the load-gated rows and narrowed pyramids at the object's sharp edges (grasp.edge_contact)
+        self.edge_contact = EdgeContact(setup, setup.settings.edge_contact, self._link_columns)
+        self._edge_pyramid = pyramid_matrix(
+            self.edge_contact.friction(setup.friction * (1.0 - contact.friction_margin)), self.num_edges)
         objective = setup.settings.objective
         self._start_weight = objective.start_weight
         self._force_weight = objective.force_weight
@@ -248,10 +253,42 @@ class GraspProblem(SipccProblem):
         -sum(z) >= 0 instead, which with z >= 0 leaves it no force.
         """
         A = np.broadcast_to(self._pyramid, (len(Y),) + self._pyramid.shape).copy()
+        if len(Y) and self.edge_contact.active:
+            _, points = self.split(Y)
+            A[self.edge_contact.near_edge(points)] = self._edge_pyramid
         if self.setup.clear_links and len(Y):
             links, _ = self.split(Y)
             A[np.isin(links, self.setup.clear_links)] = -1.0
         return A
+
+    def gated_row_points(self, Y: np.ndarray) -> np.ndarray:
+        """The index points near an object's sharp edge that have a probe (grasp.edge_contact)."""
+        if not len(Y) or not self.edge_contact.active:
+            return np.zeros(0, dtype=np.int64)
+        return self.edge_contact.rows(*self.split(Y))
+
+    def gated_rows(self, x: np.ndarray, Y: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """The edge rows h (K,) m at q = x, with dh/dq (K, nq): a link pushing at an edge point
+        lies flush on its face (grasp.edge_contact)."""
+        rows = self.gated_row_points(Y)
+        if not rows.size:
+            return np.zeros(0), np.zeros((0, self.num_variables))
+        links, points = self.split(Y)
+        return self.edge_contact.values_and_jacobian(x, links, points, rows)
+
+    def gated_rows_values(self, x: np.ndarray, Y: np.ndarray) -> np.ndarray:
+        """h of gated_rows without its Jacobian."""
+        rows = self.gated_row_points(Y)
+        if not rows.size:
+            return np.zeros(0)
+        links, points = self.split(Y)
+        return self.edge_contact.values(x, links, points, rows)
+
+    def gated_rows_sparsity(self, Y: np.ndarray) -> np.ndarray:
+        """(K, nq) bool: the entries of q that move each edge row's link."""
+        rows = self.gated_row_points(Y)
+        links, _ = self.split(Y)
+        return self.edge_contact.sparsity(links, rows)
 
     def aggregate_linear(self, Y: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """The balance s = s0 + B vec(Z): s0 (6,) the weight's wrench, B (6, N r) the unit wrenches."""

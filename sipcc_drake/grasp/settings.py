@@ -133,6 +133,38 @@ class FeatureClearanceSettings:
 
 
 @dataclass(frozen=True)
+class EdgeContactSettings:
+    """What a contact at an object's sharp edge can carry (grasp.edge_contact).
+
+    A cloud point near a sharp edge carries its own face's normal, but a link touching the edge
+    pushes along its own normal. Per index point within radius_spacings cloud spacings of a
+    sharp edge, a load-gated MPCC row asks the link to lie flush on the point's face: its
+    distance at a probe point probe_spacings spacings farther from the edge exceeds the point's
+    by at most probe distance * sin(max_tilt_deg). A link touching only the edge, tilted by
+    more, opens a gap over the face and may carry no force there. Those points' friction
+    pyramid is narrowed to tan(atan(mu) - max_tilt_deg), so a force in it stays inside the
+    cone about a link normal up to max_tilt_deg off the face's.
+    """
+
+    #: add the rows and narrow the pyramids (off: the points are treated as any other).
+    enabled: bool = True
+    #: index points this many cloud spacings or less from a sharp edge are gated.
+    radius_spacings: float = 1.5
+    #: the probe's distance from its point, in cloud spacings.
+    probe_spacings: float = 1.5
+    #: the largest tilt (degrees) between the link's normal and the face's that may carry force.
+    max_tilt_deg: float = 10.0
+    #: edges whose two faces fold by at least this are sharp (degrees).
+    sharp_angle_deg: float = 20.0
+
+    def __post_init__(self) -> None:
+        check_fields(self, positive=("radius_spacings", "probe_spacings"),
+                     non_negative=("max_tilt_deg", "sharp_angle_deg"))
+        if not self.max_tilt_deg < 90.0:
+            raise InputError(f"edge_contact.max_tilt_deg must be < 90 degrees, got {self.max_tilt_deg!r}")
+
+
+@dataclass(frozen=True)
 class OracleSettings:
     """The oracles of paper Sec. IV.D."""
 
@@ -232,6 +264,7 @@ class GraspSettings:
     objective: ObjectiveSettings = ObjectiveSettings()
     self_collision: SelfCollisionSettings = SelfCollisionSettings()
     feature_clearance: FeatureClearanceSettings = FeatureClearanceSettings()
+    edge_contact: EdgeContactSettings = EdgeContactSettings()
     oracle: OracleSettings = OracleSettings()
     guards: GuardPointSettings = GuardPointSettings()
     success: SuccessSettings = SuccessSettings()

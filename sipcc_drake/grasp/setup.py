@@ -12,6 +12,7 @@ import numpy as np
 from pydrake.math import RigidTransform
 
 from sipcc_drake.errors import ModelError
+from sipcc_drake.geometry.edge_probes import NO_EDGE, edge_probes, edge_samples
 from sipcc_drake.geometry.mesh_io import load_mesh_arrays, load_mesh_bounds, mesh_volume_and_area
 from sipcc_drake.geometry.point_cloud import ObjectPointCloud, load_point_cloud
 from sipcc_drake.geometry.robot_distance import RobotObjectDistance
@@ -67,6 +68,11 @@ class GraspSetup:
     #: what the hand description (given or inferred) made of the case, for the result's
     #: settings.hand (None: the robot's grasp sidecar was used, or none)
     hand_report: dict | None = None
+    #: (N,) int per cloud point: its probe point's cloud index when it lies near a sharp edge of
+    #: the object (geometry.edge_probes, EdgeContactSettings), else NO_EDGE (-1) or NO_PROBE (-2)
+    edge_probes: np.ndarray = field(default_factory=lambda: np.zeros(0, dtype=np.int64))
+    #: (K, 3) m, points along the object's sharp edges in W, a quarter cloud spacing apart
+    edge_points_W: np.ndarray = field(default_factory=lambda: np.zeros((0, 3)))
 
     @property
     def plant(self):
@@ -125,6 +131,13 @@ def build_grasp_setup(
     vertices, faces = load_mesh_arrays(obj.mesh_path, cache_dir=cache_dir)
     volume, area = mesh_volume_and_area(vertices, faces)
     object_size = float(np.linalg.norm(vertices.max(axis=0) - vertices.min(axis=0)))
+    edge = settings.edge_contact
+    probes = edge_probes(cloud_O.points, cloud_O.normals, vertices, faces,
+                         edge.radius_spacings * disc.cloud_res, edge.probe_spacings * disc.cloud_res,
+                         edge.sharp_angle_deg)
+    edge_points_O, _ = edge_samples(vertices, faces, 0.25 * disc.cloud_res, edge.sharp_angle_deg)
+    X_WO_matrix = X_WO.GetAsMatrix4()
+    edge_points_W = edge_points_O @ X_WO_matrix[:3, :3].T + X_WO_matrix[:3, 3]
     times["cloud_s"] = time.perf_counter() - t0
 
     t0 = time.perf_counter()
@@ -189,6 +202,9 @@ def build_grasp_setup(
     distance = RobotObjectDistance(scene.plant, links, sdfs, cloud_W)
     friction = obj.friction if settings.contact.friction is None else settings.contact.friction
     com_W = X_WO.multiply(np.asarray(obj.com_O, dtype=float))
+    if np.any(probes != NO_EDGE):
+        logger.info("grasp setup: %d cloud points near the object's sharp edges (%d without a probe)",
+                    int(np.sum(probes != NO_EDGE)), int(np.sum(probes < NO_EDGE)))
     logger.info(
         "grasp setup: %d cloud points, %d contact links, times %s",
         len(cloud_W.points),
@@ -213,5 +229,7 @@ def build_grasp_setup(
         setup_times=times,
         clear_links=clear_links,
         self_collision_ignored=ignored,
+        edge_probes=probes,
+        edge_points_W=edge_points_W,
     )
 

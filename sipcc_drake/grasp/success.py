@@ -16,6 +16,9 @@ measured at the returned pose with the returned forces:
   the deeper of its cloud points' and its lattice samples');
 * the links' corners and sharp edges no deeper in the object than the same 1 mm (L1 over links),
   the other direction, which the independent checker measures too;
+* every loaded contact within a cloud spacing of a sharp object edge pushing within the
+  friction cone about its link's outward normal (exact query), since the object's is undefined
+  there;
 * at least one loaded contact;
 * no unfiltered pair of robot links overlapping (SceneGraph's pairwise signed distances).
 """
@@ -27,6 +30,7 @@ import logging
 from dataclasses import dataclass
 
 import numpy as np
+from scipy.spatial import cKDTree
 
 from sipcc_drake.grasp.surface_penetration import SurfacePenetration
 from sipcc_drake.sipcc.problem import SuccessCondition
@@ -78,6 +82,9 @@ class GraspFigures:
     cloud_penetration: float = float("nan")
     #: m, L1 over contact links of the deepest object lattice sample inside each; nan unless exact
     object_surface_penetration: float = float("nan")
+    #: deg, the largest angle between a loaded contact's force and its link's surface normal, over
+    #: the contacts within a cloud spacing of a sharp edge of the object (0 when there are none)
+    edge_force_angle: float = 0.0
 
 
 class GraspSuccessTest:
@@ -182,6 +189,7 @@ class GraspSuccessTest:
             contact_distances=distances,
             max_contact_distance=max_distance,
             self_penetration=self.self_penetration(q),
+            edge_force_angle=self.edge_force_angle(problem, q, Y, Z, loaded) if len(Y) else 0.0,
         )
         _, g_star = problem.deepest_points(q)
         sdf_penetration = float(np.sum(np.maximum(-np.asarray(g_star), 0.0)))
@@ -194,6 +202,56 @@ class GraspSuccessTest:
                 object_surface_penetration=float(parts["object_surface"].sum()),
             )
         return dataclasses.replace(figures, penetration=sdf_penetration)
+
+    def _object_edge_tree(self):
+        """A KD tree of the object's sharp-edge points in W (GraspSetup.edge_points_W), or None when
+        it has none: built on first use."""
+        if not hasattr(self, "_edge_tree"):
+            points = np.asarray(self.setup.edge_points_W, dtype=float).reshape(-1, 3)
+            self._edge_tree = cKDTree(points) if len(points) else None
+        return self._edge_tree
+
+    def edge_force_angle(self, problem, q: np.ndarray, Y: np.ndarray, Z: np.ndarray,
+                         loaded: np.ndarray) -> float:
+        """deg: the largest angle between a loaded contact's force (any scenario's) and its link's
+        outward surface normal there, over the contacts within a cloud spacing of a sharp edge of
+        the object.
+
+        At an object edge the cloud point's normal is one face's, but the contact's normal is not
+        defined by the object: a link touching the edge can only push along its own normal, within
+        its friction cone. A force along a face normal that the link's surface cannot produce is a
+        grasp on paper only (a gripper pinching a box on its vertical edges fell in both physics
+        engines, with 48-78 % of its normal force on the edges). The solver's side of it:
+        grasp.edge_contact."""
+        tree = self._object_edge_tree() if np.any(loaded) else None
+        if tree is None:
+            return 0.0
+        rows = np.flatnonzero(loaded)
+        links, points = problem.split(Y[rows])
+        p_W = self.setup.cloud_W.points[points]
+        radius = self.setup.cloud_W.cloud_res
+        near = tree.query(p_W, distance_upper_bound=radius)[0] <= radius
+        if not near.any():
+            return 0.0
+        directions = problem.unit_wrenches(Y[rows])[:, :, :3]
+        fields = problem.scenario_forces(np.asarray(Z, dtype=float).reshape(len(Y), problem.force_dim)[rows])
+        query = self._query(q)
+        worst = 0.0
+        for k in np.flatnonzero(near):
+            wanted = self._link_geometries[int(links[k])]
+            hits = [h for h in _distances_to_point(query, p_W[k]) if h.id_G in wanted]
+            if not hits:
+                continue
+            grad = np.array(min(hits, key=lambda h: float(h.distance)).grad_W, dtype=float)
+            if not np.linalg.norm(grad) > 0.0:
+                continue
+            grad /= np.linalg.norm(grad)
+            for field in fields:
+                f = directions[k].T @ field[k]
+                norm = float(np.linalg.norm(f))
+                if norm > self.settings.loaded_force:
+                    worst = max(worst, float(np.degrees(np.arccos(np.clip(f @ grad / norm, -1.0, 1.0)))))
+        return worst
 
     def penetrating_candidates(self, problem, q: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """(links (M,), cloud indices (M,)): per link, the cloud points the SDF puts within its own
@@ -288,6 +346,8 @@ class GraspSuccessTest:
             SuccessCondition("complementarity_gap_exact", figures.complementarity_gap,
                              st.complementarity_gap, "N*m"),
             SuccessCondition("self_penetration", figures.self_penetration, st.self_penetration, "m"),
+            SuccessCondition("edge_force_angle", figures.edge_force_angle,
+                             float(np.degrees(np.arctan(self.setup.friction))), "deg"),
         ]
 
     def refused_between_cloud_points(self, figures: GraspFigures, object_surface: bool = False) -> bool:

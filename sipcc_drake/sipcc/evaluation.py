@@ -7,7 +7,7 @@ result all go through :func:`evaluate_point`.
 
 from __future__ import annotations
 
-from dataclasses import dataclass, replace
+from dataclasses import dataclass, field, replace
 
 import numpy as np
 from pydrake.solvers import MathematicalProgram
@@ -58,8 +58,9 @@ class PointEvaluation:
     """Everything measured at one iterate (x, Y, Z).
 
     g: (N,) g(x, y_i). g_star, Y_star: per-group minima of g over the whole domain and their
-    index points. conic: (N * m_h,) A_i z_i. s: (m,) the aggregate residual. extra: (E,) extra
-    violations. f: objective; df_dx (n,), df_dZ (N*r,) its gradient (None unless asked for).
+    index points. conic: (N * m_h,) A_i z_i. gated: (K,) load-gated rows. s: (m,) the aggregate
+    residual. extra: (E,) extra violations. f: objective; df_dx (n,), df_dZ (N*r,) its gradient
+    (None unless asked for).
     """
 
     x: np.ndarray
@@ -74,6 +75,8 @@ class PointEvaluation:
     f: float
     df_dx: np.ndarray | None = None
     df_dZ: np.ndarray | None = None
+    #: (K,) the load-gated rows load_i * h_k(x) (SipccProblem.gated_rows; K = 0: none)
+    gated: np.ndarray = field(default_factory=lambda: np.zeros(0))
 
     def normal_forces(self, problem: SipccProblem) -> np.ndarray:
         """(N,) the forces complementary to g (zeros when the problem has no forces)."""
@@ -116,6 +119,12 @@ def evaluate_point(
         s = np.zeros(0)
     extra_v = extra.violations(x) if extra is not None else np.zeros(0)
     f, df_dx, df_dZ = problem.objective(x, Y, Z)
+    gated = np.zeros(0)
+    if N and problem.force_dim:
+        rows = np.asarray(problem.gated_row_points(Y), dtype=np.int64)
+        if rows.size:
+            gated = problem.normal_load(np.asarray(Z, dtype=float).reshape(N, -1))[rows] * np.asarray(
+                problem.gated_rows_values(x, Y), dtype=float).ravel()
     return PointEvaluation(
         x=x,
         Y=Y,
@@ -129,6 +138,7 @@ def evaluate_point(
         f=float(f),
         df_dx=np.asarray(df_dx, dtype=float).ravel() if with_gradient else None,
         df_dZ=np.asarray(df_dZ, dtype=float).ravel() if with_gradient else None,
+        gated=gated,
     )
 
 
@@ -144,13 +154,14 @@ def with_deepest(problem: SipccProblem, ev: PointEvaluation) -> PointEvaluation:
 def violation_vector(problem: SipccProblem, ev: PointEvaluation, weights: MeritWeights) -> np.ndarray:
     """The weighted violation vector v of paper eq. (5) (its 1-norm enters the merit).
 
-    Entries: min(g_i, 0); min(A_i z_i, 0); |g_i z_i[normal]|; s; extra violations; and the
-    max-violation term sum over groups of min(g*, 0), each family times its weight.
+    Entries: min(g_i, 0); min(A_i z_i, 0); |g_i z_i[normal]|; max(load-gated row, 0); s; extra
+    violations; and the max-violation term sum over groups of min(g*, 0), each family times its weight.
     """
     parts = [
         weights.constraint * np.minimum(ev.g, 0.0),
         weights.conic * np.minimum(ev.conic, 0.0),
         weights.complementarity * np.abs(ev.g * ev.normal_forces(problem)),
+        weights.complementarity * np.maximum(ev.gated, 0.0),
         weights.balance * ev.s,
         weights.extra * ev.extra,
         np.array([weights.max_violation * np.minimum(ev.g_star, 0.0).sum()]),

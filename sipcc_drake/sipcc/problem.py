@@ -29,6 +29,8 @@ Conventions
   ``aggregate_is_linear`` is True the problem also provides :meth:`aggregate_linear`
   (``s = s0 + B @ Z.ravel()``, constant in x) and the MPCC adds it as a linear constraint.
 * Objective ``f_x(x) + sum_i f_z(x, y_i, z_i)``.
+* Optional load-gated rows ``load_i * h_k(x) <= tau`` (:meth:`SipccProblem.gated_rows`):
+  conditions on x that must hold only where an index point carries force.
 """
 
 from __future__ import annotations
@@ -197,6 +199,31 @@ class SipccProblem(abc.ABC):
         with :meth:`objective`, which the merit function still uses.
         """
         return None
+
+    # ----- load-gated rows (optional) --------------------------------------------
+    def gated_row_points(self, Y: np.ndarray) -> np.ndarray:
+        """(K,) int: the rows of Y (N, p) that carry a load-gated row h_k(x) <= 0 (gated_rows);
+        an index point may appear more than once. It must depend on Y alone: an MPCC fixes its
+        row count when it is built. Default: none (K = 0)."""
+        return np.zeros(0, dtype=np.int64)
+
+    def gated_rows(self, x: np.ndarray, Y: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """Load-gated rows ``(h (K,), dh/dx (K, n))``: h_k(x) <= 0 must hold wherever index point
+        gated_row_points(Y)[k] carries force (a contact only where the geometry can carry it).
+
+        The MPCC asks ``load_i * h_k(x) <= tau``, relaxed like the complementarity rows
+        (load: the sum of normal_force_columns), and the merit counts ``max(load_i * h_k, 0)``
+        with the complementarity weight, so that the line search keeps what the MPCC found.
+        Default: none."""
+        return np.zeros(0), np.zeros((0, self.num_variables))
+
+    def gated_rows_values(self, x: np.ndarray, Y: np.ndarray) -> np.ndarray:
+        """(K,) h of gated_rows without the Jacobian (the merit needs only values)."""
+        return np.asarray(self.gated_rows(x, Y)[0], dtype=float).ravel()
+
+    def gated_rows_sparsity(self, Y: np.ndarray) -> np.ndarray:
+        """(K, n) bool: which entries of x each h_k may depend on (for any x). Default: all."""
+        return np.ones((len(self.gated_row_points(Y)), self.num_variables), dtype=bool)
 
     # ----- optional hooks -------------------------------------------------------
     def add_extra_constraints(self, prog: Any, x_vars: np.ndarray) -> list[Any]:

@@ -173,3 +173,43 @@ class ApproachEvaluator:
         if not is_identity(seed):
             grad = grad @ seed
         return AutoDiffXd(value, grad)
+
+
+class GatedRowsEvaluator:
+    """Row k: load_{i_k} * h_k(x), the load-gated rows (SipccProblem.gated_rows) over
+    [x, zN of the gated points]: i_k = rows[k], and zN holds the K_c complementary columns of
+    each gated row's point, row by row (K * K_c entries), whose sum is the load."""
+
+    def __init__(self, problem: SipccProblem, Y: np.ndarray, rows: np.ndarray,
+                 counter: EvaluatorCounter) -> None:
+        self.problem, self.Y, self.rows, self.counter = problem, Y, np.asarray(rows, dtype=np.int64), counter
+        self.n, self.K = problem.num_variables, len(self.rows)
+        self.num_columns = len(problem.normal_force_columns())
+
+    def values_and_jacobian(self, v: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """The K rows at the float bound variables v, and their Jacobian (K, n + K * K_c)."""
+        n, K, C = self.n, self.K, self.num_columns
+        h, dh = self.problem.gated_rows(v[:n], self.Y)
+        h = np.asarray(h, dtype=float).ravel()
+        load = v[n : n + K * C].reshape(K, C).sum(axis=1)
+        J = np.zeros((K, n + K * C))
+        J[:, :n] = load[:, None] * np.asarray(dh, dtype=float)
+        for c in range(C):
+            J[np.arange(K), n + C * np.arange(K) + c] = h
+        return load * h, J
+
+    def __call__(self, v: np.ndarray) -> np.ndarray:
+        """The rows at v (floats, or AutoDiffXd carrying the Jacobian)."""
+        self.counter.hit("gated")
+        values, seed = split_seed(v)
+        out, J = self.values_and_jacobian(values)
+        return pack_values(out, J, seed)
+
+    def sparsity_pattern(self) -> list[tuple[int, int]]:
+        """Row k depends on the x entries of gated_rows_sparsity and on its own load columns."""
+        S = np.asarray(self.problem.gated_rows_sparsity(self.Y), dtype=bool)
+        rows, cols = np.nonzero(S)
+        pattern = list(zip(rows.tolist(), cols.tolist()))
+        C = self.num_columns
+        pattern += [(k, self.n + C * k + c) for k in range(self.K) for c in range(C)]
+        return pattern

@@ -4,7 +4,8 @@ Variables x (n,) and Z (N, r). Constraints: bounds on x (optionally a box around
 the conic rows A_i z_i >= 0 as one sparse linear constraint; the aggregate equality s = 0
 (SipccProblem.aggregate; linear when the problem says so, else one custom evaluator);
 g(x, y_i) >= 0 and g(x, y_i) * z_i[normal] <= tau as one evaluator of 2N rows over
-[x, Z[:, normal]]; the problem's extra constraints on x. Objective: one custom cost with its
+[x, Z[:, normal]]; the problem's load-gated rows load_i * h_k(x) <= tau (SipccProblem.gated_rows)
+as one more; the problem's extra constraints on x. Objective: one custom cost with its
 gradient. The evaluators are in evaluators.py; solve.py solves the
 program with SNOPT or Ipopt.
 """
@@ -24,6 +25,7 @@ from sipcc_drake.sipcc.mpcc.evaluators import (
     ApproachEvaluator,
     ContactEvaluator,
     EvaluatorCounter,
+    GatedRowsEvaluator,
     ObjectiveEvaluator,
 )
 from sipcc_drake.sipcc.problem import SipccProblem
@@ -39,7 +41,7 @@ class MpccProgram:
 
     prog: the Drake MathematicalProgram. x_vars: (n,) and Z_vars: (N, r) its decision variables.
     bindings: name -> Binding (or list of bindings for "extra"); names among "x_bounds",
-    "z_bounds", "conic", "aggregate", "contact", "objective", "extra", "guards", "approach".
+    "z_bounds", "conic", "aggregate", "contact", "gated", "objective", "extra", "guards", "approach".
     contact_evaluator: the Python evaluator behind bindings["contact"] (None when N = 0).
     """
 
@@ -198,6 +200,15 @@ def build_mpcc(
             prog, contact_evaluator, lower, upper, contact_vars, "contact"
         )
 
+    gated_rows = np.asarray(problem.gated_row_points(Y), dtype=np.int64) if N and r else np.zeros(0, np.int64)
+    if gated_rows.size:
+        gated_loads = Z_vars[gated_rows][:, list(problem.normal_force_columns())]
+        gated_vars = np.concatenate([x_vars, gated_loads.ravel()])
+        bindings["gated"] = _add_distance_rows(
+            prog, GatedRowsEvaluator(problem, Y, gated_rows, counter), np.full(gated_rows.size, -np.inf),
+            np.full(gated_rows.size, float(tau)), gated_vars, "gated",
+        )
+
     closed_form = problem.objective_closed_form(Y)
     if closed_form is None:
         bindings["objective"] = prog.AddCost(
@@ -268,6 +279,9 @@ def _recentre(
         mpcc.bindings["contact"].evaluator().UpdateUpperBound(
             np.concatenate([np.full(N, np.inf), np.full(N, float(tau))])
         )
+    if "gated" in mpcc.bindings:
+        K = mpcc.bindings["gated"].evaluator().num_constraints()
+        mpcc.bindings["gated"].evaluator().UpdateUpperBound(np.full(K, float(tau)))
     if "complementarity_slack_cost" in mpcc.bindings:
         mpcc.bindings["complementarity_slack_cost"].evaluator().UpdateCoefficients(
             np.full(N, float(complementarity_weight))
