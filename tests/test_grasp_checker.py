@@ -367,3 +367,49 @@ def test_box_edge_pressed_into_a_face_fails_on_its_features(reference: dict, tmp
     assert report.feature_penetration_m == pytest.approx(1.3e-3, abs=1e-6)
     assert report.penetration_m < 1e-3  # the face inside the edge: at most 1.3 / sqrt(2) mm
     assert any("corners and edges" in f for f in report.failures)
+
+
+def _edge_squeeze(tmp_path: Path, tilt_deg: float) -> dict:
+    """A 4 cm cube squeezed on its +x and -x faces by four plates, each contact 0.2 mm from a vertical
+    edge; the plate at (+x, +y) turned tilt_deg about that edge toward the +y face (touching it
+    only at the edge). Forces: 2 N along the face normals and a quarter of the weight each."""
+    h = 0.02
+    cube = trimesh.creation.box(extents=[2 * h] * 3)
+    plate = trimesh.creation.box(extents=(0.004, 0.01, 0.02))
+    cube_path, plate_path = _write(cube, tmp_path / "cube.obj"), _write(plate, tmp_path / "plate.obj")
+    links, contacts = [], []
+    weight = MASS * 9.8
+    for k, (sx, sy) in enumerate(((1, 1), (1, -1), (-1, 1), (-1, -1))):
+        point = np.array([sx * h, sy * (h - 2e-4), 0.0])
+        X_WL = np.eye(4)
+        X_WL[:3, 3] = [sx * (h + 0.002), sy * (h - 0.004), 0.0]
+        if k == 0 and tilt_deg:
+            c, s = np.cos(np.radians(tilt_deg)), np.sin(np.radians(tilt_deg))
+            turn = np.eye(4)
+            turn[:2, :2] = [[c, -s], [s, c]]
+            edge = np.eye(4)
+            edge[:3, 3] = [h, h, 0.0]
+            X_WL = edge @ turn @ np.linalg.inv(edge) @ X_WL
+        links.append({"name": f"plate_{k}", "mesh": plate_path, "X_WL": X_WL.tolist()})
+        force = np.array([-sx * 2.0, 0.0, weight / 4])
+        contacts.append({"link": f"plate_{k}", "point_W": point.tolist(), "normal_W": [float(sx), 0.0, 0.0],
+                         "force_W": force.tolist(), "normal_force": 2.0, "distance": 0.0})
+    return {
+        "schema_version": 1, "status": "converged", "links": links, "self_collision_filtered_pairs": [],
+        "object": {"name": "cube", "mesh": cube_path, "X_WO": np.eye(4).tolist(), "mass": MASS,
+                   "com_W": [0.0, 0.0, 0.0]},
+        "gravity_W": GRAVITY.tolist(), "friction": MU, "contacts": contacts,
+        "metrics": {"penetration_m": 0.0, "complementarity_gap": 0.0, "balance_residual": 0.0, "success": True},
+    }
+
+
+def test_edge_push_from_a_plate_turned_about_the_edge_fails(tmp_path):
+    """Four plates flush on a cube's faces, each pushing 0.2 mm from a vertical edge: passes, the force
+    0 degrees from each plate's normal is within the cone; turn one plate 45 degrees about its edge
+    and its push is 45 degrees from its normal, outside the 35 degree cone: the check fails on edge."""
+    flush = check_grasp_result(_edge_squeeze(tmp_path, 0.0), check_self_collision=False)
+    assert flush.passed, flush.failures
+    assert flush.max_edge_force_angle_deg < np.degrees(np.arctan(MU))
+    tilted = check_grasp_result(_edge_squeeze(tmp_path, 45.0), check_self_collision=False)
+    assert "edge" in _categories(tilted)
+    np.testing.assert_allclose(tilted.max_edge_force_angle_deg, 45.0, atol=2.0)

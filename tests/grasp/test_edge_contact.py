@@ -63,7 +63,7 @@ def _edge_point(setup) -> tuple[int, np.ndarray]:
 def _plate_pose(prepared, corner: np.ndarray, tilt_deg: float) -> np.ndarray:
     """q with the plate's face on the box's +x face over the (+x, +y) vertical edge (its far half past
     the edge), turned by tilt_deg about that edge toward the +y face: touching only the edge."""
-    setup, scene = prepared.setup, prepared.setup.scene
+    scene = prepared.setup.scene
     # flush: plate x along O's +x, its inner face on the box's face, centred 4 mm short of the edge
     p_OB = np.array([corner[0] + _PLATE[0] / 2, corner[1] - 0.004, corner[2]])
     X_OB_flush = RigidTransform(p_OB)
