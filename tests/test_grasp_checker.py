@@ -399,7 +399,8 @@ def _edge_squeeze(tmp_path: Path, tilt_deg: float) -> dict:
         "object": {"name": "cube", "mesh": cube_path, "X_WO": np.eye(4).tolist(), "mass": MASS,
                    "com_W": [0.0, 0.0, 0.0]},
         "gravity_W": GRAVITY.tolist(), "friction": MU, "contacts": contacts,
-        "metrics": {"penetration_m": 0.0, "complementarity_gap": 0.0, "balance_residual": 0.0, "success": True},
+        "metrics": {"penetration_m": 0.0, "complementarity_gap": 0.0, "balance_residual": 0.0,
+                    "success": True},
     }
 
 

@@ -59,6 +59,9 @@ class GraspMetrics:
     link_feature_penetration_m: what the feature_penetration condition tests: L1 over contact
         links of the deepest of each link's vertices and sharp-edge points inside the object, m
         (nan unless measured).
+    edge_force_angle_deg: what the edge_force_angle condition tests: the largest angle between a
+        loaded contact's force and its link's outward normal over the contacts within a cloud
+        spacing of a sharp object edge, degrees (0 when there are none).
     conditions: the grasp's own conditions (grasp/success.py): name -> value, limit, unit, passed.
     success: the paper's three tests under their tolerances and every condition.
     """
@@ -78,6 +81,7 @@ class GraspMetrics:
     surface_penetration_m: float = float("nan")
     object_surface_penetration_m: float = float("nan")
     link_feature_penetration_m: float = float("nan")
+    edge_force_angle_deg: float = 0.0
     conditions: dict = dataclasses.field(default_factory=dict)
     paper_success: bool = False
 
@@ -134,6 +138,7 @@ def grasp_metrics(problem: GraspProblem, q, Y, Z, tolerances) -> tuple[GraspMetr
         object_surface_penetration_m=figures.object_surface_penetration,
         link_feature_penetration_m=(figures.link_feature_penetration if figures.penetration_exact
                                     else float("nan")),
+        edge_force_angle_deg=figures.edge_force_angle,
         conditions={
             c.name: {"value": float(c.value), "limit": float(c.limit), "unit": c.unit, "passed": c.passed}
             for c in conditions
