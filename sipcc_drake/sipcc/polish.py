@@ -69,14 +69,21 @@ def polish_forces(
     Z: np.ndarray,
     support_distance: float,
     gap_weight: float,
+    x: np.ndarray | None = None,
 ) -> PolishedForces:
     """Best forces at the points with g <= support_distance for the fixed configuration.
 
     Y: (N, p) index points, g: (N,) their g at the fixed x, Z: (N, r) the current forces (the
-    warm start). Needs ``problem.aggregate_is_linear``.
+    warm start). x: the fixed configuration; when given, points with a load-gated row h > 0 there
+    (SipccProblem.gated_rows) get no force either. Needs ``problem.aggregate_is_linear``.
     """
     N, r = Z.shape
-    support = np.flatnonzero(np.asarray(g) <= support_distance)
+    allowed = np.asarray(g) <= support_distance
+    if x is not None and N and r:
+        rows = np.asarray(problem.gated_row_points(Y), dtype=np.int64)
+        if rows.size:
+            allowed[rows[np.asarray(problem.gated_rows_values(x, Y), dtype=float) > 0.0]] = False
+    support = np.flatnonzero(allowed)
     if not problem.aggregate_is_linear or support.size == 0 or r == 0:
         return PolishedForces(Z, False, float("nan"))
     Ys = Y[support]

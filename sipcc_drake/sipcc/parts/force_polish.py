@@ -30,7 +30,8 @@ class ForcePolish(LoopPart):
             return iterate
         ev = iterate.ev
         polished = polish_forces(
-            problem, iterate.Y, ev.g, iterate.Z, self.settings.support_distance, self.settings.gap_weight
+            problem, iterate.Y, ev.g, iterate.Z, self.settings.support_distance, self.settings.gap_weight,
+            x=iterate.x,
         )
         if not (polished.success and polished.balance_residual < iterate.metrics.balance_residual):
             return iterate
