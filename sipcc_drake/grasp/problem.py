@@ -105,6 +105,8 @@ class GraspProblem(SipccProblem):
         self._feature_clearance: FeatureClearance | None = None
         #: the success test refused an iterate for its links' features (feature_rows_active)
         self._features_refused = False
+        #: the success test refused an iterate for a push at an object edge (edge_rows_active)
+        self._edge_refused = False
 
     # ----- helpers ----------------------------------------------------------
     def _link_dependencies(self) -> np.ndarray:
@@ -253,7 +255,7 @@ class GraspProblem(SipccProblem):
         -sum(z) >= 0 instead, which with z >= 0 leaves it no force.
         """
         A = np.broadcast_to(self._pyramid, (len(Y),) + self._pyramid.shape).copy()
-        if len(Y) and self.edge_contact.active:
+        if len(Y) and self.edge_rows_active:
             _, points = self.split(Y)
             A[self.edge_contact.near_edge(points)] = self._edge_pyramid
         if self.setup.clear_links and len(Y):
@@ -263,7 +265,7 @@ class GraspProblem(SipccProblem):
 
     def gated_row_points(self, Y: np.ndarray) -> np.ndarray:
         """The index points near an object's sharp edge that have a probe (grasp.edge_contact)."""
-        if not len(Y) or not self.edge_contact.active:
+        if not len(Y) or not self.edge_rows_active:
             return np.zeros(0, dtype=np.int64)
         return self.edge_contact.rows(*self.split(Y))
 
@@ -376,6 +378,16 @@ class GraspProblem(SipccProblem):
         return settings.enabled and (settings.from_start or self._features_refused)
 
     @property
+    def edge_rows_active(self) -> bool:
+        """Whether the MPCCs get the edge rows and narrowed pyramids (grasp.edge_contact): with
+        EdgeContactSettings.from_start from the first, else once the success test has refused an
+        iterate for a push at an object edge outside its link's cone (edge_force_angle); they then
+        join every later MPCC of this solve. A grasp that never pushes that way (Table I's) is
+        solved as without them."""
+        settings = self.setup.settings.edge_contact
+        return self.edge_contact.active and (settings.from_start or self._edge_refused)
+
+    @property
     def feature_clearance(self) -> FeatureClearance:
         """The links' sharp features kept out of the object (grasp.feature_clearance), built on first use."""
         if self._feature_clearance is None:
@@ -462,6 +474,11 @@ class GraspProblem(SipccProblem):
         if figures is None:
             figures = self.success_test.figures(self, *arrays)
             self._figures_memo.put(key, figures)
+            if (not self._edge_refused and self.edge_contact.active
+                    and figures.edge_force_angle > self.success_test.edge_force_limit):
+                logger.info("a loaded contact at an object edge pushes %.3g deg from its link's normal: "
+                            "edge rows join the MPCC", figures.edge_force_angle)
+                self._edge_refused = True
             if (figures.penetration_exact and not self._features_refused
                     and self.success_test.refused_between_cloud_points(
                         figures, self.setup.settings.feature_clearance.object_features)):

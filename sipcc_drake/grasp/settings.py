@@ -148,6 +148,9 @@ class EdgeContactSettings:
 
     #: add the rows and narrow the pyramids (off: the points are treated as any other).
     enabled: bool = True
+    #: True: in every MPCC; False: once the success test has refused an iterate for a push at an
+    #: edge outside its link's cone (edge_force_angle), in that solve's later MPCCs.
+    from_start: bool = False
     #: index points this many cloud spacings or less from a sharp edge are gated.
     radius_spacings: float = 1.5
     #: the probe's distance from its point, in cloud spacings.

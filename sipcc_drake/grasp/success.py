@@ -203,6 +203,11 @@ class GraspSuccessTest:
             )
         return dataclasses.replace(figures, penetration=sdf_penetration)
 
+    @property
+    def edge_force_limit(self) -> float:
+        """deg, the edge_force_angle condition's limit: the friction cone's half-angle atan(mu)."""
+        return float(np.degrees(np.arctan(self.setup.friction)))
+
     def _object_edge_tree(self):
         """A KD tree of the object's sharp-edge points in W (GraspSetup.edge_points_W), or None when
         it has none: built on first use."""
@@ -346,8 +351,7 @@ class GraspSuccessTest:
             SuccessCondition("complementarity_gap_exact", figures.complementarity_gap,
                              st.complementarity_gap, "N*m"),
             SuccessCondition("self_penetration", figures.self_penetration, st.self_penetration, "m"),
-            SuccessCondition("edge_force_angle", figures.edge_force_angle,
-                             float(np.degrees(np.arctan(self.setup.friction))), "deg"),
+            SuccessCondition("edge_force_angle", figures.edge_force_angle, self.edge_force_limit, "deg"),
         ]
 
     def refused_between_cloud_points(self, figures: GraspFigures, object_surface: bool = False) -> bool:

@@ -4,6 +4,7 @@ the edge, tilted 30-45 degrees, may not; the success test refuses such a push.""
 
 from __future__ import annotations
 
+import dataclasses
 import json
 
 import numpy as np
@@ -37,10 +38,14 @@ def _plate_hand(tmp_path) -> tuple[str, str]:
 
 @pytest.fixture(scope="module")
 def plate_case(grasp_cache, tmp_path_factory):
+    """The plate against the box, and its problem with the edge rows from the start."""
     urdf, hand = _plate_hand(tmp_path_factory.mktemp("plate"))
     prepared = prepare_case(GraspCase(robot=urdf, hand=hand, object="box", start="close", cloud_res=COARSE,
                                       sdf_res=COARSE / 3), cache_dir=grasp_cache)
-    return prepared, GraspProblem(prepared.setup, prepared.q_start)
+    settings = prepared.setup.settings
+    eager = dataclasses.replace(
+        settings, edge_contact=dataclasses.replace(settings.edge_contact, from_start=True))
+    return prepared, GraspProblem(dataclasses.replace(prepared.setup, settings=eager), prepared.q_start)
 
 
 def _in_object_frame(setup):
@@ -179,3 +184,22 @@ def test_success_test_refuses_an_edge_push_from_a_tilted_plate(plate_case):
     assert flush < 1.0
     assert tilted > limit
     np.testing.assert_allclose(tilted, 45.0, atol=2.0)
+
+
+def test_edge_rows_join_once_the_success_test_refuses_an_edge_push(plate_case):
+    """By default (from_start False) no edge rows and no narrowed pyramid until the success test has
+    measured a push at an edge outside its link's cone; then both, for the rest of the solve."""
+    prepared, _ = plate_case
+    problem = GraspProblem(prepared.setup, prepared.q_start)
+    index, corner = _edge_point(prepared.setup)
+    Y = problem.join(np.array([0]), np.array([index]))
+    Z = np.zeros((1, problem.force_dim))
+    Z[0, problem.normal_force_index] = 1.0
+    assert problem.gated_row_points(Y).size == 0
+    assert problem.conic_matrix(Y)[0, 0, problem.normal_force_index] == pytest.approx(prepared.setup.friction)
+    problem.success_figures(_plate_pose(prepared, corner, 0.0), Y, Z)  # flush: nothing refused
+    assert not problem.edge_rows_active
+    problem.success_figures(_plate_pose(prepared, corner, 45.0), Y, Z)
+    assert problem.edge_rows_active
+    assert problem.gated_row_points(Y).tolist() == [0]
+    assert problem.conic_matrix(Y)[0, 0, problem.normal_force_index] < prepared.setup.friction

@@ -7,6 +7,7 @@ from problems import DiskInCradleProblem
 from sipcc_drake.sipcc import MeritWeights, MpccSettings, build_mpcc, polish_forces
 from sipcc_drake.sipcc.evaluation import evaluate_point, merit
 from sipcc_drake.sipcc.mpcc.evaluators import EvaluatorCounter, GatedRowsEvaluator
+from sipcc_drake.sipcc.mpcc.program import prepare_mpcc
 
 
 class GatedCradle(DiskInCradleProblem):
@@ -95,3 +96,20 @@ def test_polish_gives_no_force_where_a_gated_row_is_violated():
     gated = polish_forces(problem, Y, g, np.zeros((2, 3)), support_distance=1e-6, gap_weight=0.0, x=x)
     assert np.all(gated.Z[0] == 0.0)
     assert gated.balance_residual > 0.1
+
+
+def test_a_program_is_rebuilt_when_the_problem_gates_new_rows():
+    """prepare_mpcc re-centres the previous program over the same index set, but builds a new one
+    once the problem gives that set load-gated rows it did not have (a gate switched on mid-solve)."""
+    problem = GatedCradle(limit=-0.01)
+    problem.on = False
+    problem.gated_row_points = lambda Y: (np.flatnonzero(Y[:, 2] == 0).repeat(2) if problem.on
+                                          else np.zeros(0, dtype=np.int64))
+    Y = _rows(problem)
+    x, Z = problem.optimal_apex(), np.zeros((2, 3))
+    first = build_mpcc(problem, x, Y, Z, 1e-4, MpccSettings())
+    assert "gated" not in first.bindings
+    assert prepare_mpcc(first, problem, x, Y, Z, 1e-4, MpccSettings()) is first
+    problem.on = True
+    rebuilt = prepare_mpcc(first, problem, x, Y, Z, 1e-4, MpccSettings())
+    assert rebuilt is not first and "gated" in rebuilt.bindings

@@ -62,6 +62,10 @@ class MpccProgram:
     guards: np.ndarray = field(default_factory=lambda: np.zeros((0, 0)))
     #: the evaluator of the "approach" cost (None: no approach cost).
     approach_evaluator: ApproachEvaluator | None = None
+    #: (K,) the rows of Y with a load-gated row (SipccProblem.gated_row_points) and (N, m_h, r) the
+    #: conic matrix, as built: a problem may change them over a solve (then the program is rebuilt)
+    gated_rows: np.ndarray = field(default_factory=lambda: np.zeros(0, dtype=np.int64))
+    conic: np.ndarray | None = None
 
 
 def _x_box(problem: SipccProblem, x_k: np.ndarray, settings: MpccSettings) -> tuple[np.ndarray, np.ndarray]:
@@ -124,9 +128,11 @@ def build_mpcc(
     bindings["x_bounds"] = prog.AddBoundingBoxConstraint(-np.inf, np.inf, x_vars)
 
     z_flat = Z_vars.ravel()
+    conic = None
     if N * r:
         bindings["z_bounds"] = prog.AddBoundingBoxConstraint(0.0, np.inf, z_flat)
         A = np.asarray(problem.conic_matrix(Y), dtype=float)
+        conic = A
         m_h = A.shape[1] if A.ndim == 3 else 0
         if m_h:
             # Block diagonal, built column by column: column i*r + b holds A[i, :, b] in rows i*m_h + a.
@@ -254,6 +260,8 @@ def build_mpcc(
         counter=counter,
         guards=guards,
         approach_evaluator=approach_evaluator,
+        gated_rows=gated_rows,
+        conic=conic,
     )
     _recentre(mpcc, x_k, Z_k, tau, settings, major_iterations, complementarity_weight)
     return mpcc
@@ -293,6 +301,19 @@ def _recentre(
     mpcc.major_iterations = int(major_iterations or settings.major_iterations_initial)
 
 
+def _same_rows(mpcc: MpccProgram) -> bool:
+    """Whether the problem still gives mpcc's index set the load-gated rows and conic rows it was
+    built with (a problem may add them during a solve, e.g. once its success test asks for them)."""
+    problem, Y = mpcc.problem, mpcc.Y
+    N, r = len(Y), problem.force_dim
+    rows = np.asarray(problem.gated_row_points(Y), dtype=np.int64) if N and r else np.zeros(0, np.int64)
+    if not np.array_equal(rows, mpcc.gated_rows):
+        return False
+    if mpcc.conic is None:
+        return True
+    return bool(np.array_equal(np.asarray(problem.conic_matrix(Y), dtype=float), mpcc.conic))
+
+
 def rewarm_mpcc(
     mpcc: MpccProgram,
     x_k: np.ndarray,
@@ -310,13 +331,16 @@ def rewarm_mpcc(
     objective) stays; the x box, tau, the complementarity weight, the major-iteration limit and
     the warm start are set as a fresh build with these arguments would set them, so the solve
     is the same. Returns False (mpcc untouched) when the program's structure would differ: the
-    elastic complementarity or the approach cost switched on or off.
+    elastic complementarity or the approach cost switched on or off, or the problem's load-gated
+    or conic rows for Y changed.
     """
     elastic = "complementarity_slack_cost" in mpcc.bindings
     if elastic != (complementarity_weight is not None and mpcc.contact_evaluator is not None
                    and mpcc.contact_evaluator.with_forces):
         return False
     if (mpcc.approach_evaluator is not None) != (approach_weight is not None and len(mpcc.Y) > 0):
+        return False
+    if not _same_rows(mpcc):
         return False
     if mpcc.approach_evaluator is not None:
         mpcc.approach_evaluator.weight = float(approach_weight)
