@@ -380,10 +380,9 @@ class GraspProblem(SipccProblem):
     @property
     def edge_rows_active(self) -> bool:
         """Whether the MPCCs get the edge rows and narrowed pyramids (grasp.edge_contact): with
-        EdgeContactSettings.from_start from the first, else once the success test has refused an
-        iterate for a push at an object edge outside its link's cone (edge_force_angle); they then
-        join every later MPCC of this solve. A grasp that never pushes that way (Table I's) is
-        solved as without them."""
+        EdgeContactSettings.from_start (the default) from the first, else once the success test
+        has refused an iterate for a push at an object edge outside its link's cone
+        (edge_force_angle); they then join every later MPCC of this solve."""
         settings = self.setup.settings.edge_contact
         return self.edge_contact.active and (settings.from_start or self._edge_refused)
 

@@ -149,8 +149,10 @@ class EdgeContactSettings:
     #: add the rows and narrow the pyramids (off: the points are treated as any other).
     enabled: bool = True
     #: True: in every MPCC; False: once the success test has refused an iterate for a push at an
-    #: edge outside its link's cone (edge_force_angle), in that solve's later MPCCs.
-    from_start: bool = False
+    #: edge outside its link's cone (edge_force_angle), in that solve's later MPCCs. True: False
+    #: took Table I's bowl close row from 14 to 38 iterations (True: 20), the wine glass far
+    #: row from 13 to 19 (True: 12): the rows joining mid-solve change the merit under its feet.
+    from_start: bool = True
     #: index points this many cloud spacings or less from a sharp edge are gated.
     radius_spacings: float = 1.5
     #: the probe's distance from its point, in cloud spacings.

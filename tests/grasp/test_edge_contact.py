@@ -38,14 +38,12 @@ def _plate_hand(tmp_path) -> tuple[str, str]:
 
 @pytest.fixture(scope="module")
 def plate_case(grasp_cache, tmp_path_factory):
-    """The plate against the box, and its problem with the edge rows from the start."""
+    """The plate against the box, and its problem (the edge rows from the start, the default)."""
     urdf, hand = _plate_hand(tmp_path_factory.mktemp("plate"))
     prepared = prepare_case(GraspCase(robot=urdf, hand=hand, object="box", start="close", cloud_res=COARSE,
                                       sdf_res=COARSE / 3), cache_dir=grasp_cache)
-    settings = prepared.setup.settings
-    eager = dataclasses.replace(
-        settings, edge_contact=dataclasses.replace(settings.edge_contact, from_start=True))
-    return prepared, GraspProblem(dataclasses.replace(prepared.setup, settings=eager), prepared.q_start)
+    assert prepared.setup.settings.edge_contact.from_start
+    return prepared, GraspProblem(prepared.setup, prepared.q_start)
 
 
 def _in_object_frame(setup):
@@ -187,10 +185,13 @@ def test_success_test_refuses_an_edge_push_from_a_tilted_plate(plate_case):
 
 
 def test_edge_rows_join_once_the_success_test_refuses_an_edge_push(plate_case):
-    """By default (from_start False) no edge rows and no narrowed pyramid until the success test has
+    """With from_start False, no edge rows and no narrowed pyramid until the success test has
     measured a push at an edge outside its link's cone; then both, for the rest of the solve."""
     prepared, _ = plate_case
-    problem = GraspProblem(prepared.setup, prepared.q_start)
+    settings = prepared.setup.settings
+    lazy = dataclasses.replace(
+        settings, edge_contact=dataclasses.replace(settings.edge_contact, from_start=False))
+    problem = GraspProblem(dataclasses.replace(prepared.setup, settings=lazy), prepared.q_start)
     index, corner = _edge_point(prepared.setup)
     Y = problem.join(np.array([0]), np.array([index]))
     Z = np.zeros((1, problem.force_dim))
