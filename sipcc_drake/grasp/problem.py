@@ -17,6 +17,7 @@ from pydrake.multibody.inverse_kinematics import MinimumDistanceLowerBoundConstr
 
 from sipcc_drake.errors import InputError
 from sipcc_drake.geometry.recent import RecentResults
+from sipcc_drake.grasp.edge_contact import EdgeContact
 from sipcc_drake.grasp.feature_clearance import FeatureClearance
 from sipcc_drake.grasp.friction import force_directions, pyramid_matrix
 from sipcc_drake.grasp.setup import GraspSetup
@@ -89,6 +90,10 @@ class GraspProblem(SipccProblem):
         self._pyramid = pyramid_matrix(setup.friction * (1.0 - contact.friction_margin), self.num_edges)
         self._lower, self._upper = setup.scene.joint_limits()
         self._link_columns = self._link_dependencies()
+        #: the load-gated rows and narrowed pyramids at the object's sharp edges (grasp.edge_contact)
+        self.edge_contact = EdgeContact(setup, setup.settings.edge_contact, self._link_columns)
+        self._edge_pyramid = pyramid_matrix(
+            self.edge_contact.friction(setup.friction * (1.0 - contact.friction_margin)), self.num_edges)
         objective = setup.settings.objective
         self._start_weight = objective.start_weight
         self._force_weight = objective.force_weight
@@ -100,6 +105,8 @@ class GraspProblem(SipccProblem):
         self._feature_clearance: FeatureClearance | None = None
         #: the success test refused an iterate for its links' features (feature_rows_active)
         self._features_refused = False
+        #: the success test refused an iterate for a push at an object edge (edge_rows_active)
+        self._edge_refused = False
 
     # ----- helpers ----------------------------------------------------------
     def _link_dependencies(self) -> np.ndarray:
@@ -248,10 +255,42 @@ class GraspProblem(SipccProblem):
         -sum(z) >= 0 instead, which with z >= 0 leaves it no force.
         """
         A = np.broadcast_to(self._pyramid, (len(Y),) + self._pyramid.shape).copy()
+        if len(Y) and self.edge_rows_active:
+            _, points = self.split(Y)
+            A[self.edge_contact.near_edge(points)] = self._edge_pyramid
         if self.setup.clear_links and len(Y):
             links, _ = self.split(Y)
             A[np.isin(links, self.setup.clear_links)] = -1.0
         return A
+
+    def gated_row_points(self, Y: np.ndarray) -> np.ndarray:
+        """The index points near an object's sharp edge that have a probe (grasp.edge_contact)."""
+        if not len(Y) or not self.edge_rows_active:
+            return np.zeros(0, dtype=np.int64)
+        return self.edge_contact.rows(*self.split(Y))
+
+    def gated_rows(self, x: np.ndarray, Y: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """The edge rows h (K,) m at q = x, with dh/dq (K, nq): a link pushing at an edge point
+        lies flush on its face (grasp.edge_contact)."""
+        rows = self.gated_row_points(Y)
+        if not rows.size:
+            return np.zeros(0), np.zeros((0, self.num_variables))
+        links, points = self.split(Y)
+        return self.edge_contact.values_and_jacobian(x, links, points, rows)
+
+    def gated_rows_values(self, x: np.ndarray, Y: np.ndarray) -> np.ndarray:
+        """h of gated_rows without its Jacobian."""
+        rows = self.gated_row_points(Y)
+        if not rows.size:
+            return np.zeros(0)
+        links, points = self.split(Y)
+        return self.edge_contact.values(x, links, points, rows)
+
+    def gated_rows_sparsity(self, Y: np.ndarray) -> np.ndarray:
+        """(K, nq) bool: the entries of q that move each edge row's link."""
+        rows = self.gated_row_points(Y)
+        links, _ = self.split(Y)
+        return self.edge_contact.sparsity(links, rows)
 
     def aggregate_linear(self, Y: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """The balance s = s0 + B vec(Z): s0 (6,) the weight's wrench, B (6, N r) the unit wrenches."""
@@ -337,6 +376,15 @@ class GraspProblem(SipccProblem):
         the humanoid's: Table I) is solved as without them."""
         settings = self.setup.settings.feature_clearance
         return settings.enabled and (settings.from_start or self._features_refused)
+
+    @property
+    def edge_rows_active(self) -> bool:
+        """Whether the MPCCs get the edge rows and narrowed pyramids (grasp.edge_contact): with
+        EdgeContactSettings.from_start (the default) from the first, else once the success test
+        has refused an iterate for a push at an object edge outside its link's cone
+        (edge_force_angle); they then join every later MPCC of this solve."""
+        settings = self.setup.settings.edge_contact
+        return self.edge_contact.active and (settings.from_start or self._edge_refused)
 
     @property
     def feature_clearance(self) -> FeatureClearance:
@@ -425,6 +473,11 @@ class GraspProblem(SipccProblem):
         if figures is None:
             figures = self.success_test.figures(self, *arrays)
             self._figures_memo.put(key, figures)
+            if (not self._edge_refused and self.edge_contact.active
+                    and figures.edge_force_angle > self.success_test.edge_force_limit):
+                logger.info("a loaded contact at an object edge pushes %.3g deg from its link's normal: "
+                            "edge rows join the MPCC", figures.edge_force_angle)
+                self._edge_refused = True
             if (figures.penetration_exact and not self._features_refused
                     and self.success_test.refused_between_cloud_points(
                         figures, self.setup.settings.feature_clearance.object_features)):

@@ -4,7 +4,8 @@ Variables x (n,) and Z (N, r). Constraints: bounds on x (optionally a box around
 the conic rows A_i z_i >= 0 as one sparse linear constraint; the aggregate equality s = 0
 (SipccProblem.aggregate; linear when the problem says so, else one custom evaluator);
 g(x, y_i) >= 0 and g(x, y_i) * z_i[normal] <= tau as one evaluator of 2N rows over
-[x, Z[:, normal]]; the problem's extra constraints on x. Objective: one custom cost with its
+[x, Z[:, normal]]; the problem's load-gated rows load_i * h_k(x) <= tau (SipccProblem.gated_rows)
+as one more; the problem's extra constraints on x. Objective: one custom cost with its
 gradient. The evaluators are in evaluators.py; solve.py solves the
 program with SNOPT or Ipopt.
 """
@@ -24,6 +25,7 @@ from sipcc_drake.sipcc.mpcc.evaluators import (
     ApproachEvaluator,
     ContactEvaluator,
     EvaluatorCounter,
+    GatedRowsEvaluator,
     ObjectiveEvaluator,
 )
 from sipcc_drake.sipcc.problem import SipccProblem
@@ -39,7 +41,7 @@ class MpccProgram:
 
     prog: the Drake MathematicalProgram. x_vars: (n,) and Z_vars: (N, r) its decision variables.
     bindings: name -> Binding (or list of bindings for "extra"); names among "x_bounds",
-    "z_bounds", "conic", "aggregate", "contact", "objective", "extra", "guards", "approach".
+    "z_bounds", "conic", "aggregate", "contact", "gated", "objective", "extra", "guards", "approach".
     contact_evaluator: the Python evaluator behind bindings["contact"] (None when N = 0).
     """
 
@@ -60,6 +62,10 @@ class MpccProgram:
     guards: np.ndarray = field(default_factory=lambda: np.zeros((0, 0)))
     #: the evaluator of the "approach" cost (None: no approach cost).
     approach_evaluator: ApproachEvaluator | None = None
+    #: (K,) the rows of Y with a load-gated row (SipccProblem.gated_row_points) and (N, m_h, r) the
+    #: conic matrix, as built: a problem may change them over a solve (then the program is rebuilt)
+    gated_rows: np.ndarray = field(default_factory=lambda: np.zeros(0, dtype=np.int64))
+    conic: np.ndarray | None = None
 
 
 def _x_box(problem: SipccProblem, x_k: np.ndarray, settings: MpccSettings) -> tuple[np.ndarray, np.ndarray]:
@@ -122,9 +128,11 @@ def build_mpcc(
     bindings["x_bounds"] = prog.AddBoundingBoxConstraint(-np.inf, np.inf, x_vars)
 
     z_flat = Z_vars.ravel()
+    conic = None
     if N * r:
         bindings["z_bounds"] = prog.AddBoundingBoxConstraint(0.0, np.inf, z_flat)
         A = np.asarray(problem.conic_matrix(Y), dtype=float)
+        conic = A
         m_h = A.shape[1] if A.ndim == 3 else 0
         if m_h:
             # Block diagonal, built column by column: column i*r + b holds A[i, :, b] in rows i*m_h + a.
@@ -198,6 +206,15 @@ def build_mpcc(
             prog, contact_evaluator, lower, upper, contact_vars, "contact"
         )
 
+    gated_rows = np.asarray(problem.gated_row_points(Y), dtype=np.int64) if N and r else np.zeros(0, np.int64)
+    if gated_rows.size:
+        gated_loads = Z_vars[gated_rows][:, list(problem.normal_force_columns())]
+        gated_vars = np.concatenate([x_vars, gated_loads.ravel()])
+        bindings["gated"] = _add_distance_rows(
+            prog, GatedRowsEvaluator(problem, Y, gated_rows, counter), np.full(gated_rows.size, -np.inf),
+            np.full(gated_rows.size, float(tau)), gated_vars, "gated",
+        )
+
     closed_form = problem.objective_closed_form(Y)
     if closed_form is None:
         bindings["objective"] = prog.AddCost(
@@ -243,6 +260,8 @@ def build_mpcc(
         counter=counter,
         guards=guards,
         approach_evaluator=approach_evaluator,
+        gated_rows=gated_rows,
+        conic=conic,
     )
     _recentre(mpcc, x_k, Z_k, tau, settings, major_iterations, complementarity_weight)
     return mpcc
@@ -268,6 +287,9 @@ def _recentre(
         mpcc.bindings["contact"].evaluator().UpdateUpperBound(
             np.concatenate([np.full(N, np.inf), np.full(N, float(tau))])
         )
+    if "gated" in mpcc.bindings:
+        K = mpcc.bindings["gated"].evaluator().num_constraints()
+        mpcc.bindings["gated"].evaluator().UpdateUpperBound(np.full(K, float(tau)))
     if "complementarity_slack_cost" in mpcc.bindings:
         mpcc.bindings["complementarity_slack_cost"].evaluator().UpdateCoefficients(
             np.full(N, float(complementarity_weight))
@@ -277,6 +299,19 @@ def _recentre(
         mpcc.prog.SetInitialGuess(mpcc.Z_vars.ravel(), np.maximum(Z_k.ravel(), 0.0))
     mpcc.x_k, mpcc.Z_k, mpcc.tau = x_k, Z_k, float(tau)
     mpcc.major_iterations = int(major_iterations or settings.major_iterations_initial)
+
+
+def _same_rows(mpcc: MpccProgram) -> bool:
+    """Whether the problem still gives mpcc's index set the load-gated rows and conic rows it was
+    built with (a problem may add them during a solve, e.g. once its success test asks for them)."""
+    problem, Y = mpcc.problem, mpcc.Y
+    N, r = len(Y), problem.force_dim
+    rows = np.asarray(problem.gated_row_points(Y), dtype=np.int64) if N and r else np.zeros(0, np.int64)
+    if not np.array_equal(rows, mpcc.gated_rows):
+        return False
+    if mpcc.conic is None:
+        return True
+    return bool(np.array_equal(np.asarray(problem.conic_matrix(Y), dtype=float), mpcc.conic))
 
 
 def rewarm_mpcc(
@@ -296,13 +331,16 @@ def rewarm_mpcc(
     objective) stays; the x box, tau, the complementarity weight, the major-iteration limit and
     the warm start are set as a fresh build with these arguments would set them, so the solve
     is the same. Returns False (mpcc untouched) when the program's structure would differ: the
-    elastic complementarity or the approach cost switched on or off.
+    elastic complementarity or the approach cost switched on or off, or the problem's load-gated
+    or conic rows for Y changed.
     """
     elastic = "complementarity_slack_cost" in mpcc.bindings
     if elastic != (complementarity_weight is not None and mpcc.contact_evaluator is not None
                    and mpcc.contact_evaluator.with_forces):
         return False
     if (mpcc.approach_evaluator is not None) != (approach_weight is not None and len(mpcc.Y) > 0):
+        return False
+    if not _same_rows(mpcc):
         return False
     if mpcc.approach_evaluator is not None:
         mpcc.approach_evaluator.weight = float(approach_weight)
