@@ -123,7 +123,7 @@ def build_hold_model(
     if scene.robot is not None:
         robot_instance = _add_robot(plant, scene, urdf_text, root_link)
         plant.set_gravity_enabled(robot_instance, False)
-        for link in near:
+        for k, link in enumerate(near):
             body = plant.GetBodyByName(link.name, robot_instance)
             X_BG = kinematics.X_WB(link.name).inverse().multiply(RigidTransform(link.X_WG))
             props = ProximityProperties()
@@ -138,7 +138,8 @@ def build_hold_model(
             if settings.drake_margin_m > 0.0:
                 props.AddProperty("hydroelastic", "margin", settings.drake_margin_m)
             plant.RegisterCollisionGeometry(
-                body, X_BG, Convex(str(_drake_mesh_path(link.mesh_path))), f"hold_{link.name}", props
+                body, X_BG, Convex(str(_drake_mesh_path(link.mesh_path))),
+                _geometry_name(link.name, k, near), props,
             )
         actuated = _add_actuators(plant, robot_instance, settings)
     obj = scene.object
@@ -235,6 +236,13 @@ def build_hold_model(
 #: id(scene) -> (weak reference to the scene, distance, its links near the object): the feed-forward
 #: and control runs of one check select the same links, and the selection is not cheap.
 _NEAR_LINKS: dict[int, tuple[weakref.ref, float, list[HoldLink]]] = {}
+
+
+def _geometry_name(link_name: str, k: int, links: list[HoldLink]) -> str:
+    """Scene-graph name of the contact geometry near[k]: a link with several collision geometries
+    (the Panda's fingers) registers each under its own name, the first under the link's alone."""
+    earlier = sum(1 for link in links[:k] if link.name == link_name)
+    return f"hold_{link_name}" if earlier == 0 else f"hold_{link_name}_{earlier}"
 
 
 def _links_near_object_once(scene: HoldScene, distance_m: float) -> list[HoldLink]:

@@ -171,12 +171,11 @@ def _robot_spec(urdf: Path):
     ET.SubElement(extension, "compiler", fusestatic="false", discardvisual="true", strippath="false",
                   meshdir=str(urdf.parent.resolve()) + "/", balanceinertia="true")
     root.insert(0, extension)
-    collision_origins = {}
+    collision_origins = {}  # link name -> [X_BG of each of its collision geometries]
     for link in root.iter("link"):
-        collision = link.find("collision")
-        if collision is not None:
-            origin = collision.find("origin")
-            collision_origins[link.get("name")] = _urdf_origin(origin)
+        origins = [_urdf_origin(c.find("origin")) for c in link.findall("collision")]
+        if origins:
+            collision_origins[link.get("name")] = origins
     text = ET.tostring(root, encoding="unicode")
     try:
         spec = mujoco.MjSpec.from_string(text)
@@ -323,10 +322,12 @@ def _check_kinematics(model, qpos, robot, link_bodies: dict[str, int], collision
         X_WB = np.eye(4)
         X_WB[:3, :3] = data.xmat[body].reshape(3, 3)
         X_WB[:3, 3] = data.xpos[body]
-        X_WG = X_WB @ collision_origins.get(link.name, np.eye(4))
-        error_m = float(np.linalg.norm(X_WG[:3, 3] - link.X_WG[:3, 3]))
-        cos = (np.trace(X_WG[:3, :3].T @ link.X_WG[:3, :3]) - 1.0) / 2.0
-        error_deg = math.degrees(math.acos(min(1.0, max(-1.0, cos))))
+        # a link with several collision geometries (the Panda's fingers): the scene's X_WG is one
+        # of them, so the error is that of the closest
+        error_m, error_deg = min(
+            (_pose_error(X_WB @ X_BG, link.X_WG) for X_BG in collision_origins.get(link.name, [np.eye(4)])),
+            key=lambda e: e[0] + e[1] * 1e-3,
+        )
         if error_m + error_deg * 1e-3 > worst_m + worst_deg * 1e-3:
             worst_m, worst_deg, worst_link = error_m, error_deg, link.name
     if worst_m > 1e-5 or worst_deg > 1e-3:
@@ -335,6 +336,13 @@ def _check_kinematics(model, qpos, robot, link_bodies: dict[str, int], collision
         logger.warning(notes[-1])
     else:
         notes.append(f"link poses at q agree with the result's X_WG ({worst_m:.1e} m, {worst_deg:.1e} deg)")
+
+
+def _pose_error(X_a: np.ndarray, X_b: np.ndarray) -> tuple[float, float]:
+    """(m, deg) between two (4, 4) poses: translation distance and rotation angle."""
+    error_m = float(np.linalg.norm(X_a[:3, 3] - X_b[:3, 3]))
+    cos = (np.trace(X_a[:3, :3].T @ X_b[:3, :3]) - 1.0) / 2.0
+    return error_m, math.degrees(math.acos(min(1.0, max(-1.0, cos))))
 
 
 def _urdf_origin(origin) -> np.ndarray:

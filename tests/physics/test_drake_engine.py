@@ -67,6 +67,20 @@ def test_sphere_in_fixed_cradle_stays_and_carries_its_weight(tmp_path):
     )
 
 
+def test_a_link_with_two_collision_geometries_holds_as_two_links_do(tmp_path):
+    """Both pads of the cradle as geometries of one link (the Panda's fingers have several): the
+    model builds (each geometry its own name) and the sphere settles as in the two-link cradle."""
+    scene = cradle_scene(tmp_path)
+    left, right = scene.robot.links
+    links = (left, dataclasses.replace(right, name=left.name))
+    one_link = dataclasses.replace(scene, robot=dataclasses.replace(scene.robot, links=links))
+    out = run_hold(one_link, SETTINGS, feed_forward=False, push=False)
+    assert out["settle"]["passed"], out["settle"]
+    np.testing.assert_allclose(
+        out["settle"]["contact_force_N"], -scene.object.mass * scene.gravity_W, atol=1e-3 * scene.weight_N
+    )
+
+
 def test_cradle_resists_pushes_across_its_groove_not_along_it(tmp_path):
     """Pushed at half its weight, the cradled sphere stays against +-x (into a pad) and +-z, rolls along y."""
     out = run_hold(cradle_scene(tmp_path), SETTINGS, feed_forward=False, push=True)
