@@ -160,14 +160,18 @@ def solve_from_plain(setup, q_start, robust, *, oracle, settings, callback=None,
     """The robust grasp solved in stages (RobustSolveSettings): the plain grasp from the start;
     then the robust grasp from the plain result, for at most direct_iterations; if that did not
     converge, the ramp: from the plain result again, the disturbances scaled by each fraction of
-    the ramp in turn, each stage started from the last.
+    the ramp in turn, each stage started from the last. Once a robust stage has converged, the
+    margin ramp: the full disturbances at each friction margin of margin_ramp in turn, each from
+    the last converged stage, until one does not converge.
 
-    Each stage gets at most settings.termination's outer iterations (the direct stage and the
-    ramp's stages before its last at most direct_iterations); its wall-clock limit holds for all
-    the stages together (every stage gets at least a millisecond). The
-    returned GraspResult is the last stage's; its ``stages`` lists the earlier ones ("plain",
-    "direct", "ramp x0.2", ...: status, iterations, seconds), which its total_time_s and
-    total_iterations count.
+    Each stage gets at most settings.termination's outer iterations (the direct stage, the
+    ramp's stages before its last and the margin stages at most direct_iterations); its
+    wall-clock limit holds for all the stages together (every stage gets at least a millisecond).
+    The returned GraspResult is the last converged margin stage's, else the last stage's; its
+    ``stages`` lists the others in the order they ran ("plain", "direct", "ramp x0.2", ...,
+    "margin 0.1", ...: status, iterations, seconds, friction margin), which its total_time_s and
+    total_iterations count; settings.robust.solve.friction_margin_reached is the returned
+    stage's margin.
     """
     import time
 
@@ -193,9 +197,10 @@ def solve_from_plain(setup, q_start, robust, *, oracle, settings, callback=None,
         result = solve_grasp(
             setup, q_start, oracle=oracle, settings=dataclasses.replace(settings, termination=budget),
             callback=callback, robust=robust_settings, **kwargs)
+        margin = None if robust_settings is None else float(robust_settings.solve.friction_margin)
         stages.append({"stage": label, "status": result.status, "converged": bool(result.converged),
                        "iterations": int(result.sipcc.iterations),
-                       "time_s": float(result.sipcc.total_time_s)})
+                       "time_s": float(result.sipcc.total_time_s), "friction_margin": margin})
         return result
 
     plain = run("plain", None, None)
@@ -207,6 +212,16 @@ def solve_from_plain(setup, q_start, robust, *, oracle, settings, callback=None,
         for fraction in plan.ramp:
             cap = None if fraction == plan.ramp[-1] else plan.direct_iterations or None
             previous = result = run(f"ramp x{fraction:g}", previous, single.scaled(fraction), cap=cap)
-    result.stages = stages[:-1]
+    returned = len(stages) - 1
+    if result.converged:
+        for margin in plan.margin_ramp:
+            narrowed = dataclasses.replace(
+                single, solve=dataclasses.replace(single.solve, friction_margin=margin, margin_ramp=()))
+            attempt = run(f"margin {margin:g}", result, narrowed, cap=plan.direct_iterations or None)
+            if not attempt.converged:
+                break
+            result, returned = attempt, len(stages) - 1
+    result.stages = stages[:returned] + stages[returned + 1:]
     result.settings["robust"] = robust.describe()
+    result.settings["robust"]["solve"]["friction_margin_reached"] = stages[returned]["friction_margin"]
     return result

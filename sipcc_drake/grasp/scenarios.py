@@ -60,6 +60,13 @@ class RobustSolveSettings:
         (the bowl's at 0.87 to 1.0 of mu at every loaded contact); the physics produces a field
         of its own, and at the edge it slips. At 0.2 the bowl's grasp passed 4 of 6 pushes in
         both engines instead of 3; at 0.3 the wine glass did not converge (README "Robust grasps").
+    margin_ramp: friction margins tried after the robust grasp has converged (at friction_margin),
+        each stage at the full disturbances, started from the last converged one and given at most
+        direct_iterations outer iterations (or the limit's when direct_iterations is 0); the first
+        that does not converge ends the ramp, and the last converged stage is returned
+        (dimensionless, increasing, each above friction_margin and below 1; empty: off). Solved
+        directly at a margin, the glass did not converge; from its converged grasp the margin only
+        has to move the fields inward from the cones' edges.
     """
 
     from_plain: bool = True
@@ -67,6 +74,7 @@ class RobustSolveSettings:
     ramp: tuple[float, ...] = (0.2, 0.5, 1.0)
     force_weight_factor: float = 10.0
     friction_margin: float = 0.0
+    margin_ramp: tuple[float, ...] = ()
 
     def __post_init__(self) -> None:
         f = self.force_weight_factor
@@ -85,6 +93,13 @@ class RobustSolveSettings:
             raise InputError(
                 f"must be increasing fractions in (0, 1] ending at 1, or empty; got {self.ramp!r}",
                 field="robust.ramp")
+        margins = tuple(self.margin_ramp)
+        ok = all(isinstance(v, (int, float)) and not isinstance(v, bool) and math.isfinite(v)
+                 for v in margins)
+        if not ok or not all(a < b < 1.0 for a, b in zip((float(m),) + margins, margins)):
+            raise InputError(
+                f"must be increasing margins above friction_margin ({m!r}) and below 1, or empty; "
+                f"got {self.margin_ramp!r}", field="robust.margin_ramp")
         if n == 0 and not ramp:
             raise InputError("of 0 needs a ramp (got an empty one)", field="robust.direct_iterations")
 
@@ -92,7 +107,8 @@ class RobustSolveSettings:
         """The settings as plain JSON values."""
         return {"from_plain": bool(self.from_plain), "direct_iterations": int(self.direct_iterations),
                 "ramp": [float(v) for v in self.ramp], "force_weight_factor": float(self.force_weight_factor),
-                "friction_margin": float(self.friction_margin)}
+                "friction_margin": float(self.friction_margin),
+                "margin_ramp": [float(v) for v in self.margin_ramp]}
 
 
 @dataclass(frozen=True)

@@ -1,0 +1,98 @@
+"""The staged robust solve's bookkeeping (grasp/robust.py solve_from_plain), with the stages'
+solves replaced by scripted outcomes: which stages run, from which result, at which margin, and
+which result is returned."""
+
+from __future__ import annotations
+
+import dataclasses
+import types
+
+import numpy as np
+import pytest
+
+import sipcc_drake.grasp.robust as robust_module
+import sipcc_drake.grasp.solve as solve_module
+from sipcc_drake.errors import InputError
+from sipcc_drake.grasp.robust import solve_from_plain
+from sipcc_drake.grasp.scenarios import RobustSettings, RobustSolveSettings
+from sipcc_drake.grasp.settings import default_grasp_solver_settings
+
+
+def _fake_result(label: str, converged: bool, iterations: int):
+    sipcc = types.SimpleNamespace(iterations=iterations, total_time_s=0.5 * iterations)
+    return types.SimpleNamespace(label=label, status="converged" if converged else "max_iterations",
+                                 converged=converged, sipcc=sipcc, settings={}, stages=[])
+
+
+def _run(monkeypatch, plan: RobustSolveSettings, fails: set):
+    """solve_from_plain with the stages numbered in fails (1: the plain one) not converging, the
+    others converging; returns (result, calls: one (scale, margin, started from) per stage)."""
+    calls = []
+
+    def fake_solve(setup, q_start, *, robust=None, x0=None, warm_start=None, **_):
+        key = (None, None) if robust is None else (robust.scale, robust.solve.friction_margin)
+        start = warm_start[0] if warm_start is not None else None
+        calls.append((key[0], key[1], start))
+        return _fake_result(f"{key}", len(calls) not in fails, 3 + len(calls))
+
+    def fake_warm_start(result, num_scenarios):
+        return None, result.label, None
+
+    monkeypatch.setattr(solve_module, "solve_grasp", fake_solve)
+    monkeypatch.setattr(robust_module, "warm_start_from", fake_warm_start)
+    settings = default_grasp_solver_settings()
+    robust = RobustSettings(scale=0.5, solve=plan)
+    result = solve_from_plain(None, np.zeros(3), robust, oracle=None, settings=settings)
+    return result, calls
+
+
+def test_margin_ramp_returns_the_last_converged_margin(monkeypatch):
+    """Direct converges at margin 0, the 0.1 stage converges from it, the 0.2 stage (from the 0.1
+    result) fails, 0.3 is not tried: the 0.1 result is returned, the others (the failed 0.2
+    included) are its stages in the order they ran, and friction_margin_reached is 0.1."""
+    plan = RobustSolveSettings(margin_ramp=(0.1, 0.2, 0.3))
+    result, calls = _run(monkeypatch, plan, {4})
+    assert calls == [(None, None, None), (0.5, 0.0, "(None, None)"), (0.5, 0.1, "(0.5, 0.0)"),
+                     (0.5, 0.2, "(0.5, 0.1)")]
+    assert result.label == "(0.5, 0.1)"
+    assert [s["stage"] for s in result.stages] == ["plain", "direct", "margin 0.2"]
+    assert [s["friction_margin"] for s in result.stages] == [None, 0.0, 0.2]
+    assert [s["converged"] for s in result.stages] == [True, True, False]
+    assert result.settings["robust"]["solve"]["friction_margin_reached"] == 0.1
+    assert result.settings["robust"]["solve"]["margin_ramp"] == [0.1, 0.2, 0.3]
+
+
+def test_margin_ramp_follows_the_scale_ramp(monkeypatch):
+    """When the direct stage fails, the scale ramp runs from the plain result; the margin stages
+    start from its converged last stage at the full disturbances; all converge: the last margin's
+    result is returned."""
+    plan = RobustSolveSettings(margin_ramp=(0.1, 0.2))
+    result, calls = _run(monkeypatch, plan, {2})
+    scales = [round(c[0], 12) if c[0] is not None else None for c in calls]
+    assert scales == [None, 0.5, 0.1, 0.25, 0.5, 0.5, 0.5]
+    assert [c[1] for c in calls] == [None, 0.0, 0.0, 0.0, 0.0, 0.1, 0.2]
+    assert calls[2][2] == "(None, None)" and calls[5][2] == "(0.5, 0.0)" and calls[6][2] == "(0.5, 0.1)"
+    assert result.label == "(0.5, 0.2)"
+    assert [s["stage"] for s in result.stages] == ["plain", "direct", "ramp x0.2", "ramp x0.5", "ramp x1",
+                                                   "margin 0.1"]
+    assert result.settings["robust"]["solve"]["friction_margin_reached"] == 0.2
+
+
+def test_no_margin_stage_without_a_converged_robust_stage(monkeypatch):
+    """A robust solve that never converges runs no margin stage and returns its last stage; with
+    margin_ramp empty no margin stage runs either (friction_margin_reached: the plan's margin)."""
+    plan = RobustSolveSettings(margin_ramp=(0.1,), ramp=())
+    result, calls = _run(monkeypatch, plan, {2})
+    assert len(calls) == 2 and result.label == "(0.5, 0.0)" and not result.converged
+    assert result.settings["robust"]["solve"]["friction_margin_reached"] == 0.0
+    result, calls = _run(monkeypatch, dataclasses.replace(plan, margin_ramp=()), set())
+    assert len(calls) == 2 and [s["stage"] for s in result.stages] == ["plain"]
+
+
+def test_margin_ramp_must_increase_above_the_margin():
+    """margin_ramp values must be numbers increasing from above friction_margin to below 1."""
+    for margins, base in [((0.2, 0.1), 0.0), ((0.1, 1.0), 0.0), ((0.1,), 0.1), ((0.0,), 0.0), (("a",), 0.0)]:
+        with pytest.raises(InputError, match="robust.margin_ramp must be increasing margins"):
+            RobustSolveSettings(margin_ramp=margins, friction_margin=base)
+    described = RobustSolveSettings(margin_ramp=(0.2, 0.3), friction_margin=0.1).describe()
+    assert described["margin_ramp"] == [0.2, 0.3]
