@@ -18,6 +18,7 @@ Prints a table, writes benchmarks/results/robust.json, compares with benchmarks/
 
 Run: .venv/bin/python benchmarks/robust.py [--only NAME ...] [--scale 0.5] [--cold] [--no-humanoid]
      [--cloud-res M --sdf-res M] [--max-iters N] [--engine both|drake|mujoco] [--no-hold]
+     [--friction-margin M] [--margin-ramp M ...]
      [--gate [PCT]] [--write-baseline]
 """
 
@@ -85,12 +86,15 @@ def solve_record(prepared, settings, **kwargs) -> tuple[dict, object]:
         "stages": list(result.stages),
         "wall_s": wall,
         "reason": str(result.sipcc.reason),
+        "friction_margin_reached": (result.settings.get("robust") or {}).get("solve", {}).get(
+            "friction_margin_reached"),
     }, result
 
 
 def benchmark(args) -> int:
     metrics, cases, table = [], {}, []
-    robust = RobustSettings(scale=args.scale)
+    plan = RobustSolveSettings(friction_margin=args.friction_margin, margin_ramp=tuple(args.margin_ramp))
+    robust = RobustSettings(scale=args.scale, solve=plan)
     names = [n for n in CASES if (not args.only or any(o in n for o in args.only))
              and (not args.no_humanoid or not n.startswith("humanoid"))]
     for name in names:
@@ -144,7 +148,8 @@ def benchmark(args) -> int:
             print(f"{name:22s} {label:12s} {record['status']:15s} {record['iterations']:5d} "
                   f"{record['time_s']:8.1f} {record['total_time_s']:8.1f}  {cells}")
     print()
-    extra = {"cases": cases, "scale": args.scale, "cloud_res": args.cloud_res, "sdf_res": args.sdf_res,
+    extra = {"cases": cases, "scale": args.scale, "robust_solve": plan.describe(),
+             "cloud_res": args.cloud_res, "sdf_res": args.sdf_res,
              "engine": args.engine}
     return finish("robust", metrics, args, extra)
 
@@ -156,6 +161,10 @@ def main() -> int:
     parser.add_argument("--cold", action="store_true",
                         help="also the first way: robust from the start, a plain grasp's force weight")
     parser.add_argument("--no-humanoid", action="store_true", help="skip the humanoid case (minutes)")
+    parser.add_argument("--friction-margin", type=float, default=RobustSolveSettings.friction_margin,
+                        help="RobustSolveSettings.friction_margin of the robust solve")
+    parser.add_argument("--margin-ramp", type=float, nargs="*", default=list(RobustSolveSettings.margin_ramp),
+                        help="RobustSolveSettings.margin_ramp: margins tried once the robust solve converged")
     parser.add_argument("--cloud-res", type=float, default=None, help="cloud spacing, m (default: case's)")
     parser.add_argument("--sdf-res", type=float, default=None, help="SDF voxel, m (default: the case's)")
     parser.add_argument("--max-iters", type=int, default=None, help="outer iterations at most per solve")
