@@ -214,7 +214,7 @@ def solve_from_plain(setup, q_start, robust, *, oracle, settings, callback=None,
             previous = result = run(f"ramp x{fraction:g}", previous, single.scaled(fraction), cap=cap)
     returned = len(stages) - 1
     if result.converged:
-        for margin in plan.margin_ramp:
+        for margin in (m for m in plan.margin_ramp if m > plan.friction_margin):
             narrowed = dataclasses.replace(
                 single, solve=dataclasses.replace(single.solve, friction_margin=margin, margin_ramp=()))
             attempt = run(f"margin {margin:g}", result, narrowed, cap=plan.direct_iterations or None)

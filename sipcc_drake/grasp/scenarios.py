@@ -55,26 +55,28 @@ class RobustSolveSettings:
         palm and knuckles: forces a position-held hand cannot press (the knuckle force passes
         through the joint axes); and the bowl's ramp failed at its 0.5 stage.
     friction_margin: fraction of the friction coefficient every field of the robust solve leaves
-        unused, on top of ContactSettings.friction_margin (dimensionless, in [0, 1); 0: off). The
-        robust objective drives normal forces down, so its fields sit at the edge of their cones
-        (the bowl's at 0.87 to 1.0 of mu at every loaded contact); the physics produces a field
-        of its own, and at the edge it slips. At 0.2 the bowl's grasp passed 4 of 6 pushes in
-        both engines instead of 3; at 0.3 the wine glass did not converge (README "Robust grasps").
-    margin_ramp: friction margins tried after the robust grasp has converged (at friction_margin),
+        unused, on top of ContactSettings.friction_margin (dimensionless, in [0, 1); 0.1, 0: off).
+        The robust objective drives normal forces down, so at 0 its fields sit at the edge of their
+        cones (the bowl's at 0.87 to 1.0 of mu at every loaded contact); the physics produces a
+        field of its own, and at the edge it slips. Session 8, with margin_ramp (0.2,): the wine
+        glass passed 6 / 5 pushes (Drake / MuJoCo) instead of 6 / 4 (README "Robust grasps").
+    margin_ramp: friction margins tried once a robust stage has converged (at friction_margin),
         each stage at the full disturbances, started from the last converged one and given at most
         direct_iterations outer iterations (or the limit's when direct_iterations is 0); the first
         that does not converge ends the ramp, and the last converged stage is returned
-        (dimensionless, increasing, each above friction_margin and below 1; empty: off). Solved
-        directly at a margin, the glass did not converge; from its converged grasp the margin only
-        has to move the fields inward from the cones' edges.
+        (dimensionless, increasing, in (0, 1); (0.2,); empty: off; margins not above
+        friction_margin are skipped).
+        Solved through the ramp at 0.2 from the plain grasp, the glass did not converge; from its
+        grasp at 0.1 the 0.2 stage converged in 10 iterations. From its grasp at 0 no margin
+        stage converged (0.05 and 0.1; 15 and 30 iterations).
     """
 
     from_plain: bool = True
     direct_iterations: int = 15
     ramp: tuple[float, ...] = (0.2, 0.5, 1.0)
     force_weight_factor: float = 10.0
-    friction_margin: float = 0.0
-    margin_ramp: tuple[float, ...] = ()
+    friction_margin: float = 0.1
+    margin_ramp: tuple[float, ...] = (0.2,)
 
     def __post_init__(self) -> None:
         f = self.force_weight_factor
@@ -96,10 +98,9 @@ class RobustSolveSettings:
         margins = tuple(self.margin_ramp)
         ok = all(isinstance(v, (int, float)) and not isinstance(v, bool) and math.isfinite(v)
                  for v in margins)
-        if not ok or not all(a < b < 1.0 for a, b in zip((float(m),) + margins, margins)):
-            raise InputError(
-                f"must be increasing margins above friction_margin ({m!r}) and below 1, or empty; "
-                f"got {self.margin_ramp!r}", field="robust.margin_ramp")
+        if not ok or not all(a < b < 1.0 for a, b in zip((0.0,) + margins, margins)):
+            raise InputError(f"must be increasing margins in (0, 1), or empty; got {self.margin_ramp!r}",
+                             field="robust.margin_ramp")
         if n == 0 and not ramp:
             raise InputError("of 0 needs a ramp (got an empty one)", field="robust.direct_iterations")
 

@@ -27,7 +27,9 @@ SUM_ATOL = 1e-12
 @pytest.fixture(scope="module")
 def robust_sphere(coarse_sphere):
     prepared, plain = coarse_sphere
-    return prepared, plain, RobustGraspProblem(prepared.setup, prepared.q_start, RobustSettings(scale=0.5))
+    # no friction margin: each field's pyramid is the plain one (the margin has its own test)
+    exact = RobustSettings(scale=0.5, solve=RobustSolveSettings(friction_margin=0.0))
+    return prepared, plain, RobustGraspProblem(prepared.setup, prepared.q_start, exact)
 
 
 def _some_points(plain, n=12, seed=0):

@@ -50,7 +50,7 @@ def test_margin_ramp_returns_the_last_converged_margin(monkeypatch):
     """Direct converges at margin 0, the 0.1 stage converges from it, the 0.2 stage (from the 0.1
     result) fails, 0.3 is not tried: the 0.1 result is returned, the others (the failed 0.2
     included) are its stages in the order they ran, and friction_margin_reached is 0.1."""
-    plan = RobustSolveSettings(margin_ramp=(0.1, 0.2, 0.3))
+    plan = RobustSolveSettings(margin_ramp=(0.1, 0.2, 0.3), friction_margin=0.0)
     result, calls = _run(monkeypatch, plan, {4})
     assert calls == [(None, None, None), (0.5, 0.0, "(None, None)"), (0.5, 0.1, "(0.5, 0.0)"),
                      (0.5, 0.2, "(0.5, 0.1)")]
@@ -66,7 +66,7 @@ def test_margin_ramp_follows_the_scale_ramp(monkeypatch):
     """When the direct stage fails, the scale ramp runs from the plain result; the margin stages
     start from its converged last stage at the full disturbances; all converge: the last margin's
     result is returned."""
-    plan = RobustSolveSettings(margin_ramp=(0.1, 0.2))
+    plan = RobustSolveSettings(margin_ramp=(0.1, 0.2), friction_margin=0.0)
     result, calls = _run(monkeypatch, plan, {2})
     scales = [round(c[0], 12) if c[0] is not None else None for c in calls]
     assert scales == [None, 0.5, 0.1, 0.25, 0.5, 0.5, 0.5]
@@ -81,7 +81,7 @@ def test_margin_ramp_follows_the_scale_ramp(monkeypatch):
 def test_no_margin_stage_without_a_converged_robust_stage(monkeypatch):
     """A robust solve that never converges runs no margin stage and returns its last stage; with
     margin_ramp empty no margin stage runs either (friction_margin_reached: the plan's margin)."""
-    plan = RobustSolveSettings(margin_ramp=(0.1,), ramp=())
+    plan = RobustSolveSettings(margin_ramp=(0.1,), ramp=(), friction_margin=0.0)
     result, calls = _run(monkeypatch, plan, {2})
     assert len(calls) == 2 and result.label == "(0.5, 0.0)" and not result.converged
     assert result.settings["robust"]["solve"]["friction_margin_reached"] == 0.0
@@ -89,10 +89,25 @@ def test_no_margin_stage_without_a_converged_robust_stage(monkeypatch):
     assert len(calls) == 2 and [s["stage"] for s in result.stages] == ["plain"]
 
 
-def test_margin_ramp_must_increase_above_the_margin():
-    """margin_ramp values must be numbers increasing from above friction_margin to below 1."""
-    for margins, base in [((0.2, 0.1), 0.0), ((0.1, 1.0), 0.0), ((0.1,), 0.1), ((0.0,), 0.0), (("a",), 0.0)]:
-        with pytest.raises(InputError, match="robust.margin_ramp must be increasing margins"):
-            RobustSolveSettings(margin_ramp=margins, friction_margin=base)
-    described = RobustSolveSettings(margin_ramp=(0.2, 0.3), friction_margin=0.1).describe()
+def test_margin_ramp_skips_margins_not_above_the_margin(monkeypatch):
+    """With friction_margin 0.2 and margin_ramp (0.1, 0.2, 0.3) only the 0.3 stage runs, from the
+    direct stage at 0.2."""
+    plan = RobustSolveSettings(margin_ramp=(0.1, 0.2, 0.3), friction_margin=0.2)
+    result, calls = _run(monkeypatch, plan, set())
+    assert [c[1] for c in calls] == [None, 0.2, 0.3] and calls[2][2] == "(0.5, 0.2)"
+    assert result.settings["robust"]["solve"]["friction_margin_reached"] == 0.3
+
+
+def test_default_plan_is_margin_01_then_02():
+    """The default robust solve leaves 0.1 of mu unused and then tries 0.2 (README "Robust grasps")."""
+    plan = RobustSolveSettings()
+    assert plan.friction_margin == 0.1 and plan.margin_ramp == (0.2,)
+
+
+def test_margin_ramp_must_increase_within_0_and_1():
+    """margin_ramp values must be numbers increasing within (0, 1)."""
+    for margins in [(0.2, 0.1), (0.1, 1.0), (0.0,), (0.1, 0.1), ("a",)]:
+        with pytest.raises(InputError, match=r"robust.margin_ramp must be increasing margins in \(0, 1\)"):
+            RobustSolveSettings(margin_ramp=margins)
+    described = RobustSolveSettings(margin_ramp=(0.2, 0.3), friction_margin=0.3).describe()
     assert described["margin_ramp"] == [0.2, 0.3]
