@@ -15,6 +15,7 @@ largest residual over the fields).
 from __future__ import annotations
 
 import dataclasses
+import math
 
 import numpy as np
 
@@ -165,7 +166,8 @@ def solve_from_plain(setup, q_start, robust, *, oracle, settings, callback=None,
     the last converged stage, until one does not converge.
 
     Each stage gets at most settings.termination's outer iterations (the direct stage, the
-    ramp's stages before its last and the margin stages at most direct_iterations); its
+    ramp's stages before its last and the margin stages at most direct_iterations, a margin
+    stage also at most margin_time_factor times the seconds of the stages before it); its
     wall-clock limit holds for all the stages together (every stage gets at least a millisecond).
     The returned GraspResult is the last converged margin stage's, else the last stage's; its
     ``stages`` lists the others in the order they ran ("plain", "direct", "ramp x0.2", ...,
@@ -184,11 +186,11 @@ def solve_from_plain(setup, q_start, robust, *, oracle, settings, callback=None,
     term = settings.termination
     stages: list[dict] = []
 
-    def run(label, start, robust_settings, cap=None):
+    def run(label, start, robust_settings, cap=None, seconds=math.inf):
         budget = dataclasses.replace(
             term, max_outer_iterations=term.max_outer_iterations if cap is None
             else min(cap, term.max_outer_iterations),
-            time_limit_s=max(1e-3, term.time_limit_s - (time.perf_counter() - t0)))
+            time_limit_s=max(1e-3, min(seconds, term.time_limit_s - (time.perf_counter() - t0))))
         if start is not None:
             q0, Y0, Z0 = warm_start_from(start, num_scenarios)
             kwargs = {"x0": q0, "warm_start": (Y0, Z0) if len(Y0) else None}
@@ -217,7 +219,9 @@ def solve_from_plain(setup, q_start, robust, *, oracle, settings, callback=None,
         for margin in (m for m in plan.margin_ramp if m > plan.friction_margin):
             narrowed = dataclasses.replace(
                 single, solve=dataclasses.replace(single.solve, friction_margin=margin, margin_ramp=()))
-            attempt = run(f"margin {margin:g}", result, narrowed, cap=plan.direct_iterations or None)
+            spent = sum(stage["time_s"] for stage in stages)
+            attempt = run(f"margin {margin:g}", result, narrowed, cap=plan.direct_iterations or None,
+                          seconds=plan.margin_time_factor * spent)
             if not attempt.converged:
                 break
             result, returned = attempt, len(stages) - 1

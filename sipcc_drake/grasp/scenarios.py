@@ -69,6 +69,10 @@ class RobustSolveSettings:
         Solved through the ramp at 0.2 from the plain grasp, the glass did not converge; from its
         grasp at 0.1 the 0.2 stage converged in 10 iterations. From its grasp at 0 no margin
         stage converged (0.05 and 0.1; 15 and 30 iterations).
+    margin_time_factor: a margin stage may take at most this times the seconds of the stages
+        before it (dimensionless, > 0; 1). It is an extra: without a bound the humanoid's 0.2
+        stage ran 15 iterations of about 60 s each and failed (985 s against its plain 24 s),
+        while the glass's and the bowl's 0.2 stages took 26 s and 11 s after 169 s and 34 s.
     """
 
     from_plain: bool = True
@@ -77,6 +81,7 @@ class RobustSolveSettings:
     force_weight_factor: float = 10.0
     friction_margin: float = 0.1
     margin_ramp: tuple[float, ...] = (0.2,)
+    margin_time_factor: float = 1.0
 
     def __post_init__(self) -> None:
         f = self.force_weight_factor
@@ -85,6 +90,9 @@ class RobustSolveSettings:
         m = self.friction_margin
         if isinstance(m, bool) or not isinstance(m, (int, float)) or not 0.0 <= m < 1.0:
             raise InputError(f"must be a number in [0, 1), got {m!r}", field="robust.friction_margin")
+        t = self.margin_time_factor
+        if isinstance(t, bool) or not isinstance(t, (int, float)) or not (math.isfinite(t) and t > 0):
+            raise InputError(f"must be a finite number > 0, got {t!r}", field="robust.margin_time_factor")
         n = self.direct_iterations
         if isinstance(n, bool) or not isinstance(n, int) or n < 0:
             raise InputError(f"must be a whole number >= 0, got {n!r}", field="robust.direct_iterations")
@@ -109,7 +117,8 @@ class RobustSolveSettings:
         return {"from_plain": bool(self.from_plain), "direct_iterations": int(self.direct_iterations),
                 "ramp": [float(v) for v in self.ramp], "force_weight_factor": float(self.force_weight_factor),
                 "friction_margin": float(self.friction_margin),
-                "margin_ramp": [float(v) for v in self.margin_ramp]}
+                "margin_ramp": [float(v) for v in self.margin_ramp],
+                "margin_time_factor": float(self.margin_time_factor)}
 
 
 @dataclass(frozen=True)

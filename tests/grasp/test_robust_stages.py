@@ -111,3 +111,27 @@ def test_margin_ramp_must_increase_within_0_and_1():
             RobustSolveSettings(margin_ramp=margins)
     described = RobustSolveSettings(margin_ramp=(0.2, 0.3), friction_margin=0.3).describe()
     assert described["margin_ramp"] == [0.2, 0.3]
+
+
+def test_a_margin_stage_gets_at_most_its_factor_of_the_time_spent(monkeypatch):
+    """The plain (4 iterations) and direct (5) stages take 2 s and 2.5 s: with margin_time_factor
+    2 the margin stage's wall-clock limit is 9 s, the earlier stages keep the run's (none)."""
+    limits = []
+
+    def fake_solve(setup, q_start, *, robust=None, settings=None, **_):
+        limits.append(settings.termination.time_limit_s)
+        return _fake_result(str(len(limits)), True, 3 + len(limits))
+
+    monkeypatch.setattr(solve_module, "solve_grasp", fake_solve)
+    monkeypatch.setattr(robust_module, "warm_start_from", lambda result, n: (None, result.label, None))
+    plan = RobustSolveSettings(friction_margin=0.1, margin_ramp=(0.2,), margin_time_factor=2.0)
+    solve_from_plain(None, np.zeros(3), RobustSettings(scale=0.5, solve=plan), oracle=None,
+                     settings=default_grasp_solver_settings())
+    assert len(limits) == 3 and limits[0] == limits[1] == float("inf")
+    np.testing.assert_allclose(limits[2], 2.0 * (2.0 + 2.5), rtol=1e-12)
+
+
+@pytest.mark.parametrize("factor", [0.0, -1.0, float("nan"), True])
+def test_a_bad_margin_time_factor_names_its_field(factor):
+    with pytest.raises(InputError, match="margin_time_factor"):
+        RobustSolveSettings(margin_time_factor=factor)
