@@ -5,11 +5,11 @@ the edge, tilted 30-45 degrees, may not; the success test refuses such a push.""
 from __future__ import annotations
 
 import dataclasses
-import json
 
 import numpy as np
 import pytest
 import trimesh
+from palm_robots import box_collision, palm_robot
 from pydrake.math import RigidTransform, RollPitchYaw, RotationMatrix
 
 from sipcc_drake.geometry.edge_probes import NO_EDGE, NO_PROBE, edge_probes
@@ -24,16 +24,7 @@ _PLATE = (0.004, 0.02, 0.02)
 
 def _plate_hand(tmp_path) -> tuple[str, str]:
     """A one-body robot whose one collision geometry is a plate."""
-    urdf = tmp_path / "plate.urdf"
-    urdf.write_text(
-        '<robot name="plate"><link name="palm"><inertial><mass value="0.1"/><inertia ixx="1e-4" iyy="1e-4" '
-        'izz="1e-4" ixy="0" ixz="0" iyz="0"/></inertial><collision name="pad"><geometry><box size="'
-        f'{_PLATE[0]} {_PLATE[1]} {_PLATE[2]}"/></geometry></collision></link></robot>'
-    )
-    hand = tmp_path / "plate.json"
-    hand.write_text(json.dumps({"palm": {"link": "palm", "origin": [0, 0, 0], "approach": [1, 0, 0],
-                                         "closing": [0, 1, 0]}}))
-    return str(urdf), str(hand)
+    return palm_robot(tmp_path, "plate", box_collision("pad", _PLATE))
 
 
 @pytest.fixture(scope="module")

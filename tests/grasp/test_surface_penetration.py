@@ -4,11 +4,11 @@ a flat face are measured on the meshes, in both directions, and the success test
 from __future__ import annotations
 
 import dataclasses
-import json
 from pathlib import Path
 
 import numpy as np
 import pytest
+from palm_robots import box_collision, palm_robot
 from pydrake.math import RigidTransform, RollPitchYaw, RotationMatrix
 
 from sipcc_drake.geometry.mesh_features import feature_points, sharp_edges, surface_lattice
@@ -23,20 +23,8 @@ _OFFSET_Y = 0.01
 
 def _two_box_hand(tmp_path) -> tuple[str, str]:
     """A one-body robot with two box collision geometries side by side (two contact links)."""
-    def collision(name, y):
-        return (f'<collision name="{name}"><origin xyz="0 {y} 0"/><geometry><box size="{_BOX[0]} {_BOX[1]} '
-                f'{_BOX[2]}"/></geometry></collision>')
-
-    urdf = tmp_path / "boxes.urdf"
-    urdf.write_text(
-        '<robot name="boxes"><link name="palm"><inertial><mass value="0.1"/><inertia ixx="1e-4" iyy="1e-4" '
-        'izz="1e-4" ixy="0" ixz="0" iyz="0"/></inertial>'
-        f'{collision("left", -_OFFSET_Y / 2)}{collision("right", _OFFSET_Y / 2)}</link></robot>'
-    )
-    hand = tmp_path / "boxes.json"
-    hand.write_text(json.dumps({"palm": {"link": "palm", "origin": [0, 0, 0], "approach": [1, 0, 0],
-                                         "closing": [0, 1, 0]}}))
-    return str(urdf), str(hand)
+    collisions = box_collision("left", _BOX, -_OFFSET_Y / 2) + box_collision("right", _BOX, _OFFSET_Y / 2)
+    return palm_robot(tmp_path, "boxes", collisions)
 
 
 @pytest.fixture(scope="module")
