@@ -158,7 +158,10 @@ class EdgeContactSettings:
     #: the probe's distance from its point, in cloud spacings.
     probe_spacings: float = 1.5
     #: the largest tilt (degrees) between the link's normal and the face's that may carry force.
-    max_tilt_deg: float = 10.0
+    #: 20: the gripper's three default box grasps hold in both physics engines (at 10, two were
+    #: equilibria at the friction limit and fell), and 24 of 30 real-hand glass and box runs converge
+    #: (21 at 10); Table I's wine glass far row takes 43 iterations (12 at 10).
+    max_tilt_deg: float = 20.0
     #: edges whose two faces fold by at least this are sharp (degrees).
     sharp_angle_deg: float = 20.0
 

@@ -112,7 +112,9 @@ def test_a_tilted_link_at_the_edge_may_not_push_a_flush_one_may(plate_case):
     h_tilted = problem.gated_rows_values(tilted, Y)[0]
     probe_gap = np.linalg.norm(setup.cloud_W.points[setup.edge_probes[index]] - setup.cloud_W.points[index])
     # the gap opens by the probe's extra distance from the edge times sin(30), less the allowance
-    assert h_tilted > 0.5 * probe_gap * (np.sin(np.radians(30.0)) - np.sin(np.radians(10.0)))
+    max_tilt = setup.settings.edge_contact.max_tilt_deg  # 20 degrees: a 30 degree tilt is beyond it
+    assert max_tilt < 30.0
+    assert h_tilted > 0.5 * probe_gap * (np.sin(np.radians(30.0)) - np.sin(np.radians(max_tilt)))
 
     from sipcc_drake.sipcc.mpcc.program import build_mpcc
     from sipcc_drake.sipcc.settings import MpccSettings
@@ -146,15 +148,15 @@ def test_edge_rows_gradient_matches_finite_differences(plate_case):
 
 
 def test_edge_points_get_the_narrowed_pyramid(plate_case):
-    """An index point beside the edge gets friction tan(atan(mu) - 10 deg), one mid-face the full mu."""
+    """An index point beside the edge gets friction tan(atan(mu) - max_tilt), one mid-face the full mu."""
     prepared, problem = plate_case
     setup = prepared.setup
     index, _ = _edge_point(setup)
     middle = int(np.argmin(np.linalg.norm(_in_object_frame(setup)[0] - [0.03, 0.0, 0.0], axis=1)))
     assert setup.edge_probes[middle] == NO_EDGE
     A = problem.conic_matrix(problem.join(np.array([0, 0]), np.array([index, middle])))
-    np.testing.assert_allclose(A[:, 0, problem.normal_force_index],
-                               [narrowed_friction(setup.friction, 10.0), setup.friction], rtol=1e-12)
+    narrowed = narrowed_friction(setup.friction, setup.settings.edge_contact.max_tilt_deg)
+    np.testing.assert_allclose(A[:, 0, problem.normal_force_index], [narrowed, setup.friction], rtol=1e-12)
 
 
 def test_success_test_refuses_an_edge_push_from_a_tilted_plate(plate_case):
