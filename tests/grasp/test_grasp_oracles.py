@@ -72,8 +72,9 @@ def test_mvo_returns_each_links_deepest_point(coarse_glass):
     for query in queries(prepared, problem):
         rows = oracle.propose(problem, query)
         Y_star, g_star = problem.deepest_points(query.x)
-        np.testing.assert_array_equal(rows, Y_star)
         links, points = problem.split(rows)
+        for proposed, deepest in zip((links, points), problem.split(Y_star)):
+            np.testing.assert_array_equal(proposed, deepest)  # link and cloud-point ids
         assert sorted(links.tolist()) == list(range(problem.setup.num_links))
         all_points = np.arange(len(problem.setup.cloud_W.points))
         for link, point in zip(links[:4], points[:4]):  # brute force on a few links

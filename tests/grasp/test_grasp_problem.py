@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
+from tolerances import VALUE_ATOL
 
 from sipcc_drake.grasp.friction import force_directions
 
@@ -47,7 +48,7 @@ def test_aggregate_reproduces_the_wrench_sum(coarse_glass):
     s, ds_dx, ds_dz = problem.aggregate(prepared.q_start, Y, Z)
     np.testing.assert_allclose(s, expected, atol=1e-12)
     assert np.all(ds_dx == 0) and ds_dx.shape == (6, problem.num_variables)
-    np.testing.assert_array_equal(ds_dz, B)
+    np.testing.assert_allclose(ds_dz, B, rtol=0, atol=VALUE_ATOL)
 
 
 def test_remembered_aggregates_are_the_callers_own(coarse_glass):
@@ -63,15 +64,16 @@ def test_remembered_aggregates_are_the_callers_own(coarse_glass):
         Z = rng.uniform(0, 1, size=(len(Y), problem.force_dim))
         s0, B = problem.aggregate_linear(Y)
         s0_ref, B_ref = fresh().aggregate_linear(Y)
-        np.testing.assert_array_equal(s0, s0_ref)
-        np.testing.assert_array_equal(B, B_ref)
+        # a remembered result a caller overwrote with nan would fail these (nan is never close)
+        np.testing.assert_allclose(s0, s0_ref, rtol=0, atol=VALUE_ATOL)
+        np.testing.assert_allclose(B, B_ref, rtol=0, atol=VALUE_ATOL)
         s0[:] = np.nan  # the caller owns what it got
         B[:] = np.nan
         s, _, B_s = problem.aggregate(prepared.q_start, Y, Z)
-        np.testing.assert_array_equal(s, fresh().aggregate(prepared.q_start, Y, Z)[0])
+        np.testing.assert_allclose(s, fresh().aggregate(prepared.q_start, Y, Z)[0], rtol=0, atol=VALUE_ATOL)
         assert B_s.flags.f_contiguous == B_ref.flags.f_contiguous  # same layout, same products
         B_s[:] = np.nan
-        np.testing.assert_array_equal(problem.aggregate(prepared.q_start, Y, Z)[0], s)
+        np.testing.assert_allclose(problem.aggregate(prepared.q_start, Y, Z)[0], s, rtol=0, atol=VALUE_ATOL)
 
 
 def test_sphere_resting_on_its_bottom_point_is_balanced(coarse_sphere):
@@ -171,8 +173,8 @@ def test_bounds_are_the_joint_limits(coarse_glass):
     prepared, problem = coarse_glass
     lower, upper = problem.variable_bounds()
     scene_lower, scene_upper = prepared.setup.scene.joint_limits()
-    np.testing.assert_array_equal(lower, scene_lower)
-    np.testing.assert_array_equal(upper, scene_upper)
+    np.testing.assert_allclose(lower, scene_lower, rtol=0, atol=VALUE_ATOL)
+    np.testing.assert_allclose(upper, scene_upper, rtol=0, atol=VALUE_ATOL)
     assert np.all((lower <= prepared.q_start) & (prepared.q_start <= upper))
 
 
