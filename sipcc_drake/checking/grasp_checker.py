@@ -315,6 +315,16 @@ class _PosedMesh:
         return float(max(0.0, depth.max())), len(p_F)
 
 
+def _l1_over_links(depths: dict[str, float], limit: float, what: str, failures: list[str]) -> float:
+    """The sum of the per-link depths (m); a "penetration" failure naming the deep links when it
+    is not below limit. Both penetration directions are judged by this one rule."""
+    total = float(sum(depths.values()))
+    if not total < limit:
+        deep = ", ".join(f"{k} {v * 1e3:.3f} mm" for k, v in depths.items() if v > 0)
+        failures.append(f"penetration: {what} {total * 1e3:.3f} mm >= {limit * 1e3:g} mm ({deep})")
+    return total
+
+
 def _aabbs_overlap(a: np.ndarray, b: np.ndarray) -> bool:
     return bool(np.all(a[0] <= b[1]) and np.all(b[0] <= a[1]))
 
@@ -520,11 +530,7 @@ def check_grasp_result(
         depth, queries = link.penetration_of(samples_W)
         n_queries += queries
         link_penetration[name] = max(link_penetration.get(name, 0.0), depth)
-    penetration = float(sum(link_penetration.values()))
-    if not penetration < penetration_limit:
-        deep = ", ".join(f"{k} {v * 1e3:.3f} mm" for k, v in link_penetration.items() if v > 0)
-        failures.append(f"penetration: L1 over links {penetration * 1e3:.3f} mm "
-                        f">= {penetration_limit * 1e3:g} mm ({deep})")
+    penetration = _l1_over_links(link_penetration, penetration_limit, "L1 over links", failures)
     # the other direction: the links' corners and sharp edges inside the object
     feature_penetration: dict[str, float] = {}
     for name, link in ((name, part) for name, parts in link_parts.items() for part in parts):
@@ -533,11 +539,8 @@ def check_grasp_result(
         depth, queries = object_posed.penetration_of(features_W)
         n_queries += queries
         feature_penetration[name] = max(feature_penetration.get(name, 0.0), depth)
-    feature_total = float(sum(feature_penetration.values()))
-    if not feature_total < penetration_limit:
-        deep = ", ".join(f"{k} {v * 1e3:.3f} mm" for k, v in feature_penetration.items() if v > 0)
-        failures.append(f"penetration: link corners and edges in the object, L1 over links "
-                        f"{feature_total * 1e3:.3f} mm >= {penetration_limit * 1e3:g} mm ({deep})")
+    feature_total = _l1_over_links(feature_penetration, penetration_limit,
+                                   "link corners and edges in the object, L1 over links", failures)
 
     # ---- (e) self-collision
     filtered = {frozenset(map(str, pair)) for pair in result.get("self_collision_filtered_pairs", [])}
