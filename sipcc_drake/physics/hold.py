@@ -99,7 +99,6 @@ def hold_check(
         verdicts=tuple(verdicts),
         settings=dataclasses.asdict(settings),
         push=push,
-        joint_hold="squeeze" if scene.squeeze and settings.squeeze_joint_stiffness is not None
-        else "position",
+        joint_hold="squeeze" if settings.squeeze_hold(scene.squeeze) else "position",
         wall_time_s=time.perf_counter() - start,
     )

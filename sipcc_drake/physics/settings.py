@@ -104,10 +104,14 @@ class HoldSettings:
                           "drake_sap_near_rigid_threshold"),
         )
 
+    def squeeze_hold(self, squeeze: bool) -> bool:
+        """Whether a scene's joints get the squeeze gains: a robust result's (squeeze: it presses
+        with hold_contacts) unless squeeze_joint_stiffness is None."""
+        return bool(squeeze) and self.squeeze_joint_stiffness is not None
+
     def held_as(self, squeeze: bool) -> "HoldSettings":
-        """The settings a scene's joints are held with: a robust result's (squeeze: it presses
-        with hold_contacts) with the squeeze gains unless squeeze_joint_stiffness is None."""
-        if not squeeze or self.squeeze_joint_stiffness is None:
+        """The settings a scene's joints are held with (squeeze_hold: the squeeze gains)."""
+        if not self.squeeze_hold(squeeze):
             return self
         return dataclasses.replace(self, joint_stiffness=float(self.squeeze_joint_stiffness),
                                    joint_damping=float(self.squeeze_joint_damping))
