@@ -48,9 +48,14 @@ class RobustGraspProblem(GraspProblem):
         if robust.solve.friction_margin > 0.0:  # every field leaves that fraction of mu unused
             kept = (1.0 - setup.settings.contact.friction_margin) * (1.0 - robust.solve.friction_margin)
             self._pyramid = pyramid_matrix(setup.friction * kept, self.num_edges)
-        #: (1, r) one field's friction pyramid row
+            self._edge_pyramid = pyramid_matrix(
+                self.edge_contact.friction(setup.friction * kept), self.num_edges)
+        #: (1, r) one field's friction pyramid row (away from the object's sharp edges)
         self.field_cone = self._pyramid
-        self._stacked_pyramid = stack_cones(self._pyramid, S)
+        # GraspProblem.conic_matrix places these per point: every field of an edge point gets the
+        # narrowed pyramid, a link that must stay clear gets no force in any field
+        self._pyramid = stack_cones(self.field_cone, S)
+        self._edge_pyramid = stack_cones(self._edge_pyramid, S)
         #: 1/N, the weight of each scenario's normal forces: the mean over scenarios, weighed
         #: force_weight_factor times as heavily as a plain grasp's (RobustSolveSettings)
         self._scenario_force_weight = self._force_weight * robust.solve.force_weight_factor / S
@@ -74,10 +79,6 @@ class RobustGraspProblem(GraspProblem):
         return s.reshape(self.num_scenarios, 6)
 
     # ----- SipccProblem -----------------------------------------------------
-    def conic_matrix(self, Y: np.ndarray) -> np.ndarray:
-        """Each field's friction pyramid, (N, S, S r) block diagonal per point."""
-        return np.broadcast_to(self._stacked_pyramid, (len(Y),) + self._stacked_pyramid.shape).copy()
-
     def _aggregate_matrices(self, Y: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """(s0 (6S,), B (6S, N S r)): each scenario's balance on its own field, divided by S
         (memoised).

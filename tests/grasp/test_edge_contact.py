@@ -16,6 +16,8 @@ from sipcc_drake.geometry.edge_probes import NO_EDGE, NO_PROBE, edge_probes
 from sipcc_drake.grasp.case import GraspCase, prepare_case
 from sipcc_drake.grasp.edge_contact import narrowed_friction
 from sipcc_drake.grasp.problem import GraspProblem
+from sipcc_drake.grasp.robust import RobustGraspProblem
+from sipcc_drake.grasp.scenarios import RobustSettings, RobustSolveSettings
 
 COARSE = 3e-3
 #: the plate link (m): thickness along its x, then width and height
@@ -157,6 +159,28 @@ def test_edge_points_get_the_narrowed_pyramid(plate_case):
     A = problem.conic_matrix(problem.join(np.array([0, 0]), np.array([index, middle])))
     narrowed = narrowed_friction(setup.friction, setup.settings.edge_contact.max_tilt_deg)
     np.testing.assert_allclose(A[:, 0, problem.normal_force_index], [narrowed, setup.friction], rtol=1e-12)
+
+
+def test_every_robust_field_gets_the_narrowed_pyramid_at_an_edge(plate_case):
+    """In a robust grasp each scenario's field at an edge point has the narrowed pyramid (at the
+    robust friction margin), one mid-face the margin's full pyramid."""
+    prepared, _ = plate_case
+    setup = prepared.setup
+    margin = 0.1
+    robust = RobustGraspProblem(setup, prepared.q_start,
+                                RobustSettings(scale=0.5, solve=RobustSolveSettings(friction_margin=margin)))
+    index, _ = _edge_point(setup)
+    middle = int(np.argmin(np.linalg.norm(_in_object_frame(setup)[0] - [0.03, 0.0, 0.0], axis=1)))
+    A = robust.conic_matrix(robust.join(np.array([0, 0]), np.array([index, middle])))
+    S, r = robust.num_scenarios, robust.field_dim
+    mu = setup.friction * (1.0 - setup.settings.contact.friction_margin) * (1.0 - margin)
+    narrowed = narrowed_friction(mu, setup.settings.edge_contact.max_tilt_deg)
+    m_h = A.shape[1] // S
+    for j in range(S):
+        normal = j * r + robust.field_dim - 1
+        np.testing.assert_allclose(A[:, j * m_h, normal], [narrowed, mu], rtol=1e-12)
+        others = np.delete(np.arange(S * r), np.arange(j * r, (j + 1) * r))
+        assert not np.any(A[:, j * m_h:(j + 1) * m_h, others])
 
 
 def test_success_test_refuses_an_edge_push_from_a_tilted_plate(plate_case):
