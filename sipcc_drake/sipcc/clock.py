@@ -10,7 +10,7 @@ from sipcc_drake.sipcc.result import PhaseTimings
 
 
 class TimeUp(Exception):
-    """The run's time limit passed (raised between phases, caught by the loop)."""
+    """The run's time limit passed (raised between phases and inside an MPCC solve, caught by the loop)."""
 
 
 class PhaseClock:
@@ -24,6 +24,11 @@ class PhaseClock:
     def elapsed(self) -> float:
         """Seconds since the run started."""
         return time.perf_counter() - self.start
+
+    @property
+    def deadline(self) -> float:
+        """The time.perf_counter() value at which the limit passes (inf: none)."""
+        return self.start + self.limit_s
 
     def check(self) -> None:
         """Raise TimeUp once the limit has passed."""

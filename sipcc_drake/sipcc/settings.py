@@ -40,9 +40,9 @@ class TerminationSettings:
 
     #: N_outer^max, outer iterations at most (count). Paper: not given; its runs took 8-24.
     max_outer_iterations: int = 50
-    #: wall-clock budget of one solve_sipcc (s), checked between phases; inf = none. An MPCC solve
-    #: in progress is not interrupted (SNOPT's "Time limit" does not stop a CPU-bound solve), so
-    #: a run can overshoot by one MPCC solve, bounded by MpccSettings' iteration limits.
+    #: wall-clock budget of one solve_sipcc (s), checked between phases and, inside an MPCC solve,
+    #: at every evaluator call (SNOPT's "Time limit" does not stop a CPU-bound solve); inf = none.
+    #: A run overshoots by at most one phase other than the MPCC solve (an oracle, a line search).
     time_limit_s: float = math.inf
     #: eps_x, accepted step length alpha * ||dx||_2 (units of x); inf = not tested (paper's runs).
     step_tolerance: float = math.inf

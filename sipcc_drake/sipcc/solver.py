@@ -120,7 +120,7 @@ def solve_sipcc(
                 mpcc = prepare_mpcc(mpcc, problem, x, Y_next, Z_next, tau, settings.mpcc,
                                     major_iterations=major, guards=guards, **weights)
             with clock.phase("mpcc_solve"):
-                step = solve_mpcc(mpcc, settings.mpcc)
+                step = solve_mpcc(mpcc, settings.mpcc, deadline=clock.deadline)
             # ----- lines 11-21, 28: the merit line search along (x_d - x_k, Z_d - Z_k) -----------
             clock.check()
             with clock.phase("line_search") as ls_phase:

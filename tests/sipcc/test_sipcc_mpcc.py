@@ -1,5 +1,7 @@
 """The instantiated MPCC: structure, evaluator Jacobians and their sparsity, solve endpoints."""
 
+import time
+
 import numpy as np
 import pytest
 from problems import ChebyshevProblem, DiskInBowlProblem, DiskInCradleProblem
@@ -8,6 +10,7 @@ from pydrake.solvers import LinearConstraint, LinearEqualityConstraint
 from tolerances import VALUE_ATOL
 
 from sipcc_drake.sipcc import MpccSettings, build_mpcc, rewarm_mpcc, solve_mpcc
+from sipcc_drake.sipcc.clock import TimeUp
 
 
 def _bowl_setup(N=6, seed=0):
@@ -190,6 +193,23 @@ def test_iteration_limit_still_returns_an_endpoint(solver):
     assert step.status == "iteration_limit" and not step.success
     assert np.all(np.isfinite(step.x_d)) and step.Z_d.shape == Z.shape
     assert step.evaluator_calls > 0
+
+
+@pytest.mark.parametrize("solver", ["snopt", "ipopt"])
+def test_a_solve_past_its_deadline_stops_at_its_next_evaluator_call(solver):
+    """SNOPT's own time limit does not stop a CPU-bound solve: the evaluators do. Past the deadline
+    the solve raises TimeUp after one evaluator call; the program then solves as before."""
+    problem, x, Y, Z = _bowl_setup()
+    settings = MpccSettings(solver=solver)
+    mpcc = build_mpcc(problem, x, Y, Z, 1e-3, settings, major_iterations=5)
+    expected = solve_mpcc(build_mpcc(problem, x, Y, Z, 1e-3, settings, major_iterations=5), settings)
+    calls = mpcc.counter.total
+    with pytest.raises(TimeUp):
+        solve_mpcc(mpcc, settings, deadline=time.perf_counter())
+    assert mpcc.counter.total == calls + 1
+    step = solve_mpcc(mpcc, settings)
+    assert step.status == expected.status
+    np.testing.assert_allclose(step.x_d, expected.x_d, rtol=0, atol=1e-12)
 
 
 def test_pure_sip_without_forces_builds_and_solves():

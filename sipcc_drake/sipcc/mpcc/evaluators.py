@@ -8,6 +8,8 @@ and torque balance) and the objective) and returns its Jacobian through autodiff
 
 from __future__ import annotations
 
+import math
+import time
 from typing import Any
 
 import numpy as np
@@ -17,15 +19,29 @@ from sipcc_drake.sipcc.mpcc.autodiff import is_identity, pack_values, split_seed
 from sipcc_drake.sipcc.problem import SipccProblem
 
 
+class MpccDeadline(Exception):
+    """An MPCC solve passed the run's time limit (raised by an evaluator, EvaluatorCounter)."""
+
+
 class EvaluatorCounter:
-    """Evaluator calls per evaluator name."""
+    """Evaluator calls per evaluator name, and the clock time the solve must stop at.
+
+    Every evaluator reports here first, so this is where a solve in progress can be stopped:
+    SNOPT's own "Time limit" did not stop a CPU-bound solve (TOOLCHAIN_NOTES), and one MPCC of a
+    real hand ran 170 s past a 90 s run limit. An exception raised in an evaluator aborts the
+    solver's Solve (Drake rethrows it as a RuntimeError naming it) and leaves the solver usable.
+    """
 
     def __init__(self) -> None:
         self.calls: dict[str, int] = {}
+        #: time.perf_counter() value past which hit() raises MpccDeadline (inf: never)
+        self.deadline = math.inf
 
     def hit(self, name: str) -> None:
-        """Count one call of the evaluator called name."""
+        """Count one call of the evaluator called name; raise MpccDeadline past the deadline."""
         self.calls[name] = self.calls.get(name, 0) + 1
+        if time.perf_counter() > self.deadline:
+            raise MpccDeadline(f"the solve passed its deadline in the {name} evaluator")
 
     @property
     def total(self) -> int:

@@ -7,6 +7,7 @@ verbatim (the one pass-through), so a name given there overrides ours.
 from __future__ import annotations
 
 import logging
+import math
 import time
 from dataclasses import dataclass
 from types import ModuleType
@@ -16,7 +17,9 @@ import numpy as np
 from pydrake.solvers import SolutionResult, SolverOptions
 
 from sipcc_drake.errors import InputError, SipccError
+from sipcc_drake.sipcc.clock import TimeUp
 from sipcc_drake.sipcc.mpcc import ipopt, snopt
+from sipcc_drake.sipcc.mpcc.evaluators import MpccDeadline
 from sipcc_drake.sipcc.mpcc.program import MpccProgram
 from sipcc_drake.sipcc.settings import SOLVER_NAMES, MpccSettings
 
@@ -80,19 +83,29 @@ _DRAKE_LOGGER = logging.getLogger("drake")
 _ITERATION_LIMIT_FILTER = _DropIterationLimitWarning()
 
 
-def solve_mpcc(mpcc: MpccProgram, settings: MpccSettings) -> MpccStep:
-    """Solve the MPCC; the endpoint is result.GetSolution even on iteration limit or infeasibility."""
+def solve_mpcc(mpcc: MpccProgram, settings: MpccSettings, deadline: float = math.inf) -> MpccStep:
+    """Solve the MPCC; the endpoint is result.GetSolution even on iteration limit or infeasibility.
+
+    deadline: a time.perf_counter() value; a solve still running then is stopped by its next
+    evaluator call and TimeUp is raised (the run returns its best iterate as at any time limit).
+    """
     solver, options = _solver_and_options(mpcc, settings)
     calls_before = mpcc.counter.total
     t0 = time.perf_counter()
     _DRAKE_LOGGER.addFilter(_ITERATION_LIMIT_FILTER)
+    mpcc.counter.deadline = deadline
     try:
         result = solver.Solve(mpcc.prog, None, options)
-    except RuntimeError as e:
+    except MpccDeadline as e:  # Ipopt lets the evaluator's exception through as it is
+        raise TimeUp from e
+    except RuntimeError as e:  # SNOPT wraps it in a RuntimeError that names it
         if "KeyboardInterrupt" in str(e):  # Ctrl-C inside a Python evaluator, wrapped by Drake
             raise KeyboardInterrupt from e
+        if MpccDeadline.__name__ in str(e):
+            raise TimeUp from e
         raise SipccError(f"solve_mpcc: {settings.solver} raised while solving the MPCC: {e}") from e
     finally:
+        mpcc.counter.deadline = math.inf
         _DRAKE_LOGGER.removeFilter(_ITERATION_LIMIT_FILTER)
     elapsed = time.perf_counter() - t0
     status = _status_of(result)
