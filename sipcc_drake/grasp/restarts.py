@@ -112,29 +112,42 @@ class RestartSettings:
 
 
 class _StallDetector:
-    """Callback that asks the solver to stop once the best score stops improving."""
+    """Callback that asks the solver to stop once the best score stops improving.
+
+    A robust grasp is solved in stages (grasp.robust.solve_from_plain), each a run of its own
+    whose outer iterations count from 0 again: the detector starts afresh with each, so a stall
+    stops that stage only and ``stalled`` says whether the last stage stalled. Carried over, the
+    plain stage's passing score was the best a robust stage could never halve: every robust
+    stage after it was stopped at its first iteration.
+    """
 
     def __init__(self, restart: RestartSettings, termination, user: Callable | None,
                  can_stall: bool = True, weight: float = 0.0) -> None:
         self.restart, self.termination, self.user = restart, termination, user
         #: N: a contact whose force components sum to more than this carries force
         self.force_limit = restart.force_threshold * weight
+        self.can_stall = can_stall  # False for the last attempt: it runs to the limits
+        self.user_stopped = False
+        self._start_run()
+
+    def _start_run(self) -> None:
         self.ever_force = False
         self.still_in_a_row = 0
         #: why the attempt stalled ("score", "rejections", "no force"), None while it has not
         self.why: str | None = None
-        self.can_stall = can_stall  # False for the last attempt: it runs to the limits
         self.best: list[float] = []  # best score after each outer iteration
         #: the end of the approach: the first iteration whose best score is below the first one, or
         #: in which a contact carries force (None: still approaching)
         self.since: int | None = None
-        self.stalled = self.user_stopped = False
+        self.stalled = False
         self.rejected_in_a_row = 0
 
     def __call__(self, record, state) -> bool:
         if self.user is not None and self.user(record, state) is True:
             self.user_stopped = True
             return True
+        if getattr(record, "k", None) == 0 and self.best:  # the first iteration of a new run
+            self._start_run()
         score = state.metrics.scaled_violation(self.termination)
         self.best.append(min(score, self.best[-1]) if self.best else score)
         if self.since is None and self.best[-1] < self.best[0]:
@@ -277,8 +290,8 @@ def solve_grasp_with_restarts(
         accepted = _verified(result, verify)
         attempts.append({
             "attempt": attempt,
-            "status": "stalled" if detector.stalled else result.status if accepted or not converged
-            else SipccStatus.REJECTED.value,
+            "status": "stalled" if detector.stalled and not converged
+            else result.status if accepted or not converged else SipccStatus.REJECTED.value,
             "iterations": int(result.total_iterations),
             "time_s": float(result.total_time_s),
             "score": float(score),

@@ -100,6 +100,27 @@ def test_force_ends_the_approach_for_the_score_rule():
     assert run(None) == (None, None)
 
 
+def test_stall_detector_starts_afresh_with_each_stage_of_a_staged_solve():
+    """A robust solve runs stages (their iterations counting from k = 0 again): a stage whose
+    score is far above the plain stage's passing one is not stopped for that, and a stall
+    of a stage is forgotten by the next."""
+    restart = RestartSettings(max_restarts=1, stall_window=10, stall_min_iterations=15, stall_gain=0.5)
+    detector = _StallDetector(restart, default_grasp_solver_settings().termination, None)
+
+    def stage(scores):
+        for k, score in enumerate(scores):
+            record = SimpleNamespace(k=k, passed=False, accepted=True, step_norm=1e-3)
+            if detector(record, SimpleNamespace(metrics=_Metrics(score))):
+                return k + 1
+        return None
+
+    assert stage([100.0 * 0.5 ** k for k in range(20)]) is None  # the plain stage: falls to 2e-4
+    robust = [1e3 * 0.5 ** (k / 5) for k in range(30)]  # halves every 5 iterations from 1e3
+    assert stage(robust) is None and not detector.stalled
+    assert stage([100.0, 90.0] + [80.0] * 30) == 15 and detector.stalled  # this stage stalls
+    assert stage(robust[:12]) is None and not detector.stalled
+
+
 def test_stall_detector_passes_the_user_stop_through():
     """A user callback returning True stops the attempt and is recorded as the user's stop."""
     restart = RestartSettings(max_restarts=1)
