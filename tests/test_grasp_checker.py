@@ -35,8 +35,10 @@ def _frame_facing(normal_W: np.ndarray, origin_W: np.ndarray) -> np.ndarray:
     return X
 
 
-def _balancing_forces(points_W: np.ndarray, normals_W: np.ndarray, squeeze: float) -> np.ndarray:
-    """Forces (N, 3): squeeze N inward along each normal plus least-squares tangential forces for balance."""
+def _balancing_forces(points_W: np.ndarray, normals_W: np.ndarray, squeeze: float,
+                      push: np.ndarray = np.zeros(3)) -> np.ndarray:
+    """Forces (N, 3): squeeze N inward along each normal plus least-squares tangential forces that
+    balance the weight and push (N, at the centre)."""
     n = len(points_W)
     forces = -squeeze * normals_W
     columns, tangents = [], []
@@ -52,7 +54,7 @@ def _balancing_forces(points_W: np.ndarray, normals_W: np.ndarray, squeeze: floa
             tangents.append((i, t))
     A = np.column_stack(columns)
     rhs = -np.concatenate(
-        [forces.sum(axis=0) + MASS * GRAVITY, np.cross(points_W - CENTRE_W, forces).sum(axis=0)]
+        [forces.sum(axis=0) + MASS * GRAVITY + push, np.cross(points_W - CENTRE_W, forces).sum(axis=0)]
     )
     coeffs, *_ = np.linalg.lstsq(A, rhs, rcond=None)
     for (i, t), c in zip(tangents, coeffs):
@@ -414,3 +416,50 @@ def test_edge_push_from_a_plate_turned_about_the_edge_fails(tmp_path):
     tilted = check_grasp_result(_edge_squeeze(tmp_path, 45.0), check_self_collision=False)
     assert "edge" in _categories(tilted)
     np.testing.assert_allclose(tilted.max_edge_force_angle_deg, 45.0, atol=2.0)
+
+
+def _robust(reference: dict, push_N: float = 0.5 * MASS * 9.8) -> dict:
+    """The reference grasp as a robust result: scenario "gravity" (its own field) and "+x", a push of
+    push_N along +x with the field that balances it at the same contacts; metrics as the solver
+    reports a robust grasp's (the scenarios' mean L1 residual, the gap summed over them)."""
+    result = copy.deepcopy(reference)
+    points = np.array([c["point_W"] for c in result["contacts"]])
+    normals = np.array([c["normal_W"] for c in result["contacts"]])
+    scenarios = []
+    for name, push in (("gravity", np.zeros(3)), ("+x", np.array([push_N, 0.0, 0.0]))):
+        forces = _balancing_forces(points, normals, 2.0, push)
+        contacts = [dict(c, force_W=f.tolist(), normal_force=float(-f @ n))
+                    for c, f, n in zip(result["contacts"], forces, normals)]
+        scenarios.append({"name": name, "wrench_W": [*push, 0.0, 0.0, 0.0], "contacts": contacts})
+    result["robust"] = {"n_scenarios": 2, "scenarios": scenarios}
+    return result
+
+
+def test_robust_result_passes_with_every_scenario_balanced(reference: dict) -> None:
+    """Each load scenario's field balances the weight plus its push: (h) passes and reports both."""
+    report = check_grasp_result(_robust(reference))
+    assert report.failures == []
+    assert [sc.name for sc in report.scenarios] == ["gravity", "+x"]
+    assert max(sc.balance_residual for sc in report.scenarios) < 1e-9
+
+
+def test_robust_scenario_without_its_push_fails_balance(reference: dict) -> None:
+    """A "+x" field that balances the weight alone leaves the push unbalanced: a balance failure
+    naming the scenario, though the gravity field is fine."""
+    bad = _robust(reference)
+    bad["robust"]["scenarios"][1]["contacts"] = copy.deepcopy(bad["robust"]["scenarios"][0]["contacts"])
+    report = check_grasp_result(bad)
+    assert any(f.startswith("balance: scenario '+x'") for f in report.failures), report.failures
+    assert not any("scenario 'gravity'" in f for f in report.failures)
+    np.testing.assert_allclose(report.scenarios[1].force_residual, 0.5 * MASS * 9.8, rtol=1e-9)
+
+
+def test_robust_scenario_force_outside_its_cone_fails(reference: dict) -> None:
+    """A scenario's contact force with more tangential force than mu allows fails friction."""
+    bad = _robust(reference)
+    contact = bad["robust"]["scenarios"][1]["contacts"][0]
+    n = np.asarray(contact["normal_W"])
+    tangent = np.cross(n, [0.0, 0.0, 1.0])
+    contact["force_W"] = (-1.0 * n + 0.9 * tangent / np.linalg.norm(tangent)).tolist()
+    report = check_grasp_result(bad)
+    assert any(f.startswith("friction: scenario '+x': contact 0") for f in report.failures), report.failures

@@ -22,7 +22,11 @@ sipcc_drake), whether a reported grasp is physically what it claims to be:
 (f) the reported ``metrics`` agree with the recomputed figures;
 (g) every loaded contact within cloud_spacing of a sharp edge of the object (faces folding by
     20 degrees or more) pushes within the Coulomb cone about its link's outward normal: the
-    object's normal is undefined there, and a link touching the edge can push only along its own.
+    object's normal is undefined there, and a link touching the edge can push only along its own;
+(h) a robust result (``robust.scenarios``, README "Robust grasps"): every load scenario's own
+    field meets (a), (b), (c) and (g) with the scenario's disturbance wrench added to the weight,
+    and the reported balance residual and gap are those of the scenarios (their mean L1 residual;
+    the gap summed over them).
 
 Signed distances in this module are negative inside (trimesh's own are positive inside and
 are negated at the one place they are called).
@@ -76,6 +80,19 @@ class ContactCheck:
 
 
 @dataclass
+class ScenarioCheck:
+    """Recomputed figures of one load scenario's field of a robust result (h), SI units."""
+
+    name: str
+    balance_residual: float  # ||[sum f + m g + w_F; sum (p - com) x f + w_T]||_1
+    force_residual: float  # ||sum f + m g + w_F||_2, N
+    torque_residual: float  # ||sum (p - com) x f + w_T||_2, N*m
+    min_cone_margin: float  # N; negative means some force leaves the cone
+    complementarity_gap: float  # sum normal_force * |exact distance_to_link|, N*m
+    max_edge_force_angle_deg: float  # as CheckReport's, over this field's loaded contacts
+
+
+@dataclass
 class CheckReport:
     """Every recomputed figure, the failures found, and whether the result passed."""
 
@@ -102,6 +119,8 @@ class CheckReport:
     #: the largest edge_force_angle_deg over the contacts (0 when none lies near a sharp edge)
     max_edge_force_angle_deg: float
     reported_metrics: dict[str, Any]
+    #: a robust result's load scenarios (h), one ScenarioCheck each; empty for a plain result
+    scenarios: list[ScenarioCheck]
     n_object_points: int  # object surface samples near the links (after the AABB prefilter)
     n_signed_distance_queries: int  # points handed to trimesh's exact signed distance
     time_s: float
@@ -138,6 +157,11 @@ class CheckReport:
             lines.append("  per link [mm]: " + ", ".join(f"{k} {v * 1e3:.3f}" for k, v in deep.items()))
         lines.append(f"largest force angle from the link's normal at object edges: "
                      f"{self.max_edge_force_angle_deg:.1f} deg")
+        for sc in self.scenarios:
+            lines.append(f"scenario {sc.name}: balance {sc.balance_residual:.3e} "
+                         f"(force {sc.force_residual:.3e} N, torque {sc.torque_residual:.3e} N*m), "
+                         f"cone margin {sc.min_cone_margin:.3e} N, gap {sc.complementarity_gap:.3e} N*m, "
+                         f"edge angle {sc.max_edge_force_angle_deg:.1f} deg")
         lines.append(
             f"max self-penetration: {self.max_self_penetration_m * 1e3:.3f} mm "
             f"over {len(self.self_penetration_m)} pairs"
@@ -330,6 +354,88 @@ def _aabbs_overlap(a: np.ndarray, b: np.ndarray) -> bool:
 
 
 # --------------------------------------------------------------------------- the checker
+
+
+@dataclass(frozen=True)
+class _FieldLimits:
+    """The limits one force field is held to (check_grasp_result's arguments, SI units)."""
+
+    balance: float
+    force: float
+    torque: float
+    contact_distance: float
+    cone_tolerance: float
+    force_threshold: float
+    gap: float
+    gap_per_newton: float
+    edge_angle_deg: float
+
+
+def _check_field(scenario: dict, j: int, weight_W: np.ndarray, com_W: np.ndarray, mu: float,
+                 limits: _FieldLimits, link_distance, link_normal, edge_points_W: np.ndarray,
+                 cloud_spacing: float, failures: list[str]) -> tuple[ScenarioCheck, float]:
+    """(h) for one load scenario of a robust result: its field must balance the weight (weight_W,
+    N) plus its wrench_W at the centre of mass, each force lie in its cone, each loaded point on its
+    link (link_distance(link, p)), with a small gap, and each force at a sharp object edge within
+    the cone about the link's normal (link_normal(link, p)). Appends failures naming the scenario;
+    returns its ScenarioCheck and its gap with the reported distances (N*m)."""
+    name = str(scenario.get("name", j))
+    where = f"scenario {name!r}"
+    contacts = scenario.get("contacts", [])
+    wrench = np.asarray(scenario.get("wrench_W", np.zeros(6)), dtype=float).ravel()
+    if wrench.shape != (6,) or not np.all(np.isfinite(wrench)):
+        failures.append(f"input: {where}: wrench_W must be 6 finite numbers [force N; torque N*m]")
+        wrench = np.zeros(6)
+    points = np.asarray([c["point_W"] for c in contacts], dtype=float).reshape(-1, 3)
+    normals = np.asarray([c["normal_W"] for c in contacts], dtype=float).reshape(-1, 3)
+    forces = np.asarray([c["force_W"] for c in contacts], dtype=float).reshape(-1, 3)
+    net_force = forces.sum(axis=0) + weight_W + wrench[:3]
+    net_torque = np.cross(points - com_W, forces).sum(axis=0) + wrench[3:] if len(points) else wrench[3:]
+    balance = float(np.abs(np.concatenate([net_force, net_torque])).sum())
+    if not balance < limits.balance:
+        failures.append(f"balance: {where}: L1 residual {balance:.3e} >= {limits.balance:g}")
+    if not np.linalg.norm(net_force) <= limits.force:
+        failures.append(f"balance: {where}: force residual {np.linalg.norm(net_force):.3e} N > "
+                        f"{limits.force:.3e} N")
+    if not np.linalg.norm(net_torque) <= limits.torque:
+        failures.append(f"balance: {where}: torque residual {np.linalg.norm(net_torque):.3e} N*m > "
+                        f"{limits.torque:.3e} N*m")
+    margins, gap, gap_reported, total_normal, worst_edge = [], 0.0, 0.0, 0.0, 0.0
+    for i, c in enumerate(contacts):
+        label = f"{where}: contact {i} (link {c['link']})"
+        n = normals[i] / max(float(np.linalg.norm(normals[i])), 1e-300)
+        fn = float(-forces[i] @ n)
+        ft = float(np.linalg.norm(forces[i] + fn * n))
+        margins.append(mu * fn - ft)
+        if fn < -limits.cone_tolerance:
+            failures.append(f"friction: {label}: normal force {fn:.4g} N < 0 (the robot pulls on the object)")
+        elif ft > mu * fn + limits.cone_tolerance:
+            failures.append(f"friction: {label}: tangential force {ft:.4g} N > mu * normal force = "
+                            f"{mu * fn:.4g} N")
+        if not fn > limits.force_threshold:
+            continue
+        distance = link_distance(str(c["link"]), points[i])
+        if not abs(distance) <= limits.contact_distance:
+            failures.append(f"distance: {label}: point is {distance * 1e3:.3f} mm from its link "
+                            f"(limit {limits.contact_distance * 1e3:g} mm)")
+        gap += fn * abs(distance) if np.isfinite(distance) else 0.0
+        gap_reported += fn * abs(float(c["distance"])) if c.get("distance") is not None else 0.0
+        total_normal += fn
+        if len(edge_points_W) and np.min(np.linalg.norm(edge_points_W - points[i], axis=1)) <= cloud_spacing:
+            normal_L = link_normal(str(c["link"]), points[i])
+            if normal_L is not None:
+                angle = float(np.degrees(np.arccos(np.clip(
+                    forces[i] @ normal_L / max(float(np.linalg.norm(forces[i])), 1e-300), -1.0, 1.0))))
+                worst_edge = max(worst_edge, angle)
+                if angle > limits.edge_angle_deg:
+                    failures.append(f"edge: {label} lies within {cloud_spacing * 1e3:g} mm of a sharp object "
+                                    f"edge and its force is {angle:.1f} deg from the link's normal")
+    if not gap < limits.gap or not gap <= limits.gap_per_newton * total_normal + 1e-12:
+        failures.append(f"complementarity: {where}: gap (exact distances) {gap:.3e} N*m for a total normal "
+                        f"force of {total_normal:.3e} N")
+    check = ScenarioCheck(name, balance, float(np.linalg.norm(net_force)), float(np.linalg.norm(net_torque)),
+                          min(margins, default=0.0), gap, worst_edge)
+    return check, gap_reported
 
 
 def check_grasp_result(
@@ -597,12 +703,38 @@ def check_grasp_result(
     max_edge_angle = max((cc.edge_force_angle_deg for cc in contact_checks
                           if cc.edge_force_angle_deg is not None), default=0.0)
 
+    # ---- (h) a robust result: every load scenario's own field
+    def link_distance(link_name: str, p_W: np.ndarray) -> float:
+        nonlocal n_queries
+        parts = link_parts.get(link_name, [])
+        n_queries += len(parts)
+        return min((float(part.signed_distance_local(_to_frame(part.X_W, p_W[None]))[0]) for part in parts),
+                   default=float("nan"))
+
+    limits = _FieldLimits(balance_limit, force_limit, torque_limit, contact_tolerance, cone_tolerance,
+                          force_threshold, gap_limit, gap_per_newton_limit,
+                          float(np.degrees(np.arctan(mu))) + edge_angle_tolerance_deg)
+    scenario_checks, scenario_gap_reported = [], 0.0
+    for j, scenario in enumerate((result.get("robust") or {}).get("scenarios", [])):
+        check, reported = _check_field(
+            scenario, j, mass * gravity_W, com_W, mu, limits, link_distance,
+            lambda link, p: _link_normal(link_parts.get(link, []), p),
+            edge_points_W, cloud_spacing, failures)
+        scenario_checks.append(check)
+        scenario_gap_reported += reported
+    if scenario_checks:  # the solver reports the scenarios' mean residual and their summed gap
+        balance_reported_as = float(np.mean([sc.balance_residual for sc in scenario_checks]))
+        gap_reported = scenario_gap_reported
+    else:
+        balance_reported_as = balance
+
     # ---- (f) reported metrics
     metrics = dict(result.get("metrics", {}))
     if ("balance_residual" in metrics
-            and abs(float(metrics["balance_residual"]) - balance) > metrics_balance_tolerance):
+            and abs(float(metrics["balance_residual"]) - balance_reported_as) > metrics_balance_tolerance):
         failures.append(f"metrics: reported balance_residual {float(metrics['balance_residual']):.3e}, "
-                        f"recomputed {balance:.3e}")
+                        f"recomputed {balance_reported_as:.3e}"
+                        + (" (the mean over the load scenarios)" if scenario_checks else ""))
     if ("penetration_m" in metrics
             and abs(float(metrics["penetration_m"]) - penetration) > metrics_penetration_tolerance):
         failures.append(
@@ -657,6 +789,7 @@ def check_grasp_result(
         max_self_penetration_m=max_self,
         max_edge_force_angle_deg=max_edge_angle,
         reported_metrics=metrics,
+        scenarios=scenario_checks,
         n_object_points=n_object_points,
         n_signed_distance_queries=n_queries,
         time_s=time.perf_counter() - start,
