@@ -9,6 +9,7 @@ interrupted), 2 bad input (named on one line, checked before the solve where it 
 from __future__ import annotations
 
 import argparse
+import dataclasses
 import json
 import logging
 import sys
@@ -27,6 +28,7 @@ from sipcc_drake.grasp import DiscretizationSettings
 from sipcc_drake.grasp.case import GraspCase, prepare_case
 from sipcc_drake.grasp.oracles import DEFAULT_ORACLE, ORACLES
 from sipcc_drake.grasp.restarts import RestartSettings, solve_grasp_with_restarts
+from sipcc_drake.grasp.robust_starts import other_starts_of
 from sipcc_drake.grasp.scenarios import DEFAULT_SCALE, parse_robust
 from sipcc_drake.grasp.settings import default_grasp_solver_settings
 from sipcc_drake.sipcc.mpcc.solve import SOLVER_NAMES
@@ -170,6 +172,8 @@ def _run(args: argparse.Namespace, stop: StopSignals) -> int:
         )
         robust = parse_robust(args.robust) if args.robust is not None else None  # before the geometry
         inputs = prepare_case(case)
+        if robust is not None:  # its plain grasp's other starts (RobustSolveSettings.other_plain_starts)
+            robust = dataclasses.replace(robust, other_starts=other_starts_of(inputs))
         if inputs.hand_inferred:
             print(f"sipcc-grasp: no --hand given and robot {inputs.setup.scene.robot.name!r} has no grasp "
                   "sidecar; inferred this hand description (docs/hand.md; copy it into a file, check it, "

@@ -18,7 +18,7 @@ Prints a table, writes benchmarks/results/robust.json, compares with benchmarks/
 
 Run: .venv/bin/python benchmarks/robust.py [--only NAME ...] [--scale 0.5] [--cold] [--no-humanoid]
      [--cloud-res M --sdf-res M] [--max-iters N] [--engine both|drake|mujoco] [--no-hold]
-     [--friction-margin M] [--margin-ramp M ...]
+     [--friction-margin M] [--margin-ramp M ...] [--other-plain-starts N]
      [--gate [PCT]] [--write-baseline]
 """
 
@@ -37,6 +37,7 @@ from _report import Metric, finish, make_parser  # noqa: E402
 
 from sipcc_drake.errors import SipccError  # noqa: E402
 from sipcc_drake.grasp.case import GraspCase, prepare_case  # noqa: E402
+from sipcc_drake.grasp.robust_starts import other_starts_of  # noqa: E402
 from sipcc_drake.grasp.scenarios import DEFAULT_SCALE, RobustSettings, RobustSolveSettings  # noqa: E402
 from sipcc_drake.grasp.solve import solve_grasp  # noqa: E402
 
@@ -93,8 +94,8 @@ def solve_record(prepared, settings, **kwargs) -> tuple[dict, object]:
 
 def benchmark(args) -> int:
     metrics, cases, table = [], {}, []
-    plan = RobustSolveSettings(friction_margin=args.friction_margin, margin_ramp=tuple(args.margin_ramp))
-    robust = RobustSettings(scale=args.scale, solve=plan)
+    plan = RobustSolveSettings(friction_margin=args.friction_margin, margin_ramp=tuple(args.margin_ramp),
+                               other_plain_starts=args.other_plain_starts)
     names = [n for n in CASES if (not args.only or any(o in n for o in args.only))
              and (not args.no_humanoid or not n.startswith("humanoid"))]
     for name in names:
@@ -102,6 +103,7 @@ def benchmark(args) -> int:
         prepared = prepare_case(GraspCase(robot=robot, object=obj, start="close",
                                           cloud_res=args.cloud_res, sdf_res=args.sdf_res))
         settings = prepared.solver_settings(max_iters=args.max_iters)
+        robust = RobustSettings(scale=args.scale, solve=plan, other_starts=other_starts_of(prepared))
         solves = {}
         record, plain = solve_record(prepared, settings)
         solves["plain"] = (record, plain)
@@ -165,6 +167,9 @@ def main() -> int:
                         help="RobustSolveSettings.friction_margin of the robust solve")
     parser.add_argument("--margin-ramp", type=float, nargs="*", default=list(RobustSolveSettings.margin_ramp),
                         help="RobustSolveSettings.margin_ramp: margins tried once the robust solve converged")
+    parser.add_argument("--other-plain-starts", type=int, default=RobustSolveSettings.other_plain_starts,
+                        help="RobustSolveSettings.other_plain_starts: other starts' plain grasps tried when "
+                             "the first one's contacts cannot hold the pushes (0: off)")
     parser.add_argument("--cloud-res", type=float, default=None, help="cloud spacing, m (default: case's)")
     parser.add_argument("--sdf-res", type=float, default=None, help="SDF voxel, m (default: the case's)")
     parser.add_argument("--max-iters", type=int, default=None, help="outer iterations at most per solve")

@@ -19,6 +19,7 @@ import math
 
 import numpy as np
 
+from sipcc_drake.grasp.contact_capacity import contact_capacity
 from sipcc_drake.grasp.friction import pyramid_matrix
 from sipcc_drake.grasp.problem import GraspProblem
 from sipcc_drake.grasp.scenarios import RobustSettings, stack_cones, stack_scenarios
@@ -160,21 +161,24 @@ def robust_solver_settings(settings, num_scenarios: int):
 
 def solve_from_plain(setup, q_start, robust, *, oracle, settings, callback=None, x0=None):
     """The robust grasp solved in stages (RobustSolveSettings): the plain grasp from the start;
-    then the robust grasp from the plain result, for at most direct_iterations; if that did not
-    converge, the ramp: from the plain result again, the disturbances scaled by each fraction of
-    the ramp in turn, each stage started from the last. Once a robust stage has converged, the
-    margin ramp: the full disturbances at each friction margin of margin_ramp in turn, each from
-    the last converged stage, until one does not converge.
+    when its contacts cannot hold the disturbances (grasp/contact_capacity.py), plain grasps from
+    the other starts (RobustSettings.other_starts, at most other_plain_starts of them) until one
+    converges with contacts that can, which then replaces it (its setup and start too); then the
+    robust grasp from the plain result, for at most direct_iterations; if that did not converge,
+    the ramp: from the plain result again, the disturbances scaled by each fraction of the ramp in
+    turn, each stage started from the last. Once a robust stage has converged, the margin ramp:
+    the full disturbances at each friction margin of margin_ramp in turn, each from the last
+    converged stage, until one does not converge.
 
     Each stage gets at most settings.termination's outer iterations (the direct stage, the
     ramp's stages before its last and the margin stages at most direct_iterations, a margin
     stage also at most margin_time_factor times the seconds of the stages before it); its
     wall-clock limit holds for all the stages together (every stage gets at least a millisecond).
     The returned GraspResult is the last converged margin stage's, else the last stage's; its
-    ``stages`` lists the others in the order they ran ("plain", "direct", "ramp x0.2", ...,
-    "margin 0.1", ...: status, iterations, seconds, friction margin), which its total_time_s and
-    total_iterations count; settings.robust.solve.friction_margin_reached is the returned
-    stage's margin.
+    ``stages`` lists the others in the order they ran ("plain", "plain far", "direct", "ramp x0.2",
+    ..., "margin 0.1", ...: status, iterations, seconds, friction margin; a plain stage's
+    ``capacity``, another start's ``start``), which its total_time_s and total_iterations count;
+    settings.robust.solve.friction_margin_reached is the returned stage's margin.
     """
     import time
 
@@ -187,7 +191,7 @@ def solve_from_plain(setup, q_start, robust, *, oracle, settings, callback=None,
     term = settings.termination
     stages: list[dict] = []
 
-    def run(label, start, robust_settings, cap=None, seconds=math.inf):
+    def run(label, start, robust_settings, cap=None, seconds=math.inf, where=(setup, q_start), first=x0):
         budget = dataclasses.replace(
             term, max_outer_iterations=term.max_outer_iterations if cap is None
             else min(cap, term.max_outer_iterations),
@@ -196,9 +200,9 @@ def solve_from_plain(setup, q_start, robust, *, oracle, settings, callback=None,
             q0, Y0, Z0 = warm_start_from(start, num_scenarios)
             kwargs = {"x0": q0, "warm_start": (Y0, Z0) if len(Y0) else None}
         else:
-            kwargs = {"x0": x0}
+            kwargs = {"x0": first}
         result = solve_grasp(
-            setup, q_start, oracle=oracle, settings=dataclasses.replace(settings, termination=budget),
+            where[0], where[1], oracle=oracle, settings=dataclasses.replace(settings, termination=budget),
             callback=callback, robust=robust_settings, **kwargs)
         margin = None if robust_settings is None else float(robust_settings.solve.friction_margin)
         stages.append({"stage": label, "status": result.status, "converged": bool(result.converged),
@@ -206,15 +210,37 @@ def solve_from_plain(setup, q_start, robust, *, oracle, settings, callback=None,
                        "time_s": float(result.sipcc.total_time_s), "friction_margin": margin})
         return result
 
+    def holds(result) -> bool:
+        """Whether a converged plain result's contacts can hold the disturbances (recorded in its stage)."""
+        if not result.converged:
+            return False
+        problem = RobustGraspProblem(result.problem.setup, result.problem.q_start, single)
+        capacity = contact_capacity(problem, result.q, plan.capacity_distance, plan.capacity_tolerance)
+        stages[-1]["capacity"] = capacity.describe()
+        return capacity.holds
+
     plain = run("plain", None, None)
+    where = (setup, q_start)
+    if plan.other_plain_starts and robust.other_starts is not None and plain.converged and not holds(plain):
+        for attempt in range(1, plan.other_plain_starts + 1):
+            other = robust.other_starts(attempt)
+            if other is None or time.perf_counter() - t0 >= term.time_limit_s:
+                break
+            other_setup, other_q, label = other
+            candidate = run(f"plain {label}", None, None, where=(other_setup, other_q), first=None)
+            stages[-1]["start"] = label
+            if holds(candidate):
+                plain, where = candidate, (other_setup, other_q)
+                break
     result = None
     if plan.direct_iterations > 0:
-        result = run("direct", plain, single, cap=plan.direct_iterations if plan.ramp else None)
+        result = run("direct", plain, single, cap=plan.direct_iterations if plan.ramp else None, where=where)
     if (result is None or not result.converged) and plan.ramp:
         previous = plain
         for fraction in plan.ramp:
             cap = None if fraction == plan.ramp[-1] else plan.direct_iterations or None
-            previous = result = run(f"ramp x{fraction:g}", previous, single.scaled(fraction), cap=cap)
+            previous = result = run(f"ramp x{fraction:g}", previous, single.scaled(fraction), cap=cap,
+                                    where=where)
     returned = len(stages) - 1
     if result.converged:
         for margin in (m for m in plan.margin_ramp if m > plan.friction_margin):
@@ -222,7 +248,7 @@ def solve_from_plain(setup, q_start, robust, *, oracle, settings, callback=None,
                 single, solve=dataclasses.replace(single.solve, friction_margin=margin, margin_ramp=()))
             spent = sum(stage["time_s"] for stage in stages)
             attempt = run(f"margin {margin:g}", result, narrowed, cap=plan.direct_iterations or None,
-                          seconds=plan.margin_time_factor * spent)
+                          seconds=plan.margin_time_factor * spent, where=where)
             if not attempt.converged:
                 break
             result, returned = attempt, len(stages) - 1

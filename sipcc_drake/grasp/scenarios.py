@@ -18,7 +18,8 @@ from __future__ import annotations
 
 import dataclasses
 import math
-from dataclasses import dataclass
+from collections.abc import Callable
+from dataclasses import dataclass, field
 from pathlib import Path
 
 import numpy as np
@@ -73,6 +74,18 @@ class RobustSolveSettings:
         before it (dimensionless, > 0; 1). It is an extra: without a bound the humanoid's 0.2
         stage ran 15 iterations of about 60 s each and failed (985 s against its plain 24 s),
         while the glass's and the bowl's 0.2 stages took 26 s and 11 s after 169 s and 34 s.
+    other_plain_starts: when the plain grasp's contacts cannot hold the disturbances (the check of
+        grasp/contact_capacity.py), plain grasps from at most this many other starts
+        (RobustSettings.other_starts: the far start, then the auto start candidates) are solved in
+        turn, and the robust stages start from the first that converges with contacts that can;
+        when none can, from the first plain grasp (count; 3; 0: off). The gripper's close-start
+        sphere grasp, a cradle on the palm and finger b, cannot (0.22 N*m left of the +y push
+        at 0.5 m g) and its robust stages never converged; the far start's three-finger grasp can.
+    capacity_distance: cloud points within this of a contact link count as the plain grasp's
+        contacts for that check (m; 1e-3: the wine glass's and the bowl's close-start grasps
+        hold the pushes there, the sphere's does not).
+    capacity_tolerance: the check passes when every scenario's best field balances to within this
+        fraction of the object's weight (L1 over force and torque, N and N*m; 0.01).
     """
 
     from_plain: bool = True
@@ -82,8 +95,18 @@ class RobustSolveSettings:
     friction_margin: float = 0.1
     margin_ramp: tuple[float, ...] = (0.2,)
     margin_time_factor: float = 1.0
+    other_plain_starts: int = 3
+    capacity_distance: float = 1e-3
+    capacity_tolerance: float = 0.01
 
     def __post_init__(self) -> None:
+        k = self.other_plain_starts
+        if isinstance(k, bool) or not isinstance(k, int) or k < 0:
+            raise InputError(f"must be a whole number >= 0, got {k!r}", field="robust.other_plain_starts")
+        for name in ("capacity_distance", "capacity_tolerance"):
+            v = getattr(self, name)
+            if isinstance(v, bool) or not isinstance(v, (int, float)) or not (math.isfinite(v) and v > 0):
+                raise InputError(f"must be a finite number > 0, got {v!r}", field=f"robust.{name}")
         f = self.force_weight_factor
         if isinstance(f, bool) or not isinstance(f, (int, float)) or not (math.isfinite(f) and f >= 0):
             raise InputError(f"must be a finite number >= 0, got {f!r}", field="robust.force_weight_factor")
@@ -118,7 +141,10 @@ class RobustSolveSettings:
                 "ramp": [float(v) for v in self.ramp], "force_weight_factor": float(self.force_weight_factor),
                 "friction_margin": float(self.friction_margin),
                 "margin_ramp": [float(v) for v in self.margin_ramp],
-                "margin_time_factor": float(self.margin_time_factor)}
+                "margin_time_factor": float(self.margin_time_factor),
+                "other_plain_starts": int(self.other_plain_starts),
+                "capacity_distance": float(self.capacity_distance),
+                "capacity_tolerance": float(self.capacity_tolerance)}
 
 
 @dataclass(frozen=True)
@@ -131,12 +157,18 @@ class RobustSettings:
         torque about the centre of mass; None: the six axis forces of scale * m * g.
     names: a label per wrench (None: "+x".."-z" for the default set, "w1".. for a list).
     solve: how the robust grasp is solved (RobustSolveSettings).
+    other_starts: not a setting but the caller's source of other starts for
+        RobustSolveSettings.other_plain_starts: other_starts(i) for i = 1, 2, ... gives (setup,
+        q_start, label) or None when there are no more (grasp.robust_starts.other_starts_of; the
+        grasp.restarts NextStart shape). None: there are none. Carried here so that every path to
+        the robust solve (the restarts' attempts included) gets it; not compared, not described.
     """
 
     scale: float = DEFAULT_SCALE
     wrenches: tuple[tuple[float, ...], ...] | None = None
     names: tuple[str, ...] | None = None
     solve: RobustSolveSettings = RobustSolveSettings()
+    other_starts: Callable | None = field(default=None, compare=False, repr=False)
 
     def __post_init__(self) -> None:
         if self.wrenches is None:
