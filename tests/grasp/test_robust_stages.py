@@ -135,3 +135,83 @@ def test_a_margin_stage_gets_at_most_its_factor_of_the_time_spent(monkeypatch):
 def test_a_bad_margin_time_factor_names_its_field(factor):
     with pytest.raises(InputError, match="margin_time_factor"):
         RobustSolveSettings(margin_time_factor=factor)
+
+
+def _run_with_other_starts(monkeypatch, plan: RobustSolveSettings, holding: set, converging=None):
+    """solve_from_plain with two other starts ("far", "side") and the capacity check scripted:
+    the plain stages whose start label is in holding can hold the pushes; the plain stages whose
+    label is in converging (default: all) converge, every robust stage converges. Returns (result,
+    calls: (stage's setup, its start q's first entry, robust or not, warm start's label))."""
+    calls = []
+    converging = {"first", "far", "side"} if converging is None else converging
+
+    def fake_solve(setup, q_start, *, robust=None, x0=None, warm_start=None, **_):
+        label = setup if robust is None else f"robust from {warm_start[0]}"
+        start = None if warm_start is None else warm_start[0]
+        calls.append((setup, float(q_start[0]), robust is not None, start))
+        result = _fake_result(label, robust is not None or setup in converging, 3 + len(calls))
+        result.problem = types.SimpleNamespace(setup=setup, q_start=q_start)
+        result.q = q_start
+        return result
+
+    def fake_capacity(problem, q, distance, tolerance):
+        holds = problem in holding
+        return types.SimpleNamespace(holds=holds, describe=lambda: {"holds": holds})
+
+    others = {1: ("far", np.ones(3), "far"), 2: ("side", np.full(3, 2.0), "side")}
+    monkeypatch.setattr(solve_module, "solve_grasp", fake_solve)
+    monkeypatch.setattr(robust_module, "warm_start_from", lambda result, n: (None, result.label, None))
+    monkeypatch.setattr(robust_module, "RobustGraspProblem", lambda setup, q_start, robust: setup)
+    monkeypatch.setattr(robust_module, "contact_capacity", fake_capacity)
+    robust = RobustSettings(scale=0.5, solve=plan, other_starts=others.get)
+    result = solve_from_plain("first", np.zeros(3), robust, oracle=None,
+                              settings=default_grasp_solver_settings())
+    return result, calls
+
+
+def test_a_plain_grasp_that_cannot_hold_hands_over_to_the_first_other_start_that_can(monkeypatch):
+    """The first plain grasp cannot hold, the far start's cannot either, the side start's can: the
+    robust stages run in the side start's setup with its start as reference, from its plain grasp;
+    the stages record each plain grasp's capacity and the other starts' labels."""
+    plan = RobustSolveSettings(margin_ramp=())
+    result, calls = _run_with_other_starts(monkeypatch, plan, holding={"side"})
+    assert [(c[0], c[1], c[2]) for c in calls] == [("first", 0.0, False), ("far", 1.0, False),
+                                                     ("side", 2.0, False), ("side", 2.0, True)]
+    assert calls[3][3] == "side"  # the direct stage starts from the side start's plain grasp
+    assert [s["stage"] for s in result.stages] == ["plain", "plain far", "plain side"]
+    assert [s["capacity"]["holds"] for s in result.stages] == [False, False, True]
+    assert [s.get("start") for s in result.stages] == [None, "far", "side"]
+    assert result.settings["robust"]["solve"]["other_plain_starts"] == 3
+
+
+def test_a_plain_grasp_that_holds_tries_no_other_start(monkeypatch):
+    """When the first plain grasp's contacts can hold, the robust stages start from it at once."""
+    plan = RobustSolveSettings(margin_ramp=())
+    result, calls = _run_with_other_starts(monkeypatch, plan, holding={"first"})
+    assert [(c[0], c[2]) for c in calls] == [("first", False), ("first", True)]
+    assert [s["stage"] for s in result.stages] == ["plain"] and result.stages[0]["capacity"]["holds"]
+
+
+def test_when_no_other_start_holds_the_first_plain_grasp_is_kept(monkeypatch):
+    """No plain grasp can hold (the far one does not even converge): after the other starts (at
+    most other_plain_starts of them) the robust stages start from the first plain grasp."""
+    plan = RobustSolveSettings(margin_ramp=(), other_plain_starts=1)
+    result, calls = _run_with_other_starts(monkeypatch, plan, holding=set(), converging={"first"})
+    assert [(c[0], c[2]) for c in calls] == [("first", False), ("far", False), ("first", True)]
+    assert calls[2][3] == "first"
+    assert "capacity" not in result.stages[1]  # a plain grasp that did not converge is not checked
+
+
+def test_other_plain_starts_0_checks_nothing(monkeypatch):
+    """other_plain_starts = 0 is the solve as before: no capacity check, no other start."""
+    plan = RobustSolveSettings(margin_ramp=(), other_plain_starts=0)
+    result, calls = _run_with_other_starts(monkeypatch, plan, holding=set())
+    assert [(c[0], c[2]) for c in calls] == [("first", False), ("first", True)]
+    assert "capacity" not in result.stages[0]
+
+
+@pytest.mark.parametrize("field, value", [("other_plain_starts", -1), ("other_plain_starts", 1.5),
+                                          ("capacity_distance", 0.0), ("capacity_tolerance", float("inf"))])
+def test_bad_other_start_settings_name_their_field(field, value):
+    with pytest.raises(InputError, match=field):
+        RobustSolveSettings(**{field: value})
