@@ -131,6 +131,16 @@ class _StallDetector:
         self.stalled = self.user_stopped = False
         self.rejected_in_a_row = 0
 
+    def new_stage(self) -> None:
+        """A staged solve (the robust grasp's, grasp/robust.py) begins its next stage: a new
+        problem whose scores do not compare with the last stage's, so the score, rejection and
+        stillness rules start afresh (whether a contact ever carried force is kept). Without
+        this, a robust stage was stopped after 10 iterations, and every later one after its
+        first, against the plain stage's converged score."""
+        self.best.clear()
+        self.since = None
+        self.rejected_in_a_row = self.still_in_a_row = 0
+
     def __call__(self, record, state) -> bool:
         if self.user is not None and self.user(record, state) is True:
             self.user_stopped = True

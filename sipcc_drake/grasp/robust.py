@@ -196,6 +196,9 @@ def solve_from_plain(setup, q_start, robust, *, oracle, settings, callback=None,
             term, max_outer_iterations=term.max_outer_iterations if cap is None
             else min(cap, term.max_outer_iterations),
             time_limit_s=max(1e-3, min(seconds, term.time_limit_s - (time.perf_counter() - t0))))
+        new_stage = getattr(callback, "new_stage", None)  # grasp.restarts' stall detector
+        if new_stage is not None:
+            new_stage()
         if start is not None:
             q0, Y0, Z0 = warm_start_from(start, num_scenarios)
             kwargs = {"x0": q0, "warm_start": (Y0, Z0) if len(Y0) else None}

@@ -206,3 +206,19 @@ def test_a_rejecting_verification_restarts_and_is_reported(coarse_sphere):
                                        restart=RestartSettings(max_restarts=0),
                                        verify=lambda r: (False, {"held": False}))
     assert single.status == "rejected" and single.to_json()["hold"] == {"held": False}
+
+
+def test_a_new_stage_starts_the_stall_rules_afresh():
+    """A staged robust solve's next stage: without new_stage, a second stage at a higher score is
+    stopped after 9 iterations (its window still holds the first stage's falling scores); after
+    new_stage the same stage runs on as a fresh attempt would."""
+    restart = RestartSettings(max_restarts=1, stall_window=10, stall_min_iterations=15, stall_gain=0.5)
+    term = default_grasp_solver_settings().termination
+    detector = _StallDetector(restart, term, None)
+    assert _feed(detector, [100.0 * 0.5 ** k for k in range(20)]) is None  # a stage that converges
+    assert _feed(detector, [50.0] * 15) == 9 and detector.stalled
+    detector = _StallDetector(restart, term, None)
+    _feed(detector, [100.0 * 0.5 ** k for k in range(20)])
+    detector.new_stage()
+    assert _feed(detector, [50.0] * 15) is None
+    assert not detector.stalled
