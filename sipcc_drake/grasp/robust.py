@@ -163,7 +163,8 @@ def solve_from_plain(setup, q_start, robust, *, oracle, settings, callback=None,
     """The robust grasp solved in stages (RobustSolveSettings): the plain grasp from the start;
     when its contacts cannot hold the disturbances (grasp/contact_capacity.py), plain grasps from
     the other starts (RobustSettings.other_starts, at most other_plain_starts of them) until one
-    converges with contacts that can, which then replaces it (its setup and start too); then the
+    converges with contacts that can, which then replaces it (its setup and start too; together
+    at most other_starts_time_factor times the first plain stage's seconds); then the
     robust grasp from the plain result, for at most direct_iterations; if that did not converge,
     the ramp: from the plain result again, the disturbances scaled by each fraction of the ramp in
     turn, each stage started from the last. Once a robust stage has converged, the margin ramp:
@@ -225,12 +226,15 @@ def solve_from_plain(setup, q_start, robust, *, oracle, settings, callback=None,
     plain = run("plain", None, None)
     where = (setup, q_start)
     if plan.other_plain_starts and robust.other_starts is not None and plain.converged and not holds(plain):
+        allowed = plan.other_starts_time_factor * stages[0]["time_s"]
         for attempt in range(1, plan.other_plain_starts + 1):
-            other = robust.other_starts(attempt)
+            left = allowed - sum(stage["time_s"] for stage in stages[1:])
+            other = robust.other_starts(attempt) if left > 0 else None
             if other is None or time.perf_counter() - t0 >= term.time_limit_s:
                 break
             other_setup, other_q, label = other
-            candidate = run(f"plain {label}", None, None, where=(other_setup, other_q), first=None)
+            candidate = run(f"plain {label}", None, None, seconds=left, where=(other_setup, other_q),
+                            first=None)
             stages[-1]["start"] = label
             if holds(candidate):
                 plain, where = candidate, (other_setup, other_q)

@@ -86,6 +86,11 @@ class RobustSolveSettings:
         hold the pushes there, the sphere's does not).
     capacity_tolerance: the check passes when every scenario's best field balances to within this
         fraction of the object's weight (L1 over force and torque, N and N*m; 0.01).
+    other_starts_time_factor: the other starts' plain stages together may take at most this times
+        the seconds of the first plain stage (dimensionless, > 0; 1). The bowl's close-start grasp
+        fails the check too (0.037 of +y left for a 0.98 N bowl), but neither its far start's
+        plain grasp nor the first candidate's converges (60 iterations, 7 s and 45 s against its
+        12 s plain stage); bounded, they cost it at most one more plain solve.
     """
 
     from_plain: bool = True
@@ -98,12 +103,13 @@ class RobustSolveSettings:
     other_plain_starts: int = 3
     capacity_distance: float = 1e-3
     capacity_tolerance: float = 0.01
+    other_starts_time_factor: float = 1.0
 
     def __post_init__(self) -> None:
         k = self.other_plain_starts
         if isinstance(k, bool) or not isinstance(k, int) or k < 0:
             raise InputError(f"must be a whole number >= 0, got {k!r}", field="robust.other_plain_starts")
-        for name in ("capacity_distance", "capacity_tolerance"):
+        for name in ("capacity_distance", "capacity_tolerance", "other_starts_time_factor"):
             v = getattr(self, name)
             if isinstance(v, bool) or not isinstance(v, (int, float)) or not (math.isfinite(v) and v > 0):
                 raise InputError(f"must be a finite number > 0, got {v!r}", field=f"robust.{name}")
@@ -144,7 +150,8 @@ class RobustSolveSettings:
                 "margin_time_factor": float(self.margin_time_factor),
                 "other_plain_starts": int(self.other_plain_starts),
                 "capacity_distance": float(self.capacity_distance),
-                "capacity_tolerance": float(self.capacity_tolerance)}
+                "capacity_tolerance": float(self.capacity_tolerance),
+                "other_starts_time_factor": float(self.other_starts_time_factor)}
 
 
 @dataclass(frozen=True)

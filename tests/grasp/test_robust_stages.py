@@ -141,14 +141,15 @@ def _run_with_other_starts(monkeypatch, plan: RobustSolveSettings, holding: set,
     """solve_from_plain with two other starts ("far", "side") and the capacity check scripted:
     the plain stages whose start label is in holding can hold the pushes; the plain stages whose
     label is in converging (default: all) converge, every robust stage converges. Returns (result,
-    calls: (stage's setup, its start q's first entry, robust or not, warm start's label))."""
+    calls: (stage's setup, its start q's first entry, robust or not, warm start's label, its
+    wall-clock limit))."""
     calls = []
     converging = {"first", "far", "side"} if converging is None else converging
 
-    def fake_solve(setup, q_start, *, robust=None, x0=None, warm_start=None, **_):
+    def fake_solve(setup, q_start, *, robust=None, x0=None, warm_start=None, settings=None, **_):
         label = setup if robust is None else f"robust from {warm_start[0]}"
         start = None if warm_start is None else warm_start[0]
-        calls.append((setup, float(q_start[0]), robust is not None, start))
+        calls.append((setup, float(q_start[0]), robust is not None, start, settings.termination.time_limit_s))
         result = _fake_result(label, robust is not None or setup in converging, 3 + len(calls))
         result.problem = types.SimpleNamespace(setup=setup, q_start=q_start)
         result.q = q_start
@@ -173,7 +174,7 @@ def test_a_plain_grasp_that_cannot_hold_hands_over_to_the_first_other_start_that
     """The first plain grasp cannot hold, the far start's cannot either, the side start's can: the
     robust stages run in the side start's setup with its start as reference, from its plain grasp;
     the stages record each plain grasp's capacity and the other starts' labels."""
-    plan = RobustSolveSettings(margin_ramp=())
+    plan = RobustSolveSettings(margin_ramp=(), other_starts_time_factor=10.0)
     result, calls = _run_with_other_starts(monkeypatch, plan, holding={"side"})
     assert [(c[0], c[1], c[2]) for c in calls] == [("first", 0.0, False), ("far", 1.0, False),
                                                      ("side", 2.0, False), ("side", 2.0, True)]
@@ -195,11 +196,21 @@ def test_a_plain_grasp_that_holds_tries_no_other_start(monkeypatch):
 def test_when_no_other_start_holds_the_first_plain_grasp_is_kept(monkeypatch):
     """No plain grasp can hold (the far one does not even converge): after the other starts (at
     most other_plain_starts of them) the robust stages start from the first plain grasp."""
-    plan = RobustSolveSettings(margin_ramp=(), other_plain_starts=1)
+    plan = RobustSolveSettings(margin_ramp=(), other_plain_starts=1, other_starts_time_factor=10.0)
     result, calls = _run_with_other_starts(monkeypatch, plan, holding=set(), converging={"first"})
     assert [(c[0], c[2]) for c in calls] == [("first", False), ("far", False), ("first", True)]
     assert calls[2][3] == "first"
     assert "capacity" not in result.stages[1]  # a plain grasp that did not converge is not checked
+
+
+def test_the_other_starts_share_a_time_bound(monkeypatch):
+    """The first plain stage takes 2 s (4 iterations): with other_starts_time_factor 1 the far
+    start's plain stage gets a 2 s limit, takes 2.5 s, and the side start is not tried."""
+    plan = RobustSolveSettings(margin_ramp=())
+    result, calls = _run_with_other_starts(monkeypatch, plan, holding={"side"})
+    assert [(c[0], c[2]) for c in calls] == [("first", False), ("far", False), ("first", True)]
+    assert calls[0][4] == float("inf") and calls[2][4] == float("inf")
+    np.testing.assert_allclose(calls[1][4], 2.0, rtol=1e-12)
 
 
 def test_other_plain_starts_0_checks_nothing(monkeypatch):
@@ -211,7 +222,8 @@ def test_other_plain_starts_0_checks_nothing(monkeypatch):
 
 
 @pytest.mark.parametrize("field, value", [("other_plain_starts", -1), ("other_plain_starts", 1.5),
-                                          ("capacity_distance", 0.0), ("capacity_tolerance", float("inf"))])
+                                          ("capacity_distance", 0.0), ("capacity_tolerance", float("inf")),
+                                          ("other_starts_time_factor", 0.0)])
 def test_bad_other_start_settings_name_their_field(field, value):
     with pytest.raises(InputError, match=field):
         RobustSolveSettings(**{field: value})
