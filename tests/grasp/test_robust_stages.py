@@ -227,3 +227,26 @@ def test_other_plain_starts_0_checks_nothing(monkeypatch):
 def test_bad_other_start_settings_name_their_field(field, value):
     with pytest.raises(InputError, match=field):
         RobustSolveSettings(**{field: value})
+
+
+def test_every_stage_tells_the_callback_it_begins(monkeypatch):
+    """A callback with new_stage (the restarts' stall detector) hears of each stage before it runs:
+    plain, direct and the margin stage."""
+    events = []
+
+    def fake_solve(setup, q_start, *, robust=None, callback=None, **_):
+        events.append("solve")
+        return _fake_result(str(len(events)), True, 4)
+
+    class Callback:
+        def __call__(self, record, state):
+            return False
+
+        def new_stage(self):
+            events.append("new stage")
+
+    monkeypatch.setattr(solve_module, "solve_grasp", fake_solve)
+    monkeypatch.setattr(robust_module, "warm_start_from", lambda result, n: (None, result.label, None))
+    solve_from_plain(None, np.zeros(3), RobustSettings(scale=0.5), oracle=None,
+                     settings=default_grasp_solver_settings(), callback=Callback())
+    assert events == ["new stage", "solve"] * 3
