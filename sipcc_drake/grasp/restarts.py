@@ -134,9 +134,10 @@ class _StallDetector:
     def new_stage(self) -> None:
         """A staged solve (the robust grasp's, grasp/robust.py) begins its next stage: a new
         problem whose scores do not compare with the last stage's, so the score, rejection and
-        stillness rules start afresh (whether a contact ever carried force is kept). Without
-        this, a robust stage was stopped after 10 iterations, and every later one after its
-        first, against the plain stage's converged score."""
+        stillness rules start afresh, and a stall is the last stage's (whether a contact ever
+        carried force is kept). Without this, a robust stage was stopped after 10 iterations, and
+        every later one after its first, against the plain stage's converged score."""
+        self.stalled, self.why = False, None
         self.best.clear()
         self.since = None
         self.rejected_in_a_row = self.still_in_a_row = 0

@@ -217,6 +217,8 @@ def test_a_new_stage_starts_the_stall_rules_afresh():
     detector = _StallDetector(restart, term, None)
     assert _feed(detector, [100.0 * 0.5 ** k for k in range(20)]) is None  # a stage that converges
     assert _feed(detector, [50.0] * 15) == 9 and detector.stalled
+    detector.new_stage()  # the stall of a stage that a later one replaces is not the attempt's
+    assert not detector.stalled and detector.why is None
     detector = _StallDetector(restart, term, None)
     _feed(detector, [100.0 * 0.5 ** k for k in range(20)])
     detector.new_stage()
