@@ -3,8 +3,9 @@
 For each case (the gripper on the sphere, the wine glass and the bowl, and the humanoid on the big
 sphere unless --no-humanoid), from the close start: the plain solve, then the robust solve as
 --robust does it by default ("robust": the plain grasp first, then the robust grasp from it,
-grasp.robust.solve_from_plain; its time is the robust stage's, "robust_total" adds the plain
-stage) and, with --cold, the robust solve from the start with a plain grasp's force weight (the
+grasp.robust.solve_from_plain, with the case's other starts for a plain grasp that cannot hold
+the pushes, grasp.robust_starts; its time is the robust stage's, "robust_total" adds the plain
+stage and every other stage) and, with --cold, the robust solve from the start with a plain grasp's force weight (the
 first way, RobustSolveSettings(from_plain=False, force_weight_factor=1)). The result of each solve
 that converged goes through the hold check with the six pushes of the robust SCALE (sipcc-hold
 --engine ENGINES --push --push-scale SCALE; the robust result presses with its hold_contacts, the
