@@ -5,9 +5,10 @@ sphere unless --no-humanoid), from the close start: the plain solve, then the ro
 --robust does it by default ("robust": the plain grasp first, then the robust grasp from it,
 grasp.robust.solve_from_plain, with the case's other starts for a plain grasp that cannot hold
 the pushes, grasp.robust_starts; its time is the robust stage's, "robust_total" adds the plain
-stage and every other stage) and, with --cold, the robust solve from the start with a plain grasp's force weight (the
-first way, RobustSolveSettings(from_plain=False, force_weight_factor=1)). The result of each solve
-that converged goes through the hold check with the six pushes of the robust SCALE (sipcc-hold
+stage and every other stage) and, with --cold, the robust solve from the start with a plain
+grasp's force weight (the first way, RobustSolveSettings(from_plain=False,
+force_weight_factor=1)). The result of each solve that converged goes through the hold check
+with the six pushes of the robust SCALE (sipcc-hold
 --engine ENGINES --push --push-scale SCALE; the robust result presses with its hold_contacts, the
 squeeze of grasp/squeeze.py, its joints held with HoldSettings.squeeze_joint_stiffness; the plain
 result with the stiff position hold), unless --no-hold. Reported per case and solve: status, outer

@@ -414,3 +414,21 @@ def test_edge_push_from_a_plate_turned_about_the_edge_fails(tmp_path):
     tilted = check_grasp_result(_edge_squeeze(tmp_path, 45.0), check_self_collision=False)
     assert "edge" in _categories(tilted)
     np.testing.assert_allclose(tilted.max_edge_force_angle_deg, 45.0, atol=2.0)
+
+
+def test_a_robust_results_gap_sums_every_scenarios_contacts(reference: dict) -> None:
+    """A robust result reports the gap over the sum of its scenarios' normal forces while
+    `contacts` is the gravity field alone: the reported gap is compared with the sum over
+    robust.scenarios[].contacts, and a stale one still fails."""
+    robust = copy.deepcopy(reference)
+    pushed = copy.deepcopy(robust["contacts"])
+    for c in pushed:
+        c["distance"] = 1e-4
+    robust["robust"] = {"scenarios": [{"name": "gravity", "contacts": robust["contacts"]},
+                                      {"name": "+x", "contacts": pushed}]}
+    gap = sum(c["normal_force"] * 1e-4 for c in pushed)
+    robust["metrics"]["complementarity_gap"] = gap
+    report = check_grasp_result(robust)
+    assert report.failures == []
+    robust["metrics"]["complementarity_gap"] = 3.0 * gap
+    assert any("complementarity_gap" in f for f in check_grasp_result(robust).failures)

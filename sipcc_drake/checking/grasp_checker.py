@@ -611,12 +611,19 @@ def check_grasp_result(
         )
     if "complementarity_gap" in metrics and contacts_in and all("distance" in c for c in contacts_in):
         reported_gap = float(metrics["complementarity_gap"])
-        # Index points without force contribute nothing, so the contacts' sum is the whole gap.
-        if abs(reported_gap - gap_reported) > 1e-5 + 1e-2 * abs(gap_reported):
+        # Index points without force contribute nothing, so the contacts' sum is the whole gap. A
+        # robust result's gap sums every load scenario's normal forces (its complementarity acts
+        # on their sum), and `contacts` is the gravity scenario's field alone: sum them all.
+        expected = gap_reported
+        scenarios = (result.get("robust") or {}).get("scenarios") or []
+        if scenarios and all("distance" in c for sc in scenarios for c in sc.get("contacts", [])):
+            expected = float(sum(max(float(c["normal_force"]), 0.0) * abs(float(c["distance"]))
+                                 for sc in scenarios for c in sc.get("contacts", [])))
+        if abs(reported_gap - expected) > 1e-5 + 1e-2 * abs(expected):
             failures.append(
                 f"metrics: reported complementarity_gap {reported_gap:.3e} N*m, "
                 f"sum of normal_force * |distance| "
-                f"over contacts {gap_reported:.3e}"
+                f"over contacts {expected:.3e}"
             )
     if "success" in metrics and all(
         k in metrics for k in ("penetration_m", "complementarity_gap", "balance_residual")
