@@ -7,7 +7,7 @@ apart can carry no force, so no step toward it lowers the merit. The gripper's p
 from the close start is such a case: a palm-up cradle on the palm and finger b. Every force on a
 sphere at its surface points through its centre except friction, and two contact patches give
 friction no lever against a push across the plane through them and the centre; its best fields
-leave 0.1-0.2 N*m of the -x, +y and -y pushes at 0.5 m g unbalanced, while its far-start grasp
+leave 0.11-0.22 (L1 of N and N*m) of the -x, +y and -y pushes at 0.5 m g unbalanced, while its far-start grasp
 (fingers a, b and c) balances all six.
 
 The test: the object's cloud points within ``distance`` of each contact link at the grasp's pose

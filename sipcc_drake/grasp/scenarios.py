@@ -79,7 +79,7 @@ class RobustSolveSettings:
         (RobustSettings.other_starts: the far start, then the auto start candidates) are solved in
         turn, and the robust stages start from the first that converges with contacts that can;
         when none can, from the first plain grasp (count; 3; 0: off). The gripper's close-start
-        sphere grasp, a cradle on the palm and finger b, cannot (0.22 N*m left of the +y push
+        sphere grasp, a cradle on the palm and finger b, cannot (0.22, L1 of N and N*m, left of the +y push
         at 0.5 m g) and its robust stages never converged; the far start's three-finger grasp can.
     capacity_distance: cloud points within this of a contact link count as the plain grasp's
         contacts for that check (m; 1e-3: the wine glass's and the bowl's close-start grasps
