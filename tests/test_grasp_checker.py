@@ -463,3 +463,20 @@ def test_robust_scenario_force_outside_its_cone_fails(reference: dict) -> None:
     contact["force_W"] = (-1.0 * n + 0.9 * tangent / np.linalg.norm(tangent)).tolist()
     report = check_grasp_result(bad)
     assert any(f.startswith("friction: scenario '+x': contact 0") for f in report.failures), report.failures
+
+def test_a_robust_results_gap_sums_every_scenarios_contacts(reference: dict) -> None:
+    """A robust result reports the gap over the sum of its scenarios' normal forces while
+    `contacts` is the gravity field alone: the reported gap is compared with the sum over
+    robust.scenarios[].contacts, and a stale one still fails."""
+    robust = copy.deepcopy(reference)
+    pushed = copy.deepcopy(robust["contacts"])
+    for c in pushed:
+        c["distance"] = 1e-4
+    robust["robust"] = {"scenarios": [{"name": "gravity", "contacts": robust["contacts"]},
+                                      {"name": "+x", "contacts": pushed}]}
+    gap = sum(c["normal_force"] * 1e-4 for c in pushed)
+    robust["metrics"]["complementarity_gap"] = gap
+    report = check_grasp_result(robust)
+    assert report.failures == []
+    robust["metrics"]["complementarity_gap"] = 3.0 * gap
+    assert any("complementarity_gap" in f for f in check_grasp_result(robust).failures)
