@@ -11,10 +11,15 @@ closing direction c (the palm's closing axis, perpendicular to a), in this order
 Each is ranked by whether the object's extent along the hand's grip axis (the span of its cloud
 along the line on which the fingers close: c for a hand with an opposed finger, a x c for a
 parallel gripper whose fingers spread across its closing axis; PalmSpec.grip_B) is at most the
-hand's opening (PalmSpec.opening): those that fit come first, the others
+hand's opening (PalmSpec.opening): those that fit come first, and among them the narrow ones
+(extent at most NARROW_FACTOR times the narrowest that fits) before the wider ones; the others
 after, each group in the order above (so for an object no candidate fits, the first is the
-``close`` start: from -x facing +x, the lone finger on top). The first is the start; the
-restarts after a stall take the next ones in turn (grasp.restarts, ``next_start``).
+``close`` start: from -x facing +x, the lone finger on top). Narrow first because the fingers
+then wrap the object's thinnest section, where they reach around it: the Allegro hand opens
+0.31 m, so every grip on the box (0.06 x 0.16 x 0.21 m) fits, and gripping its 0.21 m height
+first (the listed order) failed at seed 0, its 0.06 m width first converged. For a sphere every
+extent is the same, so the listed order stands. The first is the start; the restarts after a
+stall take the next ones in turn (grasp.restarts, ``next_start``).
 
 Each is placed as the close start is (grasp.starts.palm_pose_along): the palm face ``standoff``
 in front of the object's nearest point in front of it, level with the centre of mass, in the
@@ -30,6 +35,10 @@ import numpy as np
 from sipcc_drake.grasp.starts import PalmSpec, back_off_along, configuration_from, palm_pose_along
 
 _X, _Y, _Z = np.eye(3)
+
+#: A fitting candidate is narrow when its extent is at most this factor times the narrowest
+#: fitting extent (10 %: a sphere's extents, equal up to its cloud's sampling, stay one group).
+NARROW_FACTOR = 1.1
 
 
 @dataclass(frozen=True)
@@ -70,7 +79,8 @@ def candidate_directions() -> list[tuple[str, np.ndarray, np.ndarray]]:
 
 def rank_candidates(points_W: np.ndarray, opening: float | None,
                     grip: tuple[float, float] = (1.0, 0.0)) -> list[ApproachCandidate]:
-    """The candidates for an object with surface points points_W (N, 3) m, ranked (see module).
+    """The candidates for an object with surface points points_W (N, 3) m, ranked (see module):
+    fitting and narrow, fitting, the rest.
 
     grip: the grip axis's components along the closing axis and along approach x closing
     (PalmSpec.grip_in_palm; the default is the closing axis itself).
@@ -83,7 +93,10 @@ def rank_candidates(points_W: np.ndarray, opening: float | None,
         fits = opening is not None and extent <= opening
         out.append(ApproachCandidate(label, tuple(float(v) for v in a), tuple(float(v) for v in c),
                                      extent, bool(fits)))
-    return sorted(out, key=lambda cand: not cand.fits)  # stable: the order above within each group
+    fitting = [cand.extent for cand in out if cand.fits]
+    narrowest = min(fitting, default=0.0)
+    # stable: the order above within each group
+    return sorted(out, key=lambda cand: (not cand.fits, cand.extent > NARROW_FACTOR * narrowest))
 
 
 def candidate_configuration(setup, palm: PalmSpec, candidate: ApproachCandidate,

@@ -9,9 +9,12 @@ improved by the factor ``stall_gain`` within ``stall_window`` outer iterations, 
 the end of the approach, the first iterations in which the robot moves toward the object before
 any contact carries force (the score does not move then, however well the robot closes in: bowl,
 close start, 20 such iterations before converging). The approach ends when the score first
-falls below its first value or when a contact first carries force, whichever comes first: a
-run whose contacts carry force while its score never falls is not approaching (Psyonic, wine
-glass, auto candidate 1: 78 iterations, forces on, score never below the first). The next one starts
+falls below its first value, or once contacts have carried force in ``approach_force_iterations``
+outer iterations, whichever comes first: a run whose contacts carry force while its score never
+falls is not approaching (Psyonic, wine glass, auto candidate 1: 78 iterations, forces on, score
+never below the first), but a finger that brushes the object for a few iterations on its way in
+has not ended the approach (Talos gripper, box, seed 0: loads in 6 scattered iterations, its
+score above the first, then a balanced grasp at iteration 38). The next one starts
 from the user's start turned and shifted at random, by default with the global score oracle
 (GSO: the whole cloud, where the first attempt's LSO searched near each link's closest point).
 The user's start stays the reference of the objective. The outer-iteration and wall-clock
@@ -66,6 +69,11 @@ class RestartSettings:
         outer iterations stalls, moving or not (None: off).
     force_threshold: a contact carries force when its force components sum to more than this
         fraction of the object's weight.
+    approach_force_iterations: outer iterations with a contact carrying force (in a row or not)
+        that end the approach while the score has not fallen below its first value (1: the first
+        load ends it). Default 10, one stall window: the Talos gripper on the box (seed 0, first
+        candidate) brushes the box in 6 iterations before it closes on a balanced grasp (38
+        iterations); with 1 it was stopped at 15 and no later candidate converged.
     still_step: the step norm at or below which the iterate has not moved.
     seed: of the perturbations (attempt i uses seed + i).
     restart_oracle: the oracle of the attempts after the first ("LSO", "MVO", "GSO"), or None
@@ -82,6 +90,7 @@ class RestartSettings:
     stall_no_force_window: int | None = 10
     stall_no_force_iterations: int | None = 40
     force_threshold: float = 1e-4
+    approach_force_iterations: int = 10
     still_step: float = 1e-9
     rpy_perturbation: float = 0.08
     position_perturbation: float = 0.01
@@ -100,6 +109,7 @@ class RestartSettings:
             (self.stall_no_force_iterations is None or self.stall_no_force_iterations >= 1,
              "stall_no_force_iterations", "must be None or >= 1"),
             (self.force_threshold >= 0, "force_threshold", "must be >= 0"),
+            (self.approach_force_iterations >= 1, "approach_force_iterations", "must be >= 1"),
             (self.still_step >= 0, "still_step", "must be >= 0"),
             (self.rpy_perturbation >= 0, "rpy_perturbation", "must be >= 0 (rad)"),
             (self.position_perturbation >= 0, "position_perturbation", "must be >= 0 (m)"),
@@ -120,13 +130,14 @@ class _StallDetector:
         #: N: a contact whose force components sum to more than this carries force
         self.force_limit = restart.force_threshold * weight
         self.ever_force = False
+        self.loaded_iterations = 0  # outer iterations in which a contact carried force
         self.still_in_a_row = 0
         #: why the attempt stalled ("score", "rejections", "no force"), None while it has not
         self.why: str | None = None
         self.can_stall = can_stall  # False for the last attempt: it runs to the limits
         self.best: list[float] = []  # best score after each outer iteration
         #: the end of the approach: the first iteration whose best score is below the first one, or
-        #: in which a contact carries force (None: still approaching)
+        #: the approach_force_iterations-th in which a contact carries force (None: still approaching)
         self.since: int | None = None
         self.stalled = self.user_stopped = False
         self.rejected_in_a_row = 0
@@ -145,8 +156,10 @@ class _StallDetector:
         carried = Z is not None and bool(np.size(Z)) and float(np.max(np.sum(Z, axis=1))) > self.force_limit
         if Z is None or carried:
             self.ever_force = True
-        if self.since is None and carried:
-            self.since = len(self.best) - 1  # the approach is over: a contact carries force
+        self.loaded_iterations += int(carried)
+        loaded_long_enough = self.loaded_iterations >= self.restart.approach_force_iterations
+        if self.since is None and carried and loaded_long_enough:
+            self.since = len(self.best) - 1  # the approach is over: contacts have carried force long enough
         step = float(getattr(record, "step_norm", np.inf))
         moved = record.accepted and not step <= self.restart.still_step
         self.still_in_a_row = 0 if moved else self.still_in_a_row + 1

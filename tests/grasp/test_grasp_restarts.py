@@ -21,7 +21,7 @@ from sipcc_drake.grasp.settings import default_grasp_solver_settings
     "field, value",
     [("max_restarts", -1), ("stall_window", 0), ("stall_gain", 0.0), ("stall_gain", 1.5),
      ("stall_rejections", 0), ("rpy_perturbation", -0.1), ("position_perturbation", -1.0),
-     ("restart_oracle", "KNN")],
+     ("restart_oracle", "KNN"), ("approach_force_iterations", 0)],
 )
 def test_bad_restart_settings_name_the_field(field, value):
     """Each out-of-range setting raises InputError naming that field."""
@@ -78,10 +78,12 @@ def test_stall_detector_stops_a_flat_run_and_spares_an_improving_one():
 
 
 def test_force_ends_the_approach_for_the_score_rule():
-    """A flat score with a contact carrying force from iteration 3 stalls ("score") stall_window
-    iterations later, not before stall_min_iterations; without force it is still approaching."""
+    """With approach_force_iterations 1, a flat score with a contact carrying force from iteration 3
+    stalls ("score") stall_window iterations later, not before stall_min_iterations; without force
+    it is still approaching."""
     restart = RestartSettings(max_restarts=1, stall_window=10, stall_min_iterations=15,
-                              stall_no_force_window=None, stall_no_force_iterations=None)
+                              stall_no_force_window=None, stall_no_force_iterations=None,
+                              approach_force_iterations=1)
     term = default_grasp_solver_settings().termination
     loaded = np.zeros((4, 7))
     loaded[1, 6] = 1.0
@@ -98,6 +100,33 @@ def test_force_ends_the_approach_for_the_score_rule():
     assert run(3) == (14 + 1, "score")  # approach over at k = 3, window of 10 ends at k = 13 < 15
     assert run(8) == (8 + 10 + 1, "score")
     assert run(None) == (None, None)
+
+
+def test_a_few_loaded_iterations_do_not_end_the_approach():
+    """With approach_force_iterations 10, loads in 6 scattered iterations (a finger brushing the
+    object on its way in) leave the attempt approaching; a load kept from iteration 20 ends the
+    approach at its 10th loaded iteration (the 4th of the kept load, k = 23), and the score rule
+    stops the attempt a stall window later."""
+    restart = RestartSettings(max_restarts=1, stall_window=10, stall_min_iterations=15,
+                              stall_no_force_window=None, stall_no_force_iterations=None,
+                              approach_force_iterations=10)
+    term = default_grasp_solver_settings().termination
+    loaded = np.zeros((4, 7))
+    loaded[1, 6] = 1.0
+    brushes = {3, 4, 5, 6, 12, 13}
+
+    def run(kept_from):
+        detector = _StallDetector(restart, term, None, weight=1.0)
+        for k in range(60):
+            carried = k in brushes or (kept_from is not None and k >= kept_from)
+            Z = loaded if carried else np.zeros((4, 7))
+            record = SimpleNamespace(passed=False, accepted=True, step_norm=1e-3)
+            if detector(record, SimpleNamespace(metrics=_Metrics(100.0), Z=Z)):
+                return k + 1, detector.why, detector.since
+        return None, None, detector.since
+
+    assert run(None) == (None, None, None)
+    assert run(20) == (23 + 10 + 1, "score", 23)
 
 
 def test_stall_detector_passes_the_user_stop_through():

@@ -117,6 +117,23 @@ def test_ranking_puts_fitting_candidates_first_in_the_listed_order():
     assert not any(c.fits for c in rank_candidates(points, opening=None))
 
 
+def test_among_fitting_candidates_the_narrow_grips_come_first():
+    """A box 0.06 x 0.16 x 0.21 m in a hand opening 0.31 m fits every candidate: the grips across
+    its 0.06 m width come first (listed order among them), then the wider ones; a cube keeps the
+    listed order, as its extents differ only by sampling."""
+    rng = np.random.default_rng(0)
+    box = rng.uniform([-0.03, -0.08, -0.105], [0.03, 0.08, 0.105], size=(4000, 3))
+    ranked = rank_candidates(box, opening=0.31)
+    assert all(c.fits for c in ranked)
+    assert [c.label for c in ranked[:4]] == ["side+y/closing-x", "side-y/closing+x", "above/closing+x",
+                                             "below/closing+x"]
+    extents = [c.extent for c in ranked]
+    assert max(extents[:4]) < 0.061 and min(extents[4:]) > 0.15
+    cube = rng.uniform(-0.05, 0.05, size=(4000, 3))
+    assert [c.label for c in rank_candidates(cube, opening=0.31)] == [
+        label for label, _, _ in candidate_directions()]
+
+
 def test_a_lateral_grip_ranks_by_the_extent_across_approach_and_closing():
     """Gripping along approach x closing (a parallel gripper whose closing axis lies across its
     fingers), the 40 mm slab fits the side candidates whose closing axis is horizontal."""
