@@ -299,6 +299,10 @@ def default_grasp_solver_settings() -> SipccSettings:
       keeps a balanced iterate from the success test (GraspProblem.refine);
     - guards 6 mm apart: links kept from passing through thin walls where the MPCC has no index
       point (GuardPointSettings; the separation's measurements: benchmarks/baselines/README.md);
+    - 150 outer iterations (paper: no figure), shared by the restarts: an attempt takes 15 to 40
+      before it converges or stalls, so 100 reached three or four of the auto start candidates
+      (the Psyonic hand on the box converged in its fourth, at iteration 95); a run that converges
+      within 100 runs the same with 150;
     - contact approach: a run stalled with every index point over 2 mm away (a hand above the
       object whose nearest points cannot carry its weight) moves toward its index points instead
       of repeating one rejected step until the iteration limit (docs/table2_sweep.txt); not from
@@ -320,7 +324,7 @@ def default_grasp_solver_settings() -> SipccSettings:
             max_backtracks=20,
         ),
         full_step_queue=FullStepQueueSettings(enabled=True),
-        termination=TerminationSettings(max_outer_iterations=100, penetration_tolerance=5e-4),
+        termination=TerminationSettings(max_outer_iterations=150, penetration_tolerance=5e-4),
         force_support=ForceSupportSettings(distance=1.5e-4),
         polish=ForcePolishSettings(enabled=True, support_distance=1.5e-4),
         refinement=RefinementSettings(enabled=True),
