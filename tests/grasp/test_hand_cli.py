@@ -98,11 +98,14 @@ def test_an_attempt_where_nothing_pushes_and_nothing_moves_stalls():
 
 def test_an_approach_that_moves_is_given_time_and_force_turns_the_rule_off():
     """Moving without force stalls only at stall_no_force_iterations; any force and the rule is off:
-    the approach is over then, and a flat score stalls on the score rule at stall_min_iterations."""
+    a force kept from the start ends the approach at its approach_force_iterations-th iteration,
+    and a flat score stalls on the score rule a stall window later."""
     assert _run_detector(np.zeros((5, 7)), 1e-3, 60) == (40, "no force")
     pushing = np.zeros((5, 7))
     pushing[0, 6] = 1.0
-    assert _run_detector(pushing, 0.0, 60) == (RestartSettings().stall_min_iterations, "score")
+    defaults = RestartSettings()
+    stall_at = defaults.approach_force_iterations + defaults.stall_window
+    assert _run_detector(pushing, 0.0, 60) == (stall_at, "score")
     off = RestartSettings(stall_no_force_window=None, stall_no_force_iterations=None)
     assert _run_detector(np.zeros((5, 7)), 0.0, 60, off) == (None, None)
 
