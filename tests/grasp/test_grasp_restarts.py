@@ -77,6 +77,19 @@ def test_stall_detector_stops_a_flat_run_and_spares_an_improving_one():
     assert not improving.stalled
 
 
+def _feed_loads(restart, carried, iterations=60):
+    """Feed a flat score of 100 for up to ``iterations`` outer iterations, a contact carrying 1 N in the k
+    for which carried(k): (the iteration count at which it asked to stop or None, why, since)."""
+    detector = _StallDetector(restart, default_grasp_solver_settings().termination, None, weight=1.0)
+    loaded = np.zeros((4, 7))
+    loaded[1, 6] = 1.0
+    for k in range(iterations):
+        record = SimpleNamespace(passed=False, accepted=True, step_norm=1e-3)
+        if detector(record, SimpleNamespace(metrics=_Metrics(100.0), Z=loaded if carried(k) else 0 * loaded)):
+            return k + 1, detector.why, detector.since
+    return None, None, detector.since
+
+
 def test_force_ends_the_approach_for_the_score_rule():
     """With approach_force_iterations 1, a flat score with a contact carrying force from iteration 3
     stalls ("score") stall_window iterations later, not before stall_min_iterations; without force
@@ -84,18 +97,10 @@ def test_force_ends_the_approach_for_the_score_rule():
     restart = RestartSettings(max_restarts=1, stall_window=10, stall_min_iterations=15,
                               stall_no_force_window=None, stall_no_force_iterations=None,
                               approach_force_iterations=1)
-    term = default_grasp_solver_settings().termination
-    loaded = np.zeros((4, 7))
-    loaded[1, 6] = 1.0
 
     def run(force_from):
-        detector = _StallDetector(restart, term, None, weight=1.0)
-        for k in range(60):
-            Z = loaded if force_from is not None and k >= force_from else np.zeros((4, 7))
-            record = SimpleNamespace(passed=False, accepted=True, step_norm=1e-3)
-            if detector(record, SimpleNamespace(metrics=_Metrics(100.0), Z=Z)):
-                return k + 1, detector.why
-        return None, None
+        stop, why, _ = _feed_loads(restart, lambda k: force_from is not None and k >= force_from)
+        return stop, why
 
     assert run(3) == (14 + 1, "score")  # approach over at k = 3, window of 10 ends at k = 13 < 15
     assert run(8) == (8 + 10 + 1, "score")
@@ -110,20 +115,10 @@ def test_a_few_loaded_iterations_do_not_end_the_approach():
     restart = RestartSettings(max_restarts=1, stall_window=10, stall_min_iterations=15,
                               stall_no_force_window=None, stall_no_force_iterations=None,
                               approach_force_iterations=10)
-    term = default_grasp_solver_settings().termination
-    loaded = np.zeros((4, 7))
-    loaded[1, 6] = 1.0
     brushes = {3, 4, 5, 6, 12, 13}
 
     def run(kept_from):
-        detector = _StallDetector(restart, term, None, weight=1.0)
-        for k in range(60):
-            carried = k in brushes or (kept_from is not None and k >= kept_from)
-            Z = loaded if carried else np.zeros((4, 7))
-            record = SimpleNamespace(passed=False, accepted=True, step_norm=1e-3)
-            if detector(record, SimpleNamespace(metrics=_Metrics(100.0), Z=Z)):
-                return k + 1, detector.why, detector.since
-        return None, None, detector.since
+        return _feed_loads(restart, lambda k: k in brushes or (kept_from is not None and k >= kept_from))
 
     assert run(None) == (None, None, None)
     assert run(20) == (23 + 10 + 1, "score", 23)
