@@ -356,6 +356,35 @@ def _aabbs_overlap(a: np.ndarray, b: np.ndarray) -> bool:
 # --------------------------------------------------------------------------- the checker
 
 
+def _net_wrench(points: np.ndarray, forces: np.ndarray, weight_W: np.ndarray, com_W: np.ndarray,
+                wrench: np.ndarray | None = None) -> tuple[np.ndarray, np.ndarray]:
+    """(net force N, net torque about com_W N*m) of forces (K, 3) at points (K, 3), the weight
+    weight_W (3,) and, when given, a disturbance wrench (6,) [force; torque]."""
+    extra = np.zeros(6) if wrench is None else wrench
+    net_force = forces.sum(axis=0) + weight_W + extra[:3]
+    net_torque = (np.cross(points - com_W, forces).sum(axis=0) if len(points) else np.zeros(3)) + extra[3:]
+    return net_force, net_torque
+
+
+def _link_distance(parts: list, p_W: np.ndarray) -> float:
+    """Exact signed distance (m) of p_W (3,) to the nearest of a body's posed meshes; nan without."""
+    return min((float(part.signed_distance_local(_to_frame(part.X_W, p_W[None]))[0]) for part in parts),
+               default=float("nan"))
+
+
+def _edge_force_angle(edge_points_W: np.ndarray, cloud_spacing: float, parts: list, p_W: np.ndarray,
+                      f_W: np.ndarray) -> float | None:
+    """deg between the force f_W at p_W and its link's outward normal (g), for a point within
+    cloud_spacing of a sharp object edge (edge_points_W (E, 3)); None elsewhere or without meshes."""
+    if not len(edge_points_W) or not np.min(np.linalg.norm(edge_points_W - p_W, axis=1)) <= cloud_spacing:
+        return None
+    normal_L = _link_normal(parts, p_W)
+    if normal_L is None:
+        return None
+    return float(np.degrees(np.arccos(np.clip(f_W @ normal_L / max(float(np.linalg.norm(f_W)), 1e-300),
+                                              -1.0, 1.0))))
+
+
 @dataclass(frozen=True)
 class _FieldLimits:
     """The limits one force field is held to (check_grasp_result's arguments, SI units)."""
@@ -372,13 +401,14 @@ class _FieldLimits:
 
 
 def _check_field(scenario: dict, j: int, weight_W: np.ndarray, com_W: np.ndarray, mu: float,
-                 limits: _FieldLimits, link_distance, link_normal, edge_points_W: np.ndarray,
-                 cloud_spacing: float, failures: list[str]) -> tuple[ScenarioCheck, float]:
+                 limits: _FieldLimits, link_parts: dict[str, list], edge_points_W: np.ndarray,
+                 cloud_spacing: float, failures: list[str]) -> tuple[ScenarioCheck, float, int]:
     """(h) for one load scenario of a robust result: its field must balance the weight (weight_W,
     N) plus its wrench_W at the centre of mass, each force lie in its cone, each loaded point on its
-    link (link_distance(link, p)), with a small gap, and each force at a sharp object edge within
-    the cone about the link's normal (link_normal(link, p)). Appends failures naming the scenario;
-    returns its ScenarioCheck and its gap with the reported distances (N*m)."""
+    link (link_parts: a body's posed meshes by name), with a small gap, and each force at a sharp
+    object edge within the cone about the link's normal. Appends failures naming the scenario;
+    returns its ScenarioCheck, its gap with the reported distances (N*m) and the exact distance
+    queries made."""
     name = str(scenario.get("name", j))
     where = f"scenario {name!r}"
     contacts = scenario.get("contacts", [])
@@ -389,8 +419,7 @@ def _check_field(scenario: dict, j: int, weight_W: np.ndarray, com_W: np.ndarray
     points = np.asarray([c["point_W"] for c in contacts], dtype=float).reshape(-1, 3)
     normals = np.asarray([c["normal_W"] for c in contacts], dtype=float).reshape(-1, 3)
     forces = np.asarray([c["force_W"] for c in contacts], dtype=float).reshape(-1, 3)
-    net_force = forces.sum(axis=0) + weight_W + wrench[:3]
-    net_torque = np.cross(points - com_W, forces).sum(axis=0) + wrench[3:] if len(points) else wrench[3:]
+    net_force, net_torque = _net_wrench(points, forces, weight_W, com_W, wrench)
     balance = float(np.abs(np.concatenate([net_force, net_torque])).sum())
     if not balance < limits.balance:
         failures.append(f"balance: {where}: L1 residual {balance:.3e} >= {limits.balance:g}")
@@ -400,7 +429,7 @@ def _check_field(scenario: dict, j: int, weight_W: np.ndarray, com_W: np.ndarray
     if not np.linalg.norm(net_torque) <= limits.torque:
         failures.append(f"balance: {where}: torque residual {np.linalg.norm(net_torque):.3e} N*m > "
                         f"{limits.torque:.3e} N*m")
-    margins, gap, gap_reported, total_normal, worst_edge = [], 0.0, 0.0, 0.0, 0.0
+    margins, gap, gap_reported, total_normal, worst_edge, queries = [], 0.0, 0.0, 0.0, 0.0, 0
     for i, c in enumerate(contacts):
         label = f"{where}: contact {i} (link {c['link']})"
         n = normals[i] / max(float(np.linalg.norm(normals[i])), 1e-300)
@@ -414,28 +443,27 @@ def _check_field(scenario: dict, j: int, weight_W: np.ndarray, com_W: np.ndarray
                             f"{mu * fn:.4g} N")
         if not fn > limits.force_threshold:
             continue
-        distance = link_distance(str(c["link"]), points[i])
+        parts = link_parts.get(str(c["link"]), [])
+        distance = _link_distance(parts, points[i])
+        queries += len(parts)
         if not abs(distance) <= limits.contact_distance:
             failures.append(f"distance: {label}: point is {distance * 1e3:.3f} mm from its link "
                             f"(limit {limits.contact_distance * 1e3:g} mm)")
         gap += fn * abs(distance) if np.isfinite(distance) else 0.0
         gap_reported += fn * abs(float(c["distance"])) if c.get("distance") is not None else 0.0
         total_normal += fn
-        if len(edge_points_W) and np.min(np.linalg.norm(edge_points_W - points[i], axis=1)) <= cloud_spacing:
-            normal_L = link_normal(str(c["link"]), points[i])
-            if normal_L is not None:
-                angle = float(np.degrees(np.arccos(np.clip(
-                    forces[i] @ normal_L / max(float(np.linalg.norm(forces[i])), 1e-300), -1.0, 1.0))))
-                worst_edge = max(worst_edge, angle)
-                if angle > limits.edge_angle_deg:
-                    failures.append(f"edge: {label} lies within {cloud_spacing * 1e3:g} mm of a sharp object "
-                                    f"edge and its force is {angle:.1f} deg from the link's normal")
+        angle = _edge_force_angle(edge_points_W, cloud_spacing, parts, points[i], forces[i])
+        if angle is not None:
+            worst_edge = max(worst_edge, angle)
+            if angle > limits.edge_angle_deg:
+                failures.append(f"edge: {label} lies within {cloud_spacing * 1e3:g} mm of a sharp object "
+                                f"edge and its force is {angle:.1f} deg from the link's normal")
     if not gap < limits.gap or not gap <= limits.gap_per_newton * total_normal + 1e-12:
         failures.append(f"complementarity: {where}: gap (exact distances) {gap:.3e} N*m for a total normal "
                         f"force of {total_normal:.3e} N")
     check = ScenarioCheck(name, balance, float(np.linalg.norm(net_force)), float(np.linalg.norm(net_torque)),
                           min(margins, default=0.0), gap, worst_edge)
-    return check, gap_reported
+    return check, gap_reported, queries
 
 
 def check_grasp_result(
@@ -513,8 +541,7 @@ def check_grasp_result(
     unit_normals = normals / np.where(norms > 0, norms, 1.0)[:, None]
 
     # ---- (a) balance
-    net_force = forces.sum(axis=0) + mass * gravity_W
-    net_torque = np.cross(points - com_W, forces).sum(axis=0) if len(points) else np.zeros(3)
+    net_force, net_torque = _net_wrench(points, forces, mass * gravity_W, com_W)
     balance = float(np.abs(np.concatenate([net_force, net_torque])).sum())
     balance_l2 = float(np.linalg.norm(np.concatenate([net_force, net_torque])))
     if not balance < balance_limit:
@@ -562,9 +589,7 @@ def check_grasp_result(
             failures.append(f"input: {label}: link is not in the result's links list")
             distance = float("nan")
         else:  # the nearest of the body's geometries
-            distance = min(
-                float(part.signed_distance_local(_to_frame(part.X_W, points[i : i + 1]))[0]) for part in parts
-            )
+            distance = _link_distance(parts, points[i])
             n_queries += len(parts)
         reported = c.get("distance")
         reported = None if reported is None else float(reported)
@@ -686,15 +711,10 @@ def check_grasp_result(
     if len(edge_points_W) and force_contacts:
         cone_deg = float(np.degrees(np.arctan(mu)))
         for cc in force_contacts:
-            if not np.min(np.linalg.norm(edge_points_W - points[cc.index], axis=1)) <= cloud_spacing:
-                continue
-            normal_L = _link_normal(link_parts.get(cc.link, []), points[cc.index])
-            if normal_L is None:
-                continue
-            f = forces[cc.index]
-            cc.edge_force_angle_deg = float(np.degrees(np.arccos(np.clip(
-                f @ normal_L / max(float(np.linalg.norm(f)), 1e-300), -1.0, 1.0))))
-            if cc.edge_force_angle_deg > cone_deg + edge_angle_tolerance_deg:
+            angle = _edge_force_angle(edge_points_W, cloud_spacing, link_parts.get(cc.link, []),
+                                      points[cc.index], forces[cc.index])
+            cc.edge_force_angle_deg = angle
+            if angle is not None and angle > cone_deg + edge_angle_tolerance_deg:
                 failures.append(
                     f"edge: contact {cc.index} (link {cc.link}) lies within {cloud_spacing * 1e3:g} mm of a "
                     f"sharp object edge and its force is {cc.edge_force_angle_deg:.1f} deg from the link's "
@@ -704,24 +724,16 @@ def check_grasp_result(
                           if cc.edge_force_angle_deg is not None), default=0.0)
 
     # ---- (h) a robust result: every load scenario's own field
-    def link_distance(link_name: str, p_W: np.ndarray) -> float:
-        nonlocal n_queries
-        parts = link_parts.get(link_name, [])
-        n_queries += len(parts)
-        return min((float(part.signed_distance_local(_to_frame(part.X_W, p_W[None]))[0]) for part in parts),
-                   default=float("nan"))
-
     limits = _FieldLimits(balance_limit, force_limit, torque_limit, contact_tolerance, cone_tolerance,
                           force_threshold, gap_limit, gap_per_newton_limit,
                           float(np.degrees(np.arctan(mu))) + edge_angle_tolerance_deg)
     scenario_checks, scenario_gap_reported = [], 0.0
     for j, scenario in enumerate((result.get("robust") or {}).get("scenarios", [])):
-        check, reported = _check_field(
-            scenario, j, mass * gravity_W, com_W, mu, limits, link_distance,
-            lambda link, p: _link_normal(link_parts.get(link, []), p),
-            edge_points_W, cloud_spacing, failures)
+        check, reported, queries = _check_field(scenario, j, mass * gravity_W, com_W, mu, limits, link_parts,
+                                                edge_points_W, cloud_spacing, failures)
         scenario_checks.append(check)
         scenario_gap_reported += reported
+        n_queries += queries
     if scenario_checks:  # the solver reports the scenarios' mean residual and their summed gap
         balance_reported_as = float(np.mean([sc.balance_residual for sc in scenario_checks]))
         gap_reported = scenario_gap_reported

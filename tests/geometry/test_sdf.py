@@ -168,6 +168,7 @@ def test_cache_reuse(tmp_path):
     b = load_signed_distance_field(mesh, 2e-3, cache_dir=tmp_path)
     assert sdf_module.build_count == before + 1
     assert path.stat().st_mtime_ns == mtime
+    # b is the array a stored and read back (no arithmetic between them): equal to the bit
     np.testing.assert_array_equal(a.values, b.values)
     assert b.shape == a.shape and b.spacing == a.spacing
     # another resolution is another entry
