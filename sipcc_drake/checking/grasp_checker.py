@@ -366,6 +366,20 @@ def _net_wrench(points: np.ndarray, forces: np.ndarray, weight_W: np.ndarray, co
     return net_force, net_torque
 
 
+def _friction(label: str, f_W: np.ndarray, n_W: np.ndarray, mu: float, tolerance: float,
+              failures: list[str]) -> tuple[float, float]:
+    """(b) for one contact force f_W (3,) N against the unit normal n_W (3,): (normal force,
+    tangential force) N; appends a failure when it pulls or leaves the Coulomb cone."""
+    fn = float(-f_W @ n_W)
+    ft = float(np.linalg.norm(f_W + fn * n_W))
+    if fn < -tolerance:
+        failures.append(f"friction: {label}: normal force {fn:.4g} N < 0 (the robot pulls on the object)")
+    elif ft > mu * fn + tolerance:
+        failures.append(f"friction: {label}: tangential force {ft:.4g} N > mu * normal force = "
+                        f"{mu * fn:.4g} N")
+    return fn, ft
+
+
 def _link_distance(parts: list, p_W: np.ndarray) -> float:
     """Exact signed distance (m) of p_W (3,) to the nearest of a body's posed meshes; nan without."""
     return min((float(part.signed_distance_local(_to_frame(part.X_W, p_W[None]))[0]) for part in parts),
@@ -433,14 +447,8 @@ def _check_field(scenario: dict, j: int, weight_W: np.ndarray, com_W: np.ndarray
     for i, c in enumerate(contacts):
         label = f"{where}: contact {i} (link {c['link']})"
         n = normals[i] / max(float(np.linalg.norm(normals[i])), 1e-300)
-        fn = float(-forces[i] @ n)
-        ft = float(np.linalg.norm(forces[i] + fn * n))
+        fn, ft = _friction(label, forces[i], n, mu, limits.cone_tolerance, failures)
         margins.append(mu * fn - ft)
-        if fn < -limits.cone_tolerance:
-            failures.append(f"friction: {label}: normal force {fn:.4g} N < 0 (the robot pulls on the object)")
-        elif ft > mu * fn + limits.cone_tolerance:
-            failures.append(f"friction: {label}: tangential force {ft:.4g} N > mu * normal force = "
-                            f"{mu * fn:.4g} N")
         if not fn > limits.force_threshold:
             continue
         parts = link_parts.get(str(c["link"]), [])
@@ -571,15 +579,8 @@ def check_grasp_result(
     for i, c in enumerate(contacts_in):
         link_name = str(c["link"])
         label = f"contact {i} (link {link_name})"
-        fn = float(-forces[i] @ unit_normals[i])
-        ft = float(np.linalg.norm(forces[i] + fn * unit_normals[i]))
+        fn, ft = _friction(label, forces[i], unit_normals[i], mu, cone_tolerance, failures)
         margin = mu * fn - ft
-        if fn < -cone_tolerance:
-            failures.append(f"friction: {label}: normal force {fn:.4g} N < 0 (the robot pulls on the object)")
-        elif ft > mu * fn + cone_tolerance:
-            failures.append(
-                f"friction: {label}: tangential force {ft:.4g} N > mu * normal force = {mu * fn:.4g} N"
-            )
         if "normal_force" in c and abs(float(c["normal_force"]) - fn) > 1e-6 + 1e-4 * abs(fn):
             failures.append(f"metrics: {label}: reported normal_force {float(c['normal_force']):.6g} N "
                             f"!= -force . normal = {fn:.6g} N")
