@@ -4,8 +4,9 @@ For each case (the gripper on the sphere, the wine glass and the bowl, and the h
 sphere unless --no-humanoid), from the close start: the plain solve, then the robust solve as
 --robust does it by default ("robust": the plain grasp first, then the robust grasp from it,
 grasp.robust.solve_from_plain, with the case's other starts for a plain grasp that cannot hold
-the pushes, grasp.robust_starts; its time is the robust stage's, "robust_total" adds the plain
-stage and every other stage) and, with --cold, the robust solve from the start with a plain
+the pushes, grasp.robust_starts; "robust_over_plain" is its returned stage's time,
+"robust_warm_over_plain" every robust stage's, the target's measure, and "robust_total" adds the
+plain stages) and, with --cold, the robust solve from the start with a plain
 grasp's force weight (the first way, RobustSolveSettings(from_plain=False,
 force_weight_factor=1)). The result of each solve that converged goes through the hold check
 with the six pushes of the robust SCALE (sipcc-hold
@@ -94,6 +95,14 @@ def solve_record(prepared, settings, **kwargs) -> tuple[dict, object]:
     }, result
 
 
+def warm_seconds(record: dict) -> float:
+    """Seconds of the robust stages (direct, ramp, margin; the returned one too): the warm robust
+    solve that the target bounds, without the plain stages it starts from (the first start's and
+    the other starts')."""
+    stages = list(record["stages"]) + [{"stage": "returned", "time_s": record["time_s"]}]
+    return float(sum(s["time_s"] for s in stages if not str(s["stage"]).startswith("plain")))
+
+
 def benchmark(args) -> int:
     metrics, cases, table = [], {}, []
     plan = RobustSolveSettings(friction_margin=args.friction_margin, margin_ramp=tuple(args.margin_ramp),
@@ -132,7 +141,10 @@ def benchmark(args) -> int:
         plain_s = case["plain"]["time_s"]
         if plain_s > 0:
             metrics.append(Metric(f"{name}_robust_over_plain", case["robust"]["time_s"] / plain_s, "x",
-                                  None, f"target <= {WARM_TARGET:g} (robust stage from the plain result)"))
+                                  None, "the returned stage alone"))
+            warm = warm_seconds(case["robust"]) / plain_s
+            metrics.append(Metric(f"{name}_robust_warm_over_plain", warm, "x", None,
+                                  f"target <= {WARM_TARGET:g}: every robust stage from the plain result"))
             metrics.append(Metric(f"{name}_robust_total_over_plain", case["robust"]["total_time_s"] / plain_s,
                                   "x", None, "plain stage + robust stage"))
             if "robust_cold" in case:
