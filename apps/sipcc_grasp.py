@@ -1,9 +1,13 @@
 """sipcc-grasp: find a robot pose that holds an object in force and torque balance (SIPCC).
 
-Exit status: 0 converged (the paper's success test holds), 1 not converged
-(the best iterate is still written; also when Ctrl-C or SIGTERM stopped the solve: status
-interrupted), 2 bad input (named on one line, checked before the solve where it can be),
-130 / 143 Ctrl-C / SIGTERM before the solve (nothing written).
+Converged means the paper's success test holds and the object held in a physics settle (the
+hold check, Drake, on by default; --no-hold-check: the success test only). An attempt whose
+object falls is retried; a run in which none holds ends 'rejected'.
+
+Exit status: 0 converged (the success test and, unless --no-hold-check, the hold check), 1 not
+converged (the best iterate is still written; also 'rejected', and when Ctrl-C or SIGTERM
+stopped the solve: status interrupted), 2 bad input (named on one line, checked before the
+solve where it can be), 130 / 143 Ctrl-C / SIGTERM before the solve (nothing written).
 """
 
 from __future__ import annotations
@@ -31,6 +35,7 @@ from sipcc_drake.grasp.restarts import RestartSettings, solve_grasp_with_restart
 from sipcc_drake.grasp.robust_starts import other_starts_of
 from sipcc_drake.grasp.scenarios import DEFAULT_SCALE, parse_robust
 from sipcc_drake.grasp.settings import default_grasp_solver_settings
+from sipcc_drake.physics.verify import record_hold_check
 from sipcc_drake.sipcc.mpcc.solve import SOLVER_NAMES
 
 logger = logging.getLogger("sipcc-grasp")
@@ -49,6 +54,7 @@ FLAGS = {
     "time_limit": "--time-limit",
     "robust": "--robust",
     "hand": "--hand",
+    "engine": "--hold-engine",
 }
 
 
@@ -124,14 +130,21 @@ def build_parser() -> argparse.ArgumentParser:
                         help="show the optimization live in Drake's Meshcat (prints its localhost URL)")
     parser.add_argument("--html", type=Path,
                         help="write a standalone HTML of the result (scrubbable iterations, final forces)")
-    parser.add_argument("--hold-check", action="store_true",
-                        help="converged must also hold in physics (sipcc-hold's settle test): an attempt "
-                             "whose object falls is retried, and a run where none holds ends 'rejected'; "
-                             "the last check's report is the JSON's 'hold'")
+    hold = parser.add_mutually_exclusive_group()
+    hold.add_argument("--hold-check", dest="hold_check", action="store_true", default=True,
+                      help="the default: converged must also hold in physics (sipcc-hold's settle test, "
+                           "Drake): an attempt whose object falls is retried, and a run where none holds "
+                           "ends 'rejected'; the last check's report is the JSON's 'hold'. A --robust "
+                           "result is pressed with its squeeze (hold_contacts), as sipcc-hold does")
+    hold.add_argument("--no-hold-check", dest="hold_check", action="store_false",
+                      help="skip the hold check: converged then means the paper's success test only "
+                           "(the JSON's 'hold' is null, settings.hold_check false)")
     parser.add_argument("--hold-engine", choices=("drake", "mujoco", "both"), default="drake",
-                        help="engine of --hold-check (default drake)")
+                        help="engine of the hold check (default drake; mujoco and both need the mujoco "
+                             "extra)")
     parser.add_argument("--hold-push", action="store_true",
-                        help="--hold-check also pushes the settled object six ways (sipcc-hold --push)")
+                        help="the hold check also pushes the settled object six ways (sipcc-hold --push; "
+                             "reported, the settle decides)")
     parser.add_argument("-v", "--verbose", action="count", default=0,
                         help="-v: a line per iteration; -vv: debug")
     return parser
@@ -230,6 +243,7 @@ def _write_results(args: argparse.Namespace, result, inputs, viewer, hold: dict 
     """Write --json and --html, then print the summary; 2 when a file could not be written."""
     data = result.to_json()
     data["settings"]["case"] = inputs.describe()
+    record_hold_check(data, args.hold_check, args.hold_engine, args.hold_push)
     # the files first, so that a reader of stdout that goes away (`| head`) loses no result
     errors, written = [], []
     if args.json:
@@ -251,6 +265,8 @@ def _write_results(args: argparse.Namespace, result, inputs, viewer, hold: dict 
         if hold is not None:
             verdict = hold["error"] if "error" in hold else "held" if hold["held"] else "did not hold"
             print(f"hold check  {verdict}")
+        elif not args.hold_check:
+            print("hold check  off (--no-hold-check)")
         for line in written:
             print(line)
         sys.stdout.flush()

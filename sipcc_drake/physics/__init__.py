@@ -16,7 +16,7 @@ from sipcc_drake.physics.scene import (
     scene_from_result,
 )
 from sipcc_drake.physics.settings import HoldSettings
-from sipcc_drake.physics.verify import hold_verifier
+from sipcc_drake.physics.verify import hold_verifier, record_hold_check
 
 __all__ = [
     "ENGINES",
@@ -27,6 +27,7 @@ __all__ = [
     "SettleVerdict",
     "hold_check",
     "hold_verifier",
+    "record_hold_check",
     "HoldContact",
     "HoldLink",
     "HoldObject",

@@ -4,6 +4,9 @@ solve_grasp_with_restarts(verify=...) calls it on each attempt that passes the s
 attempt whose object does not stay in the hand is retried from a perturbed start, and a run in
 which none holds ends with status "rejected". This module knows a grasp result only through its
 ``to_json()``: the physics package reads result JSONs, not the grasp formulation.
+
+sipcc-grasp and sipcc-batch run it by default (table1 too, its own way); the library's
+solve_grasp and solve_grasp_with_restarts do not: they promise the paper's success test only.
 """
 
 from __future__ import annotations
@@ -11,8 +14,8 @@ from __future__ import annotations
 from collections.abc import Callable
 from typing import Any
 
-from sipcc_drake.errors import SipccError
-from sipcc_drake.physics.hold import engine_names, hold_check
+from sipcc_drake.errors import InputError, SipccError
+from sipcc_drake.physics.hold import engine_names, engine_run_hold, hold_check
 from sipcc_drake.physics.settings import HoldSettings
 
 
@@ -31,11 +34,18 @@ def hold_verifier(
     report; they decide only with require_pushes (held then means settled and every push passed;
     else the settle alone decides, as the paper's gravity-only balance asks). control: also the run without
     feed-forward (it tells a cradle from a squeeze; it doubles the time and decides nothing).
-    case: recorded in the result's settings.case, as the apps do. A check that cannot run (an
-    engine missing, a model it refuses) rejects nothing: held is False only when physics said so,
-    and the report says why it did not run.
+    case: recorded in the result's settings.case, as the apps do. An engine that is unknown or
+    not installed (MuJoCo is an extra; Drake's needs only pydrake) is an InputError (field
+    "engine") here, before any solve. A check that cannot run on a result (a model an engine
+    refuses) rejects nothing: held is False only when physics said so, and the report says why it
+    did not run. A robust result (it names hold_contacts) is pressed with its squeeze, its joints
+    held with the squeeze gains, exactly as sipcc-hold checks it.
     """
-    engine_names(engine)  # a bad name fails here, before any solve
+    for name in engine_names(engine):  # a bad or absent engine fails here, before any solve
+        try:
+            engine_run_hold(name)
+        except InputError as e:
+            raise InputError(f"{e} (the physics hold check's engine)", field="engine") from e
 
     def verify(result) -> tuple[bool, dict]:
         data = result.to_json()
@@ -55,3 +65,13 @@ def hold_verifier(
         return bool(held), data
 
     return verify
+
+
+def record_hold_check(data: dict, enabled: bool, engine: str | None = None, push: bool = False) -> dict:
+    """Say in a result JSON whether the hold check ran: settings.hold_check (bool), hold_engine
+    and hold_push (null without the check), and "hold": null when no check judged the returned
+    attempt (the check was off, or the attempt did not converge). Returns data."""
+    data["settings"].update(hold_check=bool(enabled), hold_engine=engine if enabled else None,
+                            hold_push=bool(push) if enabled else None)
+    data.setdefault("hold", None)
+    return data
