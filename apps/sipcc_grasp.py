@@ -35,7 +35,7 @@ from sipcc_drake.grasp.restarts import RestartSettings, solve_grasp_with_restart
 from sipcc_drake.grasp.robust_starts import other_starts_of
 from sipcc_drake.grasp.scenarios import DEFAULT_SCALE, parse_robust
 from sipcc_drake.grasp.settings import default_grasp_solver_settings
-from sipcc_drake.physics.verify import record_hold_check
+from sipcc_drake.physics.verify import record_hold_check, require_engines
 from sipcc_drake.sipcc.mpcc.solve import SOLVER_NAMES
 
 logger = logging.getLogger("sipcc-grasp")
@@ -184,6 +184,8 @@ def _run(args: argparse.Namespace, stop: StopSignals) -> int:
             hand=args.hand,
         )
         robust = parse_robust(args.robust) if args.robust is not None else None  # before the geometry
+        if args.hold_check:
+            require_engines(args.hold_engine)  # MuJoCo is an extra: refused before the geometry
         inputs = prepare_case(case)
         if robust is not None:  # its plain grasp's other starts (RobustSolveSettings.other_plain_starts)
             robust = dataclasses.replace(robust, other_starts=other_starts_of(inputs))
@@ -218,7 +220,9 @@ def _run(args: argparse.Namespace, stop: StopSignals) -> int:
         if args.hold_check:
             from sipcc_drake.physics import hold_verifier
 
-            verify = hold_verifier(engine=args.hold_engine, push=args.hold_push, case=inputs.describe())
+            verify = _signals_wait(stop, hold_verifier(engine=args.hold_engine, push=args.hold_push,
+                                                       case=inputs.describe()))
+            callback = _stop_on_signal(stop, callback)
         result = solve_grasp_with_restarts(  # with --restarts 0, the single solve_grasp run
             inputs.setup, inputs.q_start, restart=restart, oracle=args.oracle, settings=settings,
             callback=callback, verify=verify, robust=robust,
@@ -237,6 +241,26 @@ def _run(args: argparse.Namespace, stop: StopSignals) -> int:
     if args.meshcat:
         viewer.draw_result(result)
     return 0 if result.converged else 1
+
+
+def _signals_wait(stop: StopSignals, verify):
+    """verify, with a signal during the hold check (seconds) only noted: its verdict is kept."""
+    def verify_to_the_end(result):
+        with stop.deferred():
+            return verify(result)
+
+    return verify_to_the_end
+
+
+def _stop_on_signal(stop: StopSignals, callback):
+    """The solve's callback, which also ends the next attempt at its first iteration once a
+    signal came during a hold check (the run then ends as a stopped one, its files written)."""
+    def stop_or_call(record, state):
+        if stop.received is not None:
+            return True
+        return callback(record, state) if callback is not None else None
+
+    return stop_or_call
 
 
 def _write_results(args: argparse.Namespace, result, inputs, viewer, hold: dict | None = None) -> int:

@@ -54,7 +54,11 @@ class RunSettings:
     max_iters: outer iterations at most (None: the solver's default). time_limit_s: wall clock of
     the solve, s (None: none). solver: snopt or ipopt. guards: guard points for thin-walled
     objects (False: as in the paper). hold_check: converged must also hold in physics (as
-    sipcc-grasp --hold-check), with hold_engine and, if hold_push, the six pushes in the report.
+    sipcc-grasp does by default), with hold_engine and, if hold_push, the six pushes in the
+    report; True by default since session 10 (a dataset's "success" should be a held grasp; it
+    costs a Drake settle per converged attempt, seconds). A spec that sets it keeps its meaning,
+    and one that does not gets other run ids than before (run_id hashes these settings), so an
+    old output folder's unchecked runs are never counted as checked ones.
     check_cloud_spacing: the independent checker's surface sampling, m.
     """
 
@@ -64,7 +68,7 @@ class RunSettings:
     time_limit_s: float | None = None
     solver: str = "snopt"
     guards: bool = True
-    hold_check: bool = False
+    hold_check: bool = True
     hold_engine: str = "drake"
     hold_push: bool = False
     check_cloud_spacing: float = 1e-3

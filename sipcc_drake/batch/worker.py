@@ -134,6 +134,7 @@ def _solve(run: Run, cache_dir, row: dict, timings: dict) -> dict:
     """Prepare, solve, write the JSON dict, check; fills row and timings; the result JSON."""
     from sipcc_drake.checking import check_grasp_result
     from sipcc_drake.grasp.restarts import RestartSettings, solve_grasp_with_restarts
+    from sipcc_drake.physics.verify import record_hold_check
 
     s = run.settings
     prepared, timings["prepare_s"], row["warm"] = _prepared(run.case, cache_dir)
@@ -153,6 +154,7 @@ def _solve(run: Run, cache_dir, row: dict, timings: dict) -> dict:
     timings["solve_s"] = time.perf_counter() - t
     data = result.to_json()
     data["settings"]["case"] = prepared.describe()
+    record_hold_check(data, s.hold_check, s.hold_engine, s.hold_push)  # as sipcc-grasp's JSON says it
     m = data["metrics"]
     row.update(
         status=data["status"], converged=bool(result.converged),

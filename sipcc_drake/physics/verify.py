@@ -19,6 +19,20 @@ from sipcc_drake.physics.hold import engine_names, engine_run_hold, hold_check
 from sipcc_drake.physics.settings import HoldSettings
 
 
+def require_engines(engine: str) -> list[str]:
+    """The engine names of engine ("drake", "mujoco", "both"); InputError (field "engine") when
+    one is unknown or not installed here, so that an app can refuse it before any geometry."""
+    names = engine_names(engine)
+    for name in names:
+        try:
+            engine_run_hold(name)
+        except InputError as e:
+            extra = "; MuJoCo is the 'physics' extra (pip install 'sipcc_drake[physics]')" \
+                if name == "mujoco" else ""
+            raise InputError(f"{e.problem.removeprefix('engine ')}{extra}", field="engine") from e
+    return names
+
+
 def hold_verifier(
     settings: HoldSettings | None = None,
     engine: str = "drake",
@@ -41,11 +55,7 @@ def hold_verifier(
     did not run. A robust result (it names hold_contacts) is pressed with its squeeze, its joints
     held with the squeeze gains, exactly as sipcc-hold checks it.
     """
-    for name in engine_names(engine):  # a bad or absent engine fails here, before any solve
-        try:
-            engine_run_hold(name)
-        except InputError as e:
-            raise InputError(f"{e} (the physics hold check's engine)", field="engine") from e
+    require_engines(engine)  # a bad or absent engine fails here, before any solve
 
     def verify(result) -> tuple[bool, dict]:
         data = result.to_json()

@@ -25,7 +25,9 @@ from sipcc_drake.batch.worker import FAULT_ENV
 
 pytest.importorskip("distributed")
 REPO = Path(__file__).resolve().parents[2]
-TINY = {"cloud_res": 3e-3, "sdf_res": 3e-3, "restarts": 0, "max_iters": 1, "check_cloud_spacing": 3e-3}
+#: no hold check: these runs test the bookkeeping (one iteration converges nothing to settle anyway)
+TINY = {"cloud_res": 3e-3, "sdf_res": 3e-3, "restarts": 0, "max_iters": 1, "check_cloud_spacing": 3e-3,
+        "hold_check": False}
 
 
 def _spec(tmp_path: Path, starts: list, name: str = "spec.json") -> Path:

@@ -52,6 +52,20 @@ def test_run_id_changes_with_anything_that_decides_the_result():
     assert base != run_id(case, RunSettings(oracle="MVO"))
 
 
+def test_the_hold_check_is_on_unless_a_spec_turns_it_off():
+    """A spec without settings.hold_check checks the hold (Drake, no pushes); one that sets it
+    false keeps its meaning; the two are different runs (other ids), so a folder's unchecked runs
+    are never taken for checked ones."""
+    plain = {"objects": ["sphere"], "starts": ["close"]}
+    default = expand_spec(plain).runs[0]
+    off = expand_spec(dict(plain, settings={"hold_check": False})).runs[0]
+    on = expand_spec(dict(plain, settings={"hold_check": True})).runs[0]
+    assert default.settings.hold_check is True and default.settings.hold_engine == "drake"
+    assert default.settings.hold_push is False
+    assert off.settings.hold_check is False and on.settings.hold_check is True
+    assert default.id == on.id != off.id
+
+
 def test_duplicates_are_dropped_once():
     """A start listed twice is one run; the spec says how many were dropped."""
     spec = expand_spec({"objects": ["sphere"], "starts": ["close", "close", "far"]})

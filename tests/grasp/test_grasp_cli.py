@@ -104,9 +104,10 @@ def test_not_converged_exits_1_and_writes_the_best_iterate(cli, tmp_path):
 
 
 def test_converged_exits_0(cli, tmp_path):
-    """The wine glass from the close start (paper resolution) converges: exit 0."""
+    """The wine glass from the close start (paper resolution) passes the success test: exit 0
+    (--no-hold-check: the exit code is tested here, the hold in test_hold_default_cli.py)."""
     out_json = tmp_path / "glass.json"
-    code, out, _ = cli("--object", "wineglass", "--start", "close", "--json", out_json)
+    code, out, _ = cli("--object", "wineglass", "--start", "close", "--no-hold-check", "--json", out_json)
     data = json.loads(out_json.read_text())
     assert code == 0, data["reason"]
     assert data["status"] == "converged" and data["metrics"]["success"]
@@ -158,7 +159,8 @@ def test_frictionless_sphere_ends(cli, tmp_path):
     """With friction 0 the run ends by itself; if it claims success, every force is purely normal."""
     out_json = tmp_path / "mu0.json"
     code, _, _ = cli(
-        "--object", "sphere", "--friction", "0", "--max-iters", "30", "--json", out_json, *COARSE
+        "--object", "sphere", "--friction", "0", "--max-iters", "30", "--no-hold-check", "--json", out_json,
+        *COARSE
     )
     data = json.loads(out_json.read_text())
     assert data["friction"] == 0.0
@@ -236,7 +238,7 @@ def test_a_very_light_object_is_not_held_by_nothing(cli, tmp_path):
     start converged: converged means at least one loaded contact, and the checker agrees."""
     out_json = tmp_path / "light.json"
     code, _, _ = cli("--object", "sphere", "--mass", "0.0005", "--max-iters", "12", "--restarts", "0",
-                     "--json", out_json, *COARSE)
+                     "--no-hold-check", "--json", out_json, *COARSE)
     data = json.loads(out_json.read_text())
     assert data["metrics"]["conditions"]["loaded_contacts_missing"]["limit"] == 0.5
     if data["status"] == "converged":

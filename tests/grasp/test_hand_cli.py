@@ -23,9 +23,11 @@ GRIPPER_HAND = str(models_dir() / "hands" / "gripper.json")
 def test_the_gripper_holds_the_box_from_auto_with_its_hand_file(cli, tmp_path):
     """--hand gripper.json --object box (start auto, the default) converges within the CLI's default
     budget (100 outer iterations over all attempts); the checker agrees. With the edge rows at 20
-    degrees it takes 4 attempts and 94 iterations at this 3 mm resolution (at 10 degrees it fit 80)."""
+    degrees it takes 4 attempts and 94 iterations at this 3 mm resolution (at 10 degrees it fit 80).
+    --no-hold-check: the budget of the success test is what is tested here."""
     out = tmp_path / "box.json"
-    code, stdout, err = cli("--object", "box", "--hand", GRIPPER_HAND, *COARSE, "--json", out)
+    code, stdout, err = cli("--object", "box", "--hand", GRIPPER_HAND, *COARSE, "--no-hold-check",
+                            "--json", out)
     assert code == 0, stdout + err
     data = json.loads(out.read_text())
     assert data["status"] == "converged"

@@ -76,7 +76,7 @@ def test_hold_check_presses_with_hold_contacts(cli, tmp_path):
     """scene_from_result takes the feed-forward from hold_contacts when a result has them, else
     from contacts."""
     out_json = tmp_path / "plain.json"
-    code, _, _ = cli("--restarts", "0", "--json", out_json, *COARSE)
+    code, _, _ = cli("--restarts", "0", "--no-hold-check", "--json", out_json, *COARSE)
     data = json.loads(out_json.read_text())
     assert code == 0 and data["contacts"], data["reason"]
     plain_scene = scene_from_result(data)

@@ -27,6 +27,7 @@ def coarse_result(tmp_path_factory):
                 "3e-3",
                 "--sdf-res",
                 "3e-3",
+                "--no-hold-check",  # the result the hold tests check: the success test alone made it
                 "--json",
                 str(path),
             ]

@@ -151,3 +151,30 @@ def test_hold_verifier_refuses_an_unknown_engine_before_any_solve():
 
     with pytest.raises(InputError, match="bullet"):
         hold_verifier(engine="bullet")
+
+
+def test_hold_verifier_presses_a_robust_result_with_its_squeeze(coarse_result):
+    """The verifier sipcc-grasp runs by default checks a robust result (one naming hold_contacts)
+    as sipcc-hold does: joints held with the squeeze gains; a plain result with the stiff hold."""
+    import copy
+
+    from sipcc_drake.physics import hold_verifier
+    from sipcc_drake.physics.settings import HoldSettings
+
+    _, data = coarse_result
+
+    class Result:  # what the verifier reads of a GraspResult: its JSON
+        def __init__(self, data):
+            self.data = data
+
+        def to_json(self):
+            return copy.deepcopy(self.data)
+
+    robust = dict(copy.deepcopy(data), hold_contacts=copy.deepcopy(data["contacts"]))
+    verify = hold_verifier()
+    _, squeezed = verify(Result(robust))
+    _, plain = verify(Result(data))
+    defaults = HoldSettings()
+    assert squeezed["joint_hold"] == "squeeze" and plain["joint_hold"] == "position"
+    assert squeezed["settings"]["joint_stiffness"] == defaults.squeeze_joint_stiffness
+    assert plain["settings"]["joint_stiffness"] == defaults.joint_stiffness
