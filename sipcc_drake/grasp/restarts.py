@@ -265,6 +265,9 @@ def solve_grasp_with_restarts(
     but verify rejected it); ``result.attempts`` lists every attempt. The limits of
     settings.termination (outer iterations, wall clock) hold for all attempts together.
     robust: a grasp.scenarios.RobustSettings (every attempt solves the robust grasp), or None.
+    Without verify, converged means the success test only; only the apps (sipcc-grasp,
+    sipcc-batch, table1) pass sipcc_drake.physics.hold_verifier by default, so that converged
+    there also means held in a physics settle.
     """
     settings = settings or default_grasp_solver_settings()
     term = settings.termination

@@ -33,6 +33,9 @@ def solve_grasp(
 ) -> GraspResult:
     """Find q holding the object of ``setup`` in balance, starting from ``q_start``.
 
+    Converged here means the success test (the paper's and our conditions) only: no physics is
+    simulated. sipcc-grasp, sipcc-batch and table1 also check the hold by default
+    (solve_grasp_with_restarts' verify= with sipcc_drake.physics.hold_verifier).
     x0: the first iterate when it is not q_start itself (restarts perturb it); q_start stays
     the reference of the objective's distance term. Raises InputError for a start that is not
     finite, of the wrong size or outside the joint limits; non-convergence is a status in the
