@@ -3,7 +3,8 @@
 For each gripper case of apps/table1_cases.json (robot "gripper", no group), in this one
 process with BLAS on one thread: one untimed preparation fills the default geometry cache,
 then --repeats runs each time prepare_case (models, cloud and SDFs loaded from the warm
-cache) and solves as sipcc-grasp does (solve_grasp_with_restarts, --restarts as its default);
+cache) and solves as sipcc-grasp does (solve_grasp_with_restarts, --restarts as its default;
+without its hold check, which benchmarks/hold.py times apart);
 the medians of the solve time (the solver's own wall clock over all attempts, the figure the
 paper's Table I gives) and of the whole run (preparation + solve) are reported. The target is
 met on the whole run.
