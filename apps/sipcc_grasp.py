@@ -140,8 +140,8 @@ def build_parser() -> argparse.ArgumentParser:
                       help="skip the hold check: converged then means the paper's success test only "
                            "(the JSON's 'hold' is null, settings.hold_check false)")
     parser.add_argument("--hold-engine", choices=("drake", "mujoco", "both"), default="drake",
-                        help="engine of the hold check (default drake; mujoco and both need the mujoco "
-                             "extra)")
+                        help="engine of the hold check (default drake; mujoco and both need the "
+                             "'physics' extra)")
     parser.add_argument("--hold-push", action="store_true",
                         help="the hold check also pushes the settled object six ways (sipcc-hold --push; "
                              "reported, the settle decides)")

@@ -4,10 +4,10 @@ For each hand (models/hands/<hand>.json with the URDF where the pip package exam
 installed it, unmodified) x object (sphere, wineglass, box) x start (close, far) x seed: prepare
 the case (the cache warm), solve with the CLI's defaults (restarts, auto candidates after a
 stall) but without the CLI's hold check (the success test only; sipcc-hold or sipcc-grasp's
-default judge the physics), write the result JSON, and check it with tests/grasp_checker.py. Per hand, the cold
-preparation (an empty cache: URDF intake, meshes, link SDFs, object cloud) of the sphere case is
-timed first. --inferred also runs Allegro and the Panda hand without a description (inferred, as
-sipcc-grasp does without --hand; start auto).
+default judge the physics), write the result JSON, and check it with tests/grasp_checker.py.
+Per hand, the cold preparation (an empty cache: URDF intake, meshes, link SDFs, object cloud)
+of the sphere case is timed first. --inferred also runs Allegro and the Panda hand without a
+description (inferred, as sipcc-grasp does without --hand; start auto).
 
 Reported per run: converged (the solver's success test), the checker's verdict, attempts,
 outer iterations (all attempts), warm solve wall time (all attempts); per hand: cold
