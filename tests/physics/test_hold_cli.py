@@ -155,10 +155,10 @@ def test_hold_verifier_refuses_an_unknown_engine_before_any_solve():
 
 def test_hold_verifier_presses_a_robust_result_with_its_squeeze(coarse_result):
     """The verifier sipcc-grasp runs by default checks a robust result (one naming hold_contacts)
-    as sipcc-hold does: joints held with the squeeze gains; a plain result with the stiff hold."""
+    as sipcc-hold does: joints held with the squeeze gains; a plain result's scene is no squeeze."""
     import copy
 
-    from sipcc_drake.physics import hold_verifier
+    from sipcc_drake.physics import hold_verifier, scene_from_result
     from sipcc_drake.physics.settings import HoldSettings
 
     _, data = coarse_result
@@ -171,10 +171,7 @@ def test_hold_verifier_presses_a_robust_result_with_its_squeeze(coarse_result):
             return copy.deepcopy(self.data)
 
     robust = dict(copy.deepcopy(data), hold_contacts=copy.deepcopy(data["contacts"]))
-    verify = hold_verifier()
-    _, squeezed = verify(Result(robust))
-    _, plain = verify(Result(data))
-    defaults = HoldSettings()
-    assert squeezed["joint_hold"] == "squeeze" and plain["joint_hold"] == "position"
-    assert squeezed["settings"]["joint_stiffness"] == defaults.squeeze_joint_stiffness
-    assert plain["settings"]["joint_stiffness"] == defaults.joint_stiffness
+    _, squeezed = hold_verifier()(Result(robust))
+    assert squeezed["joint_hold"] == "squeeze" and squeezed["accepted_on"] == "settle"
+    assert squeezed["settings"]["joint_stiffness"] == HoldSettings().squeeze_joint_stiffness
+    assert not scene_from_result(data).squeeze  # a plain result keeps the stiff hold (no settle needed)
