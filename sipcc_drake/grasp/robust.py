@@ -141,10 +141,9 @@ def warm_start_from(result, num_scenarios: int) -> tuple[np.ndarray, np.ndarray,
     return np.asarray(result.q, dtype=float).copy(), Y, Z
 
 
-def robust_solver_settings(settings, num_scenarios: int, exchange_distance: float = math.inf):
-    """settings (SipccSettings) for a robust solve: SNOPT's minor-iteration limit times S, the
-    elastic aggregate's weight (when there is one) times S, and the exchange's distance threshold
-    at most exchange_distance (m; RobustSolveSettings.exchange_distance).
+def robust_solver_settings(settings, num_scenarios: int):
+    """settings (SipccSettings) for a robust solve: SNOPT's minor-iteration limit times S, and
+    the elastic aggregate's weight (when there is one) times S.
 
     An MPCC of S fields has S times the force variables and conic rows of a plain one; with the
     plain limit (10,000) its solves stopped on the minor limit (SNOPT code 31) before their
@@ -157,10 +156,7 @@ def robust_solver_settings(settings, num_scenarios: int, exchange_distance: floa
     if mpcc.aggregate_elastic_weight is not None:
         weight = mpcc.aggregate_elastic_weight * num_scenarios
         mpcc = dataclasses.replace(mpcc, aggregate_elastic_weight=weight)
-    exchange = settings.exchange
-    if exchange_distance < exchange.distance_threshold:
-        exchange = dataclasses.replace(exchange, distance_threshold=float(exchange_distance))
-    return dataclasses.replace(settings, mpcc=mpcc, exchange=exchange)
+    return dataclasses.replace(settings, mpcc=mpcc)
 
 
 def solve_from_plain(setup, q_start, robust, *, oracle, settings, callback=None, x0=None):

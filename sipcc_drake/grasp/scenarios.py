@@ -86,15 +86,6 @@ class RobustSolveSettings:
         hold the pushes there, the sphere's does not).
     capacity_tolerance: the check passes when every scenario's best field balances to within this
         fraction of the object's weight (L1 over force and torque, N and N*m; 0.01).
-    exchange_distance: an index point of a robust solve that carries no force leaves the index
-        set once it is farther than this from its link (m, > 0; 5e-4; the plain grasp's
-        ExchangeSettings.distance_threshold is 2e-3, and the smaller of the two applies). A point
-        costs a robust MPCC S times the force variables and conic rows it costs a plain one, and
-        SNOPT's time per MPCC grows faster than their number: with 2 mm the glass's robust index
-        sets grew to 57-84 points (2,400-3,000 variables, up to 2.8 s per MPCC). Session 10,
-        staged glass solve at load 2-3: 58 s in all instead of 73 s, the same 6 / 6 pushes; the
-        sphere's direct stage converged in 13 iterations and 34 s instead of 15 (its cap) and 58
-        s, side by side at load 5.
     other_starts_time_factor: the other starts' plain stages together may take at most this times
         the seconds of the first plain stage (dimensionless, > 0; 1). The bowl's close-start grasp
         fails the check too (0.037 of +y left for a 0.98 N bowl), but neither its far start's
@@ -113,14 +104,12 @@ class RobustSolveSettings:
     capacity_distance: float = 1e-3
     capacity_tolerance: float = 0.01
     other_starts_time_factor: float = 1.0
-    exchange_distance: float = 5e-4
 
     def __post_init__(self) -> None:
         k = self.other_plain_starts
         if isinstance(k, bool) or not isinstance(k, int) or k < 0:
             raise InputError(f"must be a whole number >= 0, got {k!r}", field="robust.other_plain_starts")
-        for name in ("capacity_distance", "capacity_tolerance", "other_starts_time_factor",
-                     "exchange_distance"):
+        for name in ("capacity_distance", "capacity_tolerance", "other_starts_time_factor"):
             v = getattr(self, name)
             if isinstance(v, bool) or not isinstance(v, (int, float)) or not (math.isfinite(v) and v > 0):
                 raise InputError(f"must be a finite number > 0, got {v!r}", field=f"robust.{name}")
@@ -162,8 +151,7 @@ class RobustSolveSettings:
                 "other_plain_starts": int(self.other_plain_starts),
                 "capacity_distance": float(self.capacity_distance),
                 "capacity_tolerance": float(self.capacity_tolerance),
-                "other_starts_time_factor": float(self.other_starts_time_factor),
-                "exchange_distance": float(self.exchange_distance)}
+                "other_starts_time_factor": float(self.other_starts_time_factor)}
 
 
 @dataclass(frozen=True)

@@ -56,7 +56,7 @@ def solve_grasp(
         from sipcc_drake.grasp.robust import RobustGraspProblem, robust_solver_settings
 
         problem = RobustGraspProblem(setup, q_start, robust)
-        settings = robust_solver_settings(settings, problem.num_scenarios, robust.solve.exchange_distance)
+        settings = robust_solver_settings(settings, problem.num_scenarios)
     lower, upper = problem.variable_bounds()
     q_start = problem.q_start
     tol = 1e-9

@@ -56,7 +56,7 @@ def test_robust_run_writes_every_scenario(cli, tmp_path):
         "from_plain": True, "direct_iterations": 15, "ramp": [0.2, 0.5, 1.0], "force_weight_factor": 10.0,
         "friction_margin": 0.1, "margin_ramp": [0.2], "margin_time_factor": 1.0,
         "other_plain_starts": 3, "capacity_distance": 1e-3, "capacity_tolerance": 0.01,
-        "other_starts_time_factor": 1.0, "exchange_distance": 5e-4, "friction_margin_reached": 0.1}
+        "other_starts_time_factor": 1.0, "friction_margin_reached": 0.1}
     # two iterations cannot converge: plain, direct, then the ramp's stages, each of at most two;
     # no margin stage follows a robust solve that did not converge
     labels = [stage["stage"] for stage in data["stages"]]

@@ -250,19 +250,3 @@ def test_robust_solver_settings_scale_the_minor_limit_and_the_balance_slack():
     assert robust.mpcc.aggregate_elastic_weight == pytest.approx(expected, rel=1e-15)
     exact = dataclasses.replace(base, mpcc=dataclasses.replace(base.mpcc, aggregate_elastic_weight=None))
     assert robust_solver_settings(exact, 7).mpcc.aggregate_elastic_weight is None
-
-
-def test_robust_solver_settings_drop_unloaded_points_sooner_never_later():
-    """The exchange's distance threshold becomes the robust exchange_distance when that is
-    smaller, and stays the plain one when it is not (or none is given)."""
-    from sipcc_drake.grasp.robust import robust_solver_settings
-    from sipcc_drake.grasp.settings import default_grasp_solver_settings
-
-    base = default_grasp_solver_settings()
-    plain = base.exchange.distance_threshold
-    assert robust_solver_settings(base, 7, 0.1 * plain).exchange.distance_threshold == pytest.approx(
-        0.1 * plain, rel=1e-15)
-    assert robust_solver_settings(base, 7, 10 * plain).exchange.distance_threshold == plain
-    assert robust_solver_settings(base, 7).exchange.distance_threshold == plain
-    kept_force = robust_solver_settings(base, 7, 0.1 * plain).exchange.force_threshold
-    assert kept_force == base.exchange.force_threshold

@@ -223,7 +223,7 @@ def test_other_plain_starts_0_checks_nothing(monkeypatch):
 
 @pytest.mark.parametrize("field, value", [("other_plain_starts", -1), ("other_plain_starts", 1.5),
                                           ("capacity_distance", 0.0), ("capacity_tolerance", float("inf")),
-                                          ("other_starts_time_factor", 0.0), ("exchange_distance", -1e-3)])
+                                          ("other_starts_time_factor", 0.0)])
 def test_bad_other_start_settings_name_their_field(field, value):
     with pytest.raises(InputError, match=field):
         RobustSolveSettings(**{field: value})
