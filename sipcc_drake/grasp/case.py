@@ -109,16 +109,23 @@ class PreparedCase:
             return None
         candidate = self.candidates[attempt]
         q = candidate_configuration(self.setup, self.palm, candidate, sidecar_standoff(self.robot_defaults))
+        setup, q = self.placed(q)
+        logger.info("restart from start candidate %d: %s", attempt, candidate.label)
+        return setup, q, candidate.label
+
+    def placed(self, q: np.ndarray) -> tuple[GraspSetup, np.ndarray]:
+        """(setup, q) for a start q (n,) computed in this case's setup: the same when its base
+        entries are not steep there; else a setup whose base reference is the start's own
+        orientation, and q's base entries measured about it (the same pose in world)."""
         setup = self.setup
         if setup.scene.robot.floating_base and steep(q[:6]) and self._build is not None:
             R_WF, _ = base_pose_in_world(q[:6], setup.scene.base_reference_R_W)
             fresh = self._build(R_WF)
             fresh.hand_report = setup.hand_report
-            q = q.copy()
+            q = np.array(q, dtype=float)
             q[:6] = rebase(q[:6], setup.scene.base_reference_R_W, fresh.scene.base_reference_R_W)
             setup = fresh
-        logger.info("restart from start candidate %d: %s", attempt, candidate.label)
-        return setup, q, candidate.label
+        return setup, q
 
     def describe(self) -> dict:
         """The case's fields as a plain dict (the JSON's settings.case)."""
