@@ -16,8 +16,12 @@ the first point the palm meets along a. The window is a site when that band is a
 ``thin_fraction`` of the opening thick along g and leaves at least ``clearance_fraction`` of
 the opening free on each side of it, so that the open fingers reach past both faces of the wall.
 The palm is then centred on the band (along g) and placed as a candidate is
-(grasp.starts.palm_pose_along): facing along a, its face a standoff in front of the band, in the
-``close`` posture, backed off until no link is closer than half the standoff.
+(grasp.starts.palm_pose_along): facing along a, its face a standoff in front of the band, but in
+the open (``far``) posture, backed off until no link is closer than half the standoff. Open, the
+fingers reach past both faces of the wall; in the ``close`` posture the gripper's fingertips are
+19 mm apart, the back-off lifts them 4 cm above the bowl's rim, and the plain solve from there
+stalled (60 iterations, the palm on the rim), where from the open posture it converged in 13 to
+a grasp of five links on both faces whose contacts hold all six pushes.
 
 Sites are ranked by their distance from the centre of mass across a (the lever of the weight
 about the pinch), then by thickness, then in the directions' order. A solid object (the sphere,
@@ -148,9 +152,10 @@ def pinch_sites(points_W: np.ndarray, com_W: np.ndarray, palm: PalmSpec,
 
 def pinch_configuration(setup, palm: PalmSpec, candidate: PinchCandidate, standoff: float) -> np.ndarray:
     """q of a pinch candidate for the robot of ``setup`` (base entries about its scene's reference):
-    the palm on the line through the site along the approach, facing along it, in the ``close``
-    posture, backed off along the approach until no link is closer than half the default standoff."""
+    the palm on the line through the site along the approach, facing along it, in the open
+    (``far``) posture, backed off along the approach until no link is closer than half the default
+    standoff."""
     X_WB = palm_pose_along(setup.cloud_W.points, np.asarray(candidate.site_W), palm, candidate.approach_W,
                            candidate.closing_W, standoff)
-    q = configuration_from(setup.scene, X_WB, palm.joints["close"])
+    q = configuration_from(setup.scene, X_WB, palm.joints["far"])
     return back_off_along(setup, q, candidate.approach_W)

@@ -81,12 +81,16 @@ def test_a_wall_thicker_than_the_thin_fraction_is_no_site():
 
 def test_the_glass_pinch_start_puts_the_palm_above_the_rim_and_comes_first(coarse_glass):
     """The wine glass has a rim: its first pinch start faces down with the palm's centre over the
-    site and every link clear of the glass, and it is the robust grasp's first other start."""
+    site, the fingers open and every link clear of the glass, and it is the robust grasp's first
+    other start."""
     prepared, _ = coarse_glass
     setup, palm = prepared.setup, prepared.palm
     sites = pinch_sites(setup.cloud_W.points, setup.com_W, palm)
     assert sites and sites[0].approach_W == (0.0, 0.0, -1.0)
     q = pinch_configuration(setup, palm, sites[0], sidecar_standoff(prepared.robot_defaults))
+    names = setup.scene.q_names()
+    for joint, value in palm.joints["far"].items():
+        assert q[names.index(joint)] == pytest.approx(value, abs=1e-12)
     _, g = setup.distance.deepest_points(q)
     assert float(np.min(g)) > 0.0
     plant = setup.scene.plant
