@@ -6,10 +6,11 @@ another start may (RobustSolveSettings.other_plain_starts). The other starts of 
 
 1. the first pinch site of a thin wall of the object (grasp/pinch_starts.py), for a hand with a
    palm on a floating base: the fingers on both faces of the wall hold a push in any direction
-   through their squeeze. The gripper's bowl: every plain grasp from the close and far starts
-   and from the twelve auto candidates rests on the fingers under its foot ring and fails the
-   capacity check, its rim pinch from above passes it. An object without a thin wall (the
-   sphere, the box) has no site, and the list starts at 2;
+   through their squeeze. The gripper's bowl (cloud seed 0, restarts on): the plain grasps from
+   the close and far starts and from the other eleven auto candidates either fail the capacity
+   check (0.018 to 0.099 of a push left, limit 0.0098) or, from above, do not converge; its rim
+   pinch converges in 13 iterations and passes. An object without a thin wall (the sphere, the
+   box) has no site, and the list starts at 2;
 2. the case's other named start: far for close, close for far (the gripper's sidecar placements,
    the humanoid's named starts). From the far start the gripper's fingers reach the sphere before
    its palm does: a three-finger grasp where the close start gives a cradle on the palm;
