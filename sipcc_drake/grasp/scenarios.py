@@ -76,21 +76,23 @@ class RobustSolveSettings:
         while the glass's and the bowl's 0.2 stages took 26 s and 11 s after 169 s and 34 s.
     other_plain_starts: when the plain grasp's contacts cannot hold the disturbances (the check of
         grasp/contact_capacity.py), plain grasps from at most this many other starts
-        (RobustSettings.other_starts: the far start, then the auto start candidates) are solved in
-        turn, and the robust stages start from the first that converges with contacts that can;
-        when none can, from the first plain grasp (count; 3; 0: off). The gripper's close-start
-        sphere grasp, a cradle on the palm and finger b, cannot (0.22, L1 of N and N*m, left of the +y push
-        at 0.5 m g) and its robust stages never converged; the far start's three-finger grasp can.
+        (RobustSettings.other_starts: a pinch of a thin wall, grasp/pinch_starts.py, then the far
+        start, then the auto start candidates) are solved in turn, and the robust stages start
+        from the first that converges with contacts that can; when none can, from the first plain
+        grasp (count; 3; 0: off). The gripper's close-start sphere grasp, a cradle on the palm and
+        finger b, cannot (0.22, L1 of N and N*m, left of the +y push at 0.5 m g) and its robust
+        stages never converged; the far start's three-finger grasp can.
     capacity_distance: cloud points within this of a contact link count as the plain grasp's
-        contacts for that check (m; 1e-3: the wine glass's and the bowl's close-start grasps
-        hold the pushes there, the sphere's does not).
+        contacts for that check (m; 1e-3: the wine glass's close-start grasp holds the pushes
+        there, the sphere's and the bowl's do not).
     capacity_tolerance: the check passes when every scenario's best field balances to within this
         fraction of the object's weight (L1 over force and torque, N and N*m; 0.01).
     other_starts_time_factor: the other starts' plain stages together may take at most this times
         the seconds of the first plain stage (dimensionless, > 0; 1). The bowl's close-start grasp
-        fails the check too (0.037 of +y left for a 0.98 N bowl), but neither its far start's
-        plain grasp nor the first candidate's converges (60 iterations, 7 s and 45 s against its
-        12 s plain stage); bounded, they cost it at most one more plain solve.
+        fails the check too (0.037 of +y left for a 0.98 N bowl); its rim pinch converges within
+        the bound (13 iterations, 5 s against its 9 s plain stage), where before neither its far
+        start's plain grasp nor the first candidate's did (60 iterations, 7 s and 45 s against
+        its 12 s plain stage); bounded, they cost it at most one more plain solve.
     """
 
     from_plain: bool = True
