@@ -78,11 +78,6 @@ class PinchCandidate:
     thickness: float
     lever: float
 
-    def to_json(self) -> dict:
-        """The candidate as plain JSON."""
-        return {"label": self.label, "approach_W": list(self.approach_W), "closing_W": list(self.closing_W),
-                "site_W": list(self.site_W), "thickness": self.thickness, "lever": self.lever}
-
 
 def _band(u: np.ndarray, h: np.ndarray, center: float, opening: float, depth: float):
     """(lo, hi) along g of the band of the window about center, or None for an empty window."""
