@@ -56,9 +56,10 @@ class RunSettings:
     objects (False: as in the paper). hold_check: converged must also hold in physics (as
     sipcc-grasp does by default), with hold_engine and, if hold_push, the six pushes in the
     report; True by default since session 10 (a dataset's "success" should be a held grasp; it
-    costs a Drake settle per converged attempt, seconds). A spec that sets it keeps its meaning,
-    and one that does not gets other run ids than before (run_id hashes these settings), so an
-    old output folder's unchecked runs are never counted as checked ones.
+    costs a Drake settle per converged attempt: 3-46 s each on the real hands, measured at
+    load). A spec that sets it keeps its meaning, and one that does not gets other run ids than
+    before (run_id hashes these settings), so an old output folder's unchecked runs are never
+    counted as checked ones.
     check_cloud_spacing: the independent checker's surface sampling, m.
     """
 
